@@ -1,0 +1,11 @@
+//! pipesnake: a snake robot climbing crowded pipes with the hybrid force–position
+//! (impedance + admittance) joint controller of Wang & Kamegawa, Sensors 2022.
+//!
+//! The core — [`scene`], [`gait`], [`control`], [`servo`] — is plain Rust: no bevy, no
+//! rapier. The controller sees only what a real servo reports, so the same code runs in
+//! the simulator ([`sim`]), on the robot and against a virtual servo chain.
+
+pub mod control;
+pub mod gait;
+pub mod scene;
+pub mod servo;

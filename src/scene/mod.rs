@@ -1,0 +1,490 @@
+//! Scene files: every parameter of the paper's Tables 2 and 3, plus what the simulator needs.
+//!
+//! A scene is a RON file whose every field is optional: what it leaves out comes from
+//! [`Scene::default`], which *is* the paper's scene (`scenes/paper.ron` spells it out in full).
+//! All quantities are SI; the unit is part of each field's name. Loading ([`Scene::load`])
+//! rejects unknown fields, wrong types and physically meaningless values with one message
+//! that names the file, the field path and the reason (see [`SceneError`]).
+//!
+//! Table 3 of the paper gives the impedance and admittance parameters in linear units
+//! (N/m, Ns/m, kg) but applies them per joint, to joint angles: here they carry the
+//! matching angular units (N·m/rad, N·m·s/rad, N·m·s²/rad) with the paper's numbers.
+
+mod validate;
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub use validate::SceneError;
+
+/// The paper's Table 3 value of the spatial frequency ω_λ.
+pub const TABLE3_OMEGA_LAMBDA_RAD_PER_M: f64 = 15.58;
+/// The paper's travel distance of the head through its rack (§4.3).
+pub const PAPER_TRAVEL_M: f64 = 1.11;
+/// Table 2's printed body length (see [`Robot::end_link_m`] for why it is not used).
+pub const TABLE2_LENGTH_M: f64 = 0.165;
+
+/// A whole scene: robot, rack, gait, controller, servo, simulator, randomization.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    pub robot: Robot,
+    pub rack: Rack,
+    pub gait: Gait,
+    pub controller: Controller,
+    pub servo: Servo,
+    pub sim: Sim,
+    pub randomize: Randomize,
+}
+
+/// The snake robot (§2.1, Table 2): 2n + 1 links, 2n joints δs apart, pitch and yaw alternating.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Robot {
+    /// n: number of pitch joints (= number of yaw joints). Table 2: 12.
+    pub n: usize,
+    /// δs: distance between adjacent joints, m. Table 2: 60 mm.
+    pub link_spacing_m: f64,
+    /// r_r: trunk radius (the sponge-rubber ring), m. Table 2: 51 mm.
+    pub radius_m: f64,
+    /// m: total mass, kg. Table 2: 3 kg.
+    pub mass_kg: f64,
+    /// θ_max: joint angle limit, rad. Table 2: 1.57 rad.
+    pub theta_max_rad: f64,
+    /// τ_max: maximum joint torque, N·m. Table 2: 4.8 N·m.
+    pub tau_max_nm: f64,
+    /// Length of the head link and of the tail link from the body's end to their joint, m.
+    ///
+    /// Paper inconsistency (2): Table 2 prints L = 165 mm, which cannot be the length of
+    /// 25 links of 60 mm (1.5 m); 1650 mm would need 135 mm end links. We keep the 25 modules
+    /// of δs = 60 mm the paper describes, so this defaults to δs and L = (2n+1)·δs = 1.5 m.
+    pub end_link_m: f64,
+}
+
+impl Default for Robot {
+    fn default() -> Self {
+        Self {
+            n: 12,
+            link_spacing_m: 0.060,
+            radius_m: 0.051,
+            mass_kg: 3.0,
+            theta_max_rad: 1.57,
+            tau_max_nm: 4.8,
+            end_link_m: 0.060,
+        }
+    }
+}
+
+impl Robot {
+    /// Number of joints, 2n.
+    pub fn joints(&self) -> usize {
+        2 * self.n
+    }
+    /// Number of links, 2n + 1.
+    pub fn links(&self) -> usize {
+        2 * self.n + 1
+    }
+    /// Body length L = (2n − 1)·δs + 2·end link, m.
+    pub fn length_m(&self) -> f64 {
+        (self.joints() as f64 - 1.0) * self.link_spacing_m + 2.0 * self.end_link_m
+    }
+    /// Mass of one link, kg (the mass is spread evenly).
+    pub fn link_mass_kg(&self) -> f64 {
+        self.mass_kg / self.links() as f64
+    }
+    /// Joint j (0-based) is a pitch joint when j is even: the joint next to the head is pitch.
+    pub fn is_pitch(j: usize) -> bool {
+        j % 2 == 0
+    }
+    /// ζ_j: distance of joint j (0-based) from the head joint along the body, m (Eq. 1).
+    pub fn zeta_m(&self, j: usize) -> f64 {
+        j as f64 * self.link_spacing_m
+    }
+}
+
+/// The crowded pipes (§2.2, Table 2): p horizontal pipes stacked vertically.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rack {
+    /// p: number of pipes. Table 2: 10.
+    pub pipes: usize,
+    /// r_p: pipe radius, m. Table 2: 44.55 mm.
+    pub pipe_radius_m: f64,
+    /// d_p: gap between adjacent pipes (surface to surface), m. Table 2: 132.5 mm.
+    pub gap_m: f64,
+    /// w_p: the rack's movable distance in the vertical direction, m. Table 2: 2481 mm.
+    /// Shown for reference; the simulated travel distance is derived from the geometry.
+    pub movable_height_m: f64,
+    /// Length of each pipe along its axis, m (long enough that the snake cannot slip off).
+    pub pipe_length_m: f64,
+    /// Height of the lowest pipe's axis above the floor, m.
+    pub bottom_z_m: f64,
+}
+
+impl Default for Rack {
+    fn default() -> Self {
+        Self {
+            pipes: 10,
+            pipe_radius_m: 0.04455,
+            gap_m: 0.1325,
+            movable_height_m: 2.481,
+            pipe_length_m: 1.2,
+            bottom_z_m: 0.3,
+        }
+    }
+}
+
+impl Rack {
+    /// Pipe pitch s = 2 r_p + d_p, m: the distance between adjacent pipe axes.
+    pub fn pitch_m(&self) -> f64 {
+        2.0 * self.pipe_radius_m + self.gap_m
+    }
+    /// Height of pipe k's axis, m.
+    pub fn pipe_z_m(&self, k: usize) -> f64 {
+        self.bottom_z_m + k as f64 * self.pitch_m()
+    }
+}
+
+/// Which nominal body shape the gait follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Shape {
+    /// Eq. 1–3 exactly as written: θ_i = A_θ sin(ω_λ ζ_i − ω_η t) on the pitch joints.
+    Paper,
+    /// A backbone woven through the rack (arcs of radius r_p + r_r + clearance around each
+    /// pipe on alternating sides, joined by common tangents), slid along itself.
+    Woven,
+}
+
+/// Paper inconsistency (1): the spatial frequency ω_λ of Eq. 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum SpatialFrequency {
+    /// Table 3's value, 15.58 rad/m (what the robot ran, by the paper's table).
+    Table3,
+    /// Eq. 3: π / (2 r_p + d_p) = 14.18 rad/m for the paper's rack.
+    Eq3,
+    /// Any other value, rad/m.
+    RadPerM(f64),
+}
+
+/// Paper inconsistency (3): Eq. 2 sets the joint-angle amplitude A_θ to a length, r_p + r_r.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Amplitude {
+    /// Eq. 2 literally: the number r_p + r_r (metres) used as radians (0.0955 rad).
+    Eq2Literal,
+    /// Any other amplitude, rad.
+    Rad(f64),
+}
+
+/// The gait: nominal angle (Eq. 1–3, or the woven backbone) and nominal torque (Eq. 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gait {
+    /// Which nominal shape (see [`Shape`]).
+    pub shape: Shape,
+    /// ω_λ for the `Paper` shape and its torque phase (Eq. 1, 3, 4).
+    pub spatial_frequency: SpatialFrequency,
+    /// A_θ for the `Paper` shape (Eq. 2).
+    pub amplitude: Amplitude,
+    /// ω_η: temporal frequency, rad/s. Table 3: 0.87 rad/s.
+    pub temporal_frequency_rad_per_s: f64,
+    /// A_τ: nominal torque amplitude (Eq. 4), N·m. Table 3: 4.8 N·m.
+    pub torque_amplitude_nm: f64,
+    /// Woven shape: extra clearance δ of the backbone beyond r_p + r_r, m; the arc radius is
+    /// capped at 99 % of half the pipe pitch so the tangents between arcs exist.
+    pub clearance_m: f64,
+    /// Time the start pose is held (the robot "placed by hand") before the wave starts, s.
+    pub settle_s: f64,
+    /// Time over which the wave speed ramps from 0 to full after settling, s.
+    pub ramp_s: f64,
+}
+
+impl Default for Gait {
+    fn default() -> Self {
+        Self {
+            shape: Shape::Woven,
+            spatial_frequency: SpatialFrequency::Table3,
+            amplitude: Amplitude::Eq2Literal,
+            temporal_frequency_rad_per_s: 0.87,
+            torque_amplitude_nm: 4.8,
+            clearance_m: 0.025,
+            settle_s: 1.0,
+            ramp_s: 1.0,
+        }
+    }
+}
+
+/// Impedance parameters of Eq. 5 (Table 3: M, B, K), applied to joint angles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Impedance {
+    /// M, N·m·s²/rad (Table 3: 0.1 "kg").
+    pub inertia: f64,
+    /// B, N·m·s/rad (Table 3: 2.0 "Ns/m").
+    pub damping: f64,
+    /// K, N·m/rad (Table 3: 2.0 "N/m").
+    pub stiffness: f64,
+}
+
+impl Default for Impedance {
+    fn default() -> Self {
+        Self { inertia: 0.1, damping: 2.0, stiffness: 2.0 }
+    }
+}
+
+/// Admittance parameters of Eq. 8 (Table 3: M_d, B_d, K_d), applied to joint angles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Admittance {
+    /// M_d, N·m·s²/rad (Table 3: 0.4 "kg").
+    pub inertia: f64,
+    /// B_d, N·m·s/rad (Table 3: 20.0 "Ns/m").
+    pub damping: f64,
+    /// K_d, N·m/rad (Table 3: 4.0 "N/m").
+    pub stiffness: f64,
+}
+
+impl Default for Admittance {
+    fn default() -> Self {
+        Self { inertia: 0.4, damping: 20.0, stiffness: 4.0 }
+    }
+}
+
+/// The motor friction model of Eq. 7 (Table 3: I, G, T_f0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Friction {
+    /// I, N·m·s²/rad (Table 3: 0.007 "Ns²").
+    pub inertia: f64,
+    /// G, N·m·s/rad (Table 3: 0.012 "Ns").
+    pub damping: f64,
+    /// T_f0, N·m (Table 3: 0.006 Nm), applied with the sign of the joint velocity.
+    pub coulomb_nm: f64,
+}
+
+impl Default for Friction {
+    fn default() -> Self {
+        Self { inertia: 0.007, damping: 0.012, coulomb_nm: 0.006 }
+    }
+}
+
+/// The hybrid controller (§3.2, Table 3, §4.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Controller {
+    /// r: impedance/admittance ratio factor of Eq. 9 for the `hybrid` mode, in [0, 1]. 0.8.
+    pub ratio_r: f64,
+    pub impedance: Impedance,
+    pub admittance: Admittance,
+    pub friction: Friction,
+    /// §4.2: admittance input torques below this are filtered out, N·m. 0.5 N·m.
+    pub torque_deadband_nm: f64,
+    /// §4.2: impedance input angle errors below this are filtered out, rad. 0.02 rad.
+    pub angle_deadband_rad: f64,
+    /// Control rate, Hz: what a 24-servo RS485 bus allows (sync write + sync read).
+    pub rate_hz: f64,
+    /// Cut-off of the first-order filter on the differentiated velocity (P̈), Hz.
+    pub accel_filter_hz: f64,
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self {
+            ratio_r: 0.8,
+            impedance: Impedance::default(),
+            admittance: Admittance::default(),
+            friction: Friction::default(),
+            torque_deadband_nm: 0.5,
+            angle_deadband_rad: 0.02,
+            rate_hz: 100.0,
+            accel_filter_hz: 10.0,
+        }
+    }
+}
+
+/// The Dynamixel XH430-W350R servo model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Servo {
+    /// K_p^m: position P gain in current-based position mode (5), N·m/rad. Table 3: 1.8.
+    pub kp_nm_per_rad: f64,
+    /// K_d^m: position D gain in current-based position mode (5), N·m·s/rad. Table 3: 0.3.
+    pub kd_nms_per_rad: f64,
+    /// Position P gain in position mode (3), N·m/rad: the stiff factory setting
+    /// (register 84 = 900, see `servo::units`).
+    pub position_mode_kp_nm_per_rad: f64,
+    /// Position D gain in position mode (3), N·m·s/rad.
+    pub position_mode_kd_nms_per_rad: f64,
+    /// Torque per ampere, N·m/A: τ_max over the Current Limit (648 × 2.69 mA = 1.743 A).
+    pub torque_constant_nm_per_a: f64,
+    /// Overload: a load of at least this fraction of τ_max ...
+    pub overload_fraction: f64,
+    /// ... held for longer than this switches the torque off (bit 0x20), s.
+    pub overload_time_s: f64,
+}
+
+impl Default for Servo {
+    fn default() -> Self {
+        Self {
+            kp_nm_per_rad: 1.8,
+            kd_nms_per_rad: 0.3,
+            position_mode_kp_nm_per_rad: 24.8605,
+            position_mode_kd_nms_per_rad: 0.3,
+            torque_constant_nm_per_a: 2.7537,
+            overload_fraction: 0.95,
+            overload_time_s: 1.0,
+        }
+    }
+}
+
+/// Simulator settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sim {
+    /// Physics (and servo model) rate, Hz.
+    pub physics_hz: f64,
+    /// Rapier solver iterations (substeps) per physics step.
+    pub solver_iterations: usize,
+    /// Friction coefficient between the rubber rings and the pipes.
+    pub friction: f64,
+    /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
+    /// the pipes must be stiffer than that or the rubber sinks in and the body jams).
+    pub contact_hz: f64,
+    /// Trial time limit (after settling), s.
+    pub time_limit_s: f64,
+    /// Gravity, m/s² (downwards).
+    pub gravity_mps2: f64,
+    /// A link more than this inside a pipe makes the physics invalid, m.
+    pub max_penetration_m: f64,
+    /// A joint pulled apart by more than this makes the physics invalid, m.
+    pub max_joint_gap_m: f64,
+}
+
+impl Default for Sim {
+    fn default() -> Self {
+        Self {
+            physics_hz: 1000.0,
+            solver_iterations: 4,
+            friction: 0.5,
+            contact_hz: 240.0,
+            time_limit_s: 40.0,
+            gravity_mps2: 9.81,
+            max_penetration_m: 0.010,
+            max_joint_gap_m: 0.002,
+        }
+    }
+}
+
+/// Trial-to-trial randomization: each seeded trial draws uniformly within these ranges
+/// (a value of 0 turns that effect off). Seed 0 with all ranges 0 is the ideal trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Randomize {
+    /// Initial placement along the backbone, ± m.
+    pub placement_m: f64,
+    /// Initial phase of the wave, ± rad.
+    pub phase_rad: f64,
+    /// Friction coefficient, ± (absolute).
+    pub friction: f64,
+    /// Standard deviation of the position sensor noise, rad.
+    pub position_noise_rad: f64,
+    /// Standard deviation of the current sensor noise, as torque, N·m.
+    pub torque_noise_nm: f64,
+    /// Servo gain and torque-constant spread, ± fraction.
+    pub servo_spread: f64,
+    /// Pipe axis position errors (vertical and horizontal), ± m.
+    pub pipe_position_m: f64,
+}
+
+impl Default for Randomize {
+    fn default() -> Self {
+        Self {
+            placement_m: 0.01,
+            phase_rad: 0.1,
+            friction: 0.1,
+            position_noise_rad: 0.002,
+            torque_noise_nm: 0.05,
+            servo_spread: 0.05,
+            pipe_position_m: 0.003,
+        }
+    }
+}
+
+impl Scene {
+    /// The paper's scene (Tables 2 and 3 with the simulator defaults).
+    pub fn paper() -> Self {
+        Self::default()
+    }
+
+    /// Reads, parses and validates a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let bytes = std::fs::read(path).map_err(|e| SceneError::Io {
+            file: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Self::from_bytes(&bytes, &path.display().to_string())
+    }
+
+    /// Parses and validates scene text; `file` names it in errors.
+    pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Self, SceneError> {
+        let text = std::str::from_utf8(bytes).map_err(|e| SceneError::Parse {
+            file: file.to_string(),
+            path: String::new(),
+            reason: format!("not UTF-8 text ({e})"),
+        })?;
+        let scene = validate::parse(text, file)?;
+        scene.validate(file)?;
+        Ok(scene)
+    }
+
+    /// Checks every field; the first problem is returned with its field path.
+    pub fn validate(&self, file: &str) -> Result<(), SceneError> {
+        validate::check(self, file)
+    }
+
+    /// Serializes this scene as pretty RON.
+    pub fn to_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .unwrap_or_else(|e| format!("/* cannot serialize: {e} */"))
+    }
+
+    /// Sets one field from text, by its dotted path (`rack.gap_m`, `controller.ratio_r`),
+    /// then re-validates. Used by command-line overrides and sweeps.
+    pub fn set_field(&mut self, path: &str, value: &str, file: &str) -> Result<(), SceneError> {
+        validate::set_field(self, path, value, file)
+    }
+
+    /// ω_λ in use (Eq. 1, 3, 4), rad/m.
+    pub fn omega_lambda_rad_per_m(&self) -> f64 {
+        match self.gait.spatial_frequency {
+            SpatialFrequency::Table3 => TABLE3_OMEGA_LAMBDA_RAD_PER_M,
+            SpatialFrequency::Eq3 => self.eq3_omega_lambda_rad_per_m(),
+            SpatialFrequency::RadPerM(v) => v,
+        }
+    }
+
+    /// Eq. 3: ω_λ = π / (2 r_p + d_p), rad/m.
+    pub fn eq3_omega_lambda_rad_per_m(&self) -> f64 {
+        std::f64::consts::PI / self.rack.pitch_m()
+    }
+
+    /// A_θ in use for the `Paper` shape (Eq. 2), rad.
+    pub fn amplitude_rad(&self) -> f64 {
+        match self.gait.amplitude {
+            Amplitude::Eq2Literal => self.rack.pipe_radius_m + self.robot.radius_m,
+            Amplitude::Rad(v) => v,
+        }
+    }
+
+    /// Wave speed along the body ω_η / ω_λ, m/s (the paper's 0.0558 m/s).
+    pub fn wave_speed_mps(&self) -> f64 {
+        self.gait.temporal_frequency_rad_per_s / self.omega_lambda_rad_per_m()
+    }
+
+    /// Clearance between the robot's body and the pipes when centred in a gap, m.
+    pub fn gap_clearance_m(&self) -> f64 {
+        self.rack.gap_m - 2.0 * self.robot.radius_m
+    }
+}
+
+#[cfg(test)]
+mod tests;

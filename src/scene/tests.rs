@@ -1,0 +1,158 @@
+use super::*;
+
+fn load(text: &str) -> Result<Scene, SceneError> {
+    Scene::from_bytes(text.as_bytes(), "t.ron")
+}
+
+fn err(text: &str) -> SceneError {
+    load(text).expect_err("scene should be rejected")
+}
+
+#[test]
+fn defaults_are_the_paper_tables() {
+    let s = Scene::paper();
+    assert_eq!(s.robot.n, 12);
+    assert_eq!(s.robot.links(), 25);
+    assert!((s.robot.length_m() - 1.5).abs() < 1e-12);
+    assert!((s.rack.pitch_m() - 0.2216).abs() < 1e-12);
+    assert!((s.omega_lambda_rad_per_m() - 15.58).abs() < 1e-12);
+    assert!((s.eq3_omega_lambda_rad_per_m() - 14.177).abs() < 1e-3);
+    assert!((s.amplitude_rad() - 0.09555).abs() < 1e-12);
+    assert!((s.wave_speed_mps() - 0.0558).abs() < 1e-4);
+    assert!(s.validate("default").is_ok());
+    // The defaults' servo constants are the register and current-limit conversions.
+    assert!((s.servo.position_mode_kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8)).abs() < 1e-3);
+    assert!((s.servo.torque_constant_nm_per_a - 4.8 / (648.0 * 0.00269)).abs() < 1e-3);
+}
+
+#[test]
+fn the_paper_scene_file_is_the_default_and_scenes_load() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
+    let paper = Scene::load(std::path::Path::new(&format!("{dir}/paper.ron"))).unwrap();
+    assert_eq!(paper, Scene::paper());
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "ron") {
+            Scene::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 4);
+}
+
+#[test]
+fn partial_scene_takes_defaults() {
+    let s = load("(rack: (gap_m: 0.2), controller: (ratio_r: 0.5))").unwrap();
+    assert_eq!(s.rack.gap_m, 0.2);
+    assert_eq!(s.controller.ratio_r, 0.5);
+    assert_eq!(s.rack.pipes, 10);
+    assert_eq!(s.robot, Robot::default());
+    assert_eq!(load("()").unwrap(), Scene::paper());
+}
+
+#[test]
+fn empty_and_truncated() {
+    assert!(err("").to_string().contains("empty"));
+    assert!(err("   \n").to_string().starts_with("t.ron: "));
+    let e = err("(rack: (gap_m: 0.2)");
+    assert!(e.to_string().starts_with("t.ron: "), "{e}");
+    let e = err("(rack: (gap_m: ");
+    assert!(e.to_string().contains("rack.gap_m"), "{e}");
+}
+
+#[test]
+fn unknown_field_names_its_path() {
+    let e = err("(rack: (gap_mm: 0.2))");
+    assert_eq!(e.field(), "rack.gap_mm");
+    assert!(e.to_string().contains("gap_mm"), "{e}");
+    let e = err("(rocket: ())");
+    assert!(e.to_string().contains("rocket"), "{e}");
+}
+
+#[test]
+fn wrong_type_names_its_path() {
+    let e = err("(robot: (radius_m: \"thick\"))");
+    assert_eq!(e.field(), "robot.radius_m", "{e}");
+    let e = err("(robot: (n: \"x\"))");
+    assert_eq!(e.field(), "robot.n", "{e}");
+    let e = err("(robot: (n: 12.5))");
+    assert!(e.field().starts_with("robot"), "{e}");
+    let e = err("(gait: (shape: Spiral))");
+    assert_eq!(e.field(), "gait.shape", "{e}");
+}
+
+#[test]
+fn bad_values_name_their_path() {
+    let cases = [
+        ("(robot: (radius_m: -0.05))", "robot.radius_m", "greater than zero"),
+        ("(robot: (link_spacing_m: 0.0))", "robot.link_spacing_m", "greater than zero"),
+        ("(robot: (mass_kg: NaN))", "robot.mass_kg", "finite"),
+        ("(rack: (gap_m: inf))", "rack.gap_m", "finite"),
+        ("(controller: (ratio_r: 1.5))", "controller.ratio_r", "[0, 1]"),
+        ("(controller: (ratio_r: -0.1))", "controller.ratio_r", "[0, 1]"),
+        ("(robot: (radius_m: 0.07))", "robot.radius_m", "does not fit"),
+        ("(robot: (theta_max_rad: 3.5))", "robot.theta_max_rad", "π"),
+        ("(robot: (n: 0))", "robot.n", "1 to 64"),
+        ("(rack: (pipes: 1))", "rack.pipes", "2 to 100"),
+        ("(sim: (solver_iterations: 0))", "sim.solver_iterations", "1 to 64"),
+        ("(controller: (rate_hz: 5000))", "controller.rate_hz", "physics_hz"),
+        ("(gait: (torque_amplitude_nm: 6.0))", "gait.torque_amplitude_nm", "tau_max"),
+        ("(gait: (spatial_frequency: RadPerM(-1)))", "gait.spatial_frequency", "greater than zero"),
+        ("(gait: (amplitude: Rad(2.0)))", "gait.amplitude", "theta_max"),
+        ("(randomize: (friction: 0.9))", "randomize.friction", "negative friction"),
+        ("(controller: (admittance: (inertia: 0)))", "controller.admittance.inertia", "greater"),
+    ];
+    for (text, field, reason) in cases {
+        let e = err(text);
+        assert_eq!(e.field(), field, "{text}: {e}");
+        let msg = e.to_string();
+        assert!(msg.contains(reason), "{text}: {msg}");
+        assert!(msg.starts_with("t.ron: "), "{msg}");
+        assert!(!msg.contains('\n'), "one line: {msg}");
+    }
+}
+
+#[test]
+fn never_panics_on_arbitrary_bytes() {
+    let seeds: [&[u8]; 6] = [b"(robot: (n: 12))", b"\xff\xfe\x00", b"((((((((", b"(rack: (gap_m: 1e400))", b"[1, 2, 3]", b"(robot: (n: -3))"];
+    for s in seeds {
+        let _ = Scene::from_bytes(s, "x");
+    }
+    // Every prefix and one-byte mutation of the paper scene file.
+    let text = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper.ron")).unwrap();
+    for cut in (0..text.len()).step_by(7) {
+        let _ = Scene::from_bytes(&text[..cut], "x");
+        let mut m = text.clone();
+        m[cut] = m[cut].wrapping_add(13);
+        let _ = Scene::from_bytes(&m, "x");
+    }
+}
+
+#[test]
+fn missing_file_is_an_io_error() {
+    let e = Scene::load(std::path::Path::new("/nonexistent/scene.ron")).unwrap_err();
+    assert!(matches!(e, SceneError::Io { .. }));
+    assert!(e.to_string().starts_with("/nonexistent/scene.ron: cannot read"));
+}
+
+#[test]
+fn set_field_by_path() {
+    let mut s = Scene::paper();
+    s.set_field("rack.gap_m", "0.15", "--set").unwrap();
+    assert_eq!(s.rack.gap_m, 0.15);
+    s.set_field("rack.pipes", "8", "--set").unwrap();
+    assert_eq!(s.rack.pipes, 8);
+    s.set_field("gait.shape", "Paper", "--set").unwrap();
+    assert_eq!(s.gait.shape, Shape::Paper);
+    s.set_field("gait.spatial_frequency", "RadPerM(14.2)", "--set").unwrap();
+    assert_eq!(s.gait.spatial_frequency, SpatialFrequency::RadPerM(14.2));
+    s.set_field("gait.spatial_frequency", "Eq3", "--set").unwrap();
+    assert_eq!(s.gait.spatial_frequency, SpatialFrequency::Eq3);
+    let before = s.clone();
+    for (path, value) in [("rack.gapp", "1"), ("rack", "1"), ("controller.ratio_r", "1.5"), ("rack.pipes", "2.5"), ("rack.gap_m", "wide")] {
+        let e = s.set_field(path, value, "--set").unwrap_err();
+        assert!(e.to_string().contains(path), "{e}");
+        assert_eq!(s, before, "a failed set leaves the scene unchanged");
+    }
+}

@@ -1,0 +1,249 @@
+//! Parsing with field paths, validation, and dotted-path overrides.
+
+use super::{Amplitude, Scene, SpatialFrequency};
+
+/// A scene that cannot be used. Every variant names the file; parse and validation errors
+/// name the field path (`rack.gap_m`) too. Displayed as one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {reason}")]
+    Io { file: String, reason: String },
+    #[error("{file}: {}{reason}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
+    Parse { file: String, path: String, reason: String },
+    #[error("{file}: {path}: {reason}")]
+    Invalid { file: String, path: String, reason: String },
+}
+
+impl SceneError {
+    /// The field path at fault ("" when the error is not about one field).
+    pub fn field(&self) -> &str {
+        match self {
+            SceneError::Io { .. } => "",
+            SceneError::Parse { path, .. } | SceneError::Invalid { path, .. } => path,
+        }
+    }
+}
+
+/// Parses RON text into a scene, tracking the field path of the first error.
+pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
+    let parse_err = |path: String, reason: String| SceneError::Parse { file: file.to_string(), path, reason };
+    if text.trim().is_empty() {
+        return Err(parse_err(String::new(), "empty scene file (write `()` for all defaults)".into()));
+    }
+    let mut de = ron::de::Deserializer::from_str(text)
+        .map_err(|e| parse_err(String::new(), format!("at {}: {}", e.position, e.code)))?;
+    let scene: Scene = match serde_path_to_error::deserialize(&mut de) {
+        Ok(s) => s,
+        Err(e) => {
+            let path = e.path().to_string();
+            let path = path.split('.').filter(|p| *p != "?" && !p.is_empty()).collect::<Vec<_>>().join(".");
+            let inner = e.into_inner();
+            let span = de.span_error(inner.clone());
+            return Err(parse_err(path, format!("at {}: {}", span.position, inner)));
+        }
+    };
+    de.end().map_err(|e| {
+        let span = de.span_error(e.clone());
+        parse_err(String::new(), format!("at {}: unexpected text after the scene: {}", span.position, e))
+    })?;
+    Ok(scene)
+}
+
+struct Checker<'a> {
+    file: &'a str,
+}
+
+impl Checker<'_> {
+    fn fail(&self, path: &str, reason: impl Into<String>) -> SceneError {
+        SceneError::Invalid { file: self.file.to_string(), path: path.to_string(), reason: reason.into() }
+    }
+    fn finite(&self, path: &str, v: f64) -> Result<(), SceneError> {
+        if v.is_finite() { Ok(()) } else { Err(self.fail(path, format!("must be a finite number, got {v}"))) }
+    }
+    fn positive(&self, path: &str, v: f64) -> Result<(), SceneError> {
+        self.finite(path, v)?;
+        if v > 0.0 { Ok(()) } else { Err(self.fail(path, format!("must be greater than zero, got {v}"))) }
+    }
+    fn non_negative(&self, path: &str, v: f64) -> Result<(), SceneError> {
+        self.finite(path, v)?;
+        if v >= 0.0 { Ok(()) } else { Err(self.fail(path, format!("must not be negative, got {v}"))) }
+    }
+    fn within(&self, path: &str, v: f64, lo: f64, hi: f64) -> Result<(), SceneError> {
+        self.finite(path, v)?;
+        if (lo..=hi).contains(&v) { Ok(()) } else { Err(self.fail(path, format!("must be in [{lo}, {hi}], got {v}"))) }
+    }
+}
+
+/// Every rule a scene must satisfy; the first broken one is reported.
+pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
+    let c = Checker { file };
+    let r = &s.robot;
+    if !(1..=64).contains(&r.n) {
+        return Err(c.fail("robot.n", format!("must be 1 to 64 pitch joints, got {}", r.n)));
+    }
+    c.positive("robot.link_spacing_m", r.link_spacing_m)?;
+    c.positive("robot.radius_m", r.radius_m)?;
+    c.positive("robot.mass_kg", r.mass_kg)?;
+    c.positive("robot.theta_max_rad", r.theta_max_rad)?;
+    if r.theta_max_rad > std::f64::consts::PI {
+        return Err(c.fail("robot.theta_max_rad", format!("must not exceed π, got {}", r.theta_max_rad)));
+    }
+    c.positive("robot.tau_max_nm", r.tau_max_nm)?;
+    c.positive("robot.end_link_m", r.end_link_m)?;
+
+    let k = &s.rack;
+    if !(2..=100).contains(&k.pipes) {
+        return Err(c.fail("rack.pipes", format!("must be 2 to 100 pipes, got {}", k.pipes)));
+    }
+    c.positive("rack.pipe_radius_m", k.pipe_radius_m)?;
+    c.positive("rack.gap_m", k.gap_m)?;
+    c.positive("rack.movable_height_m", k.movable_height_m)?;
+    c.positive("rack.pipe_length_m", k.pipe_length_m)?;
+    c.non_negative("rack.bottom_z_m", k.bottom_z_m)?;
+    if 2.0 * r.radius_m >= k.gap_m {
+        return Err(c.fail(
+            "robot.radius_m",
+            format!(
+                "a robot {:.1} mm thick does not fit the {:.1} mm gap between pipes (rack.gap_m)",
+                2000.0 * r.radius_m,
+                1000.0 * k.gap_m
+            ),
+        ));
+    }
+    if k.pipe_length_m < 4.0 * r.radius_m {
+        return Err(c.fail("rack.pipe_length_m", "pipes must be at least twice as long as the robot is thick"));
+    }
+
+    let g = &s.gait;
+    if let SpatialFrequency::RadPerM(v) = g.spatial_frequency {
+        c.positive("gait.spatial_frequency", v)?;
+    }
+    if let Amplitude::Rad(v) = g.amplitude {
+        c.non_negative("gait.amplitude", v)?;
+        if v > r.theta_max_rad {
+            return Err(c.fail("gait.amplitude", format!("{v} rad exceeds robot.theta_max_rad")));
+        }
+    }
+    c.positive("gait.temporal_frequency_rad_per_s", g.temporal_frequency_rad_per_s)?;
+    c.non_negative("gait.torque_amplitude_nm", g.torque_amplitude_nm)?;
+    if g.torque_amplitude_nm > r.tau_max_nm {
+        return Err(c.fail("gait.torque_amplitude_nm", "exceeds robot.tau_max_nm"));
+    }
+    c.non_negative("gait.clearance_m", g.clearance_m)?;
+    c.non_negative("gait.settle_s", g.settle_s)?;
+    c.non_negative("gait.ramp_s", g.ramp_s)?;
+
+    let ct = &s.controller;
+    c.within("controller.ratio_r", ct.ratio_r, 0.0, 1.0)?;
+    c.non_negative("controller.impedance.inertia", ct.impedance.inertia)?;
+    c.non_negative("controller.impedance.damping", ct.impedance.damping)?;
+    c.non_negative("controller.impedance.stiffness", ct.impedance.stiffness)?;
+    c.positive("controller.admittance.inertia", ct.admittance.inertia)?;
+    c.non_negative("controller.admittance.damping", ct.admittance.damping)?;
+    c.non_negative("controller.admittance.stiffness", ct.admittance.stiffness)?;
+    c.non_negative("controller.friction.inertia", ct.friction.inertia)?;
+    c.non_negative("controller.friction.damping", ct.friction.damping)?;
+    c.non_negative("controller.friction.coulomb_nm", ct.friction.coulomb_nm)?;
+    c.non_negative("controller.torque_deadband_nm", ct.torque_deadband_nm)?;
+    c.non_negative("controller.angle_deadband_rad", ct.angle_deadband_rad)?;
+    c.positive("controller.rate_hz", ct.rate_hz)?;
+    c.positive("controller.accel_filter_hz", ct.accel_filter_hz)?;
+
+    let sv = &s.servo;
+    c.positive("servo.kp_nm_per_rad", sv.kp_nm_per_rad)?;
+    c.non_negative("servo.kd_nms_per_rad", sv.kd_nms_per_rad)?;
+    c.positive("servo.position_mode_kp_nm_per_rad", sv.position_mode_kp_nm_per_rad)?;
+    c.non_negative("servo.position_mode_kd_nms_per_rad", sv.position_mode_kd_nms_per_rad)?;
+    c.positive("servo.torque_constant_nm_per_a", sv.torque_constant_nm_per_a)?;
+    c.within("servo.overload_fraction", sv.overload_fraction, 0.01, 1.0)?;
+    c.positive("servo.overload_time_s", sv.overload_time_s)?;
+
+    let sm = &s.sim;
+    c.within("sim.physics_hz", sm.physics_hz, 50.0, 20000.0)?;
+    if !(1..=64).contains(&sm.solver_iterations) {
+        return Err(c.fail("sim.solver_iterations", format!("must be 1 to 64, got {}", sm.solver_iterations)));
+    }
+    if ct.rate_hz > sm.physics_hz {
+        return Err(c.fail("controller.rate_hz", "must not exceed sim.physics_hz"));
+    }
+    c.within("sim.friction", sm.friction, 0.0, 10.0)?;
+    c.positive("sim.contact_hz", sm.contact_hz)?;
+    c.positive("sim.time_limit_s", sm.time_limit_s)?;
+    c.non_negative("sim.gravity_mps2", sm.gravity_mps2)?;
+    c.positive("sim.max_penetration_m", sm.max_penetration_m)?;
+    c.positive("sim.max_joint_gap_m", sm.max_joint_gap_m)?;
+
+    let rz = &s.randomize;
+    c.non_negative("randomize.placement_m", rz.placement_m)?;
+    c.non_negative("randomize.phase_rad", rz.phase_rad)?;
+    c.non_negative("randomize.friction", rz.friction)?;
+    if sm.friction - rz.friction < 0.0 {
+        return Err(c.fail("randomize.friction", "would draw a negative friction (exceeds sim.friction)"));
+    }
+    c.non_negative("randomize.position_noise_rad", rz.position_noise_rad)?;
+    c.non_negative("randomize.torque_noise_nm", rz.torque_noise_nm)?;
+    c.within("randomize.servo_spread", rz.servo_spread, 0.0, 0.5)?;
+    c.non_negative("randomize.pipe_position_m", rz.pipe_position_m)?;
+    if rz.pipe_position_m * 2.0 >= s.gap_clearance_m() {
+        return Err(c.fail("randomize.pipe_position_m", "pipe errors as large as the robot's clearance"));
+    }
+    Ok(())
+}
+
+/// Parses an override value: a number, `true`/`false`, a bare variant name (`Woven`) or a
+/// variant with one number (`RadPerM(14.2)`).
+fn parse_value(text: &str) -> Option<serde_json::Value> {
+    let t = text.trim();
+    if t.is_empty() {
+        return None;
+    }
+    if let Ok(v) = serde_json::from_str::<serde_json::Value>(t) {
+        if v.is_number() || v.is_boolean() {
+            return Some(v);
+        }
+    }
+    let is_ident = |s: &str| {
+        s.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+            && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    };
+    if is_ident(t) {
+        return Some(serde_json::Value::String(t.to_string()));
+    }
+    let (name, rest) = t.split_once('(')?;
+    let inner = rest.strip_suffix(')')?;
+    let num: serde_json::Value = serde_json::from_str(inner.trim()).ok()?;
+    if is_ident(name.trim()) && num.is_number() {
+        let mut m = serde_json::Map::new();
+        m.insert(name.trim().to_string(), num);
+        return Some(serde_json::Value::Object(m));
+    }
+    None
+}
+
+pub(super) fn set_field(scene: &mut Scene, path: &str, value: &str, file: &str) -> Result<(), SceneError> {
+    let invalid = |reason: String| SceneError::Invalid { file: file.to_string(), path: path.to_string(), reason };
+    let mut tree = serde_json::to_value(&*scene).map_err(|e| invalid(e.to_string()))?;
+    let mut node = &mut tree;
+    for part in path.split('.') {
+        node = node
+            .as_object_mut()
+            .and_then(|m| m.get_mut(part))
+            .ok_or_else(|| invalid("unknown field".into()))?;
+    }
+    if node.is_object() && !node.as_object().is_some_and(|m| m.len() == 1 && m.keys().all(|k| k.chars().next().is_some_and(|c| c.is_ascii_uppercase()))) {
+        return Err(invalid("is a section, not a value: name one of its fields".into()));
+    }
+    let v = parse_value(value).ok_or_else(|| invalid(format!("cannot read `{value}` as a value")))?;
+    // Integers given as floats (`rack.pipes=10.0`) are accepted when whole.
+    *node = match (&*node, &v) {
+        (serde_json::Value::Number(old), serde_json::Value::Number(new)) if old.is_u64() => match new.as_f64() {
+            Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 1e15 => serde_json::Value::from(f as u64),
+            _ => return Err(invalid(format!("must be a whole number, got {value}"))),
+        },
+        _ => v,
+    };
+    let updated: Scene = serde_path_to_error::deserialize(tree).map_err(|e| invalid(e.into_inner().to_string()))?;
+    updated.validate(file)?;
+    *scene = updated;
+    Ok(())
+}

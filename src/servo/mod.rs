@@ -1,0 +1,397 @@
+//! A model of the Dynamixel XH430-W350R servo, in its own units at its interface.
+//!
+//! The sim, the virtual servo chain and the tests use it; the real robot has the real one.
+//! It takes what the control table takes (operating mode, torque enable, goal position in
+//! pulses, goal current in 2.69 mA units) and reports what it reports (present position,
+//! velocity, current, hardware error status). Inside it is SI:
+//!
+//! * position control mode (3): τ = kp·(θ_goal − θ) − kd·ω, limited only by τ_max;
+//! * current-based position control mode (5): the same PD law, limited by |goal current|
+//!   (the real firmware uses the goal current's magnitude as the limit);
+//! * overload: a torque of at least `overload_fraction`·τ_max held for longer than
+//!   `overload_time_s` switches the output off, sets bit 0x20 of Hardware Error Status and
+//!   the Alert bit, and stays so until [`Xh430::reboot`] — the paper's "motor reset".
+
+pub mod units;
+
+use crate::scene::Scene;
+
+/// Hardware Error Status bit for an overload.
+pub const HW_ERROR_OVERLOAD: u8 = 0x20;
+
+/// Operating Mode register (11) values the controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatingMode {
+    /// Position control mode (3).
+    Position,
+    /// Current-based position control mode (5).
+    CurrentBasedPosition,
+}
+
+impl OperatingMode {
+    /// The register value.
+    pub fn register(self) -> u8 {
+        match self {
+            OperatingMode::Position => 3,
+            OperatingMode::CurrentBasedPosition => 5,
+        }
+    }
+}
+
+/// What a servo reports, in its units (the registers 126, 128, 132, 70).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Present {
+    /// Present Position, pulses (2048 = 0 rad).
+    pub position: i32,
+    /// Present Velocity, 0.229 rev/min units.
+    pub velocity: i32,
+    /// Present Current, 2.69 mA units (signed).
+    pub current: i32,
+    /// Hardware Error Status bits.
+    pub hardware_error: u8,
+}
+
+/// What a servo accepts each control cycle, in its units (registers 116 and 102).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Goal {
+    /// Goal Position, pulses.
+    pub position: i32,
+    /// Goal Current, 2.69 mA units (its magnitude limits the torque in mode 5).
+    pub current: i32,
+}
+
+/// Physical parameters of one servo (SI), from a scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Xh430Params {
+    /// PD gains in current-based position mode, N·m/rad and N·m·s/rad.
+    pub kp: f64,
+    pub kd: f64,
+    /// PD gains in position mode.
+    pub kp_position_mode: f64,
+    pub kd_position_mode: f64,
+    /// Maximum torque, N·m.
+    pub tau_max: f64,
+    /// Torque constant, N·m/A.
+    pub kt: f64,
+    pub overload_fraction: f64,
+    pub overload_time_s: f64,
+}
+
+impl Xh430Params {
+    pub fn from_scene(scene: &Scene) -> Self {
+        let s = &scene.servo;
+        Self {
+            kp: s.kp_nm_per_rad,
+            kd: s.kd_nms_per_rad,
+            kp_position_mode: s.position_mode_kp_nm_per_rad,
+            kd_position_mode: s.position_mode_kd_nms_per_rad,
+            tau_max: scene.robot.tau_max_nm,
+            kt: s.torque_constant_nm_per_a,
+            overload_fraction: s.overload_fraction,
+            overload_time_s: s.overload_time_s,
+        }
+    }
+
+    /// The same servo with its gains and torque constant scaled (unit-to-unit spread).
+    pub fn spread(mut self, gain_factor: f64, kt_factor: f64) -> Self {
+        self.kp *= gain_factor;
+        self.kd *= gain_factor;
+        self.kp_position_mode *= gain_factor;
+        self.kd_position_mode *= gain_factor;
+        self.kt *= kt_factor;
+        self
+    }
+}
+
+/// The PD law a servo applies this instant: τ = clamp(kp·(target − θ) − kd·ω, ±max_torque).
+/// The sim may hand it to an implicit joint motor; [`ServoLaw::torque`] evaluates it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoLaw {
+    pub target_rad: f64,
+    pub kp: f64,
+    pub kd: f64,
+    pub max_torque_nm: f64,
+}
+
+impl ServoLaw {
+    /// The unsaturated PD demand, N·m.
+    pub fn demand(&self, theta: f64, omega: f64) -> f64 {
+        self.kp * (self.target_rad - theta) - self.kd * omega
+    }
+    /// The torque the servo applies, N·m.
+    pub fn torque(&self, theta: f64, omega: f64) -> f64 {
+        self.demand(theta, omega).clamp(-self.max_torque_nm, self.max_torque_nm)
+    }
+}
+
+/// One XH430-W350R.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Xh430 {
+    pub params: Xh430Params,
+    mode: OperatingMode,
+    torque_enabled: bool,
+    goal: Goal,
+    hardware_error: u8,
+    overload_timer_s: f64,
+    torque_nm: f64,
+}
+
+impl Xh430 {
+    /// A servo as powered on: torque off, position mode, no error.
+    pub fn new(params: Xh430Params) -> Self {
+        Self {
+            params,
+            mode: OperatingMode::Position,
+            torque_enabled: false,
+            goal: Goal { position: units::CENTER_PULSES, current: 0 },
+            hardware_error: 0,
+            overload_timer_s: 0.0,
+            torque_nm: 0.0,
+        }
+    }
+
+    pub fn mode(&self) -> OperatingMode {
+        self.mode
+    }
+
+    /// Changing the operating mode (torque must be off, as on the real servo) resets Goal
+    /// Current to the Current Limit.
+    pub fn set_mode(&mut self, mode: OperatingMode) -> Result<(), &'static str> {
+        if self.torque_enabled {
+            return Err("operating mode can be changed only with torque off");
+        }
+        self.mode = mode;
+        self.goal.current = self.current_limit_units();
+        Ok(())
+    }
+
+    /// Torque Enable (64). Refused (stays off) while a hardware error is latched.
+    pub fn set_torque_enabled(&mut self, on: bool) {
+        self.torque_enabled = on && self.hardware_error == 0;
+        if !self.torque_enabled {
+            self.overload_timer_s = 0.0;
+        }
+    }
+
+    pub fn torque_enabled(&self) -> bool {
+        self.torque_enabled
+    }
+
+    /// Writes Goal Position and Goal Current; the current is clamped to ±Current Limit.
+    pub fn set_goal(&mut self, goal: Goal) {
+        let lim = self.current_limit_units();
+        self.goal = Goal { position: goal.position, current: goal.current.clamp(-lim, lim) };
+    }
+
+    pub fn goal(&self) -> Goal {
+        self.goal
+    }
+
+    /// The Current Limit register that corresponds to τ_max.
+    pub fn current_limit_units(&self) -> i32 {
+        units::torque_to_current_units(self.params.tau_max, self.params.kt)
+    }
+
+    /// Hardware Error Status (70).
+    pub fn hardware_error(&self) -> u8 {
+        self.hardware_error
+    }
+
+    /// The Alert bit of every status packet: set while a hardware error is latched.
+    pub fn alert(&self) -> bool {
+        self.hardware_error != 0
+    }
+
+    /// REBOOT: clears the error; torque comes back off, as after a power cycle.
+    pub fn reboot(&mut self) {
+        let params = self.params;
+        let mode = self.mode;
+        *self = Self::new(params);
+        self.mode = mode;
+        self.goal.current = self.current_limit_units();
+    }
+
+    /// The law in force, or `None` when the output is off (torque disabled or error).
+    pub fn law(&self) -> Option<ServoLaw> {
+        if !self.torque_enabled || self.hardware_error != 0 {
+            return None;
+        }
+        let target_rad = units::pulses_to_rad(self.goal.position);
+        let p = &self.params;
+        Some(match self.mode {
+            OperatingMode::Position => ServoLaw {
+                target_rad,
+                kp: p.kp_position_mode,
+                kd: p.kd_position_mode,
+                max_torque_nm: p.tau_max,
+            },
+            OperatingMode::CurrentBasedPosition => ServoLaw {
+                target_rad,
+                kp: p.kp,
+                kd: p.kd,
+                max_torque_nm: units::current_units_to_torque(self.goal.current.abs(), p.kt).min(p.tau_max),
+            },
+        })
+    }
+
+    /// Advances the servo by `dt` seconds at joint state (θ, ω): computes the torque it
+    /// applies and runs the overload detector. Returns the torque, N·m.
+    pub fn update(&mut self, theta: f64, omega: f64, dt: f64) -> f64 {
+        let torque = self.law().map_or(0.0, |law| law.torque(theta, omega));
+        if self.law().is_some() && torque.abs() >= self.params.overload_fraction * self.params.tau_max {
+            self.overload_timer_s += dt;
+            if self.overload_timer_s > self.params.overload_time_s {
+                self.hardware_error |= HW_ERROR_OVERLOAD;
+                self.torque_enabled = false;
+                self.overload_timer_s = 0.0;
+                self.torque_nm = 0.0;
+                return 0.0;
+            }
+        } else {
+            self.overload_timer_s = 0.0;
+        }
+        self.torque_nm = torque;
+        torque
+    }
+
+    /// The torque computed by the last [`Xh430::update`], N·m.
+    pub fn torque_nm(&self) -> f64 {
+        self.torque_nm
+    }
+
+    /// What the servo reports for joint state (θ, ω), quantized to its units. The sensor
+    /// noise (rad, N·m) is added before quantization.
+    pub fn present(&self, theta: f64, omega: f64, position_noise_rad: f64, torque_noise_nm: f64) -> Present {
+        Present {
+            position: units::rad_to_pulses(theta + position_noise_rad),
+            velocity: units::radps_to_units(omega),
+            current: units::torque_to_current_units(self.torque_nm + torque_noise_nm, self.params.kt),
+            hardware_error: self.hardware_error,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> Xh430Params {
+        Xh430Params {
+            kp: 1.8,
+            kd: 0.3,
+            kp_position_mode: 25.0,
+            kd_position_mode: 0.3,
+            tau_max: 4.8,
+            kt: 4.8 / (648.0 * 0.00269),
+            overload_fraction: 0.95,
+            overload_time_s: 1.0,
+        }
+    }
+
+    fn enabled(mode: OperatingMode) -> Xh430 {
+        let mut s = Xh430::new(params());
+        s.set_mode(mode).unwrap();
+        s.set_torque_enabled(true);
+        s
+    }
+
+    #[test]
+    fn torque_off_applies_nothing() {
+        let mut s = Xh430::new(params());
+        s.set_goal(Goal { position: 3000, current: 648 });
+        assert_eq!(s.update(0.0, 0.0, 0.001), 0.0);
+        assert!(s.law().is_none());
+    }
+
+    #[test]
+    fn position_mode_pd_limited_by_tau_max() {
+        let mut s = enabled(OperatingMode::Position);
+        // 0.1 rad error: 25 × 0.1 = 2.5 N·m; minus kd·ω = 0.3 × 1 = 0.3 → 2.2 N·m.
+        s.set_goal(Goal { position: units::rad_to_pulses(0.1), current: 0 });
+        let target = units::pulses_to_rad(s.goal().position);
+        let t = s.update(0.0, 1.0, 0.001);
+        assert!((t - (25.0 * target - 0.3)).abs() < 1e-9);
+        // The goal current does not limit position mode: a 1 rad error saturates at 4.8.
+        s.set_goal(Goal { position: units::rad_to_pulses(1.0), current: 10 });
+        assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
+    }
+
+    #[test]
+    fn current_based_mode_limited_by_goal_current_magnitude() {
+        let mut s = enabled(OperatingMode::CurrentBasedPosition);
+        // Goal current −100 units = 100 × 2.69 mA × kt = 0.7407 N·m limit, either sign.
+        s.set_goal(Goal { position: units::rad_to_pulses(1.0), current: -100 });
+        let limit = 100.0 * 0.00269 * (4.8 / (648.0 * 0.00269));
+        assert!((s.update(0.0, 0.0, 0.001) - limit).abs() < 1e-9);
+        assert!((s.update(2.0, 0.0, 0.001) + limit).abs() < 1e-9);
+        // Below the limit: plain PD with the mode-5 gains, 1.8 × 0.1 = 0.18 N·m.
+        s.set_goal(Goal { position: units::rad_to_pulses(0.1), current: 648 });
+        let target = units::pulses_to_rad(s.goal().position);
+        assert!((s.update(0.0, 0.0, 0.001) - 1.8 * target).abs() < 1e-9);
+        // Goal current beyond the Current Limit is clamped to it.
+        s.set_goal(Goal { position: 0, current: 5000 });
+        assert_eq!(s.goal().current, 648);
+    }
+
+    #[test]
+    fn overload_latches_until_reboot() {
+        let mut s = enabled(OperatingMode::Position);
+        s.set_goal(Goal { position: units::rad_to_pulses(1.5), current: 0 });
+        // Saturated at 4.8 N·m for 1.0 s: still on (the limit is "longer than").
+        for _ in 0..999 {
+            assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
+        }
+        assert_eq!(s.hardware_error(), 0);
+        // Just past it: off, bit 0x20, Alert.
+        let mut t = 4.8;
+        for _ in 0..3 {
+            t = s.update(0.0, 0.0, 0.001);
+        }
+        assert_eq!(t, 0.0);
+        assert_eq!(s.hardware_error(), HW_ERROR_OVERLOAD);
+        assert!(s.alert());
+        assert!(!s.torque_enabled());
+        // Torque enable is refused while the error is latched.
+        s.set_torque_enabled(true);
+        assert!(!s.torque_enabled());
+        assert_eq!(s.update(0.0, 0.0, 0.001), 0.0);
+        // Reboot clears it; torque comes back off.
+        s.reboot();
+        assert_eq!(s.hardware_error(), 0);
+        assert!(!s.torque_enabled());
+        assert_eq!(s.mode(), OperatingMode::Position);
+    }
+
+    #[test]
+    fn a_brief_peak_is_not_an_overload() {
+        let mut s = enabled(OperatingMode::Position);
+        for i in 0..5000 {
+            // Saturated for 0.9 s, then relieved for 0.1 s, repeatedly.
+            let target = if i % 1000 < 900 { 1.5 } else { 0.0 };
+            s.set_goal(Goal { position: units::rad_to_pulses(target), current: 0 });
+            s.update(0.0, 0.0, 0.001);
+        }
+        assert_eq!(s.hardware_error(), 0);
+    }
+
+    #[test]
+    fn present_is_quantized_in_servo_units() {
+        let mut s = enabled(OperatingMode::Position);
+        s.set_goal(Goal { position: units::rad_to_pulses(0.2), current: 0 });
+        s.update(0.1, 0.0, 0.001);
+        let p = s.present(0.1, 1.0, 0.0, 0.0);
+        assert_eq!(p.position, 2048 + 65); // 0.1 rad = 65.19 pulses
+        assert_eq!(p.velocity, 42); // 1 rad/s = 9.549 rpm = 41.7 units
+        assert_eq!(p.current, units::torque_to_current_units(s.torque_nm(), s.params.kt));
+    }
+
+    #[test]
+    fn mode_change_needs_torque_off_and_resets_goal_current() {
+        let mut s = enabled(OperatingMode::Position);
+        assert!(s.set_mode(OperatingMode::CurrentBasedPosition).is_err());
+        s.set_torque_enabled(false);
+        s.set_goal(Goal { position: 2048, current: 5 });
+        s.set_mode(OperatingMode::CurrentBasedPosition).unwrap();
+        assert_eq!(s.goal().current, 648);
+    }
+}
