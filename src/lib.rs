@@ -5,7 +5,9 @@
 //! rapier. The controller sees only what a real servo reports, so the same code runs in
 //! the simulator ([`sim`]), on the robot and against a virtual servo chain.
 
+pub mod cli;
 pub mod control;
 pub mod gait;
 pub mod scene;
 pub mod servo;
+pub mod sim;

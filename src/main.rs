@@ -1,1 +1,15 @@
-fn main(){}
+//! `pipesnake`: parses the command line and dispatches (see `pipesnake --help`).
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = pipesnake::cli::Cli::parse();
+    match pipesnake::cli::run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

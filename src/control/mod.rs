@@ -207,6 +207,11 @@ impl HybridController {
         }
     }
 
+    /// The torque constant used to read and write currents, N·m/A.
+    pub fn torque_constant(&self) -> f64 {
+        self.kt
+    }
+
     /// The control period, s.
     pub fn dt(&self) -> f64 {
         self.dt

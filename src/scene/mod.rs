@@ -305,9 +305,15 @@ impl Default for Controller {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Servo {
-    /// K_p^m: position P gain in current-based position mode (5), N·m/rad. Table 3: 1.8.
+    /// Position P gain in current-based position mode (5), N·m/rad.
+    ///
+    /// Paper inconsistency (4): Table 3 gives K_p^m = 1.8 "N/m" and K_d^m = 0.3 "Ns/m".
+    /// Read as SI joint gains, 1.8 N·m/rad cannot hold the 3 kg body (measured: the joints
+    /// lag by up to 1 rad and the robot falls out of the rack, `scenes/table3-gains.ron`).
+    /// The default is the XH430's factory Position P Gain (register 900 ≈ 24.86 N·m/rad),
+    /// as in position mode; K_d^m = 0.3 is kept, read as N·m·s/rad.
     pub kp_nm_per_rad: f64,
-    /// K_d^m: position D gain in current-based position mode (5), N·m·s/rad. Table 3: 0.3.
+    /// Position D gain in current-based position mode (5), N·m·s/rad (Table 3's K_d^m).
     pub kd_nms_per_rad: f64,
     /// Position P gain in position mode (3), N·m/rad: the stiff factory setting
     /// (register 84 = 900, see `servo::units`).
@@ -325,7 +331,7 @@ pub struct Servo {
 impl Default for Servo {
     fn default() -> Self {
         Self {
-            kp_nm_per_rad: 1.8,
+            kp_nm_per_rad: 24.8605,
             kd_nms_per_rad: 0.3,
             position_mode_kp_nm_per_rad: 24.8605,
             position_mode_kd_nms_per_rad: 0.3,

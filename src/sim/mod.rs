@@ -1,0 +1,289 @@
+//! The simulator as a bevy plugin: the rapier world, the servo chain and the controller as
+//! resources, stepped by ECS systems on `FixedUpdate` in the order of a real control loop:
+//!
+//! 1. [`sense`]: physics state → what each servo reports (present position, velocity,
+//!    current in servo units, with the scene's noise and quantization);
+//! 2. [`control`]: at the control rate, the gait and the hybrid controller (core code that
+//!    sees only the servo reports) → goal position and goal current;
+//! 3. [`servo`]: the XH430 model turns goals into torque, including overload → torque off,
+//!    and hands its PD law to the joint motors;
+//! 4. [`physics`]: one rapier step;
+//! 5. [`monitor`]: trial bookkeeping (travel, load, end conditions, validity, recording).
+//!
+//! No ground truth reaches the controller. The same plugin runs headless (no window, no
+//! GPU: [`trial::run`]) and under the viewer.
+//!
+//! The rapier world is stepped directly from the `physics` system through bevy_rapier3d's
+//! re-export of rapier, rather than through `RapierPhysicsPlugin`: the plugin's per-step
+//! ECS synchronisation costs more than the whole physics budget of a 25× real-time trial
+//! (README, "Physics choices").
+
+pub mod trial;
+pub mod world;
+
+use crate::control::{HybridController, JointTrace};
+use crate::gait::{Clock, Drive, Gait, Nominal};
+use crate::servo::{Present, Xh430};
+use bevy::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+pub use trial::{EndReason, TrialResult, TrialSpec};
+pub use world::SimWorld;
+
+/// The rapier world.
+#[derive(Resource)]
+pub struct Physics(pub SimWorld);
+
+/// The servo chain and what it last reported.
+#[derive(Resource)]
+pub struct Servos {
+    pub units: Vec<Xh430>,
+    pub present: Vec<Present>,
+    /// The joint states sensed this step (the servo's own encoder, before quantization).
+    pub state: Vec<(f64, f64)>,
+}
+
+/// The core controller with its gait, as it would run on the robot's computer.
+#[derive(Resource)]
+pub struct Brain {
+    pub controller: HybridController,
+    pub gait: Gait,
+    pub clock: Clock,
+    pub drive: Drive,
+    pub nominal: Nominal,
+    /// Physics steps per control cycle.
+    pub steps_per_control: u32,
+    counter: u32,
+    /// True on the physics step that ran a control cycle.
+    pub cycled: bool,
+}
+
+/// Sensor noise.
+#[derive(Resource)]
+pub struct SensorNoise {
+    rng: ChaCha8Rng,
+    position: Option<Normal<f64>>,
+    torque: Option<Normal<f64>>,
+}
+
+impl SensorNoise {
+    pub fn new(seed: u64, position_sd: f64, torque_sd: f64) -> Self {
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            position: (position_sd > 0.0).then(|| Normal::new(0.0, position_sd).ok()).flatten(),
+            torque: (torque_sd > 0.0).then(|| Normal::new(0.0, torque_sd).ok()).flatten(),
+        }
+    }
+    fn draw(&mut self) -> (f64, f64) {
+        let p = self.position.map_or(0.0, |d| d.sample(&mut self.rng));
+        let t = self.torque.map_or(0.0, |d| d.sample(&mut self.rng));
+        (p, t)
+    }
+}
+
+/// One row of the time series, at the control rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub head: [f64; 3],
+    pub joints: Vec<JointTrace>,
+}
+
+/// Where a trial stands.
+#[derive(Resource)]
+pub struct TrialState {
+    pub spec: TrialSpec,
+    pub sim_time: f64,
+    pub head_start_z: f64,
+    pub travel_m: f64,
+    pub course_travel_m: f64,
+    pub end: Option<EndReason>,
+    pub paused: bool,
+    load_sum: f64,
+    load_sq_sum: f64,
+    load_n: u64,
+    /// Sums over control cycles of the motors' mean |τ| by the servo law and as rapier's
+    /// motor impulses report it (a fidelity diagnostic, `pipesnake bench`).
+    pub law_torque_sum: f64,
+    pub impulse_torque_sum: f64,
+    pub max_penetration_m: f64,
+    pub max_joint_gap_m: f64,
+    pub overloads: u32,
+    pub record: bool,
+    pub samples: Vec<Sample>,
+    time_limit_s: f64,
+    /// Below this the centre of mass has left the rack, m.
+    floor_z: f64,
+    pipe_half_length: f64,
+    max_penetration_allowed: f64,
+    max_gap_allowed: f64,
+}
+
+impl TrialState {
+    /// Mean over time of the motors' mean |torque| (from present current), and its std.
+    pub fn load_stats(&self) -> (f64, f64) {
+        if self.load_n == 0 {
+            return (0.0, 0.0);
+        }
+        let n = self.load_n as f64;
+        let mean = self.load_sum / n;
+        (mean, (self.load_sq_sum / n - mean * mean).max(0.0).sqrt())
+    }
+
+    /// Mean |τ| by the servo law and by rapier's motor impulses, N·m.
+    pub fn torque_fidelity(&self) -> (f64, f64) {
+        let n = self.load_n.max(1) as f64;
+        (self.law_torque_sum / n, self.impulse_torque_sum / n)
+    }
+
+    /// Time since the wave started, s.
+    pub fn wave_time(&self, settle_s: f64) -> f64 {
+        (self.sim_time - settle_s).max(0.0)
+    }
+}
+
+/// The order of the fixed-step systems.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum SimSet {
+    Sense,
+    Control,
+    Servo,
+    Physics,
+    Monitor,
+}
+
+/// Builds a trial's world into the app and steps it on `FixedUpdate` at the scene's rate.
+pub struct SimPlugin {
+    pub spec: TrialSpec,
+}
+
+impl Plugin for SimPlugin {
+    fn build(&self, app: &mut App) {
+        let parts = trial::build(&self.spec);
+        let hz = self.spec.scene.sim.physics_hz;
+        app.insert_resource(Time::<Fixed>::from_hz(hz))
+            .insert_resource(parts.physics)
+            .insert_resource(parts.servos)
+            .insert_resource(parts.brain)
+            .insert_resource(parts.noise)
+            .insert_resource(parts.state)
+            .configure_sets(
+                FixedUpdate,
+                (SimSet::Sense, SimSet::Control, SimSet::Servo, SimSet::Physics, SimSet::Monitor).chain(),
+            )
+            .add_systems(FixedUpdate, sense.in_set(SimSet::Sense).run_if(running))
+            .add_systems(FixedUpdate, control.in_set(SimSet::Control).run_if(running))
+            .add_systems(FixedUpdate, servo.in_set(SimSet::Servo).run_if(running))
+            .add_systems(FixedUpdate, physics.in_set(SimSet::Physics).run_if(running))
+            .add_systems(FixedUpdate, monitor.in_set(SimSet::Monitor).run_if(running));
+    }
+}
+
+/// Steps run while the trial has not ended and is not paused.
+pub fn running(state: Res<TrialState>) -> bool {
+    state.end.is_none() && !state.paused
+}
+
+/// 1. Physics state → servo reports.
+pub fn sense(physics: Res<Physics>, mut servos: ResMut<Servos>, mut noise: ResMut<SensorNoise>) {
+    let servos = &mut *servos;
+    for j in 0..servos.units.len() {
+        let (theta, omega) = physics.0.joint_state(j);
+        servos.state[j] = (theta, omega);
+        let (pn, tn) = noise.draw();
+        servos.present[j] = servos.units[j].present(theta, omega, pn, tn);
+    }
+}
+
+/// 2. The controller, at the control rate.
+pub fn control(mut brain: ResMut<Brain>, mut servos: ResMut<Servos>) {
+    let brain = &mut *brain;
+    brain.cycled = false;
+    if brain.counter > 0 {
+        brain.counter -= 1;
+        return;
+    }
+    brain.counter = brain.steps_per_control - 1;
+    brain.cycled = true;
+    let dt = brain.controller.dt();
+    brain.gait.advance(&mut brain.clock, &brain.drive, dt);
+    brain.nominal = brain.gait.nominal(&brain.clock);
+    let goals = brain.controller.step(&servos.present, &brain.nominal.angle, &brain.nominal.torque);
+    for (unit, goal) in servos.units.iter_mut().zip(goals) {
+        unit.set_goal(goal);
+    }
+}
+
+/// 3. The servo models: torque and overload, and their laws to the joint motors.
+pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
+    let dt = physics.0.dt();
+    let servos = &mut *servos;
+    for (unit, &(theta, omega)) in servos.units.iter_mut().zip(&servos.state) {
+        unit.update(theta, omega, dt);
+    }
+    let laws: Vec<_> = servos.units.iter().map(|u| u.law()).collect();
+    physics.0.set_laws(&laws);
+}
+
+/// 4. One physics step.
+pub fn physics(mut physics: ResMut<Physics>) {
+    physics.0.step();
+}
+
+/// 5. Trial bookkeeping and end conditions.
+pub fn monitor(physics: Res<Physics>, servos: Res<Servos>, brain: Res<Brain>, mut state: ResMut<TrialState>) {
+    let w = &physics.0;
+    let state = &mut *state;
+    state.sim_time = w.steps() as f64 * w.dt();
+    let head = w.head();
+    state.travel_m = (head[2] - state.head_start_z) * state.spec.direction.sign();
+    let settle = brain.gait.settle_s();
+
+    if brain.cycled {
+        if state.sim_time > settle {
+            let kt = brain.controller.torque_constant();
+            let mean = servos
+                .present
+                .iter()
+                .map(|p| crate::servo::units::current_units_to_torque(p.current, kt).abs())
+                .sum::<f64>()
+                / servos.present.len() as f64;
+            let n = servos.units.len() as f64;
+            state.law_torque_sum += servos.units.iter().map(|u| u.torque_nm().abs()).sum::<f64>() / n;
+            state.impulse_torque_sum +=
+                (0..servos.units.len()).map(|j| w.motor_torque_from_impulse(j).abs()).sum::<f64>() / n;
+            state.load_sum += mean;
+            state.load_sq_sum += mean * mean;
+            state.load_n += 1;
+        }
+        if state.record {
+            state.samples.push(Sample { t: state.sim_time, head, joints: brain.controller.trace().to_vec() });
+        }
+    }
+
+    let overloaded: Vec<usize> = servos.units.iter().enumerate().filter(|(_, u)| u.alert()).map(|(j, _)| j).collect();
+    if !overloaded.is_empty() {
+        state.overloads = overloaded.len() as u32;
+        state.end = Some(EndReason::Overload { joint: overloaded[0] });
+        return;
+    }
+    // Validity: every 10 steps (and always on the last).
+    if w.steps() % 10 == 0 {
+        let (_, _, depth) = w.deepest_penetration();
+        state.max_penetration_m = state.max_penetration_m.max(depth);
+        let (_, gap) = w.largest_joint_gap();
+        state.max_joint_gap_m = state.max_joint_gap_m.max(gap);
+        if let Err(bad) = w.check(state.max_penetration_allowed, state.max_gap_allowed) {
+            state.end = Some(EndReason::Invalid(bad));
+            return;
+        }
+    }
+    if w.com_z() < state.floor_z || head[0].abs() > state.pipe_half_length {
+        state.end = Some(EndReason::FellOut);
+    } else if state.travel_m >= state.course_travel_m {
+        state.end = Some(EndReason::ReachedEnd);
+    } else if state.sim_time - settle >= state.time_limit_s {
+        state.end = Some(EndReason::TimeLimit);
+    }
+}

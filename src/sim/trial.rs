@@ -1,0 +1,272 @@
+//! One trial: its specification, the seeded randomization, the headless runner and its
+//! result.
+
+use super::world::{Invalid, SimWorld, WorldVariation};
+use super::{Brain, Physics, Sample, SensorNoise, Servos, SimPlugin, TrialState};
+use crate::control::{HybridController, Mode};
+use crate::gait::{Clock, Direction, Drive, Gait};
+use crate::scene::Scene;
+use crate::servo::{units, Goal, Present, Xh430, Xh430Params};
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::{Duration, Instant};
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialSpec {
+    pub scene: Scene,
+    pub mode: Mode,
+    /// Overrides the hybrid r (only the hybrid mode has a free r).
+    pub r: Option<f64>,
+    pub direction: Direction,
+    pub seed: u64,
+    /// Overrides the scene's time limit (after settling), s.
+    pub seconds: Option<f64>,
+    /// Keep a time series at the control rate.
+    pub record: bool,
+}
+
+impl TrialSpec {
+    pub fn new(scene: Scene, mode: Mode, direction: Direction, seed: u64) -> Self {
+        Self { scene, mode, r: None, direction, seed, seconds: None, record: false }
+    }
+}
+
+/// Why a trial ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EndReason {
+    /// The head travelled the rack's whole travel distance.
+    ReachedEnd,
+    /// A servo entered overload (Hardware Error Status 0x20) and switched its torque off.
+    Overload { joint: usize },
+    /// The physics became invalid.
+    Invalid(Invalid),
+    /// The body left the rack: it fell below the lowest pipe or slid off the pipes' ends.
+    FellOut,
+    /// The time limit passed.
+    TimeLimit,
+}
+
+impl EndReason {
+    /// A short machine-readable name.
+    pub fn name(&self) -> String {
+        match self {
+            EndReason::ReachedEnd => "reached_end".into(),
+            EndReason::Overload { .. } => "overload".into(),
+            EndReason::Invalid(Invalid::NotFinite) => "physics_nan".into(),
+            EndReason::Invalid(Invalid::Penetration { .. }) => "link_in_pipe".into(),
+            EndReason::Invalid(Invalid::JointGap { .. }) => "joint_torn".into(),
+            EndReason::FellOut => "fell_out".into(),
+            EndReason::TimeLimit => "time_limit".into(),
+        }
+    }
+}
+
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EndReason::Overload { joint } => write!(f, "overload (joint {joint})"),
+            EndReason::Invalid(i) => write!(f, "{i}"),
+            other => f.write_str(&other.name()),
+        }
+    }
+}
+
+/// The outcome of one trial (`pipesnake run --json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TrialResult {
+    pub controller: String,
+    pub direction: String,
+    pub seed: u64,
+    pub r: f64,
+    pub shape: String,
+    pub reached_end: bool,
+    pub end_reason: String,
+    pub end_detail: String,
+    /// Vertical head travel in the trial's direction, m.
+    pub travel_m: f64,
+    /// The travel distance of the rack (the end condition), m.
+    pub course_travel_m: f64,
+    /// Travel over the time since the wave started, m/s.
+    pub mean_velocity_mps: f64,
+    /// The speed the head would have if the body slid along its own shape, m/s.
+    pub noslip_velocity_mps: f64,
+    /// Mean over time of the motors' mean |torque| (from present current), N·m.
+    pub mean_load_nm: f64,
+    /// Standard deviation over time of the motors' mean |torque|, N·m.
+    pub load_std_nm: f64,
+    /// Servos in overload at the end.
+    pub overloads: u32,
+    /// Deepest link-in-pipe penetration seen, m (negative: never touched that deep).
+    pub max_penetration_m: f64,
+    /// Largest joint anchor gap seen, m.
+    pub max_joint_gap_m: f64,
+    pub sim_seconds: f64,
+    pub wall_seconds: f64,
+    pub physics_steps: u64,
+}
+
+/// The resources of a trial, built from its spec.
+pub(super) struct Parts {
+    pub physics: Physics,
+    pub servos: Servos,
+    pub brain: Brain,
+    pub noise: SensorNoise,
+    pub state: TrialState,
+}
+
+fn symmetric(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
+    if half_width > 0.0 { rng.random_range(-half_width..=half_width) } else { 0.0 }
+}
+
+/// Draws the trial's randomization and builds world, servos and controller.
+pub(super) fn build(spec: &TrialSpec) -> Parts {
+    let scene = &spec.scene;
+    let rz = &scene.randomize;
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let placement = symmetric(&mut rng, rz.placement_m);
+    let phase = symmetric(&mut rng, rz.phase_rad);
+    let variation = WorldVariation {
+        friction_delta: symmetric(&mut rng, rz.friction),
+        pipe_offsets: (0..scene.rack.pipes)
+            .map(|_| [symmetric(&mut rng, rz.pipe_position_m), symmetric(&mut rng, rz.pipe_position_m)])
+            .collect(),
+    };
+    let base = Xh430Params::from_scene(scene);
+    let joints = scene.robot.joints();
+    let spreads: Vec<(f64, f64)> = (0..joints)
+        .map(|_| (1.0 + symmetric(&mut rng, rz.servo_spread), 1.0 + symmetric(&mut rng, rz.servo_spread)))
+        .collect();
+
+    let gait = Gait::new(scene, spec.direction, placement, phase);
+    let world = SimWorld::new(scene, &gait.start_polyline(), &variation);
+
+    // Set-up as on the robot: operating mode with torque off, then the start pose as goal
+    // and torque on.
+    let mut controller = HybridController::new(scene, spec.mode);
+    if let Some(r) = spec.r {
+        controller.set_r(r);
+    }
+    let start = gait.start_angles().clone();
+    let units_: Vec<Xh430> = spreads
+        .iter()
+        .enumerate()
+        .map(|(j, &(g, k))| {
+            let mut s = Xh430::new(base.spread(g, k));
+            // A fresh servo has torque off, so the mode change cannot fail.
+            let _ = s.set_mode(spec.mode.operating_mode());
+            s.set_goal(Goal { position: units::rad_to_pulses(start[j]), current: s.current_limit_units() });
+            s.set_torque_enabled(true);
+            s
+        })
+        .collect();
+    let state: Vec<(f64, f64)> = (0..joints).map(|j| world.joint_state(j)).collect();
+    let nominal = gait.nominal(&Clock::default());
+    let steps_per_control = (scene.sim.physics_hz / scene.controller.rate_hz).round().max(1.0) as u32;
+    let head_start_z = world.head()[2];
+    let course_travel_m = gait.course.travel_m;
+
+    Parts {
+        physics: Physics(world),
+        servos: Servos { units: units_, present: vec![Present::default(); joints], state },
+        brain: Brain {
+            controller,
+            gait,
+            clock: Clock::default(),
+            drive: Drive::new(spec.direction),
+            nominal,
+            steps_per_control,
+            counter: 0,
+            cycled: false,
+        },
+        noise: SensorNoise::new(spec.seed ^ 0x5EED_0F_5E75, rz.position_noise_rad, rz.torque_noise_nm),
+        state: TrialState {
+            spec: spec.clone(),
+            sim_time: 0.0,
+            head_start_z,
+            travel_m: 0.0,
+            course_travel_m,
+            end: None,
+            paused: false,
+            load_sum: 0.0,
+            load_sq_sum: 0.0,
+            load_n: 0,
+            law_torque_sum: 0.0,
+            impulse_torque_sum: 0.0,
+            max_penetration_m: f64::NEG_INFINITY,
+            max_joint_gap_m: 0.0,
+            overloads: 0,
+            record: spec.record,
+            samples: Vec::new(),
+            time_limit_s: spec.seconds.unwrap_or(scene.sim.time_limit_s),
+            floor_z: scene.rack.pipe_z_m(0) - scene.rack.pitch_m(),
+            pipe_half_length: scene.rack.pipe_length_m / 2.0,
+            max_penetration_allowed: scene.sim.max_penetration_m,
+            max_gap_allowed: scene.sim.max_joint_gap_m,
+        },
+    }
+}
+
+/// A headless app (no window, no renderer) running one trial; each `update` advances the
+/// fixed-step simulation by `steps_per_update` physics steps.
+pub fn headless_app(spec: &TrialSpec, steps_per_update: u32) -> App {
+    let mut app = App::new();
+    let dt = 1.0 / spec.scene.sim.physics_hz;
+    app.add_plugins((bevy::app::TaskPoolPlugin::default(), bevy::time::TimePlugin))
+        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(dt * steps_per_update as f64)))
+        .add_plugins(SimPlugin { spec: spec.clone() });
+    app
+}
+
+/// The result of a trial as it stands in `app`.
+pub fn result(app: &App, wall_seconds: f64) -> TrialResult {
+    let state = app.world().resource::<TrialState>();
+    let brain = app.world().resource::<Brain>();
+    let physics = app.world().resource::<Physics>();
+    let settle = brain.gait.settle_s();
+    let wave_t = state.wave_time(settle);
+    let (mean_load, load_std) = state.load_stats();
+    let end = state.end.clone().unwrap_or(EndReason::TimeLimit);
+    TrialResult {
+        controller: state.spec.mode.name().into(),
+        direction: state.spec.direction.name().into(),
+        seed: state.spec.seed,
+        r: brain.controller.r(),
+        shape: format!("{:?}", state.spec.scene.gait.shape).to_lowercase(),
+        reached_end: end == EndReason::ReachedEnd,
+        end_reason: end.name(),
+        end_detail: end.to_string(),
+        travel_m: state.travel_m,
+        course_travel_m: state.course_travel_m,
+        mean_velocity_mps: if wave_t > 0.0 { state.travel_m / wave_t } else { 0.0 },
+        noslip_velocity_mps: brain.gait.noslip_velocity_mps() * brain.drive.speed,
+        mean_load_nm: mean_load,
+        load_std_nm: load_std,
+        overloads: state.overloads,
+        max_penetration_m: state.max_penetration_m,
+        max_joint_gap_m: state.max_joint_gap_m,
+        sim_seconds: state.sim_time,
+        wall_seconds,
+        physics_steps: physics.0.steps(),
+    }
+}
+
+/// Runs a trial headless to its end and returns the app, for inspection.
+pub fn run_app(spec: &TrialSpec) -> App {
+    let mut app = headless_app(spec, 10);
+    while app.world().resource::<TrialState>().end.is_none() {
+        app.update();
+    }
+    app
+}
+
+/// Runs a trial headless to its end. Returns the result and, if recorded, the time series.
+pub fn run(spec: &TrialSpec) -> (TrialResult, Vec<Sample>) {
+    let started = Instant::now();
+    let mut app = run_app(spec);
+    let r = result(&app, started.elapsed().as_secs_f64());
+    let samples = std::mem::take(&mut app.world_mut().resource_mut::<TrialState>().samples);
+    (r, samples)
+}

@@ -1,0 +1,393 @@
+//! The rapier world of one trial: the pipe rack and the snake, built from a scene.
+//!
+//! World frame: x along the pipes, y across the rack, z up. The body lies in the y–z plane;
+//! each link's local Y axis runs along the body from head to tail, so a pitch joint turns
+//! about x and a yaw joint about the link's local z. Links are capsules of radius r_r that
+//! run joint to joint (adjacent capsules overlap at the joints, as the rings do); they
+//! collide with the pipes only.
+//!
+//! Joints are rapier impulse joints with the servo's PD law as an implicit joint motor
+//! (`MotorModel::ForceBased`, so kp and kd are N·m/rad and N·m·s/rad). That is the XH430
+//! law τ = clamp(kp(θ_goal − θ) − kd ω, ±limit), solved implicitly: an explicit torque with
+//! kd = 0.3 N·m·s/rad on a 0.12 kg link is unstable at 1 kHz. The servo model evaluates the
+//! same law on the sensed state to report its current and to detect overloads.
+//! Why impulse joints, not multibody: see the README (measured costs and stretch).
+
+use crate::gait::woven::P2;
+use crate::scene::Scene;
+use crate::servo::ServoLaw;
+use bevy_rapier3d::rapier::prelude::*;
+use bevy_rapier3d::rapier::math::{Rotation, Vector};
+
+const SNAKE_GROUP: Group = Group::GROUP_1;
+const PIPE_GROUP: Group = Group::GROUP_2;
+
+/// Per-trial physical variations (drawn by the trial from the scene's randomization).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct WorldVariation {
+    /// Friction coefficient added to the scene's.
+    pub friction_delta: f64,
+    /// Offset (dy, dz) of each pipe's axis, m.
+    pub pipe_offsets: Vec<[f64; 2]>,
+}
+
+/// Why the physics stopped being trustworthy.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Invalid {
+    NotFinite,
+    Penetration { link: usize, pipe: usize, depth_m: f64 },
+    JointGap { joint: usize, gap_m: f64 },
+}
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Invalid::NotFinite => write!(f, "physics_nan"),
+            Invalid::Penetration { link, pipe, depth_m } => {
+                write!(f, "link_in_pipe (link {link} {:.1} mm inside pipe {pipe})", depth_m * 1000.0)
+            }
+            Invalid::JointGap { joint, gap_m } => {
+                write!(f, "joint_torn (joint {joint} pulled apart by {:.1} mm)", gap_m * 1000.0)
+            }
+        }
+    }
+}
+
+struct Link {
+    body: RigidBodyHandle,
+    half_len: f64,
+}
+
+struct Joint {
+    handle: ImpulseJointHandle,
+    parent: usize,
+    child: usize,
+    /// Rotation axis in both links' local frames.
+    axis: Vector,
+    law: Option<ServoLaw>,
+}
+
+/// Where a pipe is (its axis in the y–z plane) and its radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pipe {
+    pub y: f64,
+    pub z: f64,
+    pub radius: f64,
+    pub length: f64,
+}
+
+/// The pose of one link for rendering and logs: centre, rotation (x, y, z, w), half length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkPose {
+    pub center: [f64; 3],
+    pub rotation: [f64; 4],
+    pub half_len: f64,
+}
+
+/// The physics of one trial.
+pub struct SimWorld {
+    world: PhysicsWorld,
+    links: Vec<Link>,
+    joints: Vec<Joint>,
+    pipes: Vec<Pipe>,
+    robot_radius: f64,
+    dt: f64,
+    steps: u64,
+}
+
+fn v(y: f64, z: f64) -> Vector {
+    Vector::new(0.0, y as f32, z as f32)
+}
+
+impl SimWorld {
+    /// Builds the rack and the snake lying on `polyline` (head end, pitch joints, tail end,
+    /// in the body plane; see `gait::Gait::start_polyline`).
+    pub fn new(scene: &Scene, polyline: &[P2], variation: &WorldVariation) -> Self {
+        let robot = &scene.robot;
+        let n = robot.n;
+        assert_eq!(polyline.len(), n + 2, "head, n pitch joints, tail");
+        let mut world = PhysicsWorld::default();
+        world.gravity = Vector::new(0.0, 0.0, -(scene.sim.gravity_mps2 as f32));
+        let ip = &mut world.integration_parameters;
+        ip.dt = (1.0 / scene.sim.physics_hz) as f32;
+        ip.num_solver_iterations = scene.sim.solver_iterations;
+        ip.static_contact_softness.natural_frequency = scene.sim.contact_hz as f32;
+        // Predict contacts 2 mm ahead (the default 2 cm doubles the solver contacts).
+        ip.normalized_prediction_distance = 0.002;
+
+        let friction = (scene.sim.friction + variation.friction_delta).max(0.0) as f32;
+
+        // The rack.
+        let mut pipes = Vec::with_capacity(scene.rack.pipes);
+        for k in 0..scene.rack.pipes {
+            let off = variation.pipe_offsets.get(k).copied().unwrap_or([0.0, 0.0]);
+            let pipe = Pipe {
+                y: off[0],
+                z: scene.rack.pipe_z_m(k) + off[1],
+                radius: scene.rack.pipe_radius_m,
+                length: scene.rack.pipe_length_m,
+            };
+            let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(v(pipe.y, pipe.z)));
+            let col = ColliderBuilder::capsule_x((pipe.length / 2.0) as f32, pipe.radius as f32)
+                .friction(friction)
+                .restitution(0.0)
+                .collision_groups(InteractionGroups::new(PIPE_GROUP, SNAKE_GROUP, InteractionTestMode::And));
+            world.colliders.insert_with_parent(col, body, &mut world.bodies);
+            pipes.push(pipe);
+        }
+
+        // The body's joint points: pitch joints from the polyline, yaw joints δs after each
+        // pitch joint along its chord.
+        let ds = robot.link_spacing_m;
+        let mut points: Vec<P2> = vec![polyline[0]];
+        for k in 0..n {
+            let a = polyline[k + 1];
+            let b = polyline[k + 2];
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let f = ds / len;
+            points.push(a);
+            points.push([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]);
+        }
+        points.push(polyline[n + 1]);
+        debug_assert_eq!(points.len(), robot.links() + 1);
+
+        let link_mass = robot.link_mass_kg() as f32;
+        let mut links = Vec::with_capacity(robot.links());
+        for w in points.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let phi = (b[1] - a[1]).atan2(b[0] - a[0]);
+            let rb = RigidBodyBuilder::dynamic()
+                .translation(v(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])))
+                .rotation(Vector::X * phi as f32)
+                .can_sleep(false);
+            let body = world.bodies.insert(rb);
+            let col = ColliderBuilder::capsule_y((len / 2.0) as f32, robot.radius_m as f32)
+                .mass(link_mass)
+                .friction(friction)
+                .restitution(0.0)
+                .collision_groups(InteractionGroups::new(SNAKE_GROUP, PIPE_GROUP, InteractionTestMode::And));
+            world.colliders.insert_with_parent(col, body, &mut world.bodies);
+            links.push(Link { body, half_len: len / 2.0 });
+        }
+
+        let theta_max = robot.theta_max_rad as f32;
+        let mut joints = Vec::with_capacity(robot.joints());
+        for j in 0..robot.joints() {
+            let axis = if crate::scene::Robot::is_pitch(j) { Vector::X } else { Vector::Z };
+            let (p, c) = (j, j + 1);
+            let joint = RevoluteJointBuilder::new(axis)
+                .local_anchor1(Vector::Y * links[p].half_len as f32)
+                .local_anchor2(Vector::Y * -(links[c].half_len as f32))
+                .limits([-theta_max, theta_max])
+                .motor_model(MotorModel::ForceBased)
+                .contacts_enabled(false);
+            let handle = world.impulse_joints.insert(links[p].body, links[c].body, joint, true);
+            joints.push(Joint { handle, parent: p, child: c, axis, law: None });
+        }
+
+        Self { world, links, joints, pipes, robot_radius: robot.radius_m, dt: 1.0 / scene.sim.physics_hz, steps: 0 }
+    }
+
+    pub fn joint_count(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn pipes(&self) -> &[Pipe] {
+        &self.pipes
+    }
+
+    pub fn robot_radius(&self) -> f64 {
+        self.robot_radius
+    }
+
+    /// The physics step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Physics steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Joint j's angle (child relative to parent about the joint axis) and rate, rad, rad/s.
+    pub fn joint_state(&self, j: usize) -> (f64, f64) {
+        let jt = &self.joints[j];
+        let p = &self.world.bodies[self.links[jt.parent].body];
+        let c = &self.world.bodies[self.links[jt.child].body];
+        let rel: Rotation = p.rotation().inverse() * *c.rotation();
+        let s = rel.x * jt.axis.x + rel.y * jt.axis.y + rel.z * jt.axis.z;
+        let angle = 2.0 * (s as f64).atan2(rel.w as f64);
+        let angle = crate::gait::woven::wrap(angle);
+        let axis_world = *p.rotation() * jt.axis;
+        let rate = (c.angvel() - p.angvel()).dot(axis_world) as f64;
+        (angle, rate)
+    }
+
+    /// Hands each joint its servo's law for the coming steps (`None`: torque off, the joint
+    /// is free). Joints whose law is unchanged are not touched.
+    pub fn set_laws(&mut self, laws: &[Option<ServoLaw>]) {
+        for (jt, law) in self.joints.iter_mut().zip(laws) {
+            if jt.law == *law {
+                continue;
+            }
+            jt.law = *law;
+            if let Some(joint) = self.world.impulse_joints.get_mut(jt.handle, false) {
+                let (target, kp, kd, max) = match law {
+                    Some(l) => (l.target_rad, l.kp, l.kd, l.max_torque_nm),
+                    None => (0.0, 0.0, 0.0, 0.0),
+                };
+                joint.data.set_motor_position(JointAxis::AngX, target as f32, kp as f32, kd as f32);
+                joint.data.set_motor_max_force(JointAxis::AngX, max as f32);
+            }
+        }
+    }
+
+    /// The torque joint j's motor applied in the last step, read back from rapier's motor
+    /// impulse (that of the last solver iteration: τ = −impulse × iterations / dt). Only a
+    /// diagnostic of how well the implicit motor realises the servo law.
+    pub fn motor_torque_from_impulse(&self, j: usize) -> f64 {
+        let iters = self.world.integration_parameters.num_solver_iterations as f64;
+        self.world
+            .impulse_joints
+            .get(self.joints[j].handle)
+            .map_or(0.0, |jt| -(jt.data.motors[JointAxis::AngX as usize].impulse as f64) * iters / self.dt)
+    }
+
+    /// One physics step.
+    pub fn step(&mut self) {
+        self.world.step();
+        self.steps += 1;
+    }
+
+    /// The link's body axis (head → tail) and centre.
+    fn link_frame(&self, i: usize) -> (Vector, Vector) {
+        let b = &self.world.bodies[self.links[i].body];
+        (b.translation(), *b.rotation() * Vector::Y)
+    }
+
+    /// The head end of the body (front of link 0), m.
+    pub fn head(&self) -> [f64; 3] {
+        let (c, t) = self.link_frame(0);
+        let h = c - t * self.links[0].half_len as f32;
+        [h.x as f64, h.y as f64, h.z as f64]
+    }
+
+    /// The tail end of the body, m.
+    pub fn tail(&self) -> [f64; 3] {
+        let i = self.links.len() - 1;
+        let (c, t) = self.link_frame(i);
+        let h = c + t * self.links[i].half_len as f32;
+        [h.x as f64, h.y as f64, h.z as f64]
+    }
+
+    /// Centre of mass height, m.
+    pub fn com_z(&self) -> f64 {
+        let n = self.links.len() as f64;
+        self.links.iter().map(|l| self.world.bodies[l.body].translation().z as f64).sum::<f64>() / n
+    }
+
+    /// Poses of all links.
+    pub fn link_poses(&self) -> Vec<LinkPose> {
+        self.links
+            .iter()
+            .map(|l| {
+                let b = &self.world.bodies[l.body];
+                let t = b.translation();
+                let r = b.rotation();
+                LinkPose {
+                    center: [t.x as f64, t.y as f64, t.z as f64],
+                    rotation: [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+                    half_len: l.half_len,
+                }
+            })
+            .collect()
+    }
+
+    /// The deepest link-in-pipe penetration: (link, pipe, depth m), depth ≤ 0 when clear.
+    pub fn deepest_penetration(&self) -> (usize, usize, f64) {
+        let mut worst = (0, 0, f64::NEG_INFINITY);
+        for i in 0..self.links.len() {
+            let (c, t) = self.link_frame(i);
+            let h = t * self.links[i].half_len as f32;
+            let (a, b) = (c - h, c + h);
+            for (k, p) in self.pipes.iter().enumerate() {
+                let q = Vector::new(a.x, p.y as f32, p.z as f32);
+                // The pipe's axis is along x: the distance from the segment to the axis is
+                // the in-plane distance from the segment to the point (y, z).
+                let (a2, b2, q2) = ([a.y, a.z], [b.y, b.z], [q.y, q.z]);
+                let ab = [b2[0] - a2[0], b2[1] - a2[1]];
+                let aq = [q2[0] - a2[0], q2[1] - a2[1]];
+                let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+                let f = if len2 > 0.0 { ((aq[0] * ab[0] + aq[1] * ab[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                let d = ((aq[0] - f * ab[0]).powi(2) + (aq[1] - f * ab[1]).powi(2)).sqrt() as f64;
+                let depth = p.radius + self.robot_radius - d;
+                if depth > worst.2 {
+                    worst = (i, k, depth);
+                }
+            }
+        }
+        worst
+    }
+
+    /// The largest distance between the two anchors of any joint: (joint, gap m).
+    pub fn largest_joint_gap(&self) -> (usize, f64) {
+        let mut worst = (0, 0.0);
+        for (j, jt) in self.joints.iter().enumerate() {
+            let (cp, tp) = self.link_frame(jt.parent);
+            let (cc, tc) = self.link_frame(jt.child);
+            let a = cp + tp * self.links[jt.parent].half_len as f32;
+            let b = cc - tc * self.links[jt.child].half_len as f32;
+            let gap = (a - b).length() as f64;
+            if gap > worst.1 {
+                worst = (j, gap);
+            }
+        }
+        worst
+    }
+
+    /// Checks the state: finite, no link deep inside a pipe, no joint torn apart.
+    pub fn check(&self, max_penetration_m: f64, max_joint_gap_m: f64) -> Result<(), Invalid> {
+        for l in &self.links {
+            let b = &self.world.bodies[l.body];
+            if !b.translation().is_finite() || !b.linvel().is_finite() || !b.rotation().is_finite() {
+                return Err(Invalid::NotFinite);
+            }
+        }
+        let (link, pipe, depth_m) = self.deepest_penetration();
+        if depth_m > max_penetration_m {
+            return Err(Invalid::Penetration { link, pipe, depth_m });
+        }
+        let (joint, gap_m) = self.largest_joint_gap();
+        if gap_m > max_joint_gap_m {
+            return Err(Invalid::JointGap { joint, gap_m });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::{Direction, Gait};
+
+    #[test]
+    fn built_on_the_start_pose_with_matching_joint_angles() {
+        let scene = Scene::paper();
+        let gait = Gait::new(&scene, Direction::Up, 0.0, 0.0);
+        let w = SimWorld::new(&scene, &gait.start_polyline(), &WorldVariation::default());
+        assert_eq!(w.joint_count(), 24);
+        for j in 0..24 {
+            let (a, r) = w.joint_state(j);
+            assert!((a - gait.start_angles()[j]).abs() < 1e-4, "joint {j}: {a} vs {}", gait.start_angles()[j]);
+            assert_eq!(r, 0.0);
+        }
+        // No joint gap, and the inscribed polyline sits at most a few mm into the clearance.
+        assert!(w.largest_joint_gap().1 < 1e-5);
+        let (_, _, depth) = w.deepest_penetration();
+        assert!(depth < 0.006, "{depth}");
+        // The head is the body's front: above the tail for the up start.
+        assert!(w.head()[2] > w.tail()[2] + 0.8);
+    }
+}
