@@ -3,9 +3,9 @@
 
 use crate::control::Mode;
 use crate::gait::{self, Direction, Gait};
-use crate::scene::{Scene, SceneError, Shape, PAPER_TRAVEL_M, TABLE2_LENGTH_M};
-use crate::sim::trial::{self, TrialSpec};
+use crate::scene::{PAPER_TRAVEL_M, Scene, SceneError, Shape, TABLE2_LENGTH_M};
 use crate::sim::Sample;
+use crate::sim::trial::{self, TrialSpec};
 use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,11 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 pub const EXIT_NOT_BUILT: u8 = 3;
 
 #[derive(Parser, Debug)]
-#[command(name = "pipesnake", version, about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver")]
+#[command(
+    name = "pipesnake",
+    version,
+    about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -141,8 +145,9 @@ pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliErro
         None => Scene::paper(),
     };
     for s in sets {
-        let (field, value) =
-            s.split_once('=').ok_or_else(|| CliError::BadInput(format!("--set {s}: expected FIELD=VALUE")))?;
+        let (field, value) = s
+            .split_once('=')
+            .ok_or_else(|| CliError::BadInput(format!("--set {s}: expected FIELD=VALUE")))?;
         scene.set_field(field.trim(), value, "--set")?;
     }
     Ok(scene)
@@ -173,34 +178,116 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 
 /// `pipesnake scene show`: resolved parameters and derived quantities.
 pub fn show_scene(scene: &Scene, file: Option<&Path>) -> String {
-    let name = file.map_or("(the paper's scene)".to_string(), |p| p.display().to_string());
+    let name = file.map_or("(the paper's scene)".to_string(), |p| {
+        p.display().to_string()
+    });
     let up = gait::course(scene, Direction::Up);
     let g = Gait::new(scene, Direction::Up, 0.0, 0.0);
     let b = g.backbone();
     let r = &scene.robot;
     let k = &scene.rack;
     let mut s = format!("scene {name}\n\n");
-    s += &format!("robot: n = {} ({} joints, {} links), δs = {:.1} mm, r_r = {:.2} mm, m = {} kg\n", r.n, r.joints(), r.links(), r.link_spacing_m * 1e3, r.radius_m * 1e3, r.mass_kg);
-    s += &format!("       θ_max = {} rad, τ_max = {} N·m, L = {:.3} m (Table 2 prints {} m)\n", r.theta_max_rad, r.tau_max_nm, r.length_m(), TABLE2_LENGTH_M);
-    s += &format!("rack:  p = {}, r_p = {:.2} mm, d_p = {:.1} mm, pitch 2r_p + d_p = {:.1} mm, w_p = {} m\n", k.pipes, k.pipe_radius_m * 1e3, k.gap_m * 1e3, k.pitch_m() * 1e3, k.movable_height_m);
-    s += &format!("       clearance between robot and pipes when centred: {:.1} mm each side\n", scene.gap_clearance_m() * 500.0);
-    s += &format!("gait:  shape {:?}, ω_η = {} rad/s, A_τ = {} N·m\n", scene.gait.shape, scene.gait.temporal_frequency_rad_per_s, scene.gait.torque_amplitude_nm);
-    s += &format!("       Eq. 2 A_θ = r_p + r_r = {:.4} (used as {:.4} rad by the Paper shape)\n", gait::amplitude_eq2(k.pipe_radius_m, r.radius_m), scene.amplitude_rad());
-    s += &format!("       Eq. 3 ω_λ = π/(2r_p + d_p) = {:.2} rad/m; Table 3 ω_λ = 15.58 rad/m; in use {:.2} rad/m ({:?})\n", scene.eq3_omega_lambda_rad_per_m(), scene.omega_lambda_rad_per_m(), scene.gait.spatial_frequency);
-    s += &format!("       wave speed ω_η/ω_λ = {:.4} m/s\n", scene.wave_speed_mps());
-    s += &format!("woven: arc radius ρ = {:.2} mm, tangent points at α = {:.1}°, body per two pipes S = {:.3} m\n", b.rho * 1e3, b.alpha.to_degrees(), b.period());
-    s += &format!("       no-slip vertical speed ω_η·2s/2π = {:.4} m/s\n", scene.gait.temporal_frequency_rad_per_s * 2.0 * k.pitch_m() / (2.0 * std::f64::consts::PI));
-    s += &format!("course: head travel {:.3} m from the bottom to the top pipe (the paper reports {PAPER_TRAVEL_M} m)\n", up.travel_m);
-    s += &format!("controller: r = {}, M/B/K = {}/{}/{}, M_d/B_d/K_d = {}/{}/{}, I/G/T_f0 = {}/{}/{}, deadbands {} N·m, {} rad, {} Hz\n",
-        scene.controller.ratio_r, scene.controller.impedance.inertia, scene.controller.impedance.damping, scene.controller.impedance.stiffness,
-        scene.controller.admittance.inertia, scene.controller.admittance.damping, scene.controller.admittance.stiffness,
-        scene.controller.friction.inertia, scene.controller.friction.damping, scene.controller.friction.coulomb_nm,
-        scene.controller.torque_deadband_nm, scene.controller.angle_deadband_rad, scene.controller.rate_hz);
-    s += &format!("servo: mode 5 kp = {} N·m/rad, kd = {} N·m·s/rad; mode 3 kp = {:.2} N·m/rad (register {}), kt = {:.4} N·m/A\n",
-        scene.servo.kp_nm_per_rad, scene.servo.kd_nms_per_rad, scene.servo.position_mode_kp_nm_per_rad,
-        crate::servo::units::kp_si_to_register(scene.servo.position_mode_kp_nm_per_rad, r.tau_max_nm), scene.servo.torque_constant_nm_per_a);
-    s += &format!("       overload: ≥ {:.0} % of τ_max for > {} s\n", scene.servo.overload_fraction * 100.0, scene.servo.overload_time_s);
-    s += &format!("sim:   {} Hz physics, {} solver iterations, μ = {}, pipe contacts {} Hz, time limit {} s\n", scene.sim.physics_hz, scene.sim.solver_iterations, scene.sim.friction, scene.sim.contact_hz, scene.sim.time_limit_s);
+    s += &format!(
+        "robot: n = {} ({} joints, {} links), δs = {:.1} mm, r_r = {:.2} mm, m = {} kg\n",
+        r.n,
+        r.joints(),
+        r.links(),
+        r.link_spacing_m * 1e3,
+        r.radius_m * 1e3,
+        r.mass_kg
+    );
+    s += &format!(
+        "       θ_max = {} rad, τ_max = {} N·m, L = {:.3} m (Table 2 prints {} m)\n",
+        r.theta_max_rad,
+        r.tau_max_nm,
+        r.length_m(),
+        TABLE2_LENGTH_M
+    );
+    s += &format!(
+        "rack:  p = {}, r_p = {:.2} mm, d_p = {:.1} mm, pitch 2r_p + d_p = {:.1} mm, w_p = {} m\n",
+        k.pipes,
+        k.pipe_radius_m * 1e3,
+        k.gap_m * 1e3,
+        k.pitch_m() * 1e3,
+        k.movable_height_m
+    );
+    s += &format!(
+        "       clearance between robot and pipes when centred: {:.1} mm each side\n",
+        scene.gap_clearance_m() * 500.0
+    );
+    s += &format!(
+        "gait:  shape {:?}, ω_η = {} rad/s, A_τ = {} N·m\n",
+        scene.gait.shape, scene.gait.temporal_frequency_rad_per_s, scene.gait.torque_amplitude_nm
+    );
+    s += &format!(
+        "       Eq. 2 A_θ = r_p + r_r = {:.4} (used as {:.4} rad by the Paper shape)\n",
+        gait::amplitude_eq2(k.pipe_radius_m, r.radius_m),
+        scene.amplitude_rad()
+    );
+    s += &format!(
+        "       Eq. 3 ω_λ = π/(2r_p + d_p) = {:.2} rad/m; Table 3 ω_λ = 15.58 rad/m; in use {:.2} rad/m ({:?})\n",
+        scene.eq3_omega_lambda_rad_per_m(),
+        scene.omega_lambda_rad_per_m(),
+        scene.gait.spatial_frequency
+    );
+    s += &format!(
+        "       wave speed ω_η/ω_λ = {:.4} m/s\n",
+        scene.wave_speed_mps()
+    );
+    s += &format!(
+        "woven: arc radius ρ = {:.2} mm, tangent points at α = {:.1}°, body per two pipes S = {:.3} m\n",
+        b.rho * 1e3,
+        b.alpha.to_degrees(),
+        b.period()
+    );
+    s += &format!(
+        "       no-slip vertical speed ω_η·2s/2π = {:.4} m/s\n",
+        scene.gait.temporal_frequency_rad_per_s * 2.0 * k.pitch_m() / (2.0 * std::f64::consts::PI)
+    );
+    s += &format!(
+        "course: head travel {:.3} m from the bottom to the top pipe (the paper reports {PAPER_TRAVEL_M} m)\n",
+        up.travel_m
+    );
+    s += &format!(
+        "controller: r = {}, M/B/K = {}/{}/{}, M_d/B_d/K_d = {}/{}/{}, I/G/T_f0 = {}/{}/{}, deadbands {} N·m, {} rad, {} Hz\n",
+        scene.controller.ratio_r,
+        scene.controller.impedance.inertia,
+        scene.controller.impedance.damping,
+        scene.controller.impedance.stiffness,
+        scene.controller.admittance.inertia,
+        scene.controller.admittance.damping,
+        scene.controller.admittance.stiffness,
+        scene.controller.friction.inertia,
+        scene.controller.friction.damping,
+        scene.controller.friction.coulomb_nm,
+        scene.controller.torque_deadband_nm,
+        scene.controller.angle_deadband_rad,
+        scene.controller.rate_hz
+    );
+    s += &format!(
+        "servo: mode 5 kp = {} N·m/rad, kd = {} N·m·s/rad; mode 3 kp = {:.2} N·m/rad (register {}), kt = {:.4} N·m/A\n",
+        scene.servo.kp_nm_per_rad,
+        scene.servo.kd_nms_per_rad,
+        scene.servo.position_mode_kp_nm_per_rad,
+        crate::servo::units::kp_si_to_register(
+            scene.servo.position_mode_kp_nm_per_rad,
+            r.tau_max_nm
+        ),
+        scene.servo.torque_constant_nm_per_a
+    );
+    s += &format!(
+        "       overload: ≥ {:.0} % of τ_max for > {} s\n",
+        scene.servo.overload_fraction * 100.0,
+        scene.servo.overload_time_s
+    );
+    s += &format!(
+        "sim:   {} Hz physics, {} solver iterations, μ = {}, pipe contacts {} Hz, time limit {} s\n",
+        scene.sim.physics_hz,
+        scene.sim.solver_iterations,
+        scene.sim.friction,
+        scene.sim.contact_hz,
+        scene.sim.time_limit_s
+    );
     s += "\nresolved scene (RON):\n";
     s += &scene.to_ron();
     s.push('\n');
@@ -214,16 +301,21 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
             return Err(CliError::BadInput(format!("--r {r}: must be in [0, 1]")));
         }
         if a.controller != Mode::Hybrid {
-            return Err(CliError::BadInput("--r applies to --controller hybrid only".into()));
+            return Err(CliError::BadInput(
+                "--r applies to --controller hybrid only".into(),
+            ));
         }
     }
-    if let Some(s) = a.seconds {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(CliError::BadInput(format!("--seconds {s}: must be a positive number")));
-        }
+    if let Some(s) = a.seconds
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(CliError::BadInput(format!(
+            "--seconds {s}: must be a positive number"
+        )));
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
     }
     let mut spec = TrialSpec::new(scene, a.controller, a.direction, a.seed);
     spec.r = a.r;
@@ -232,17 +324,30 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
     let (result, samples) = trial::run(&spec);
     if let Some(dir) = &a.out {
         write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(&samples))?;
-        let json = serde_json::to_string_pretty(&result).map_err(|e| CliError::Output(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&result).map_err(|e| CliError::Output(e.to_string()))?;
         write_atomic(&dir.join("result.json"), &(json + "\n"))?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&result).map_err(|e| CliError::Output(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string(&result).map_err(|e| CliError::Output(e.to_string()))?
+        );
     } else {
         println!(
             "{} {} seed {}: {} after {:.1} s, travel {:.3} / {:.3} m, {:.4} m/s (no-slip {:.4}), load {:.3} ± {:.3} N·m, {:.1}× real time",
-            result.controller, result.direction, result.seed, result.end_detail, result.sim_seconds, result.travel_m,
-            result.course_travel_m, result.mean_velocity_mps, result.noslip_velocity_mps, result.mean_load_nm,
-            result.load_std_nm, result.sim_seconds / result.wall_seconds.max(1e-9)
+            result.controller,
+            result.direction,
+            result.seed,
+            result.end_detail,
+            result.sim_seconds,
+            result.travel_m,
+            result.course_travel_m,
+            result.mean_velocity_mps,
+            result.noslip_velocity_mps,
+            result.mean_load_nm,
+            result.load_std_nm,
+            result.sim_seconds / result.wall_seconds.max(1e-9)
         );
     }
     Ok(())
@@ -267,18 +372,37 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
     let joints = samples.first().map_or(0, |s| s.joints.len());
     let mut out = String::from("t_s,head_x_m,head_y_m,head_z_m");
     for j in 0..joints {
-        let kind = if crate::scene::Robot::is_pitch(j) { "pitch" } else { "yaw" };
-        for col in ["nominal_angle_rad", "goal_angle_rad", "actual_angle_rad", "nominal_torque_nm", "goal_torque_nm", "input_torque_nm"] {
+        let kind = if crate::scene::Robot::is_pitch(j) {
+            "pitch"
+        } else {
+            "yaw"
+        };
+        for col in [
+            "nominal_angle_rad",
+            "goal_angle_rad",
+            "actual_angle_rad",
+            "nominal_torque_nm",
+            "goal_torque_nm",
+            "input_torque_nm",
+        ] {
             out += &format!(",j{j:02}_{kind}_{col}");
         }
     }
     out.push('\n');
     for s in samples {
-        out += &format!("{:.3},{:.5},{:.5},{:.5}", s.t, s.head[0], s.head[1], s.head[2]);
+        out += &format!(
+            "{:.3},{:.5},{:.5},{:.5}",
+            s.t, s.head[0], s.head[1], s.head[2]
+        );
         for j in &s.joints {
             out += &format!(
                 ",{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
-                j.nominal_angle, j.goal_angle, j.actual_angle, j.nominal_torque, j.goal_torque, j.input_torque
+                j.nominal_angle,
+                j.goal_angle,
+                j.actual_angle,
+                j.nominal_torque,
+                j.goal_torque,
+                j.input_torque
             );
         }
         out.push('\n');
@@ -306,7 +430,10 @@ struct BenchResult {
 
 fn bench(a: BenchArgs) -> Result<(), CliError> {
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
-        return Err(CliError::BadInput(format!("--seconds {}: must be a positive number", a.seconds)));
+        return Err(CliError::BadInput(format!(
+            "--seconds {}: must be a positive number",
+            a.seconds
+        )));
     }
     let mut scene = load_scene(a.scene.as_deref(), &a.set)?;
     // A long rack, so the run is not cut short by reaching the top.
@@ -317,7 +444,10 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
     let app = trial::run_app(&spec);
     let wall = started.elapsed().as_secs_f64();
     let r = trial::result(&app, wall);
-    let (law_torque, impulse_torque) = app.world().resource::<crate::sim::TrialState>().torque_fidelity();
+    let (law_torque, impulse_torque) = app
+        .world()
+        .resource::<crate::sim::TrialState>()
+        .torque_fidelity();
     let out = BenchResult {
         controller: r.controller,
         shape: format!("{:?}", scene.gait.shape).to_lowercase(),
@@ -333,19 +463,31 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
         impulse_torque_nm: impulse_torque,
     };
     if a.json {
-        println!("{}", serde_json::to_string(&out).map_err(|e| CliError::Output(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string(&out).map_err(|e| CliError::Output(e.to_string()))?
+        );
     } else {
         println!(
             "bench: {:.1} s simulated in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {})",
-            out.sim_seconds, out.wall_seconds, out.realtime_factor, out.steps_per_second, out.physics_hz,
-            out.solver_iterations, out.controller, out.shape, out.end_reason
+            out.sim_seconds,
+            out.wall_seconds,
+            out.realtime_factor,
+            out.steps_per_second,
+            out.physics_hz,
+            out.solver_iterations,
+            out.controller,
+            out.shape,
+            out.end_reason
         );
         println!(
             "motor fidelity: mean |τ| {:.3} N·m by the servo law, {:.3} N·m by rapier's motor impulses",
             out.law_torque_nm, out.impulse_torque_nm
         );
         if matches!(scene.gait.shape, Shape::Woven) && cfg!(debug_assertions) {
-            println!("note: this is a debug build; run `cargo run --release -- bench` for the real figure");
+            println!(
+                "note: this is a debug build; run `cargo run --release -- bench` for the real figure"
+            );
         }
     }
     Ok(())

@@ -15,9 +15,15 @@ impl AdmittanceModel {
     pub fn new(inertia: f64, damping: f64, stiffness: f64, dt: f64) -> Self {
         // exp of the augmented matrix [[A, B], [0, 0]]·dt gives Φ and Γ together.
         let a = Matrix3::new(
-            0.0, 1.0, 0.0, //
-            -stiffness / inertia, -damping / inertia, 1.0 / inertia, //
-            0.0, 0.0, 0.0,
+            0.0,
+            1.0,
+            0.0, //
+            -stiffness / inertia,
+            -damping / inertia,
+            1.0 / inertia, //
+            0.0,
+            0.0,
+            0.0,
         ) * dt;
         let e = a.exp();
         Self {
@@ -69,7 +75,8 @@ mod tests {
         for k in 1..=200 {
             s = m.step(s, 2.0);
             let t = k as f64 * 0.05;
-            let exact = 0.5 * (1.0 - (-0.2 * t).exp() * ((wd * t).cos() + 0.2 / wd * (wd * t).sin()));
+            let exact =
+                0.5 * (1.0 - (-0.2 * t).exp() * ((wd * t).cos() + 0.2 / wd * (wd * t).sin()));
             assert!((s[0] - exact).abs() < 1e-9);
         }
         // A step far longer than the time constants (explicit Euler would blow up).

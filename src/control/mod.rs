@@ -20,12 +20,14 @@
 pub mod admittance;
 
 use crate::scene::Scene;
-use crate::servo::{units, Goal, OperatingMode, Present};
+use crate::servo::{Goal, OperatingMode, Present, units};
 use admittance::AdmittanceModel;
 use nalgebra::{DVector, Vector2};
 
 /// The four controllers of §4.3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// Pure position control: the servo's position mode (3), P₀ at full torque.
@@ -39,7 +41,12 @@ pub enum Mode {
 }
 
 impl Mode {
-    pub const ALL: [Mode; 4] = [Mode::Position, Mode::Admittance, Mode::Impedance, Mode::Hybrid];
+    pub const ALL: [Mode; 4] = [
+        Mode::Position,
+        Mode::Admittance,
+        Mode::Impedance,
+        Mode::Hybrid,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -180,7 +187,12 @@ impl HybridController {
             torque_db: c.torque_deadband_nm,
             angle_db: c.angle_deadband_rad,
             accel_alpha: dt / (tau + dt),
-            model: AdmittanceModel::new(c.admittance.inertia, c.admittance.damping, c.admittance.stiffness, dt),
+            model: AdmittanceModel::new(
+                c.admittance.inertia,
+                c.admittance.damping,
+                c.admittance.stiffness,
+                dt,
+            ),
             started: false,
             prev_vel: DVector::zeros(j),
             accel: DVector::zeros(j),
@@ -235,7 +247,11 @@ impl HybridController {
             // Nominal derivatives and the measured acceleration, by differences.
             let (p0_dot, p0_ddot, raw_acc) = if self.started {
                 let d = (p0[i] - self.prev_p0[i]) / self.dt;
-                (d, (d - self.prev_p0_dot[i]) / self.dt, (p_dot - self.prev_vel[i]) / self.dt)
+                (
+                    d,
+                    (d - self.prev_p0_dot[i]) / self.dt,
+                    (p_dot - self.prev_vel[i]) / self.dt,
+                )
             } else {
                 (0.0, 0.0, 0.0)
             };
@@ -250,7 +266,15 @@ impl HybridController {
             } else {
                 // Eq. 5 with the §4.2 angle deadband.
                 let e = deadband(p - p0[i], self.angle_db);
-                let t_d = impedance(t0[i], e, p_dot - p0_dot, p_ddot - p0_ddot, self.k, self.b, self.m);
+                let t_d = impedance(
+                    t0[i],
+                    e,
+                    p_dot - p0_dot,
+                    p_ddot - p0_ddot,
+                    self.k,
+                    self.b,
+                    self.m,
+                );
                 // Eq. 6–8 with the §4.2 torque deadband.
                 let t_s = -motor_torque;
                 let t_f = friction_torque(p_dot, p_ddot, self.fi, self.fg, self.f0);
@@ -259,10 +283,17 @@ impl HybridController {
                 let p_d = p0[i] + self.adm[i][0];
                 // Eq. 9, then the robot's limits.
                 let (pr, tr) = blend(p0[i], p_d, t0[i], t_d, self.r);
-                (pr.clamp(-self.theta_max, self.theta_max), tr.clamp(-self.tau_max, self.tau_max))
+                (
+                    pr.clamp(-self.theta_max, self.theta_max),
+                    tr.clamp(-self.tau_max, self.tau_max),
+                )
             };
-            let current = units::torque_to_current_units(goal_torque, self.kt).clamp(-limit_units, limit_units);
-            goals.push(Goal { position: units::rad_to_pulses(goal_angle), current });
+            let current = units::torque_to_current_units(goal_torque, self.kt)
+                .clamp(-limit_units, limit_units);
+            goals.push(Goal {
+                position: units::rad_to_pulses(goal_angle),
+                current,
+            });
             self.trace[i] = JointTrace {
                 nominal_angle: p0[i],
                 goal_angle,
@@ -342,7 +373,11 @@ mod tests {
             }
             assert_eq!(g[0].position, rad_to_pulses(0.3), "{mode:?}");
             let t_expect = if mode == Mode::Position { 4.8 } else { 2.0 };
-            assert_eq!(g[0].current, torque_to_current_units(t_expect, kt), "{mode:?}");
+            assert_eq!(
+                g[0].current,
+                torque_to_current_units(t_expect, kt),
+                "{mode:?}"
+            );
         }
     }
 
@@ -388,7 +423,11 @@ mod tests {
             for _ in 0..20 {
                 g = c.step(&fb, &p0, &t0);
             }
-            assert_eq!(g[0].current, torque_to_current_units(1.0 + r * 2.0 * theta, kt), "{mode:?}");
+            assert_eq!(
+                g[0].current,
+                torque_to_current_units(1.0 + r * 2.0 * theta, kt),
+                "{mode:?}"
+            );
         }
         // Inside the 0.02 rad deadband the error does not count.
         let mut c = HybridController::new(&scene, Mode::Impedance);

@@ -35,7 +35,9 @@ pub fn nominal_torque_pitch(torque_amplitude_nm: f64, psi: f64) -> f64 {
 }
 
 /// Up or down the rack: the sign of travel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     Up,
@@ -68,7 +70,11 @@ pub struct Drive {
 
 impl Drive {
     pub fn new(direction: Direction) -> Self {
-        Self { direction, speed: 1.0, running: true }
+        Self {
+            direction,
+            speed: 1.0,
+            running: true,
+        }
     }
 }
 
@@ -122,9 +128,18 @@ impl WovenTable {
             let u = i as f64 * period / TABLE_SAMPLES as f64;
             let (pts, us) = woven::place(backbone, u, chords);
             angles.push(woven::turning_angles(&pts));
-            phases.push(us[1..us.len() - 1].iter().map(|&u| backbone.phase(u)).collect());
+            phases.push(
+                us[1..us.len() - 1]
+                    .iter()
+                    .map(|&u| backbone.phase(u))
+                    .collect(),
+            );
         }
-        Self { period, angles, phases }
+        Self {
+            period,
+            angles,
+            phases,
+        }
     }
 
     fn at(&self, u_head: f64) -> (Vec<f64>, Vec<f64>) {
@@ -145,7 +160,10 @@ impl WovenTable {
                 })
                 .collect()
         };
-        (lerp(&self.angles[i], &self.angles[j], false), lerp(&self.phases[i], &self.phases[j], true))
+        (
+            lerp(&self.angles[i], &self.angles[j], false),
+            lerp(&self.phases[i], &self.phases[j], true),
+        )
     }
 }
 
@@ -177,7 +195,10 @@ pub fn course(scene: &Scene, direction: Direction) -> Course {
         Direction::Up => u_head_low,
         Direction::Down => u_head_top,
     };
-    Course { u_head_start, travel_m }
+    Course {
+        u_head_start,
+        travel_m,
+    }
 }
 
 /// The gait of one trial.
@@ -272,7 +293,8 @@ impl Gait {
     /// Advances the clock by `dt` under the operator's drive.
     pub fn advance(&self, clock: &mut Clock, drive: &Drive, dt: f64) {
         if drive.running {
-            clock.phase += drive.direction.sign() * drive.speed * self.omega_eta * self.ramp(clock.t) * dt;
+            clock.phase +=
+                drive.direction.sign() * drive.speed * self.omega_eta * self.ramp(clock.t) * dt;
         }
         clock.t += dt;
     }
@@ -286,9 +308,18 @@ impl Gait {
                 self.table.at(u)
             }
             Shape::Paper => {
-                let psi: Vec<f64> = (0..self.n).map(|k| self.omega_lambda * self.zeta[2 * k] - phase).collect();
+                let psi: Vec<f64> = (0..self.n)
+                    .map(|k| self.omega_lambda * self.zeta[2 * k] - phase)
+                    .collect();
                 let ang = (0..self.n)
-                    .map(|k| nominal_angle(self.amplitude_rad, self.omega_lambda, self.zeta[2 * k], phase))
+                    .map(|k| {
+                        nominal_angle(
+                            self.amplitude_rad,
+                            self.omega_lambda,
+                            self.zeta[2 * k],
+                            phase,
+                        )
+                    })
                     .collect();
                 (ang, psi)
             }
@@ -345,7 +376,10 @@ mod tests {
     fn paper_shape_follows_eq1_after_the_ramp() {
         let s = scene(Shape::Paper);
         let g = Gait::new(&s, Direction::Up, 0.0, 0.0);
-        let clock = Clock { t: 10.0, phase: 2.0 };
+        let clock = Clock {
+            t: 10.0,
+            phase: 2.0,
+        };
         let nom = g.nominal(&clock);
         for k in 0..s.robot.n {
             let zeta = 2.0 * k as f64 * 0.06;
@@ -366,7 +400,10 @@ mod tests {
         let d = (at_start.angle.clone() - after.angle).amax();
         assert!(d < 1e-3, "{d}");
         for ph in 0..100 {
-            let nom = g.nominal(&Clock { t: 5.0, phase: ph as f64 * 0.1 });
+            let nom = g.nominal(&Clock {
+                t: 5.0,
+                phase: ph as f64 * 0.1,
+            });
             assert!(nom.angle.amax() < s.robot.theta_max_rad);
             // The woven body bends far more than the paper-literal 0.0955 rad.
             assert!(nom.angle.amax() > 0.5);
@@ -378,7 +415,10 @@ mod tests {
         let s = scene(Shape::Woven);
         let g = Gait::new(&s, Direction::Up, 0.0, 0.0);
         let a = g.nominal(&Clock { t: 5.0, phase: 0.3 });
-        let b = g.nominal(&Clock { t: 5.0, phase: 0.3 + 2.0 * PI });
+        let b = g.nominal(&Clock {
+            t: 5.0,
+            phase: 0.3 + 2.0 * PI,
+        });
         assert!((a.angle - b.angle).amax() < 1e-6);
         assert!((g.noslip_velocity_mps() - 0.87 * 2.0 * 0.2216 / (2.0 * PI)).abs() < 1e-12);
     }

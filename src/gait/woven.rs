@@ -63,7 +63,11 @@ impl Backbone {
         let h = self.half_period();
         let k = (u / h).floor();
         let w = u - k * h;
-        let sigma = if (k as i64).rem_euclid(2) == 0 { 1.0 } else { -1.0 };
+        let sigma = if (k as i64).rem_euclid(2) == 0 {
+            1.0
+        } else {
+            -1.0
+        };
         let cz = self.z0 + k * self.pitch;
         let (sa, ca) = self.alpha.sin_cos();
         let rho = self.rho;
@@ -183,7 +187,10 @@ mod tests {
         for i in 0..n {
             let u = -b.period() + i as f64 * du;
             let d = dist(b.point(u), b.point(u + du));
-            assert!((d - du).abs() < 1e-6 * du.max(1.0) + 1e-9, "jump at u = {u}: {d} vs {du}");
+            assert!(
+                (d - du).abs() < 1e-6 * du.max(1.0) + 1e-9,
+                "jump at u = {u}: {d} vs {du}"
+            );
         }
     }
 
@@ -195,7 +202,10 @@ mod tests {
             let p = b.point(u);
             for k in -1..8 {
                 let c = [0.0, b.z0 + k as f64 * b.pitch];
-                assert!(dist(p, c) >= b.rho - 1e-9, "u = {u} is inside pipe {k}'s circle");
+                assert!(
+                    dist(p, c) >= b.rho - 1e-9,
+                    "u = {u} is inside pipe {k}'s circle"
+                );
             }
         }
         // It passes pipe 0 at its +y side and pipe 1 at −y.
@@ -223,7 +233,12 @@ mod tests {
         let (arc_pts, _) = place(&b, u_mid + 0.06, &[0.06, 0.06]);
         let ang = turning_angles(&arc_pts);
         let expect = 2.0 * (0.06f64 / (2.0 * b.rho)).asin();
-        assert!((ang[0].abs() - expect).abs() < 1e-6, "{} vs {}", ang[0], expect);
+        assert!(
+            (ang[0].abs() - expect).abs() < 1e-6,
+            "{} vs {}",
+            ang[0],
+            expect
+        );
         // Going down the +y arc the body turns one way; φ is measured about +x.
         assert!(ang[0] < 0.0);
     }

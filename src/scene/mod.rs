@@ -94,7 +94,7 @@ impl Robot {
     }
     /// Joint j (0-based) is a pitch joint when j is even: the joint next to the head is pitch.
     pub fn is_pitch(j: usize) -> bool {
-        j % 2 == 0
+        j.is_multiple_of(2)
     }
     /// ζ_j: distance of joint j (0-based) from the head joint along the body, m (Eq. 1).
     pub fn zeta_m(&self, j: usize) -> f64 {
@@ -227,7 +227,11 @@ pub struct Impedance {
 
 impl Default for Impedance {
     fn default() -> Self {
-        Self { inertia: 0.1, damping: 2.0, stiffness: 2.0 }
+        Self {
+            inertia: 0.1,
+            damping: 2.0,
+            stiffness: 2.0,
+        }
     }
 }
 
@@ -245,7 +249,11 @@ pub struct Admittance {
 
 impl Default for Admittance {
     fn default() -> Self {
-        Self { inertia: 0.4, damping: 20.0, stiffness: 4.0 }
+        Self {
+            inertia: 0.4,
+            damping: 20.0,
+            stiffness: 4.0,
+        }
     }
 }
 
@@ -263,7 +271,11 @@ pub struct Friction {
 
 impl Default for Friction {
     fn default() -> Self {
-        Self { inertia: 0.007, damping: 0.012, coulomb_nm: 0.006 }
+        Self {
+            inertia: 0.007,
+            damping: 0.012,
+            coulomb_nm: 0.006,
+        }
     }
 }
 
@@ -350,6 +362,8 @@ pub struct Sim {
     pub physics_hz: f64,
     /// Rapier solver iterations (substeps) per physics step.
     pub solver_iterations: usize,
+    /// Rapier PGS iterations inside each substep (rapier's default is 1).
+    pub pgs_iterations: usize,
     /// Friction coefficient between the rubber rings and the pipes.
     pub friction: f64,
     /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
@@ -369,7 +383,8 @@ impl Default for Sim {
     fn default() -> Self {
         Self {
             physics_hz: 1000.0,
-            solver_iterations: 4,
+            solver_iterations: 1,
+            pgs_iterations: 4,
             friction: 0.5,
             contact_hz: 240.0,
             time_limit_s: 40.0,

@@ -21,7 +21,11 @@ fn defaults_are_the_paper_tables() {
     assert!((s.wave_speed_mps() - 0.0558).abs() < 1e-4);
     assert!(s.validate("default").is_ok());
     // The defaults' servo constants are the register and current-limit conversions.
-    assert!((s.servo.position_mode_kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8)).abs() < 1e-3);
+    assert!(
+        (s.servo.position_mode_kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8))
+            .abs()
+            < 1e-3
+    );
     assert!((s.servo.torque_constant_nm_per_a - 4.8 / (648.0 * 0.00269)).abs() < 1e-3);
 }
 
@@ -85,23 +89,71 @@ fn wrong_type_names_its_path() {
 #[test]
 fn bad_values_name_their_path() {
     let cases = [
-        ("(robot: (radius_m: -0.05))", "robot.radius_m", "greater than zero"),
-        ("(robot: (link_spacing_m: 0.0))", "robot.link_spacing_m", "greater than zero"),
+        (
+            "(robot: (radius_m: -0.05))",
+            "robot.radius_m",
+            "greater than zero",
+        ),
+        (
+            "(robot: (link_spacing_m: 0.0))",
+            "robot.link_spacing_m",
+            "greater than zero",
+        ),
         ("(robot: (mass_kg: NaN))", "robot.mass_kg", "finite"),
         ("(rack: (gap_m: inf))", "rack.gap_m", "finite"),
-        ("(controller: (ratio_r: 1.5))", "controller.ratio_r", "[0, 1]"),
-        ("(controller: (ratio_r: -0.1))", "controller.ratio_r", "[0, 1]"),
-        ("(robot: (radius_m: 0.07))", "robot.radius_m", "does not fit"),
+        (
+            "(controller: (ratio_r: 1.5))",
+            "controller.ratio_r",
+            "[0, 1]",
+        ),
+        (
+            "(controller: (ratio_r: -0.1))",
+            "controller.ratio_r",
+            "[0, 1]",
+        ),
+        (
+            "(robot: (radius_m: 0.07))",
+            "robot.radius_m",
+            "does not fit",
+        ),
         ("(robot: (theta_max_rad: 3.5))", "robot.theta_max_rad", "π"),
         ("(robot: (n: 0))", "robot.n", "1 to 64"),
         ("(rack: (pipes: 1))", "rack.pipes", "2 to 100"),
-        ("(sim: (solver_iterations: 0))", "sim.solver_iterations", "1 to 64"),
-        ("(controller: (rate_hz: 5000))", "controller.rate_hz", "physics_hz"),
-        ("(gait: (torque_amplitude_nm: 6.0))", "gait.torque_amplitude_nm", "tau_max"),
-        ("(gait: (spatial_frequency: RadPerM(-1)))", "gait.spatial_frequency", "greater than zero"),
-        ("(gait: (amplitude: Rad(2.0)))", "gait.amplitude", "theta_max"),
-        ("(randomize: (friction: 0.9))", "randomize.friction", "negative friction"),
-        ("(controller: (admittance: (inertia: 0)))", "controller.admittance.inertia", "greater"),
+        (
+            "(sim: (solver_iterations: 0))",
+            "sim.solver_iterations",
+            "1 to 64",
+        ),
+        (
+            "(controller: (rate_hz: 5000))",
+            "controller.rate_hz",
+            "physics_hz",
+        ),
+        (
+            "(gait: (torque_amplitude_nm: 6.0))",
+            "gait.torque_amplitude_nm",
+            "tau_max",
+        ),
+        (
+            "(gait: (spatial_frequency: RadPerM(-1)))",
+            "gait.spatial_frequency",
+            "greater than zero",
+        ),
+        (
+            "(gait: (amplitude: Rad(2.0)))",
+            "gait.amplitude",
+            "theta_max",
+        ),
+        (
+            "(randomize: (friction: 0.9))",
+            "randomize.friction",
+            "negative friction",
+        ),
+        (
+            "(controller: (admittance: (inertia: 0)))",
+            "controller.admittance.inertia",
+            "greater",
+        ),
     ];
     for (text, field, reason) in cases {
         let e = err(text);
@@ -115,7 +167,14 @@ fn bad_values_name_their_path() {
 
 #[test]
 fn never_panics_on_arbitrary_bytes() {
-    let seeds: [&[u8]; 6] = [b"(robot: (n: 12))", b"\xff\xfe\x00", b"((((((((", b"(rack: (gap_m: 1e400))", b"[1, 2, 3]", b"(robot: (n: -3))"];
+    let seeds: [&[u8]; 6] = [
+        b"(robot: (n: 12))",
+        b"\xff\xfe\x00",
+        b"((((((((",
+        b"(rack: (gap_m: 1e400))",
+        b"[1, 2, 3]",
+        b"(robot: (n: -3))",
+    ];
     for s in seeds {
         let _ = Scene::from_bytes(s, "x");
     }
@@ -133,7 +192,10 @@ fn never_panics_on_arbitrary_bytes() {
 fn missing_file_is_an_io_error() {
     let e = Scene::load(std::path::Path::new("/nonexistent/scene.ron")).unwrap_err();
     assert!(matches!(e, SceneError::Io { .. }));
-    assert!(e.to_string().starts_with("/nonexistent/scene.ron: cannot read"));
+    assert!(
+        e.to_string()
+            .starts_with("/nonexistent/scene.ron: cannot read")
+    );
 }
 
 #[test]
@@ -145,12 +207,20 @@ fn set_field_by_path() {
     assert_eq!(s.rack.pipes, 8);
     s.set_field("gait.shape", "Paper", "--set").unwrap();
     assert_eq!(s.gait.shape, Shape::Paper);
-    s.set_field("gait.spatial_frequency", "RadPerM(14.2)", "--set").unwrap();
+    s.set_field("gait.spatial_frequency", "RadPerM(14.2)", "--set")
+        .unwrap();
     assert_eq!(s.gait.spatial_frequency, SpatialFrequency::RadPerM(14.2));
-    s.set_field("gait.spatial_frequency", "Eq3", "--set").unwrap();
+    s.set_field("gait.spatial_frequency", "Eq3", "--set")
+        .unwrap();
     assert_eq!(s.gait.spatial_frequency, SpatialFrequency::Eq3);
     let before = s.clone();
-    for (path, value) in [("rack.gapp", "1"), ("rack", "1"), ("controller.ratio_r", "1.5"), ("rack.pipes", "2.5"), ("rack.gap_m", "wide")] {
+    for (path, value) in [
+        ("rack.gapp", "1"),
+        ("rack", "1"),
+        ("controller.ratio_r", "1.5"),
+        ("rack.pipes", "2.5"),
+        ("rack.gap_m", "wide"),
+    ] {
         let e = s.set_field(path, value, "--set").unwrap_err();
         assert!(e.to_string().contains(path), "{e}");
         assert_eq!(s, before, "a failed set leaves the scene unchanged");

@@ -9,9 +9,17 @@ pub enum SceneError {
     #[error("{file}: cannot read: {reason}")]
     Io { file: String, reason: String },
     #[error("{file}: {}{reason}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
-    Parse { file: String, path: String, reason: String },
+    Parse {
+        file: String,
+        path: String,
+        reason: String,
+    },
     #[error("{file}: {path}: {reason}")]
-    Invalid { file: String, path: String, reason: String },
+    Invalid {
+        file: String,
+        path: String,
+        reason: String,
+    },
 }
 
 impl SceneError {
@@ -26,9 +34,16 @@ impl SceneError {
 
 /// Parses RON text into a scene, tracking the field path of the first error.
 pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
-    let parse_err = |path: String, reason: String| SceneError::Parse { file: file.to_string(), path, reason };
+    let parse_err = |path: String, reason: String| SceneError::Parse {
+        file: file.to_string(),
+        path,
+        reason,
+    };
     if text.trim().is_empty() {
-        return Err(parse_err(String::new(), "empty scene file (write `()` for all defaults)".into()));
+        return Err(parse_err(
+            String::new(),
+            "empty scene file (write `()` for all defaults)".into(),
+        ));
     }
     let mut de = ron::de::Deserializer::from_str(text)
         .map_err(|e| parse_err(String::new(), format!("at {}: {}", e.position, e.code)))?;
@@ -36,7 +51,11 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
         Ok(s) => s,
         Err(e) => {
             let path = e.path().to_string();
-            let path = path.split('.').filter(|p| *p != "?" && !p.is_empty()).collect::<Vec<_>>().join(".");
+            let path = path
+                .split('.')
+                .filter(|p| *p != "?" && !p.is_empty())
+                .collect::<Vec<_>>()
+                .join(".");
             let inner = e.into_inner();
             let span = de.span_error(inner.clone());
             return Err(parse_err(path, format!("at {}: {}", span.position, inner)));
@@ -44,7 +63,13 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
     };
     de.end().map_err(|e| {
         let span = de.span_error(e.clone());
-        parse_err(String::new(), format!("at {}: unexpected text after the scene: {}", span.position, e))
+        parse_err(
+            String::new(),
+            format!(
+                "at {}: unexpected text after the scene: {}",
+                span.position, e
+            ),
+        )
     })?;
     Ok(scene)
 }
@@ -55,22 +80,42 @@ struct Checker<'a> {
 
 impl Checker<'_> {
     fn fail(&self, path: &str, reason: impl Into<String>) -> SceneError {
-        SceneError::Invalid { file: self.file.to_string(), path: path.to_string(), reason: reason.into() }
+        SceneError::Invalid {
+            file: self.file.to_string(),
+            path: path.to_string(),
+            reason: reason.into(),
+        }
     }
     fn finite(&self, path: &str, v: f64) -> Result<(), SceneError> {
-        if v.is_finite() { Ok(()) } else { Err(self.fail(path, format!("must be a finite number, got {v}"))) }
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(self.fail(path, format!("must be a finite number, got {v}")))
+        }
     }
     fn positive(&self, path: &str, v: f64) -> Result<(), SceneError> {
         self.finite(path, v)?;
-        if v > 0.0 { Ok(()) } else { Err(self.fail(path, format!("must be greater than zero, got {v}"))) }
+        if v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(path, format!("must be greater than zero, got {v}")))
+        }
     }
     fn non_negative(&self, path: &str, v: f64) -> Result<(), SceneError> {
         self.finite(path, v)?;
-        if v >= 0.0 { Ok(()) } else { Err(self.fail(path, format!("must not be negative, got {v}"))) }
+        if v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(path, format!("must not be negative, got {v}")))
+        }
     }
     fn within(&self, path: &str, v: f64, lo: f64, hi: f64) -> Result<(), SceneError> {
         self.finite(path, v)?;
-        if (lo..=hi).contains(&v) { Ok(()) } else { Err(self.fail(path, format!("must be in [{lo}, {hi}], got {v}"))) }
+        if (lo..=hi).contains(&v) {
+            Ok(())
+        } else {
+            Err(self.fail(path, format!("must be in [{lo}, {hi}], got {v}")))
+        }
     }
 }
 
@@ -79,21 +124,30 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     let c = Checker { file };
     let r = &s.robot;
     if !(1..=64).contains(&r.n) {
-        return Err(c.fail("robot.n", format!("must be 1 to 64 pitch joints, got {}", r.n)));
+        return Err(c.fail(
+            "robot.n",
+            format!("must be 1 to 64 pitch joints, got {}", r.n),
+        ));
     }
     c.positive("robot.link_spacing_m", r.link_spacing_m)?;
     c.positive("robot.radius_m", r.radius_m)?;
     c.positive("robot.mass_kg", r.mass_kg)?;
     c.positive("robot.theta_max_rad", r.theta_max_rad)?;
     if r.theta_max_rad > std::f64::consts::PI {
-        return Err(c.fail("robot.theta_max_rad", format!("must not exceed π, got {}", r.theta_max_rad)));
+        return Err(c.fail(
+            "robot.theta_max_rad",
+            format!("must not exceed π, got {}", r.theta_max_rad),
+        ));
     }
     c.positive("robot.tau_max_nm", r.tau_max_nm)?;
     c.positive("robot.end_link_m", r.end_link_m)?;
 
     let k = &s.rack;
     if !(2..=100).contains(&k.pipes) {
-        return Err(c.fail("rack.pipes", format!("must be 2 to 100 pipes, got {}", k.pipes)));
+        return Err(c.fail(
+            "rack.pipes",
+            format!("must be 2 to 100 pipes, got {}", k.pipes),
+        ));
     }
     c.positive("rack.pipe_radius_m", k.pipe_radius_m)?;
     c.positive("rack.gap_m", k.gap_m)?;
@@ -111,7 +165,10 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
         ));
     }
     if k.pipe_length_m < 4.0 * r.radius_m {
-        return Err(c.fail("rack.pipe_length_m", "pipes must be at least twice as long as the robot is thick"));
+        return Err(c.fail(
+            "rack.pipe_length_m",
+            "pipes must be at least twice as long as the robot is thick",
+        ));
     }
 
     let g = &s.gait;
@@ -121,10 +178,16 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     if let Amplitude::Rad(v) = g.amplitude {
         c.non_negative("gait.amplitude", v)?;
         if v > r.theta_max_rad {
-            return Err(c.fail("gait.amplitude", format!("{v} rad exceeds robot.theta_max_rad")));
+            return Err(c.fail(
+                "gait.amplitude",
+                format!("{v} rad exceeds robot.theta_max_rad"),
+            ));
         }
     }
-    c.positive("gait.temporal_frequency_rad_per_s", g.temporal_frequency_rad_per_s)?;
+    c.positive(
+        "gait.temporal_frequency_rad_per_s",
+        g.temporal_frequency_rad_per_s,
+    )?;
     c.non_negative("gait.torque_amplitude_nm", g.torque_amplitude_nm)?;
     if g.torque_amplitude_nm > r.tau_max_nm {
         return Err(c.fail("gait.torque_amplitude_nm", "exceeds robot.tau_max_nm"));
@@ -152,16 +215,34 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     let sv = &s.servo;
     c.positive("servo.kp_nm_per_rad", sv.kp_nm_per_rad)?;
     c.non_negative("servo.kd_nms_per_rad", sv.kd_nms_per_rad)?;
-    c.positive("servo.position_mode_kp_nm_per_rad", sv.position_mode_kp_nm_per_rad)?;
-    c.non_negative("servo.position_mode_kd_nms_per_rad", sv.position_mode_kd_nms_per_rad)?;
-    c.positive("servo.torque_constant_nm_per_a", sv.torque_constant_nm_per_a)?;
+    c.positive(
+        "servo.position_mode_kp_nm_per_rad",
+        sv.position_mode_kp_nm_per_rad,
+    )?;
+    c.non_negative(
+        "servo.position_mode_kd_nms_per_rad",
+        sv.position_mode_kd_nms_per_rad,
+    )?;
+    c.positive(
+        "servo.torque_constant_nm_per_a",
+        sv.torque_constant_nm_per_a,
+    )?;
     c.within("servo.overload_fraction", sv.overload_fraction, 0.01, 1.0)?;
     c.positive("servo.overload_time_s", sv.overload_time_s)?;
 
     let sm = &s.sim;
     c.within("sim.physics_hz", sm.physics_hz, 50.0, 20000.0)?;
     if !(1..=64).contains(&sm.solver_iterations) {
-        return Err(c.fail("sim.solver_iterations", format!("must be 1 to 64, got {}", sm.solver_iterations)));
+        return Err(c.fail(
+            "sim.solver_iterations",
+            format!("must be 1 to 64, got {}", sm.solver_iterations),
+        ));
+    }
+    if !(1..=64).contains(&sm.pgs_iterations) {
+        return Err(c.fail(
+            "sim.pgs_iterations",
+            format!("must be 1 to 64, got {}", sm.pgs_iterations),
+        ));
     }
     if ct.rate_hz > sm.physics_hz {
         return Err(c.fail("controller.rate_hz", "must not exceed sim.physics_hz"));
@@ -178,14 +259,20 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     c.non_negative("randomize.phase_rad", rz.phase_rad)?;
     c.non_negative("randomize.friction", rz.friction)?;
     if sm.friction - rz.friction < 0.0 {
-        return Err(c.fail("randomize.friction", "would draw a negative friction (exceeds sim.friction)"));
+        return Err(c.fail(
+            "randomize.friction",
+            "would draw a negative friction (exceeds sim.friction)",
+        ));
     }
     c.non_negative("randomize.position_noise_rad", rz.position_noise_rad)?;
     c.non_negative("randomize.torque_noise_nm", rz.torque_noise_nm)?;
     c.within("randomize.servo_spread", rz.servo_spread, 0.0, 0.5)?;
     c.non_negative("randomize.pipe_position_m", rz.pipe_position_m)?;
     if rz.pipe_position_m * 2.0 >= s.gap_clearance_m() {
-        return Err(c.fail("randomize.pipe_position_m", "pipe errors as large as the robot's clearance"));
+        return Err(c.fail(
+            "randomize.pipe_position_m",
+            "pipe errors as large as the robot's clearance",
+        ));
     }
     Ok(())
 }
@@ -197,10 +284,10 @@ fn parse_value(text: &str) -> Option<serde_json::Value> {
     if t.is_empty() {
         return None;
     }
-    if let Ok(v) = serde_json::from_str::<serde_json::Value>(t) {
-        if v.is_number() || v.is_boolean() {
-            return Some(v);
-        }
+    if let Ok(v) = serde_json::from_str::<serde_json::Value>(t)
+        && (v.is_number() || v.is_boolean())
+    {
+        return Some(v);
     }
     let is_ident = |s: &str| {
         s.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
@@ -220,8 +307,17 @@ fn parse_value(text: &str) -> Option<serde_json::Value> {
     None
 }
 
-pub(super) fn set_field(scene: &mut Scene, path: &str, value: &str, file: &str) -> Result<(), SceneError> {
-    let invalid = |reason: String| SceneError::Invalid { file: file.to_string(), path: path.to_string(), reason };
+pub(super) fn set_field(
+    scene: &mut Scene,
+    path: &str,
+    value: &str,
+    file: &str,
+) -> Result<(), SceneError> {
+    let invalid = |reason: String| SceneError::Invalid {
+        file: file.to_string(),
+        path: path.to_string(),
+        reason,
+    };
     let mut tree = serde_json::to_value(&*scene).map_err(|e| invalid(e.to_string()))?;
     let mut node = &mut tree;
     for part in path.split('.') {
@@ -230,19 +326,33 @@ pub(super) fn set_field(scene: &mut Scene, path: &str, value: &str, file: &str) 
             .and_then(|m| m.get_mut(part))
             .ok_or_else(|| invalid("unknown field".into()))?;
     }
-    if node.is_object() && !node.as_object().is_some_and(|m| m.len() == 1 && m.keys().all(|k| k.chars().next().is_some_and(|c| c.is_ascii_uppercase()))) {
-        return Err(invalid("is a section, not a value: name one of its fields".into()));
+    if node.is_object()
+        && !node.as_object().is_some_and(|m| {
+            m.len() == 1
+                && m.keys()
+                    .all(|k| k.chars().next().is_some_and(|c| c.is_ascii_uppercase()))
+        })
+    {
+        return Err(invalid(
+            "is a section, not a value: name one of its fields".into(),
+        ));
     }
-    let v = parse_value(value).ok_or_else(|| invalid(format!("cannot read `{value}` as a value")))?;
+    let v =
+        parse_value(value).ok_or_else(|| invalid(format!("cannot read `{value}` as a value")))?;
     // Integers given as floats (`rack.pipes=10.0`) are accepted when whole.
     *node = match (&*node, &v) {
-        (serde_json::Value::Number(old), serde_json::Value::Number(new)) if old.is_u64() => match new.as_f64() {
-            Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 1e15 => serde_json::Value::from(f as u64),
-            _ => return Err(invalid(format!("must be a whole number, got {value}"))),
-        },
+        (serde_json::Value::Number(old), serde_json::Value::Number(new)) if old.is_u64() => {
+            match new.as_f64() {
+                Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 1e15 => {
+                    serde_json::Value::from(f as u64)
+                }
+                _ => return Err(invalid(format!("must be a whole number, got {value}"))),
+            }
+        }
         _ => v,
     };
-    let updated: Scene = serde_path_to_error::deserialize(tree).map_err(|e| invalid(e.into_inner().to_string()))?;
+    let updated: Scene =
+        serde_path_to_error::deserialize(tree).map_err(|e| invalid(e.into_inner().to_string()))?;
     updated.validate(file)?;
     *scene = updated;
     Ok(())

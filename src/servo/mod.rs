@@ -120,7 +120,8 @@ impl ServoLaw {
     }
     /// The torque the servo applies, N·m.
     pub fn torque(&self, theta: f64, omega: f64) -> f64 {
-        self.demand(theta, omega).clamp(-self.max_torque_nm, self.max_torque_nm)
+        self.demand(theta, omega)
+            .clamp(-self.max_torque_nm, self.max_torque_nm)
     }
 }
 
@@ -143,7 +144,10 @@ impl Xh430 {
             params,
             mode: OperatingMode::Position,
             torque_enabled: false,
-            goal: Goal { position: units::CENTER_PULSES, current: 0 },
+            goal: Goal {
+                position: units::CENTER_PULSES,
+                current: 0,
+            },
             hardware_error: 0,
             overload_timer_s: 0.0,
             torque_nm: 0.0,
@@ -180,7 +184,10 @@ impl Xh430 {
     /// Writes Goal Position and Goal Current; the current is clamped to ±Current Limit.
     pub fn set_goal(&mut self, goal: Goal) {
         let lim = self.current_limit_units();
-        self.goal = Goal { position: goal.position, current: goal.current.clamp(-lim, lim) };
+        self.goal = Goal {
+            position: goal.position,
+            current: goal.current.clamp(-lim, lim),
+        };
     }
 
     pub fn goal(&self) -> Goal {
@@ -229,7 +236,8 @@ impl Xh430 {
                 target_rad,
                 kp: p.kp,
                 kd: p.kd,
-                max_torque_nm: units::current_units_to_torque(self.goal.current.abs(), p.kt).min(p.tau_max),
+                max_torque_nm: units::current_units_to_torque(self.goal.current.abs(), p.kt)
+                    .min(p.tau_max),
             },
         })
     }
@@ -238,7 +246,9 @@ impl Xh430 {
     /// applies and runs the overload detector. Returns the torque, N·m.
     pub fn update(&mut self, theta: f64, omega: f64, dt: f64) -> f64 {
         let torque = self.law().map_or(0.0, |law| law.torque(theta, omega));
-        if self.law().is_some() && torque.abs() >= self.params.overload_fraction * self.params.tau_max {
+        if self.law().is_some()
+            && torque.abs() >= self.params.overload_fraction * self.params.tau_max
+        {
             self.overload_timer_s += dt;
             if self.overload_timer_s > self.params.overload_time_s {
                 self.hardware_error |= HW_ERROR_OVERLOAD;
@@ -261,11 +271,20 @@ impl Xh430 {
 
     /// What the servo reports for joint state (θ, ω), quantized to its units. The sensor
     /// noise (rad, N·m) is added before quantization.
-    pub fn present(&self, theta: f64, omega: f64, position_noise_rad: f64, torque_noise_nm: f64) -> Present {
+    pub fn present(
+        &self,
+        theta: f64,
+        omega: f64,
+        position_noise_rad: f64,
+        torque_noise_nm: f64,
+    ) -> Present {
         Present {
             position: units::rad_to_pulses(theta + position_noise_rad),
             velocity: units::radps_to_units(omega),
-            current: units::torque_to_current_units(self.torque_nm + torque_noise_nm, self.params.kt),
+            current: units::torque_to_current_units(
+                self.torque_nm + torque_noise_nm,
+                self.params.kt,
+            ),
             hardware_error: self.hardware_error,
         }
     }
@@ -298,7 +317,10 @@ mod tests {
     #[test]
     fn torque_off_applies_nothing() {
         let mut s = Xh430::new(params());
-        s.set_goal(Goal { position: 3000, current: 648 });
+        s.set_goal(Goal {
+            position: 3000,
+            current: 648,
+        });
         assert_eq!(s.update(0.0, 0.0, 0.001), 0.0);
         assert!(s.law().is_none());
     }
@@ -307,12 +329,18 @@ mod tests {
     fn position_mode_pd_limited_by_tau_max() {
         let mut s = enabled(OperatingMode::Position);
         // 0.1 rad error: 25 × 0.1 = 2.5 N·m; minus kd·ω = 0.3 × 1 = 0.3 → 2.2 N·m.
-        s.set_goal(Goal { position: units::rad_to_pulses(0.1), current: 0 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(0.1),
+            current: 0,
+        });
         let target = units::pulses_to_rad(s.goal().position);
         let t = s.update(0.0, 1.0, 0.001);
         assert!((t - (25.0 * target - 0.3)).abs() < 1e-9);
         // The goal current does not limit position mode: a 1 rad error saturates at 4.8.
-        s.set_goal(Goal { position: units::rad_to_pulses(1.0), current: 10 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(1.0),
+            current: 10,
+        });
         assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
     }
 
@@ -320,23 +348,35 @@ mod tests {
     fn current_based_mode_limited_by_goal_current_magnitude() {
         let mut s = enabled(OperatingMode::CurrentBasedPosition);
         // Goal current −100 units = 100 × 2.69 mA × kt = 0.7407 N·m limit, either sign.
-        s.set_goal(Goal { position: units::rad_to_pulses(1.0), current: -100 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(1.0),
+            current: -100,
+        });
         let limit = 100.0 * 0.00269 * (4.8 / (648.0 * 0.00269));
         assert!((s.update(0.0, 0.0, 0.001) - limit).abs() < 1e-9);
         assert!((s.update(2.0, 0.0, 0.001) + limit).abs() < 1e-9);
         // Below the limit: plain PD with the mode-5 gains, 1.8 × 0.1 = 0.18 N·m.
-        s.set_goal(Goal { position: units::rad_to_pulses(0.1), current: 648 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(0.1),
+            current: 648,
+        });
         let target = units::pulses_to_rad(s.goal().position);
         assert!((s.update(0.0, 0.0, 0.001) - 1.8 * target).abs() < 1e-9);
         // Goal current beyond the Current Limit is clamped to it.
-        s.set_goal(Goal { position: 0, current: 5000 });
+        s.set_goal(Goal {
+            position: 0,
+            current: 5000,
+        });
         assert_eq!(s.goal().current, 648);
     }
 
     #[test]
     fn overload_latches_until_reboot() {
         let mut s = enabled(OperatingMode::Position);
-        s.set_goal(Goal { position: units::rad_to_pulses(1.5), current: 0 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(1.5),
+            current: 0,
+        });
         // Saturated at 4.8 N·m for 1.0 s: still on (the limit is "longer than").
         for _ in 0..999 {
             assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
@@ -368,7 +408,10 @@ mod tests {
         for i in 0..5000 {
             // Saturated for 0.9 s, then relieved for 0.1 s, repeatedly.
             let target = if i % 1000 < 900 { 1.5 } else { 0.0 };
-            s.set_goal(Goal { position: units::rad_to_pulses(target), current: 0 });
+            s.set_goal(Goal {
+                position: units::rad_to_pulses(target),
+                current: 0,
+            });
             s.update(0.0, 0.0, 0.001);
         }
         assert_eq!(s.hardware_error(), 0);
@@ -377,12 +420,18 @@ mod tests {
     #[test]
     fn present_is_quantized_in_servo_units() {
         let mut s = enabled(OperatingMode::Position);
-        s.set_goal(Goal { position: units::rad_to_pulses(0.2), current: 0 });
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(0.2),
+            current: 0,
+        });
         s.update(0.1, 0.0, 0.001);
         let p = s.present(0.1, 1.0, 0.0, 0.0);
         assert_eq!(p.position, 2048 + 65); // 0.1 rad = 65.19 pulses
         assert_eq!(p.velocity, 42); // 1 rad/s = 9.549 rpm = 41.7 units
-        assert_eq!(p.current, units::torque_to_current_units(s.torque_nm(), s.params.kt));
+        assert_eq!(
+            p.current,
+            units::torque_to_current_units(s.torque_nm(), s.params.kt)
+        );
     }
 
     #[test]
@@ -390,7 +439,10 @@ mod tests {
         let mut s = enabled(OperatingMode::Position);
         assert!(s.set_mode(OperatingMode::CurrentBasedPosition).is_err());
         s.set_torque_enabled(false);
-        s.set_goal(Goal { position: 2048, current: 5 });
+        s.set_goal(Goal {
+            position: 2048,
+            current: 5,
+        });
         s.set_mode(OperatingMode::CurrentBasedPosition).unwrap();
         assert_eq!(s.goal().current, 648);
     }

@@ -71,8 +71,12 @@ impl SensorNoise {
     pub fn new(seed: u64, position_sd: f64, torque_sd: f64) -> Self {
         Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
-            position: (position_sd > 0.0).then(|| Normal::new(0.0, position_sd).ok()).flatten(),
-            torque: (torque_sd > 0.0).then(|| Normal::new(0.0, torque_sd).ok()).flatten(),
+            position: (position_sd > 0.0)
+                .then(|| Normal::new(0.0, position_sd).ok())
+                .flatten(),
+            torque: (torque_sd > 0.0)
+                .then(|| Normal::new(0.0, torque_sd).ok())
+                .flatten(),
         }
     }
     fn draw(&mut self) -> (f64, f64) {
@@ -170,7 +174,14 @@ impl Plugin for SimPlugin {
             .insert_resource(parts.state)
             .configure_sets(
                 FixedUpdate,
-                (SimSet::Sense, SimSet::Control, SimSet::Servo, SimSet::Physics, SimSet::Monitor).chain(),
+                (
+                    SimSet::Sense,
+                    SimSet::Control,
+                    SimSet::Servo,
+                    SimSet::Physics,
+                    SimSet::Monitor,
+                )
+                    .chain(),
             )
             .add_systems(FixedUpdate, sense.in_set(SimSet::Sense).run_if(running))
             .add_systems(FixedUpdate, control.in_set(SimSet::Control).run_if(running))
@@ -209,7 +220,9 @@ pub fn control(mut brain: ResMut<Brain>, mut servos: ResMut<Servos>) {
     let dt = brain.controller.dt();
     brain.gait.advance(&mut brain.clock, &brain.drive, dt);
     brain.nominal = brain.gait.nominal(&brain.clock);
-    let goals = brain.controller.step(&servos.present, &brain.nominal.angle, &brain.nominal.torque);
+    let goals = brain
+        .controller
+        .step(&servos.present, &brain.nominal.angle, &brain.nominal.torque);
     for (unit, goal) in servos.units.iter_mut().zip(goals) {
         unit.set_goal(goal);
     }
@@ -232,7 +245,12 @@ pub fn physics(mut physics: ResMut<Physics>) {
 }
 
 /// 5. Trial bookkeeping and end conditions.
-pub fn monitor(physics: Res<Physics>, servos: Res<Servos>, brain: Res<Brain>, mut state: ResMut<TrialState>) {
+pub fn monitor(
+    physics: Res<Physics>,
+    servos: Res<Servos>,
+    brain: Res<Brain>,
+    mut state: ResMut<TrialState>,
+) {
     let w = &physics.0;
     let state = &mut *state;
     state.sim_time = w.steps() as f64 * w.dt();
@@ -250,26 +268,45 @@ pub fn monitor(physics: Res<Physics>, servos: Res<Servos>, brain: Res<Brain>, mu
                 .sum::<f64>()
                 / servos.present.len() as f64;
             let n = servos.units.len() as f64;
-            state.law_torque_sum += servos.units.iter().map(|u| u.torque_nm().abs()).sum::<f64>() / n;
-            state.impulse_torque_sum +=
-                (0..servos.units.len()).map(|j| w.motor_torque_from_impulse(j).abs()).sum::<f64>() / n;
+            state.law_torque_sum += servos
+                .units
+                .iter()
+                .map(|u| u.torque_nm().abs())
+                .sum::<f64>()
+                / n;
+            state.impulse_torque_sum += (0..servos.units.len())
+                .map(|j| w.motor_torque_from_impulse(j).abs())
+                .sum::<f64>()
+                / n;
             state.load_sum += mean;
             state.load_sq_sum += mean * mean;
             state.load_n += 1;
         }
         if state.record {
-            state.samples.push(Sample { t: state.sim_time, head, joints: brain.controller.trace().to_vec() });
+            state.samples.push(Sample {
+                t: state.sim_time,
+                head,
+                joints: brain.controller.trace().to_vec(),
+            });
         }
     }
 
-    let overloaded: Vec<usize> = servos.units.iter().enumerate().filter(|(_, u)| u.alert()).map(|(j, _)| j).collect();
+    let overloaded: Vec<usize> = servos
+        .units
+        .iter()
+        .enumerate()
+        .filter(|(_, u)| u.alert())
+        .map(|(j, _)| j)
+        .collect();
     if !overloaded.is_empty() {
         state.overloads = overloaded.len() as u32;
-        state.end = Some(EndReason::Overload { joint: overloaded[0] });
+        state.end = Some(EndReason::Overload {
+            joint: overloaded[0],
+        });
         return;
     }
     // Validity: every 10 steps (and always on the last).
-    if w.steps() % 10 == 0 {
+    if w.steps().is_multiple_of(10) {
         let (_, _, depth) = w.deepest_penetration();
         state.max_penetration_m = state.max_penetration_m.max(depth);
         let (_, gap) = w.largest_joint_gap();

@@ -6,7 +6,7 @@ use super::{Brain, Physics, Sample, SensorNoise, Servos, SimPlugin, TrialState};
 use crate::control::{HybridController, Mode};
 use crate::gait::{Clock, Direction, Drive, Gait};
 use crate::scene::Scene;
-use crate::servo::{units, Goal, Present, Xh430, Xh430Params};
+use crate::servo::{Goal, Present, Xh430, Xh430Params, units};
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use rand::{Rng, SeedableRng};
@@ -30,7 +30,15 @@ pub struct TrialSpec {
 
 impl TrialSpec {
     pub fn new(scene: Scene, mode: Mode, direction: Direction, seed: u64) -> Self {
-        Self { scene, mode, r: None, direction, seed, seconds: None, record: false }
+        Self {
+            scene,
+            mode,
+            r: None,
+            direction,
+            seed,
+            seconds: None,
+            record: false,
+        }
     }
 }
 
@@ -118,7 +126,11 @@ pub(super) struct Parts {
 }
 
 fn symmetric(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
-    if half_width > 0.0 { rng.random_range(-half_width..=half_width) } else { 0.0 }
+    if half_width > 0.0 {
+        rng.random_range(-half_width..=half_width)
+    } else {
+        0.0
+    }
 }
 
 /// Draws the trial's randomization and builds world, servos and controller.
@@ -131,13 +143,23 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
     let variation = WorldVariation {
         friction_delta: symmetric(&mut rng, rz.friction),
         pipe_offsets: (0..scene.rack.pipes)
-            .map(|_| [symmetric(&mut rng, rz.pipe_position_m), symmetric(&mut rng, rz.pipe_position_m)])
+            .map(|_| {
+                [
+                    symmetric(&mut rng, rz.pipe_position_m),
+                    symmetric(&mut rng, rz.pipe_position_m),
+                ]
+            })
             .collect(),
     };
     let base = Xh430Params::from_scene(scene);
     let joints = scene.robot.joints();
     let spreads: Vec<(f64, f64)> = (0..joints)
-        .map(|_| (1.0 + symmetric(&mut rng, rz.servo_spread), 1.0 + symmetric(&mut rng, rz.servo_spread)))
+        .map(|_| {
+            (
+                1.0 + symmetric(&mut rng, rz.servo_spread),
+                1.0 + symmetric(&mut rng, rz.servo_spread),
+            )
+        })
         .collect();
 
     let gait = Gait::new(scene, spec.direction, placement, phase);
@@ -157,20 +179,29 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
             let mut s = Xh430::new(base.spread(g, k));
             // A fresh servo has torque off, so the mode change cannot fail.
             let _ = s.set_mode(spec.mode.operating_mode());
-            s.set_goal(Goal { position: units::rad_to_pulses(start[j]), current: s.current_limit_units() });
+            s.set_goal(Goal {
+                position: units::rad_to_pulses(start[j]),
+                current: s.current_limit_units(),
+            });
             s.set_torque_enabled(true);
             s
         })
         .collect();
     let state: Vec<(f64, f64)> = (0..joints).map(|j| world.joint_state(j)).collect();
     let nominal = gait.nominal(&Clock::default());
-    let steps_per_control = (scene.sim.physics_hz / scene.controller.rate_hz).round().max(1.0) as u32;
+    let steps_per_control = (scene.sim.physics_hz / scene.controller.rate_hz)
+        .round()
+        .max(1.0) as u32;
     let head_start_z = world.head()[2];
     let course_travel_m = gait.course.travel_m;
 
     Parts {
         physics: Physics(world),
-        servos: Servos { units: units_, present: vec![Present::default(); joints], state },
+        servos: Servos {
+            units: units_,
+            present: vec![Present::default(); joints],
+            state,
+        },
         brain: Brain {
             controller,
             gait,
@@ -181,7 +212,11 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
             counter: 0,
             cycled: false,
         },
-        noise: SensorNoise::new(spec.seed ^ 0x5EED_0F_5E75, rz.position_noise_rad, rz.torque_noise_nm),
+        noise: SensorNoise::new(
+            spec.seed ^ 0x005E_ED0F_5E75,
+            rz.position_noise_rad,
+            rz.torque_noise_nm,
+        ),
         state: TrialState {
             spec: spec.clone(),
             sim_time: 0.0,
@@ -215,7 +250,9 @@ pub fn headless_app(spec: &TrialSpec, steps_per_update: u32) -> App {
     let mut app = App::new();
     let dt = 1.0 / spec.scene.sim.physics_hz;
     app.add_plugins((bevy::app::TaskPoolPlugin::default(), bevy::time::TimePlugin))
-        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(dt * steps_per_update as f64)))
+        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+            dt * steps_per_update as f64,
+        )))
         .add_plugins(SimPlugin { spec: spec.clone() });
     app
 }
@@ -240,7 +277,11 @@ pub fn result(app: &App, wall_seconds: f64) -> TrialResult {
         end_detail: end.to_string(),
         travel_m: state.travel_m,
         course_travel_m: state.course_travel_m,
-        mean_velocity_mps: if wave_t > 0.0 { state.travel_m / wave_t } else { 0.0 },
+        mean_velocity_mps: if wave_t > 0.0 {
+            state.travel_m / wave_t
+        } else {
+            0.0
+        },
         noslip_velocity_mps: brain.gait.noslip_velocity_mps() * brain.drive.speed,
         mean_load_nm: mean_load,
         load_std_nm: load_std,

@@ -16,8 +16,8 @@
 use crate::gait::woven::P2;
 use crate::scene::Scene;
 use crate::servo::ServoLaw;
-use bevy_rapier3d::rapier::prelude::*;
 use bevy_rapier3d::rapier::math::{Rotation, Vector};
+use bevy_rapier3d::rapier::prelude::*;
 
 const SNAKE_GROUP: Group = Group::GROUP_1;
 const PIPE_GROUP: Group = Group::GROUP_2;
@@ -35,19 +35,38 @@ pub struct WorldVariation {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Invalid {
     NotFinite,
-    Penetration { link: usize, pipe: usize, depth_m: f64 },
-    JointGap { joint: usize, gap_m: f64 },
+    Penetration {
+        link: usize,
+        pipe: usize,
+        depth_m: f64,
+    },
+    JointGap {
+        joint: usize,
+        gap_m: f64,
+    },
 }
 
 impl std::fmt::Display for Invalid {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Invalid::NotFinite => write!(f, "physics_nan"),
-            Invalid::Penetration { link, pipe, depth_m } => {
-                write!(f, "link_in_pipe (link {link} {:.1} mm inside pipe {pipe})", depth_m * 1000.0)
+            Invalid::Penetration {
+                link,
+                pipe,
+                depth_m,
+            } => {
+                write!(
+                    f,
+                    "link_in_pipe (link {link} {:.1} mm inside pipe {pipe})",
+                    depth_m * 1000.0
+                )
             }
             Invalid::JointGap { joint, gap_m } => {
-                write!(f, "joint_torn (joint {joint} pulled apart by {:.1} mm)", gap_m * 1000.0)
+                write!(
+                    f,
+                    "joint_torn (joint {joint} pulled apart by {:.1} mm)",
+                    gap_m * 1000.0
+                )
             }
         }
     }
@@ -112,6 +131,7 @@ impl SimWorld {
         ip.dt = (1.0 / scene.sim.physics_hz) as f32;
         ip.num_solver_iterations = scene.sim.solver_iterations;
         ip.static_contact_softness.natural_frequency = scene.sim.contact_hz as f32;
+        ip.num_internal_pgs_iterations = scene.sim.pgs_iterations;
         // Predict contacts 2 mm ahead (the default 2 cm doubles the solver contacts).
         ip.normalized_prediction_distance = 0.002;
 
@@ -127,12 +147,20 @@ impl SimWorld {
                 radius: scene.rack.pipe_radius_m,
                 length: scene.rack.pipe_length_m,
             };
-            let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(v(pipe.y, pipe.z)));
+            let body = world
+                .bodies
+                .insert(RigidBodyBuilder::fixed().translation(v(pipe.y, pipe.z)));
             let col = ColliderBuilder::capsule_x((pipe.length / 2.0) as f32, pipe.radius as f32)
                 .friction(friction)
                 .restitution(0.0)
-                .collision_groups(InteractionGroups::new(PIPE_GROUP, SNAKE_GROUP, InteractionTestMode::And));
-            world.colliders.insert_with_parent(col, body, &mut world.bodies);
+                .collision_groups(InteractionGroups::new(
+                    PIPE_GROUP,
+                    SNAKE_GROUP,
+                    InteractionTestMode::And,
+                ));
+            world
+                .colliders
+                .insert_with_parent(col, body, &mut world.bodies);
             pipes.push(pipe);
         }
 
@@ -166,15 +194,28 @@ impl SimWorld {
                 .mass(link_mass)
                 .friction(friction)
                 .restitution(0.0)
-                .collision_groups(InteractionGroups::new(SNAKE_GROUP, PIPE_GROUP, InteractionTestMode::And));
-            world.colliders.insert_with_parent(col, body, &mut world.bodies);
-            links.push(Link { body, half_len: len / 2.0 });
+                .collision_groups(InteractionGroups::new(
+                    SNAKE_GROUP,
+                    PIPE_GROUP,
+                    InteractionTestMode::And,
+                ));
+            world
+                .colliders
+                .insert_with_parent(col, body, &mut world.bodies);
+            links.push(Link {
+                body,
+                half_len: len / 2.0,
+            });
         }
 
         let theta_max = robot.theta_max_rad as f32;
         let mut joints = Vec::with_capacity(robot.joints());
         for j in 0..robot.joints() {
-            let axis = if crate::scene::Robot::is_pitch(j) { Vector::X } else { Vector::Z };
+            let axis = if crate::scene::Robot::is_pitch(j) {
+                Vector::X
+            } else {
+                Vector::Z
+            };
             let (p, c) = (j, j + 1);
             let joint = RevoluteJointBuilder::new(axis)
                 .local_anchor1(Vector::Y * links[p].half_len as f32)
@@ -182,11 +223,27 @@ impl SimWorld {
                 .limits([-theta_max, theta_max])
                 .motor_model(MotorModel::ForceBased)
                 .contacts_enabled(false);
-            let handle = world.impulse_joints.insert(links[p].body, links[c].body, joint, true);
-            joints.push(Joint { handle, parent: p, child: c, axis, law: None });
+            let handle = world
+                .impulse_joints
+                .insert(links[p].body, links[c].body, joint, true);
+            joints.push(Joint {
+                handle,
+                parent: p,
+                child: c,
+                axis,
+                law: None,
+            });
         }
 
-        Self { world, links, joints, pipes, robot_radius: robot.radius_m, dt: 1.0 / scene.sim.physics_hz, steps: 0 }
+        Self {
+            world,
+            links,
+            joints,
+            pipes,
+            robot_radius: robot.radius_m,
+            dt: 1.0 / scene.sim.physics_hz,
+            steps: 0,
+        }
     }
 
     pub fn joint_count(&self) -> usize {
@@ -238,7 +295,9 @@ impl SimWorld {
                     Some(l) => (l.target_rad, l.kp, l.kd, l.max_torque_nm),
                     None => (0.0, 0.0, 0.0, 0.0),
                 };
-                joint.data.set_motor_position(JointAxis::AngX, target as f32, kp as f32, kd as f32);
+                joint
+                    .data
+                    .set_motor_position(JointAxis::AngX, target as f32, kp as f32, kd as f32);
                 joint.data.set_motor_max_force(JointAxis::AngX, max as f32);
             }
         }
@@ -252,7 +311,9 @@ impl SimWorld {
         self.world
             .impulse_joints
             .get(self.joints[j].handle)
-            .map_or(0.0, |jt| -(jt.data.motors[JointAxis::AngX as usize].impulse as f64) * iters / self.dt)
+            .map_or(0.0, |jt| {
+                -(jt.data.motors[JointAxis::AngX as usize].impulse as f64) * iters / self.dt
+            })
     }
 
     /// One physics step.
@@ -285,7 +346,11 @@ impl SimWorld {
     /// Centre of mass height, m.
     pub fn com_z(&self) -> f64 {
         let n = self.links.len() as f64;
-        self.links.iter().map(|l| self.world.bodies[l.body].translation().z as f64).sum::<f64>() / n
+        self.links
+            .iter()
+            .map(|l| self.world.bodies[l.body].translation().z as f64)
+            .sum::<f64>()
+            / n
     }
 
     /// Poses of all links.
@@ -320,7 +385,11 @@ impl SimWorld {
                 let ab = [b2[0] - a2[0], b2[1] - a2[1]];
                 let aq = [q2[0] - a2[0], q2[1] - a2[1]];
                 let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-                let f = if len2 > 0.0 { ((aq[0] * ab[0] + aq[1] * ab[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                let f = if len2 > 0.0 {
+                    ((aq[0] * ab[0] + aq[1] * ab[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let d = ((aq[0] - f * ab[0]).powi(2) + (aq[1] - f * ab[1]).powi(2)).sqrt() as f64;
                 let depth = p.radius + self.robot_radius - d;
                 if depth > worst.2 {
@@ -351,13 +420,18 @@ impl SimWorld {
     pub fn check(&self, max_penetration_m: f64, max_joint_gap_m: f64) -> Result<(), Invalid> {
         for l in &self.links {
             let b = &self.world.bodies[l.body];
-            if !b.translation().is_finite() || !b.linvel().is_finite() || !b.rotation().is_finite() {
+            if !b.translation().is_finite() || !b.linvel().is_finite() || !b.rotation().is_finite()
+            {
                 return Err(Invalid::NotFinite);
             }
         }
         let (link, pipe, depth_m) = self.deepest_penetration();
         if depth_m > max_penetration_m {
-            return Err(Invalid::Penetration { link, pipe, depth_m });
+            return Err(Invalid::Penetration {
+                link,
+                pipe,
+                depth_m,
+            });
         }
         let (joint, gap_m) = self.largest_joint_gap();
         if gap_m > max_joint_gap_m {
@@ -380,7 +454,11 @@ mod tests {
         assert_eq!(w.joint_count(), 24);
         for j in 0..24 {
             let (a, r) = w.joint_state(j);
-            assert!((a - gait.start_angles()[j]).abs() < 1e-4, "joint {j}: {a} vs {}", gait.start_angles()[j]);
+            assert!(
+                (a - gait.start_angles()[j]).abs() < 1e-4,
+                "joint {j}: {a} vs {}",
+                gait.start_angles()[j]
+            );
             assert_eq!(r, 0.0);
         }
         // No joint gap, and the inscribed polyline sits at most a few mm into the clearance.

@@ -1,0 +1,207 @@
+//! The `pipesnake` binary as a user runs it.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn pipesnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .output()
+        .expect("run pipesnake")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pipesnake-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
+
+#[test]
+fn help_lists_every_command() {
+    let o = pipesnake(&["--help"]);
+    assert!(o.status.success());
+    for c in [
+        "view",
+        "run",
+        "experiment",
+        "bench",
+        "robot",
+        "mirror",
+        "virtual-bus",
+        "scene",
+    ] {
+        assert!(stdout(&o).contains(c), "{c} missing from --help");
+    }
+}
+
+#[test]
+fn scene_check_accepts_every_shipped_scene() {
+    for e in std::fs::read_dir(SCENES).unwrap() {
+        let p = e.unwrap().path();
+        let o = pipesnake(&["scene", "check", p.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(stdout(&o).trim(), format!("ok: {}", p.display()));
+    }
+}
+
+#[test]
+fn scene_check_rejects_malformed_scenes_with_one_line_and_exit_2() {
+    let dir = scratch("bad");
+    let cases = [
+        ("empty", "", "empty"),
+        ("truncated", "(robot: (n: 12,", "t"),
+        (
+            "wrong-type",
+            "(robot: (radius_m: \"big\"))",
+            "robot.radius_m",
+        ),
+        ("unknown", "(rack: (pipez: 3))", "pipez"),
+        ("negative", "(rack: (gap_m: -0.1))", "rack.gap_m"),
+        ("nan", "(robot: (mass_kg: NaN))", "robot.mass_kg"),
+        (
+            "ratio",
+            "(controller: (ratio_r: 1.5))",
+            "controller.ratio_r",
+        ),
+        ("too-wide", "(robot: (radius_m: 0.08))", "robot.radius_m"),
+        ("binary", "\u{0}\u{1}\u{2}", "t"),
+    ];
+    for (name, text, needle) in cases {
+        let f = dir.join(format!("{name}.ron"));
+        std::fs::write(&f, text).unwrap();
+        let o = pipesnake(&["scene", "check", f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
+        assert!(
+            err.contains(f.to_str().unwrap()) && err.contains(needle),
+            "{name}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+    let o = pipesnake(&["scene", "check", "/nonexistent.ron"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn scene_show_prints_derived_quantities() {
+    let o = pipesnake(&["scene", "show"]);
+    assert!(o.status.success());
+    let s = stdout(&o);
+    for needle in [
+        "14.18 rad/m",
+        "15.58 rad/m",
+        "0.0558 m/s",
+        "L = 1.500 m",
+        "1.11 m",
+        "0.0614 m/s",
+    ] {
+        assert!(s.contains(needle), "{needle} missing:\n{s}");
+    }
+    let o = pipesnake(&["scene", "show", &format!("{SCENES}/thin.ron")]);
+    assert!(stdout(&o).contains("r_r = 25.50 mm"));
+}
+
+#[test]
+fn run_json_and_out_dir() {
+    let dir = scratch("run");
+    let out = dir.join("trial");
+    let o = pipesnake(&[
+        "run",
+        "--controller",
+        "hybrid",
+        "--direction",
+        "down",
+        "--seconds",
+        "2",
+        "--seed",
+        "5",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    for key in [
+        "controller",
+        "direction",
+        "seed",
+        "reached_end",
+        "end_reason",
+        "travel_m",
+        "mean_velocity_mps",
+        "noslip_velocity_mps",
+        "mean_load_nm",
+        "load_std_nm",
+        "overloads",
+        "sim_seconds",
+        "wall_seconds",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing from {v}");
+    }
+    assert_eq!(v["controller"], "hybrid");
+    assert_eq!(v["direction"], "down");
+    assert_eq!(v["seed"], 5);
+    assert_eq!(v["end_reason"], "time_limit");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("t_s,head_x_m,head_y_m,head_z_m,j00_pitch_nominal_angle_rad"));
+    assert_eq!(header.split(',').count(), 4 + 24 * 6);
+    assert!(csv.lines().count() > 250);
+    assert!(out.join("result.json").exists());
+}
+
+#[test]
+fn run_rejects_bad_flags_before_running() {
+    for args in [
+        vec!["run", "--controller", "magic"],
+        vec!["run", "--r", "1.5"],
+        vec!["run", "--controller", "position", "--r", "0.5"],
+        vec!["run", "--seconds", "-1"],
+        vec!["run", "--set", "rack.gapp=0.1"],
+        vec!["run", "--set", "controller.ratio_r=2"],
+        vec!["run", "--set", "nonsense"],
+        vec!["run", "--scene", "/nonexistent.ron"],
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+}
+
+#[test]
+fn unbuilt_commands_say_so() {
+    for c in [
+        "view",
+        "experiment",
+        "sweep",
+        "robot",
+        "mirror",
+        "virtual-bus",
+    ] {
+        let o = pipesnake(&[c]);
+        assert_eq!(o.status.code(), Some(3), "{c}");
+        assert!(stderr(&o).contains("not built yet"), "{c}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn bench_reports_speed() {
+    let o = pipesnake(&["bench", "--seconds", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert!(v["realtime_factor"].as_f64().unwrap() > 0.0);
+    assert!(v["steps_per_second"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["physics_steps"], 2000);
+}

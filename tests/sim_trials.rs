@@ -1,0 +1,135 @@
+//! Headless trials through the bevy app (no window, no GPU): what the physics issue
+//! requires the simulator to show. Figures behind these seeds are in the README.
+
+use pipesnake::control::Mode;
+use pipesnake::gait::Direction;
+use pipesnake::scene::{Scene, Shape};
+use pipesnake::sim::trial::{self, TrialResult, TrialSpec};
+
+fn run(scene: &Scene, mode: Mode, direction: Direction, seed: u64) -> TrialResult {
+    trial::run(&TrialSpec::new(scene.clone(), mode, direction, seed)).0
+}
+
+fn assert_valid(r: &TrialResult) {
+    assert!(
+        !["physics_nan", "link_in_pipe", "joint_torn"].contains(&r.end_reason.as_str()),
+        "{r:?}"
+    );
+    assert!(
+        r.max_penetration_m < 0.005,
+        "link {:.1} mm inside a pipe: {r:?}",
+        r.max_penetration_m * 1e3
+    );
+    assert!(
+        r.max_joint_gap_m < 0.002,
+        "joint pulled {:.2} mm apart: {r:?}",
+        r.max_joint_gap_m * 1e3
+    );
+    assert!(r.travel_m.is_finite() && r.mean_load_nm.is_finite());
+}
+
+#[test]
+fn hybrid_climbs_the_paper_rack_up_and_down() {
+    let scene = Scene::paper();
+    for seed in 1..=4 {
+        for direction in [Direction::Up, Direction::Down] {
+            let r = run(&scene, Mode::Hybrid, direction, seed);
+            assert!(r.reached_end, "{r:?}");
+            assert_eq!(r.overloads, 0);
+            assert!(r.travel_m >= r.course_travel_m);
+            // At least 80 % of the no-slip speed of the woven shape, and of the paper's order.
+            assert!(r.mean_velocity_mps >= 0.8 * r.noslip_velocity_mps, "{r:?}");
+            assert!((0.035..=0.065).contains(&r.mean_velocity_mps), "{r:?}");
+            assert_valid(&r);
+        }
+    }
+}
+
+#[test]
+fn position_control_overloads_before_the_top() {
+    // The paper: pure position control jams after the first cycle and the motors reset.
+    // Here too: with the default randomization the stiff, full-torque servos overload.
+    let scene = Scene::paper();
+    for seed in 1..=3 {
+        let r = run(&scene, Mode::Position, Direction::Up, seed);
+        assert_eq!(r.end_reason, "overload", "{r:?}");
+        assert!(r.overloads >= 1);
+        assert!(r.travel_m < 0.5 * r.course_travel_m, "{r:?}");
+        assert!(r.sim_seconds < 10.0, "{r:?}");
+        assert_valid(&r);
+    }
+}
+
+#[test]
+fn physics_stays_valid_in_every_mode() {
+    let mut scene = Scene::paper();
+    scene.sim.time_limit_s = 12.0;
+    for mode in Mode::ALL {
+        for direction in [Direction::Up, Direction::Down] {
+            let r = run(&scene, mode, direction, 7);
+            assert_valid(&r);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_result() {
+    let mut scene = Scene::paper();
+    scene.sim.time_limit_s = 6.0;
+    let a = run(&scene, Mode::Hybrid, Direction::Up, 42);
+    let b = run(&scene, Mode::Hybrid, Direction::Up, 42);
+    let c = run(&scene, Mode::Hybrid, Direction::Up, 43);
+    let strip = |mut r: TrialResult| {
+        r.wall_seconds = 0.0;
+        r
+    };
+    assert_eq!(strip(a.clone()), strip(b));
+    assert_ne!(strip(a).travel_m, strip(c).travel_m);
+}
+
+#[test]
+fn the_paper_literal_shape_jams() {
+    // Eq. 1-2 as written: A_θ = 0.0955 rad leaves the body nearly straight; it cannot weave.
+    let mut scene = Scene::paper();
+    scene.gait.shape = Shape::Paper;
+    scene.sim.time_limit_s = 20.0;
+    let r = run(&scene, Mode::Hybrid, Direction::Up, 1);
+    assert!(!r.reached_end, "{r:?}");
+    assert!(r.travel_m.abs() < 0.2, "{r:?}");
+    assert_valid(&r);
+    let r = run(&scene, Mode::Position, Direction::Up, 1);
+    assert_eq!(r.end_reason, "overload", "{r:?}");
+}
+
+#[test]
+fn table3_gains_cannot_hold_the_body() {
+    // Table 3's K_p^m = 1.8 read as N·m/rad: the body sags out of the weave and falls.
+    let scene = Scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/table3-gains.ron"
+    )))
+    .unwrap();
+    let r = run(&scene, Mode::Hybrid, Direction::Up, 1);
+    assert_eq!(r.end_reason, "fell_out", "{r:?}");
+}
+
+#[test]
+fn time_series_is_recorded_at_the_control_rate() {
+    let mut scene = Scene::paper();
+    scene.sim.time_limit_s = 2.0;
+    let mut spec = TrialSpec::new(scene, Mode::Hybrid, Direction::Up, 3);
+    spec.record = true;
+    let (r, samples) = trial::run(&spec);
+    // 1 s settling + 2 s at 100 Hz.
+    assert!(
+        (samples.len() as f64 - 100.0 * r.sim_seconds).abs() <= 2.0,
+        "{}",
+        samples.len()
+    );
+    assert_eq!(samples[0].joints.len(), 24);
+    let last = samples.last().unwrap();
+    // The controller's goal stays within the robot's limits; the nominal follows the gait.
+    for j in &last.joints {
+        assert!(j.goal_angle.abs() <= 1.57 + 1e-9 && j.goal_torque.abs() <= 4.8 + 1e-9);
+    }
+}
