@@ -33,10 +33,10 @@ pub enum Command {
     View(Rest),
     /// Run one headless trial and report it.
     Run(RunArgs),
-    /// Reproduce the paper's experiment, Figures 5-11 (not built yet).
-    Experiment(Rest),
-    /// Sweep scene fields beyond the paper (not built yet).
-    Sweep(Rest),
+    /// Reproduce the paper's experiment (§4.3): Figures 5-11, results, summary, report.
+    Experiment(ExperimentArgs),
+    /// Sweep any grid of scene fields beyond the paper (shardable), or merge shards.
+    Sweep(SweepArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
     /// Drive the real robot over a Dynamixel bus (not built yet).
@@ -97,6 +97,77 @@ pub struct RunArgs {
 }
 
 #[derive(clap::Args, Debug)]
+pub struct ExperimentArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Trials per controller and direction (the paper: 10).
+    #[arg(long, default_value_t = 10)]
+    pub trials: usize,
+    /// Seed of trial 0; trial i uses seed + i for every controller.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/experiment")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override a scene field (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub merge: Option<SweepCommand>,
+    #[command(flatten)]
+    pub run: SweepRunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SweepCommand {
+    /// Join the outputs of a sweep's shards.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged sweep.csv and heat maps.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepRunArgs {
+    /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUES")]
+    pub set: Vec<String>,
+    /// Scene file the grid varies (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Controller run at every grid point.
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Trials per direction at every grid point.
+    #[arg(long, default_value_t = 3)]
+    pub trials: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Run only slice I of N of the grid (0 <= I < N), e.g. a job array's task index.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(clap::Args, Debug)]
 pub struct BenchArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
@@ -126,6 +197,8 @@ pub enum CliError {
     Output(String),
     #[error("pipesnake {0}: not built yet (see README, \"Status\")")]
     NotBuilt(&'static str),
+    #[error("{0}")]
+    Experiment(#[from] crate::experiment::ExperimentError),
 }
 
 impl CliError {
@@ -133,6 +206,8 @@ impl CliError {
         match self {
             CliError::NotBuilt(_) => EXIT_NOT_BUILT,
             CliError::Output(_) => 1,
+            CliError::Experiment(crate::experiment::ExperimentError::Output { .. }) => 1,
+            CliError::Experiment(crate::experiment::ExperimentError::Interrupted { .. }) => 130,
             _ => EXIT_BAD_INPUT,
         }
     }
@@ -168,8 +243,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Run(a) => run_trial(a),
         Command::Bench(a) => bench(a),
         Command::View(_) => Err(CliError::NotBuilt("view")),
-        Command::Experiment(_) => Err(CliError::NotBuilt("experiment")),
-        Command::Sweep(_) => Err(CliError::NotBuilt("sweep")),
+        Command::Experiment(a) => experiment(a),
+        Command::Sweep(a) => sweep(a),
         Command::Robot(_) => Err(CliError::NotBuilt("robot")),
         Command::Mirror(_) => Err(CliError::NotBuilt("mirror")),
         Command::VirtualBus(_) => Err(CliError::NotBuilt("virtual-bus")),
@@ -408,6 +483,133 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
         out.push('\n');
     }
     out
+}
+
+/// Set by Ctrl-C: experiments and sweeps start no new trials.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn catch_ctrl_c() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if let Err(e) = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::SeqCst))
+        {
+            eprintln!("warning: Ctrl-C will not stop cleanly: {e}");
+        }
+    });
+}
+
+fn jobs(j: Option<usize>) -> Result<usize, CliError> {
+    match j {
+        Some(0) => Err(CliError::BadInput("--jobs must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+fn experiment(a: ExperimentArgs) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &a.set)?;
+    if a.trials == 0 {
+        return Err(CliError::BadInput("--trials must be at least 1".into()));
+    }
+    let spec = crate::experiment::ExperimentSpec {
+        scene,
+        trials: a.trials,
+        seed: a.seed,
+        jobs: jobs(a.jobs)?,
+        out: a.out.clone(),
+        modes: Mode::ALL.to_vec(),
+    };
+    catch_ctrl_c();
+    eprintln!(
+        "experiment: {} trials on {} threads -> {}",
+        8 * a.trials,
+        spec.jobs,
+        a.out.display()
+    );
+    let outcome = crate::experiment::run(&spec, &STOP, true)?;
+    print!(
+        "{}",
+        crate::experiment::report::summary_table(&outcome.summary)
+    );
+    for (claim, ok, detail) in crate::experiment::report::comparisons(&outcome.summary) {
+        println!(
+            "{} {claim} ({detail})",
+            if ok { "agrees:   " } else { "DISAGREES:" }
+        );
+    }
+    println!(
+        "{} trials in {:.1} s; report: {}",
+        outcome.results.len(),
+        outcome.wall_seconds,
+        a.out.join("report.md").display()
+    );
+    Ok(())
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {
+    let bad = || CliError::BadInput(format!("--shard {s}: expected I/N with 0 <= I < N"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+fn sweep(a: SweepArgs) -> Result<(), CliError> {
+    use crate::experiment::sweep;
+    if let Some(SweepCommand::Merge { dirs, out }) = a.merge {
+        let rows = sweep::merge(&dirs, &out)?;
+        println!(
+            "merged {} grid points from {} shards into {}",
+            rows.len(),
+            dirs.len(),
+            out.display()
+        );
+        return Ok(());
+    }
+    let r = a.run;
+    let base = load_scene(r.scene.as_deref(), &[])?;
+    let axes = r
+        .set
+        .iter()
+        .map(|s| sweep::parse_axis(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if r.trials == 0 {
+        return Err(CliError::BadInput("--trials must be at least 1".into()));
+    }
+    let shard = match &r.shard {
+        Some(s) => parse_shard(s)?,
+        None => (0, 1),
+    };
+    let spec = sweep::SweepSpec {
+        axes,
+        controller: r.controller,
+        trials: r.trials,
+        seed: r.seed,
+        shard,
+    };
+    catch_ctrl_c();
+    let rows = sweep::run(&base, &spec, &r.out, jobs(r.jobs)?, &STOP, true)?;
+    println!(
+        "{:<8} {:<30} {:>9} {:>14} {:>10}",
+        "point", "values", "success", "velocity m/s", "load N·m"
+    );
+    for p in &rows {
+        println!(
+            "{:<8} {:<30} {:>9} {:>14} {:>10.3}",
+            p.point,
+            p.values.join(", "),
+            format!("{}/{}", p.successes, p.trials),
+            p.velocity_mps.map_or("—".into(), |v| format!("{v:.4}")),
+            p.load_nm
+        );
+    }
+    println!("wrote {}", r.out.join("sweep.csv").display());
+    Ok(())
 }
 
 #[derive(serde::Serialize)]

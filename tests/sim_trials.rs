@@ -133,3 +133,26 @@ fn time_series_is_recorded_at_the_control_rate() {
         assert!(j.goal_angle.abs() <= 1.57 + 1e-9 && j.goal_torque.abs() <= 4.8 + 1e-9);
     }
 }
+
+#[test]
+fn start_pose_is_clear_of_the_pipes() {
+    // Placed by hand: no link inside a pipe at t = 0, in the paper rack and a tight one.
+    for gap in [0.1325, 0.12] {
+        let mut scene = Scene::paper();
+        scene.rack.gap_m = gap;
+        for (seed, direction) in [(1, Direction::Up), (2, Direction::Down)] {
+            let app = trial::headless_app(
+                &TrialSpec::new(scene.clone(), Mode::Hybrid, direction, seed),
+                1,
+            );
+            let world = &app.world().resource::<pipesnake::sim::Physics>().0;
+            let (link, pipe, depth) = world.deepest_penetration();
+            assert!(
+                depth <= 0.0,
+                "gap {gap}: link {link} {:.2} mm inside pipe {pipe}",
+                depth * 1e3
+            );
+            assert!(world.largest_joint_gap().1 < 1e-5);
+        }
+    }
+}

@@ -217,8 +217,8 @@ pub struct Gait {
     table: WovenTable,
     chords: Vec<f64>,
     u_wave0: f64,
-    u_pose0: f64,
     phase0: f64,
+    start_points: Vec<P2>,
     start_angles: DVector<f64>,
     pub course: Course,
 }
@@ -234,11 +234,7 @@ impl Gait {
         let course = course(scene, direction);
         let u_pose0 = course.u_head_start + placement_m;
         let (pts, _) = woven::place(&backbone, u_pose0, &chords);
-        let pitch = woven::turning_angles(&pts);
-        let mut start = DVector::zeros(2 * n);
-        for (k, a) in pitch.iter().enumerate() {
-            start[2 * k] = *a;
-        }
+        let start = Self::angles_of(n, &pts);
         Self {
             shape: scene.gait.shape,
             n,
@@ -250,8 +246,8 @@ impl Gait {
             omega_lambda: scene.omega_lambda_rad_per_m(),
             zeta: (0..2 * n).map(|j| scene.robot.zeta_m(j)).collect(),
             u_wave0: course.u_head_start,
-            u_pose0,
             phase0: phase_rad,
+            start_points: pts,
             start_angles: start,
             backbone,
             table,
@@ -260,9 +256,27 @@ impl Gait {
         }
     }
 
+    fn angles_of(n: usize, points: &[P2]) -> DVector<f64> {
+        let mut start = DVector::zeros(2 * n);
+        for (k, a) in woven::turning_angles(points).iter().enumerate() {
+            start[2 * k] = *a;
+        }
+        start
+    }
+
     /// The body's start pose in its plane: head end, the n pitch joints, tail end.
     pub fn start_polyline(&self) -> Vec<P2> {
-        woven::place(&self.backbone, self.u_pose0, &self.chords).0
+        self.start_points.clone()
+    }
+
+    /// Places the robot "by hand" clear of the pipes whose axes (y, z) are given: the start
+    /// pose is moved the least so that its centre line keeps `min_dist` from every axis.
+    /// Returns how far the uncorrected pose reached inside that distance, m.
+    pub fn place_clear(&mut self, pipes: &[P2], min_dist: f64) -> f64 {
+        let before = woven::intrusion(&self.start_points, pipes, min_dist);
+        self.start_points = woven::push_clear(&self.start_points, pipes, min_dist);
+        self.start_angles = Self::angles_of(self.n, &self.start_points);
+        before
     }
 
     /// The start joint angles (the pose the robot is placed in).

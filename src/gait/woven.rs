@@ -157,6 +157,127 @@ pub fn turning_angles(points: &[P2]) -> Vec<f64> {
         .collect()
 }
 
+/// Rebuilds a polyline from its start point, first direction, turning angles and segment
+/// lengths.
+fn polyline(start: P2, phi0: f64, turns: &[f64], lengths: &[f64]) -> Vec<P2> {
+    let mut pts = vec![start];
+    let mut phi = phi0;
+    let mut p = start;
+    for (i, &len) in lengths.iter().enumerate() {
+        if i > 0 {
+            phi += turns[i - 1];
+        }
+        p = [p[0] + len * phi.cos(), p[1] + len * phi.sin()];
+        pts.push(p);
+    }
+    pts
+}
+
+fn segment_distance(a: P2, b: P2, q: P2) -> f64 {
+    let ab = [b[0] - a[0], b[1] - a[1]];
+    let aq = [q[0] - a[0], q[1] - a[1]];
+    let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+    let f = if len2 > 0.0 {
+        ((aq[0] * ab[0] + aq[1] * ab[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((aq[0] - f * ab[0]).powi(2) + (aq[1] - f * ab[1]).powi(2)).sqrt()
+}
+
+/// How far the polyline's segments reach inside the circles of radius `min_dist` around
+/// `pipes`: the largest intrusion, m (≤ 0 when clear).
+pub fn intrusion(points: &[P2], pipes: &[P2], min_dist: f64) -> f64 {
+    points
+        .windows(2)
+        .flat_map(|w| {
+            pipes
+                .iter()
+                .map(move |&q| min_dist - segment_distance(w[0], w[1], q))
+        })
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The start pose "placed by hand": the polyline moved the least (in its turning angles and
+/// placement) so that no segment comes within `min_dist` of a pipe axis, by damped least
+/// squares (Levenberg–Marquardt). Segment lengths are kept. Returns the input when it is
+/// already clear; where no clear pose is near, the least intruding one found.
+pub fn push_clear(points: &[P2], pipes: &[P2], min_dist: f64) -> Vec<P2> {
+    use nalgebra::{DMatrix, DVector};
+    if points.len() < 3 || intrusion(points, pipes, min_dist) <= 0.0 {
+        return points.to_vec();
+    }
+    let lengths: Vec<f64> = points.windows(2).map(|w| dist(w[0], w[1])).collect();
+    let turns0 = turning_angles(points);
+    let phi0 = direction(points[0], points[1]);
+    // Variables: start point (2), first direction, turning angles.
+    let x0: Vec<f64> = [points[0][0], points[0][1], phi0]
+        .into_iter()
+        .chain(turns0.iter().copied())
+        .collect();
+    let nv = x0.len();
+    let build = |x: &[f64]| polyline([x[0], x[1]], x[2], &x[3..], &lengths);
+    // Aim a little beyond min_dist so the result is clear, not on the edge.
+    let target = min_dist + 0.0002;
+    let residuals = |x: &[f64]| -> DVector<f64> {
+        let pts = build(x);
+        let mut r: Vec<f64> = pts
+            .windows(2)
+            .flat_map(|w| {
+                pipes
+                    .iter()
+                    .map(move |&q| 30.0 * (target - segment_distance(w[0], w[1], q)).max(0.0))
+            })
+            .collect();
+        // Stay near the nominal shape and place (weights: 1 rad of turn ~ 3 mm of intrusion).
+        r.extend(x.iter().zip(&x0).enumerate().map(|(i, (a, b))| {
+            if i < 2 {
+                0.3 * (a - b)
+            } else {
+                0.003 * (a - b)
+            }
+        }));
+        DVector::from_vec(r)
+    };
+    let mut x = x0.clone();
+    let mut r = residuals(&x);
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let m = r.len();
+        let mut jac = DMatrix::zeros(m, nv);
+        for i in 0..nv {
+            let mut xp = x.clone();
+            xp[i] += 1e-7;
+            let rp = residuals(&xp);
+            jac.set_column(i, &((rp - &r) / 1e-7));
+        }
+        let jt = jac.transpose();
+        let jtj = &jt * &jac;
+        let g = &jt * &r;
+        let mut improved = false;
+        for _ in 0..20 {
+            let a = &jtj + DMatrix::identity(nv, nv) * lambda;
+            let Some(step) = a.lu().solve(&(-&g)) else {
+                break;
+            };
+            let xn: Vec<f64> = x.iter().zip(step.iter()).map(|(a, d)| a + d).collect();
+            let rn = residuals(&xn);
+            if rn.norm_squared() < r.norm_squared() {
+                x = xn;
+                r = rn;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved || intrusion(&build(&x), pipes, min_dist) <= 0.0 {
+            break;
+        }
+    }
+    build(&x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -241,6 +362,32 @@ mod tests {
         );
         // Going down the +y arc the body turns one way; φ is measured about +x.
         assert!(ang[0] < 0.0);
+    }
+
+    #[test]
+    fn push_clear_removes_intrusion_and_keeps_lengths() {
+        let b = paper();
+        let chords = [0.06, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12];
+        let (pts, _) = place(&b, 1.2, &chords);
+        let pipes: Vec<P2> = (0..8).map(|k| [0.0, b.z0 + k as f64 * b.pitch]).collect();
+        let r = 0.09555 + 0.001;
+        assert!(
+            intrusion(&pts, &pipes, r) > 0.001,
+            "the inscribed polyline cuts into the clearance"
+        );
+        let clear = push_clear(&pts, &pipes, r);
+        assert!(
+            intrusion(&clear, &pipes, r) <= 1e-4,
+            "{}",
+            intrusion(&clear, &pipes, r)
+        );
+        for (w, c) in clear.windows(2).zip(chords) {
+            assert!((dist(w[0], w[1]) - c).abs() < 1e-9);
+        }
+        // A small correction, not a different pose.
+        for (a, c) in pts.iter().zip(&clear) {
+            assert!(dist(*a, *c) < 0.02, "{a:?} -> {c:?}");
+        }
     }
 
     #[test]

@@ -162,7 +162,18 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
         })
         .collect();
 
-    let gait = Gait::new(scene, spec.direction, placement, phase);
+    let mut gait = Gait::new(scene, spec.direction, placement, phase);
+    // Placed by hand in the real (perturbed) rack: clear of every pipe by 1 mm.
+    let pipes: Vec<[f64; 2]> = (0..scene.rack.pipes)
+        .map(|k| {
+            let o = variation.pipe_offsets[k];
+            [o[0], scene.rack.pipe_z_m(k) + o[1]]
+        })
+        .collect();
+    gait.place_clear(
+        &pipes,
+        scene.rack.pipe_radius_m + scene.robot.radius_m + 0.001,
+    );
     let world = SimWorld::new(scene, &gait.start_polyline(), &variation);
 
     // Set-up as on the robot: operating mode with torque off, then the start pose as goal

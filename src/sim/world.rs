@@ -125,8 +125,10 @@ impl SimWorld {
         let robot = &scene.robot;
         let n = robot.n;
         assert_eq!(polyline.len(), n + 2, "head, n pitch joints, tail");
-        let mut world = PhysicsWorld::default();
-        world.gravity = Vector::new(0.0, 0.0, -(scene.sim.gravity_mps2 as f32));
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -(scene.sim.gravity_mps2 as f32)),
+            ..PhysicsWorld::default()
+        };
         let ip = &mut world.integration_parameters;
         ip.dt = (1.0 / scene.sim.physics_hz) as f32;
         ip.num_solver_iterations = scene.sim.solver_iterations;

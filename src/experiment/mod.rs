@@ -1,0 +1,421 @@
+//! The paper's experiment (§4.3): four controllers × N upward + N downward trials, run in
+//! parallel, written as `results.csv`, `summary.json`, Figures 5–11 and a report; and
+//! sweeps over scene fields beyond the paper.
+
+pub mod figures;
+pub mod report;
+pub mod sweep;
+
+use crate::control::Mode;
+use crate::gait::Direction;
+use crate::scene::Scene;
+use crate::sim::Sample;
+use crate::sim::trial::{self, TrialResult, TrialSpec};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why an experiment or sweep could not be completed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error("{0}")]
+    BadInput(String),
+    #[error("{path}: {reason}")]
+    Output { path: String, reason: String },
+    #[error("interrupted after {done} of {total} trials; their rows are in {csv}")]
+    Interrupted {
+        done: usize,
+        total: usize,
+        csv: String,
+    },
+}
+
+pub(crate) fn out_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Output {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Creates `dir` and proves it writable, before any trial runs.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
+    let bad = |what: &str, e: std::io::Error| {
+        ExperimentError::BadInput(format!("{}: {what}: {e}", dir.display()))
+    };
+    std::fs::create_dir_all(dir).map_err(|e| bad("cannot create the output directory", e))?;
+    let probe = dir.join(".pipesnake-write-test");
+    std::fs::write(&probe, b"").map_err(|e| bad("cannot write in the output directory", e))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Writes a file through a temporary beside it: whole or not at all.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp~",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    let res = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
+        .and_then(|_| std::fs::rename(&tmp, path));
+    res.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        out_err(path, e)
+    })
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct ExperimentSpec {
+    pub scene: Scene,
+    /// Trials per controller and direction (the paper: 10).
+    pub trials: usize,
+    /// Trial i of every controller and direction uses seed + i: the same placements for
+    /// every controller, as the paper placed its robot in the same initial position.
+    pub seed: u64,
+    pub jobs: usize,
+    pub out: PathBuf,
+    pub modes: Vec<Mode>,
+}
+
+/// The columns of `results.csv`.
+pub const RESULTS_HEADER: &str = "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds";
+
+/// One `results.csv` row.
+pub fn result_row(r: &TrialResult) -> String {
+    format!(
+        "{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{:.5},{:.3},{:.3}",
+        r.controller,
+        r.direction,
+        r.seed,
+        r.reached_end,
+        r.end_reason,
+        r.travel_m,
+        r.mean_velocity_mps,
+        r.mean_load_nm,
+        r.load_std_nm,
+        r.overloads,
+        r.noslip_velocity_mps,
+        r.sim_seconds,
+        r.wall_seconds
+    )
+}
+
+/// Everything an experiment produced.
+#[derive(Debug, Clone)]
+pub struct ExperimentOutcome {
+    pub results: Vec<TrialResult>,
+    /// The recorded trial (first upward trial) of each controller, for Figures 7–10.
+    pub traces: BTreeMap<String, Vec<Sample>>,
+    pub summary: Vec<GroupSummary>,
+    pub wall_seconds: f64,
+}
+
+/// Statistics of one controller in one direction (or both).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GroupSummary {
+    pub controller: String,
+    pub direction: String,
+    pub trials: usize,
+    pub successes: usize,
+    pub success_rate: f64,
+    pub travel_mean_m: f64,
+    pub travel_std_m: f64,
+    pub load_mean_nm: f64,
+    pub load_std_nm: f64,
+    /// Over the trials that reached the end (none: null).
+    pub velocity_mean_mps: Option<f64>,
+    pub velocity_std_mps: Option<f64>,
+    /// Trials that ended in a servo overload.
+    pub overloads: usize,
+    /// How the trials ended: reason → count.
+    pub end_reasons: BTreeMap<String, usize>,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, var.sqrt())
+}
+
+/// Summarises results per controller and direction, then per controller over both.
+pub fn summarize(results: &[TrialResult], modes: &[Mode]) -> Vec<GroupSummary> {
+    let mut out = Vec::new();
+    for mode in modes {
+        for dir in ["up", "down", "both"] {
+            let rs: Vec<&TrialResult> = results
+                .iter()
+                .filter(|r| r.controller == mode.name() && (dir == "both" || r.direction == dir))
+                .collect();
+            if rs.is_empty() {
+                continue;
+            }
+            let succ: Vec<f64> = rs
+                .iter()
+                .filter(|r| r.reached_end)
+                .map(|r| r.mean_velocity_mps)
+                .collect();
+            let (tm, ts) = mean_std(&rs.iter().map(|r| r.travel_m).collect::<Vec<_>>());
+            let (lm, ls) = mean_std(&rs.iter().map(|r| r.mean_load_nm).collect::<Vec<_>>());
+            let (vm, vs) = mean_std(&succ);
+            let mut reasons = BTreeMap::new();
+            for r in &rs {
+                *reasons.entry(r.end_reason.clone()).or_insert(0) += 1;
+            }
+            out.push(GroupSummary {
+                controller: mode.name().into(),
+                direction: dir.into(),
+                trials: rs.len(),
+                successes: succ.len(),
+                success_rate: succ.len() as f64 / rs.len() as f64,
+                travel_mean_m: tm,
+                travel_std_m: ts,
+                load_mean_nm: lm,
+                load_std_nm: ls,
+                velocity_mean_mps: (!succ.is_empty()).then_some(vm),
+                velocity_std_mps: (!succ.is_empty()).then_some(vs),
+                overloads: rs.iter().filter(|r| r.end_reason == "overload").count(),
+                end_reasons: reasons,
+            });
+        }
+    }
+    out
+}
+
+/// The trials of an experiment, in canonical order.
+pub fn trial_specs(spec: &ExperimentSpec) -> Vec<TrialSpec> {
+    let mut v = Vec::new();
+    for &mode in &spec.modes {
+        for direction in [Direction::Up, Direction::Down] {
+            for i in 0..spec.trials {
+                let mut t =
+                    TrialSpec::new(spec.scene.clone(), mode, direction, spec.seed + i as u64);
+                t.record = i == 0 && direction == Direction::Up;
+                v.push(t);
+            }
+        }
+    }
+    v
+}
+
+/// Runs trials in parallel on `jobs` threads, calling `done` (under a lock) as each one
+/// finishes. Trials not started when `stop` is set are skipped. Returns the finished ones in
+/// the order of `specs`.
+pub fn run_parallel(
+    specs: &[TrialSpec],
+    jobs: usize,
+    stop: &AtomicBool,
+    done: &(dyn Fn(usize, &TrialResult) + Sync),
+) -> Result<Vec<(usize, TrialResult, Vec<Sample>)>, ExperimentError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| {
+            ExperimentError::BadInput(format!("cannot start {jobs} worker threads: {e}"))
+        })?;
+    let finished = Mutex::new(Vec::with_capacity(specs.len()));
+    pool.install(|| {
+        specs.par_iter().enumerate().for_each(|(i, s)| {
+            if stop.load(Ordering::SeqCst) {
+                return;
+            }
+            let (r, samples) = trial::run(s);
+            let mut f = finished.lock().unwrap_or_else(|p| p.into_inner());
+            done(i, &r);
+            f.push((i, r, samples));
+        })
+    });
+    let mut f = finished.into_inner().unwrap_or_else(|p| p.into_inner());
+    f.sort_by_key(|(i, _, _)| *i);
+    Ok(f)
+}
+
+/// Runs the experiment and writes everything to `spec.out`.
+pub fn run(
+    spec: &ExperimentSpec,
+    stop: &AtomicBool,
+    progress: bool,
+) -> Result<ExperimentOutcome, ExperimentError> {
+    if spec.trials == 0 {
+        return Err(ExperimentError::BadInput(
+            "--trials must be at least 1".into(),
+        ));
+    }
+    if spec.jobs == 0 {
+        return Err(ExperimentError::BadInput(
+            "--jobs must be at least 1".into(),
+        ));
+    }
+    prepare_out_dir(&spec.out)?;
+    let started = std::time::Instant::now();
+    let specs = trial_specs(spec);
+    let csv_path = spec.out.join("results.csv");
+    // Rows are appended as trials finish, so an interrupted run keeps them; each row is one
+    // write of one whole line. The finished file is rewritten in canonical order.
+    let mut file = std::fs::File::create(&csv_path).map_err(|e| out_err(&csv_path, e))?;
+    writeln!(file, "{RESULTS_HEADER}").map_err(|e| out_err(&csv_path, e))?;
+    let csv = Mutex::new(file);
+    let bar = progress_bar(specs.len(), progress);
+    let write_error = Mutex::new(None);
+    let finished = run_parallel(&specs, spec.jobs, stop, &|_, r| {
+        let line = result_row(r) + "\n";
+        let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
+        if let Err(e) = f.write_all(line.as_bytes()).and_then(|_| f.flush()) {
+            *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+        }
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(out_err(&csv_path, e));
+    }
+    if finished.len() < specs.len() {
+        return Err(ExperimentError::Interrupted {
+            done: finished.len(),
+            total: specs.len(),
+            csv: csv_path.display().to_string(),
+        });
+    }
+    let mut results = Vec::with_capacity(finished.len());
+    let mut traces = BTreeMap::new();
+    for (_, r, samples) in finished {
+        if !samples.is_empty() {
+            traces.insert(r.controller.clone(), samples);
+        }
+        results.push(r);
+    }
+    let mut text = String::from(RESULTS_HEADER) + "\n";
+    for r in &results {
+        text += &(result_row(r) + "\n");
+    }
+    write_atomic(&csv_path, text.as_bytes())?;
+    let summary = summarize(&results, &spec.modes);
+    let outcome = ExperimentOutcome {
+        results,
+        traces,
+        summary,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "scene": spec.scene,
+        "trials_per_direction": spec.trials,
+        "seed": spec.seed,
+        "wall_seconds": outcome.wall_seconds,
+        "groups": outcome.summary,
+    }))
+    .map_err(|e| out_err(&spec.out.join("summary.json"), e))?;
+    write_atomic(&spec.out.join("summary.json"), (json + "\n").as_bytes())?;
+    figures::experiment_figures(&spec.out, &outcome, &spec.scene)?;
+    report::write_report(&spec.out, spec, &outcome)?;
+    Ok(outcome)
+}
+
+/// A progress bar on stderr (hidden when `show` is false or stderr is not a terminal).
+pub fn progress_bar(len: usize, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} trials, {eta} left",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(
+        controller: &str,
+        direction: &str,
+        reached: bool,
+        travel: f64,
+        v: f64,
+        load: f64,
+        end: &str,
+    ) -> TrialResult {
+        TrialResult {
+            controller: controller.into(),
+            direction: direction.into(),
+            seed: 0,
+            r: 0.8,
+            shape: "woven".into(),
+            reached_end: reached,
+            end_reason: end.into(),
+            end_detail: end.into(),
+            travel_m: travel,
+            course_travel_m: 1.0,
+            mean_velocity_mps: v,
+            noslip_velocity_mps: 0.06,
+            mean_load_nm: load,
+            load_std_nm: 0.1,
+            overloads: u32::from(end == "overload"),
+            max_penetration_m: 0.0,
+            max_joint_gap_m: 0.0,
+            sim_seconds: 10.0,
+            wall_seconds: 1.0,
+            physics_steps: 10_000,
+        }
+    }
+
+    #[test]
+    fn summary_statistics_by_hand() {
+        let rs = vec![
+            result("hybrid", "up", true, 1.0, 0.05, 0.6, "reached_end"),
+            result("hybrid", "up", true, 1.0, 0.07, 0.8, "reached_end"),
+            result("hybrid", "down", false, 0.4, 0.02, 1.0, "overload"),
+        ];
+        let s = summarize(&rs, &[Mode::Hybrid]);
+        assert_eq!(s.len(), 3);
+        let up = &s[0];
+        assert_eq!((up.trials, up.successes), (2, 2));
+        assert!((up.velocity_mean_mps.unwrap() - 0.06).abs() < 1e-12);
+        // Sample std of 0.05 and 0.07: 0.01414.
+        assert!((up.velocity_std_mps.unwrap() - 0.014142).abs() < 1e-6);
+        assert!((up.load_mean_nm - 0.7).abs() < 1e-12);
+        let down = &s[1];
+        assert_eq!(down.successes, 0);
+        assert_eq!(down.velocity_mean_mps, None);
+        assert_eq!(down.overloads, 1);
+        let both = &s[2];
+        assert_eq!(both.trials, 3);
+        assert!((both.success_rate - 2.0 / 3.0).abs() < 1e-12);
+        assert!((both.travel_mean_m - 0.8).abs() < 1e-12);
+        assert_eq!(both.end_reasons["overload"], 1);
+    }
+
+    #[test]
+    fn trial_specs_pair_seeds_across_controllers_and_record_one_each() {
+        let spec = ExperimentSpec {
+            scene: Scene::paper(),
+            trials: 3,
+            seed: 100,
+            jobs: 1,
+            out: PathBuf::from("/tmp"),
+            modes: Mode::ALL.to_vec(),
+        };
+        let v = trial_specs(&spec);
+        assert_eq!(v.len(), 4 * 2 * 3);
+        assert_eq!(v.iter().filter(|t| t.record).count(), 4);
+        let seeds: Vec<u64> = v
+            .iter()
+            .filter(|t| t.mode == Mode::Hybrid && t.direction == Direction::Down)
+            .map(|t| t.seed)
+            .collect();
+        assert_eq!(seeds, vec![100, 101, 102]);
+    }
+}

@@ -1,0 +1,504 @@
+//! `pipesnake sweep`: any grid over scene fields, sharded for job arrays, and merged.
+
+use super::figures::{HeatMap, save};
+use super::{ExperimentError, out_err, prepare_out_dir, progress_bar, run_parallel, write_atomic};
+use crate::control::Mode;
+use crate::gait::Direction;
+use crate::scene::Scene;
+use crate::sim::trial::{TrialResult, TrialSpec};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+/// One swept field and its values (as text, the way `--set` takes them).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Axis {
+    pub field: String,
+    pub values: Vec<String>,
+}
+
+/// Parses `FIELD=START:STOP:COUNT`, `FIELD=V1,V2,...` or `FIELD=V`.
+pub fn parse_axis(arg: &str) -> Result<Axis, ExperimentError> {
+    let bad = |why: &str| ExperimentError::BadInput(format!("--set {arg}: {why}"));
+    let (field, spec) = arg
+        .split_once('=')
+        .ok_or_else(|| bad("expected FIELD=VALUES"))?;
+    let field = field.trim().to_string();
+    let spec = spec.trim();
+    if field.is_empty() {
+        return Err(bad("no field named"));
+    }
+    if spec.is_empty() {
+        return Err(bad("no values"));
+    }
+    let values = if spec.contains(':') && !spec.contains('(') {
+        let parts: Vec<&str> = spec.split(':').collect();
+        if parts.len() != 3 {
+            return Err(bad("a range is START:STOP:COUNT"));
+        }
+        let start: f64 = parts[0]
+            .trim()
+            .parse()
+            .map_err(|_| bad("START is not a number"))?;
+        let stop: f64 = parts[1]
+            .trim()
+            .parse()
+            .map_err(|_| bad("STOP is not a number"))?;
+        let count: usize = parts[2]
+            .trim()
+            .parse()
+            .map_err(|_| bad("COUNT is not a whole number"))?;
+        if !(start.is_finite() && stop.is_finite()) {
+            return Err(bad("START and STOP must be finite"));
+        }
+        if count == 0 {
+            return Err(bad("the range is empty (COUNT = 0)"));
+        }
+        (0..count)
+            .map(|i| {
+                let v = if count == 1 {
+                    start
+                } else {
+                    start + (stop - start) * i as f64 / (count - 1) as f64
+                };
+                // Round away floating-point noise (0.1 + 2·0.05 → 0.2).
+                let v = (v * 1e9).round() / 1e9;
+                format!("{v}")
+            })
+            .collect()
+    } else {
+        let vals: Vec<String> = spec.split(',').map(|v| v.trim().to_string()).collect();
+        if vals.iter().any(|v| v.is_empty()) {
+            return Err(bad("an empty value in the list"));
+        }
+        vals
+    };
+    Ok(Axis { field, values })
+}
+
+/// A sweep: the base scene, its axes and what to run at each grid point.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SweepSpec {
+    pub axes: Vec<Axis>,
+    pub controller: Mode,
+    pub trials: usize,
+    pub seed: u64,
+    /// (index, count): this run does the grid points p with p % count == index.
+    pub shard: (usize, usize),
+}
+
+/// The grid points: for each, the value index on every axis (first axis fastest).
+pub fn grid(axes: &[Axis]) -> Vec<Vec<usize>> {
+    let total: usize = axes.iter().map(|a| a.values.len()).product();
+    (0..total)
+        .map(|mut p| {
+            axes.iter()
+                .map(|a| {
+                    let i = p % a.values.len();
+                    p /= a.values.len();
+                    i
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The scene of one grid point.
+pub fn point_scene(base: &Scene, axes: &[Axis], point: &[usize]) -> Result<Scene, ExperimentError> {
+    let mut s = base.clone();
+    for (a, &i) in axes.iter().zip(point) {
+        s.set_field(&a.field, &a.values[i], "--set")
+            .map_err(|e| ExperimentError::BadInput(e.to_string()))?;
+    }
+    Ok(s)
+}
+
+/// One row of `sweep.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointResult {
+    pub point: usize,
+    pub values: Vec<String>,
+    pub trials: usize,
+    pub successes: usize,
+    pub velocity_mps: Option<f64>,
+    pub load_nm: f64,
+    pub travel_m: f64,
+}
+
+fn csv_header(axes: &[Axis]) -> String {
+    let mut h = String::from("point");
+    for a in axes {
+        h += &format!(",{}", a.field);
+    }
+    h + ",trials,successes,success_rate,mean_velocity_mps,mean_load_nm,mean_travel_m"
+}
+
+fn csv_row(p: &PointResult) -> String {
+    let mut r = format!("{}", p.point);
+    for v in &p.values {
+        r += &format!(",{v}");
+    }
+    r + &format!(
+        ",{},{},{:.4},{},{:.4},{:.4}",
+        p.trials,
+        p.successes,
+        p.successes as f64 / p.trials.max(1) as f64,
+        p.velocity_mps.map_or(String::new(), |v| format!("{v:.5}")),
+        p.load_nm,
+        p.travel_m
+    )
+}
+
+fn aggregate(point: usize, values: Vec<String>, rs: &[&TrialResult]) -> PointResult {
+    let succ: Vec<f64> = rs
+        .iter()
+        .filter(|r| r.reached_end)
+        .map(|r| r.mean_velocity_mps)
+        .collect();
+    let n = rs.len().max(1) as f64;
+    PointResult {
+        point,
+        values,
+        trials: rs.len(),
+        successes: succ.len(),
+        velocity_mps: (!succ.is_empty()).then(|| succ.iter().sum::<f64>() / succ.len() as f64),
+        load_nm: rs.iter().map(|r| r.mean_load_nm).sum::<f64>() / n,
+        travel_m: rs.iter().map(|r| r.travel_m).sum::<f64>() / n,
+    }
+}
+
+/// Runs this shard of the sweep; writes `sweep.csv`, `sweep.json` and the heat maps.
+pub fn run(
+    base: &Scene,
+    spec: &SweepSpec,
+    out: &Path,
+    jobs: usize,
+    stop: &AtomicBool,
+    progress: bool,
+) -> Result<Vec<PointResult>, ExperimentError> {
+    if spec.axes.is_empty() {
+        return Err(ExperimentError::BadInput(
+            "sweep needs at least one --set FIELD=VALUES".into(),
+        ));
+    }
+    if spec.trials == 0 || jobs == 0 {
+        return Err(ExperimentError::BadInput(
+            "--trials and --jobs must be at least 1".into(),
+        ));
+    }
+    let (index, count) = spec.shard;
+    if count == 0 || index >= count {
+        return Err(ExperimentError::BadInput(format!(
+            "--shard {index}/{count}: needs 0 <= I < N"
+        )));
+    }
+    let points: Vec<(usize, Vec<usize>)> = grid(&spec.axes)
+        .into_iter()
+        .enumerate()
+        .filter(|(p, _)| p % count == index)
+        .collect();
+    // Every grid point's scene must be valid before any trial runs.
+    let mut scenes = Vec::with_capacity(points.len());
+    for (_, pt) in &points {
+        scenes.push(point_scene(base, &spec.axes, pt)?);
+    }
+    prepare_out_dir(out)?;
+    let mut trials = Vec::new();
+    let mut owner = Vec::new();
+    for (k, scene) in scenes.iter().enumerate() {
+        for direction in [Direction::Up, Direction::Down] {
+            for i in 0..spec.trials {
+                trials.push(TrialSpec::new(
+                    scene.clone(),
+                    spec.controller,
+                    direction,
+                    spec.seed + i as u64,
+                ));
+                owner.push(k);
+            }
+        }
+    }
+    let bar = progress_bar(trials.len(), progress);
+    let finished = run_parallel(&trials, jobs, stop, &|_, _| bar.inc(1))?;
+    bar.finish_and_clear();
+    if finished.len() < trials.len() {
+        return Err(ExperimentError::Interrupted {
+            done: finished.len(),
+            total: trials.len(),
+            csv: "(nothing written)".into(),
+        });
+    }
+    let mut results = Vec::new();
+    for (k, (p, pt)) in points.iter().enumerate() {
+        let rs: Vec<&TrialResult> = finished
+            .iter()
+            .filter(|(i, _, _)| owner[*i] == k)
+            .map(|(_, r, _)| r)
+            .collect();
+        let values = spec
+            .axes
+            .iter()
+            .zip(pt)
+            .map(|(a, &i)| a.values[i].clone())
+            .collect();
+        results.push(aggregate(*p, values, &rs));
+    }
+    write_outputs(out, spec, &results)?;
+    Ok(results)
+}
+
+fn write_outputs(
+    out: &Path,
+    spec: &SweepSpec,
+    results: &[PointResult],
+) -> Result<(), ExperimentError> {
+    let mut text = csv_header(&spec.axes) + "\n";
+    for r in results {
+        text += &(csv_row(r) + "\n");
+    }
+    write_atomic(&out.join("sweep.csv"), text.as_bytes())?;
+    let meta =
+        serde_json::to_string_pretty(spec).map_err(|e| out_err(&out.join("sweep.json"), e))?;
+    write_atomic(&out.join("sweep.json"), (meta + "\n").as_bytes())?;
+    heat_maps(out, spec, results)
+}
+
+fn heat_maps(out: &Path, spec: &SweepSpec, results: &[PointResult]) -> Result<(), ExperimentError> {
+    let axes = &spec.axes;
+    if axes.len() > 2 {
+        return Ok(());
+    }
+    let xa = &axes[0];
+    let ya = axes.get(1);
+    let num = |v: &String, i: usize| v.parse::<f64>().unwrap_or(i as f64);
+    let xs: Vec<f64> = xa
+        .values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| num(v, i))
+        .collect();
+    let ys: Vec<f64> = ya.map_or(vec![0.0], |a| {
+        a.values
+            .iter()
+            .enumerate()
+            .map(|(i, v)| num(v, i))
+            .collect()
+    });
+    let grid_pts = grid(axes);
+    for (name, title, pick) in [
+        (
+            "sweep",
+            format!("{} success rate (reached the end)", spec.controller.name()),
+            0,
+        ),
+        (
+            "sweep_speed",
+            format!(
+                "{} mean velocity of successful trials [m/s]",
+                spec.controller.name()
+            ),
+            1,
+        ),
+    ] {
+        let mut values = vec![vec![f64::NAN; xs.len()]; ys.len()];
+        for r in results {
+            let pt = &grid_pts[r.point];
+            let (xi, yi) = (pt[0], pt.get(1).copied().unwrap_or(0));
+            values[yi][xi] = if pick == 0 {
+                r.successes as f64 / r.trials.max(1) as f64
+            } else {
+                r.velocity_mps.unwrap_or(f64::NAN)
+            };
+        }
+        save(
+            out,
+            name,
+            &HeatMap {
+                title: format!(
+                    "{title}, {} trials up + {} down per point",
+                    spec.trials, spec.trials
+                ),
+                x_name: xa.field.clone(),
+                y_name: ya.map_or(String::new(), |a| a.field.clone()),
+                xs: xs.clone(),
+                ys: ys.clone(),
+                values,
+                unit: String::new(),
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// `pipesnake sweep merge`: joins the outputs of a sweep's shards into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, ExperimentError> {
+    if dirs.is_empty() {
+        return Err(ExperimentError::BadInput(
+            "sweep merge needs at least one shard directory".into(),
+        ));
+    }
+    let mut spec: Option<SweepSpec> = None;
+    let mut rows: Vec<PointResult> = Vec::new();
+    for d in dirs {
+        let meta_path = d.join("sweep.json");
+        let meta = std::fs::read_to_string(&meta_path)
+            .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", meta_path.display())))?;
+        let s: SweepSpec = serde_json::from_str(&meta)
+            .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", meta_path.display())))?;
+        if let Some(first) = &spec
+            && (
+                &first.axes,
+                first.controller,
+                first.trials,
+                first.seed,
+                first.shard.1,
+            ) != (&s.axes, s.controller, s.trials, s.seed, s.shard.1)
+        {
+            return Err(ExperimentError::BadInput(format!(
+                "{}: a shard of a different sweep",
+                d.display()
+            )));
+        }
+        let csv_path = d.join("sweep.csv");
+        let text = std::fs::read_to_string(&csv_path)
+            .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", csv_path.display())))?;
+        for (ln, line) in text.lines().enumerate().skip(1) {
+            rows.push(parse_row(line, s.axes.len()).ok_or_else(|| {
+                ExperimentError::BadInput(format!(
+                    "{}:{}: not a sweep row",
+                    csv_path.display(),
+                    ln + 1
+                ))
+            })?);
+        }
+        spec = Some(s);
+    }
+    let mut spec = spec.expect("at least one directory");
+    rows.sort_by_key(|r| r.point);
+    if let Some(w) = rows.windows(2).find(|w| w[0].point == w[1].point) {
+        return Err(ExperimentError::BadInput(format!(
+            "grid point {} appears in two shards",
+            w[0].point
+        )));
+    }
+    let total: usize = spec.axes.iter().map(|a| a.values.len()).product();
+    if rows.len() < total {
+        eprintln!(
+            "note: {} of {total} grid points present (missing shards?)",
+            rows.len()
+        );
+    }
+    spec.shard = (0, 1);
+    prepare_out_dir(out)?;
+    write_outputs(out, &spec, &rows)?;
+    Ok(rows)
+}
+
+fn parse_row(line: &str, n_axes: usize) -> Option<PointResult> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != 1 + n_axes + 6 {
+        return None;
+    }
+    let k = 1 + n_axes;
+    Some(PointResult {
+        point: f[0].parse().ok()?,
+        values: f[1..k].iter().map(|s| s.to_string()).collect(),
+        trials: f[k].parse().ok()?,
+        successes: f[k + 1].parse().ok()?,
+        velocity_mps: if f[k + 3].is_empty() {
+            None
+        } else {
+            Some(f[k + 3].parse().ok()?)
+        },
+        load_nm: f[k + 4].parse().ok()?,
+        travel_m: f[k + 5].parse().ok()?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_ranges_lists_and_errors() {
+        let a = parse_axis("rack.gap_m=0.10:0.20:11").unwrap();
+        assert_eq!(a.field, "rack.gap_m");
+        assert_eq!(a.values.len(), 11);
+        assert_eq!(a.values[0], "0.1");
+        assert_eq!(a.values[5], "0.15");
+        assert_eq!(a.values[10], "0.2");
+        let b = parse_axis("controller.ratio_r=0:1:3").unwrap();
+        assert_eq!(b.values, vec!["0", "0.5", "1"]);
+        let c = parse_axis("gait.shape=Paper,Woven").unwrap();
+        assert_eq!(c.values, vec!["Paper", "Woven"]);
+        assert_eq!(parse_axis("rack.pipes=8").unwrap().values, vec!["8"]);
+        for bad in [
+            "rack.gap_m",
+            "rack.gap_m=",
+            "rack.gap_m=0.1:0.2:0",
+            "rack.gap_m=0.1:0.2",
+            "rack.gap_m=a:b:3",
+            "=1",
+            "x=1,,2",
+        ] {
+            assert!(parse_axis(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn grid_shards_cover_every_point_once() {
+        let axes = vec![parse_axis("a=1,2,3").unwrap(), parse_axis("b=1,2").unwrap()];
+        let g = grid(&axes);
+        assert_eq!(
+            g,
+            vec![
+                vec![0, 0],
+                vec![1, 0],
+                vec![2, 0],
+                vec![0, 1],
+                vec![1, 1],
+                vec![2, 1]
+            ]
+        );
+        let mut seen: Vec<usize> = (0..4)
+            .flat_map(|i| (0..g.len()).filter(move |p| p % 4 == i))
+            .collect();
+        seen.sort();
+        assert_eq!(seen, (0..6).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn bad_points_are_caught_before_running() {
+        let axes = vec![parse_axis("robot.radius_m=0.03,0.08").unwrap()];
+        let base = Scene::paper();
+        assert!(point_scene(&base, &axes, &[0]).is_ok());
+        let e = point_scene(&base, &axes, &[1]).unwrap_err().to_string();
+        assert!(e.contains("robot.radius_m"), "{e}");
+        let e = point_scene(&base, &[parse_axis("rack.gapp=1").unwrap()], &[0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown field"), "{e}");
+    }
+
+    #[test]
+    fn csv_rows_round_trip() {
+        let r = PointResult {
+            point: 7,
+            values: vec!["0.15".into(), "Paper".into()],
+            trials: 4,
+            successes: 3,
+            velocity_mps: Some(0.05),
+            load_nm: 0.6,
+            travel_m: 0.9,
+        };
+        let back = parse_row(&csv_row(&r), 2).unwrap();
+        assert_eq!(back.point, 7);
+        assert_eq!(back.values, r.values);
+        assert_eq!((back.trials, back.successes), (4, 3));
+        assert!((back.velocity_mps.unwrap() - 0.05).abs() < 1e-9);
+        let none = PointResult {
+            velocity_mps: None,
+            ..r
+        };
+        assert_eq!(parse_row(&csv_row(&none), 2).unwrap().velocity_mps, None);
+    }
+}

@@ -1,0 +1,264 @@
+//! `pipesnake experiment` and `pipesnake sweep` as a user runs them.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn pipesnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .output()
+        .expect("run pipesnake")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pipesnake-exp-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn png_size(p: &Path) -> (u32, u32) {
+    let b = std::fs::read(p).unwrap();
+    assert_eq!(&b[1..4], b"PNG", "{} is not a PNG", p.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn experiment_writes_results_summary_figures_and_report() {
+    let out = scratch("full");
+    let o = pipesnake(&[
+        "experiment",
+        "--trials",
+        "1",
+        "--seed",
+        "3",
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("hybrid") && stdout.contains("success"),
+        "{stdout}"
+    );
+
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds"
+    );
+    assert_eq!(lines.len(), 1 + 4 * 2);
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), 13, "{l}");
+        assert!(l.contains(",3,"), "seed 3: {l}");
+    }
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let groups = summary["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 4 * 3);
+    for g in groups {
+        for k in [
+            "success_rate",
+            "travel_mean_m",
+            "travel_std_m",
+            "load_mean_nm",
+            "load_std_nm",
+            "overloads",
+        ] {
+            assert!(g.get(k).is_some(), "{k} missing");
+        }
+    }
+
+    for fig in [
+        "fig5_up",
+        "fig6_down",
+        "fig7_position",
+        "fig8_admittance",
+        "fig9_impedance",
+        "fig10_hybrid",
+        "fig11_velocity",
+    ] {
+        let (w, h) = png_size(&out.join(format!("{fig}.png")));
+        assert!(w >= 800 && h >= 500, "{fig}: {w}x{h}");
+        let svg = std::fs::read_to_string(out.join(format!("{fig}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "{fig}.svg");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("fig5_up.png") && md.contains("| hybrid |") && md.contains("0.050"),
+        "{md}"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<table>") && html.matches("<svg").count() >= 7);
+    assert!(
+        !html.contains("src=\""),
+        "the HTML report must be self-contained"
+    );
+    // No temporary files left behind.
+    for e in std::fs::read_dir(&out).unwrap() {
+        let n = e.unwrap().file_name().into_string().unwrap();
+        assert!(!n.contains("tmp~") && !n.starts_with(".pipesnake"), "{n}");
+    }
+}
+
+#[test]
+fn experiment_rejects_bad_input_before_running() {
+    let cases: Vec<Vec<String>> = vec![
+        vec!["--trials".into(), "0".into()],
+        vec!["--jobs".into(), "0".into()],
+        vec!["--set".into(), "rack.gapp=0.1".into()],
+        vec!["--out".into(), "/proc/pipesnake-cannot-write".into()],
+    ];
+    for extra in cases {
+        let mut args = vec!["experiment".to_string()];
+        args.extend(extra.clone());
+        if !extra.contains(&"--out".to_string()) {
+            args.extend(["--out".into(), scratch("bad").to_str().unwrap().into()]);
+        }
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let started = std::time::Instant::now();
+        let o = pipesnake(&a);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{extra:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            started.elapsed().as_secs_f64() < 5.0,
+            "{extra:?} ran trials before failing"
+        );
+    }
+}
+
+#[test]
+fn interrupted_experiment_keeps_finished_rows() {
+    let out = scratch("interrupt");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "experiment",
+            "--trials",
+            "10",
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = out.join("results.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    loop {
+        let n = std::fs::read_to_string(&csv).map_or(0, |s| s.lines().count());
+        if n >= 3 || std::time::Instant::now() > deadline {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(text.ends_with('\n'));
+    assert!(lines.len() >= 3 && lines.len() < 81, "{}", lines.len());
+    assert!(lines[0].starts_with("controller,direction,seed"));
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), 13, "partial row: {l}");
+    }
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn sweep_shards_merge_to_the_whole() {
+    let whole = scratch("sweep-whole");
+    let base = [
+        "sweep",
+        "--set",
+        "rack.gap_m=0.125,0.15",
+        "--set",
+        "controller.ratio_r=0.8",
+        "--trials",
+        "1",
+        "--jobs",
+        "2",
+    ];
+    let run = |extra: &[&str], out: &Path| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        a.extend(["--out", out.to_str().unwrap()]);
+        let o = pipesnake(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&[], &whole);
+    let s0 = scratch("sweep-s0");
+    let s1 = scratch("sweep-s1");
+    run(&["--shard", "0/2"], &s0);
+    run(&["--shard", "1/2"], &s1);
+    let merged = scratch("sweep-merged");
+    let o = pipesnake(&[
+        "sweep",
+        "merge",
+        s0.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let a = std::fs::read_to_string(whole.join("sweep.csv")).unwrap();
+    let b = std::fs::read_to_string(merged.join("sweep.csv")).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(
+        a.lines().next().unwrap(),
+        "point,rack.gap_m,controller.ratio_r,trials,successes,success_rate,mean_velocity_mps,mean_load_nm,mean_travel_m"
+    );
+    assert_eq!(a.lines().count(), 3);
+    for f in [
+        "sweep.png",
+        "sweep.svg",
+        "sweep_speed.png",
+        "sweep_speed.svg",
+    ] {
+        assert!(merged.join(f).exists(), "{f}");
+    }
+    // Merging a shard twice is refused.
+    let o = pipesnake(&[
+        "sweep",
+        "merge",
+        s0.to_str().unwrap(),
+        s0.to_str().unwrap(),
+        "--out",
+        scratch("dup").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn sweep_rejects_bad_grids_before_running() {
+    for set in [
+        "rack.gapp=0.1:0.2:3",
+        "rack.gap_m=0.1:0.2:0",
+        "robot.radius_m=0.03,0.08",
+        "rack.gap_m",
+    ] {
+        let out = scratch("sweep-bad");
+        let o = pipesnake(&["sweep", "--set", set, "--out", out.to_str().unwrap()]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{set}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(!out.join("sweep.csv").exists());
+    }
+    let o = pipesnake(&["sweep", "--set", "rack.gap_m=0.15", "--shard", "2/2"]);
+    assert_eq!(o.status.code(), Some(2));
+}
