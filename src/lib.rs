@@ -7,6 +7,7 @@
 
 pub mod cli;
 pub mod control;
+pub mod dynamixel;
 pub mod experiment;
 pub mod gait;
 pub mod scene;

@@ -1,0 +1,384 @@
+//! A Protocol 2.0 bus client: ping and scan, read, write, reboot, sync read and sync write,
+//! robust against what a real RS485 bus does (timeouts, CRC errors, garbage, echoes,
+//! missing or duplicated IDs, the Alert bit, a port that vanishes). Errors name the servo.
+
+use super::protocol::{self, err, inst, Noise, Packet, Parser, BROADCAST};
+use std::io;
+use std::time::{Duration, Instant};
+
+/// A byte pipe with read deadlines: a serial port, a pty, or an in-memory loopback.
+pub trait Port: Send {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Reads what is available, waiting at most until `deadline`; Ok(0) on timeout.
+    fn receive(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize>;
+}
+
+impl Port for Box<dyn serialport::SerialPort> {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        io::Write::write_all(self, bytes)?;
+        io::Write::flush(self)
+    }
+    fn receive(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Ok(0);
+        }
+        self.set_timeout(left).map_err(io::Error::other)?;
+        match io::Read::read(self, buf) {
+            Ok(0) => Err(io::Error::new(io::ErrorKind::BrokenPipe, "the port closed")),
+            Ok(n) => Ok(n),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// What went wrong on the bus, with the servo at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("servo {id}: no reply within {timeout_ms} ms")]
+    Timeout { id: u8, timeout_ms: u64 },
+    #[error("servo {id}: status error {code} ({})", error_name(*code))]
+    Status { id: u8, code: u8 },
+    #[error("servo {id}: reply of {got} bytes where {want} were asked")]
+    Length { id: u8, got: usize, want: usize },
+    #[error("servo {id}: model number {model}, expected {expected}")]
+    Model { id: u8, model: u16, expected: u16 },
+    #[error("servo {id}: answered twice (duplicated ID on the bus?)")]
+    Duplicate { id: u8 },
+    #[error("the port failed or vanished: {0}")]
+    Port(#[from] io::Error),
+}
+
+/// The name of a status error number.
+pub fn error_name(code: u8) -> &'static str {
+    match code & 0x7F {
+        err::RESULT_FAIL => "result fail",
+        err::INSTRUCTION => "instruction error",
+        err::CRC => "CRC error",
+        err::DATA_RANGE => "data range error",
+        err::DATA_LENGTH => "data length error",
+        err::DATA_LIMIT => "data limit error",
+        err::ACCESS => "access error",
+        _ => "unknown error",
+    }
+}
+
+/// Traffic counters.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BusStats {
+    pub bytes_out: u64,
+    pub bytes_in: u64,
+    pub packets_out: u64,
+    pub packets_in: u64,
+    pub echoes: u64,
+    pub crc_errors: u64,
+    pub garbage_bytes: u64,
+    pub timeouts: u64,
+}
+
+/// A status reply: the servo's ID, its error byte's Alert bit and the data.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Reply {
+    pub id: u8,
+    pub alert: bool,
+    pub data: Vec<u8>,
+}
+
+/// What a ping reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PingInfo {
+    pub id: u8,
+    pub model: u16,
+    pub firmware: u8,
+    pub alert: bool,
+}
+
+/// The bus.
+pub struct Bus<P: Port> {
+    port: P,
+    parser: Parser,
+    pub timeout: Duration,
+    pub stats: BusStats,
+}
+
+impl<P: Port> Bus<P> {
+    pub fn new(port: P, timeout: Duration) -> Self {
+        Self { port, parser: Parser::new(), timeout, stats: BusStats::default() }
+    }
+
+    fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
+        let bytes = protocol::instruction(id, instruction, params);
+        // Whatever is left from before belongs to no one now.
+        self.parser.reset();
+        self.note_noise();
+        self.port.send(&bytes)?;
+        self.stats.bytes_out += bytes.len() as u64;
+        self.stats.packets_out += 1;
+        Ok(())
+    }
+
+    fn note_noise(&mut self) {
+        for n in self.parser.take_noise() {
+            match n {
+                Noise::Garbage(k) => self.stats.garbage_bytes += k as u64,
+                Noise::BadCrc { .. } | Noise::BadLength { .. } => self.stats.crc_errors += 1,
+            }
+        }
+    }
+
+    /// The next status packet before `deadline` (echoed instruction packets are skipped).
+    fn next_status(&mut self, deadline: Instant) -> Result<Option<Packet>, BusError> {
+        let mut buf = [0u8; 1024];
+        loop {
+            while let Some(p) = self.parser.next_packet() {
+                self.note_noise();
+                if p.is_status() {
+                    self.stats.packets_in += 1;
+                    return Ok(Some(p));
+                }
+                self.stats.echoes += 1;
+            }
+            self.note_noise();
+            let n = self.port.receive(&mut buf, deadline)?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.stats.bytes_in += n as u64;
+            self.parser.feed(&buf[..n]);
+        }
+    }
+
+    /// Waits for the status of `id`, ignoring stray ones from other IDs.
+    fn expect(&mut self, id: u8) -> Result<Reply, BusError> {
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            match self.next_status(deadline)? {
+                None => {
+                    self.stats.timeouts += 1;
+                    return Err(BusError::Timeout { id, timeout_ms: self.timeout.as_millis() as u64 });
+                }
+                Some(p) if p.id == id => {
+                    if p.error & 0x7F != 0 {
+                        return Err(BusError::Status { id, code: p.error & 0x7F });
+                    }
+                    return Ok(Reply { id, alert: p.error & err::ALERT != 0, data: p.params });
+                }
+                Some(_) => continue,
+            }
+        }
+    }
+
+    /// PING one servo.
+    pub fn ping(&mut self, id: u8) -> Result<PingInfo, BusError> {
+        self.send(id, inst::PING, &[])?;
+        let r = self.expect(id)?;
+        if r.data.len() != 3 {
+            return Err(BusError::Length { id, got: r.data.len(), want: 3 });
+        }
+        Ok(PingInfo { id, model: u16::from_le_bytes([r.data[0], r.data[1]]), firmware: r.data[2], alert: r.alert })
+    }
+
+    /// Broadcast PING: every servo that answers before the timeout, by ID.
+    pub fn scan(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        self.send(BROADCAST, inst::PING, &[])?;
+        let deadline = Instant::now() + self.timeout;
+        let mut found: Vec<PingInfo> = Vec::new();
+        while let Some(p) = self.next_status(deadline)? {
+            if p.params.len() == 3 && !found.iter().any(|f| f.id == p.id) {
+                found.push(PingInfo { id: p.id, model: u16::from_le_bytes([p.params[0], p.params[1]]), firmware: p.params[2], alert: p.error & err::ALERT != 0 });
+            }
+        }
+        found.sort_by_key(|f| f.id);
+        Ok(found)
+    }
+
+    /// READ `len` bytes at `addr`.
+    pub fn read(&mut self, id: u8, addr: u16, len: u16) -> Result<Reply, BusError> {
+        let a = addr.to_le_bytes();
+        let l = len.to_le_bytes();
+        self.send(id, inst::READ, &[a[0], a[1], l[0], l[1]])?;
+        let r = self.expect(id)?;
+        if r.data.len() != len as usize {
+            return Err(BusError::Length { id, got: r.data.len(), want: len as usize });
+        }
+        Ok(r)
+    }
+
+    /// WRITE `data` at `addr` and wait for the servo's acknowledgement.
+    pub fn write(&mut self, id: u8, addr: u16, data: &[u8]) -> Result<Reply, BusError> {
+        let mut p = addr.to_le_bytes().to_vec();
+        p.extend_from_slice(data);
+        self.send(id, inst::WRITE, &p)?;
+        self.expect(id)
+    }
+
+    /// REBOOT (clears a latched hardware error; torque comes back off).
+    pub fn reboot(&mut self, id: u8) -> Result<(), BusError> {
+        self.send(id, inst::REBOOT, &[])?;
+        self.expect(id).map(|_| ())
+    }
+
+    /// SYNC WRITE the same register range on several servos (no replies).
+    pub fn sync_write(&mut self, addr: u16, len: u16, data: &[(u8, Vec<u8>)]) -> Result<(), BusError> {
+        let mut p = addr.to_le_bytes().to_vec();
+        p.extend_from_slice(&len.to_le_bytes());
+        for (id, d) in data {
+            debug_assert_eq!(d.len(), len as usize);
+            p.push(*id);
+            p.extend_from_slice(d);
+        }
+        self.send(BROADCAST, inst::SYNC_WRITE, &p)
+    }
+
+    /// SYNC READ a register range from several servos. Each ID gets its reply or its error:
+    /// a missing servo times out without losing the others.
+    pub fn sync_read(&mut self, addr: u16, len: u16, ids: &[u8]) -> Result<Vec<Result<Reply, BusError>>, BusError> {
+        let mut p = addr.to_le_bytes().to_vec();
+        p.extend_from_slice(&len.to_le_bytes());
+        p.extend_from_slice(ids);
+        self.send(BROADCAST, inst::SYNC_READ, &p)?;
+        let deadline = Instant::now() + self.timeout;
+        let mut got: Vec<Option<Result<Reply, BusError>>> = ids.iter().map(|_| None).collect();
+        while got.iter().any(Option::is_none) {
+            let Some(pkt) = self.next_status(deadline)? else { break };
+            let Some(k) = ids.iter().position(|&i| i == pkt.id) else { continue };
+            if got[k].is_some() {
+                got[k] = Some(Err(BusError::Duplicate { id: pkt.id }));
+                continue;
+            }
+            got[k] = Some(if pkt.error & 0x7F != 0 {
+                Err(BusError::Status { id: pkt.id, code: pkt.error & 0x7F })
+            } else if pkt.params.len() != len as usize {
+                Err(BusError::Length { id: pkt.id, got: pkt.params.len(), want: len as usize })
+            } else {
+                Ok(Reply { id: pkt.id, alert: pkt.error & err::ALERT != 0, data: pkt.params })
+            });
+        }
+        let timeout_ms = self.timeout.as_millis() as u64;
+        let mut missing = 0;
+        let out = got
+            .into_iter()
+            .zip(ids)
+            .map(|(g, &id)| {
+                g.unwrap_or_else(|| {
+                    missing += 1;
+                    Err(BusError::Timeout { id, timeout_ms })
+                })
+            })
+            .collect();
+        self.stats.timeouts += missing;
+        Ok(out)
+    }
+}
+
+/// An in-memory bus: the client's bytes go to a [`super::device::VirtualChain`] and its
+/// replies come back (for tests and the bench), with optional echo and noise.
+pub struct Loopback {
+    pub chain: super::device::VirtualChain,
+    pub units: Vec<crate::servo::Xh430>,
+    parser: Parser,
+    inbox: std::collections::VecDeque<u8>,
+    /// Echo every sent byte back first (a half-duplex adapter without echo cancellation).
+    pub echo: bool,
+    /// Garbage bytes injected before every reply.
+    pub garbage: Vec<u8>,
+}
+
+impl Loopback {
+    pub fn new(chain: super::device::VirtualChain, units: Vec<crate::servo::Xh430>) -> Self {
+        Self { chain, units, parser: Parser::new(), inbox: Default::default(), echo: false, garbage: Vec::new() }
+    }
+}
+
+impl Port for Loopback {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        if self.echo {
+            self.inbox.extend(bytes);
+        }
+        self.parser.feed(bytes);
+        while let Some(p) = self.parser.next_packet() {
+            let reply = self.chain.handle(&p, &mut self.units);
+            if !reply.is_empty() {
+                self.inbox.extend(self.garbage.iter().copied());
+                self.inbox.extend(reply);
+            }
+        }
+        Ok(())
+    }
+    fn receive(&mut self, buf: &mut [u8], _deadline: Instant) -> io::Result<usize> {
+        let n = buf.len().min(self.inbox.len());
+        for b in buf.iter_mut().take(n) {
+            *b = self.inbox.pop_front().unwrap_or(0);
+        }
+        Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamixel::device::VirtualChain;
+    use crate::scene::Scene;
+    use crate::servo::{Xh430, Xh430Params};
+
+    fn bus(n: u8) -> Bus<Loopback> {
+        let scene = Scene::paper();
+        let ids: Vec<u8> = (1..=n).collect();
+        let units = (0..n).map(|_| Xh430::new(Xh430Params::from_scene(&scene))).collect();
+        Bus::new(Loopback::new(VirtualChain::new(&ids, 4.8), units), Duration::from_millis(5))
+    }
+
+    #[test]
+    fn ping_scan_read_write_sync() {
+        let mut b = bus(4);
+        assert_eq!(b.ping(3).unwrap().model, 1000);
+        assert_eq!(b.scan().unwrap().iter().map(|p| p.id).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+        b.write(2, 116, &[0x00, 0x08, 0, 0]).unwrap();
+        assert_eq!(protocol::le_value(&b.read(2, 116, 4).unwrap().data), 2048);
+        b.sync_write(116, 4, &[(1, vec![1, 0, 0, 0]), (4, vec![4, 0, 0, 0])]).unwrap();
+        let r = b.sync_read(116, 4, &[1, 4]).unwrap();
+        assert_eq!(r[0].as_ref().unwrap().data, vec![1, 0, 0, 0]);
+        assert_eq!(r[1].as_ref().unwrap().data, vec![4, 0, 0, 0]);
+    }
+
+    #[test]
+    fn errors_name_the_servo() {
+        let mut b = bus(2);
+        let e = b.ping(9).unwrap_err();
+        assert!(matches!(e, BusError::Timeout { id: 9, .. }));
+        assert!(e.to_string().starts_with("servo 9:"));
+        let e = b.write(1, 132, &[0, 0, 0, 0]).unwrap_err();
+        assert!(matches!(e, BusError::Status { id: 1, code: 7 }), "{e}");
+        assert!(e.to_string().contains("access error"));
+        // A missing servo in a sync read: the others still answer.
+        let r = b.sync_read(132, 4, &[1, 7, 2]).unwrap();
+        assert!(r[0].is_ok() && r[2].is_ok());
+        assert!(matches!(r[1], Err(BusError::Timeout { id: 7, .. })));
+    }
+
+    #[test]
+    fn echoes_and_garbage_are_skipped() {
+        let mut b = bus(2);
+        b.port.echo = true;
+        b.port.garbage = vec![0x00, 0xFF, 0x13, 0xFF, 0xFF];
+        assert_eq!(b.ping(2).unwrap().id, 2);
+        let r = b.sync_read(126, 10, &[1, 2]).unwrap();
+        assert!(r.iter().all(Result::is_ok));
+        assert!(b.stats.echoes >= 2);
+        assert!(b.stats.garbage_bytes > 0);
+    }
+
+    #[test]
+    fn alert_bit_is_reported() {
+        let mut b = bus(1);
+        b.write(1, 64, &[1]).unwrap();
+        b.write(1, 116, &[0x00, 0x0C, 0, 0]).unwrap();
+        for _ in 0..1200 {
+            b.port.units[0].update(0.0, 0.0, 0.001);
+        }
+        assert!(b.ping(1).unwrap().alert);
+        b.reboot(1).unwrap();
+        assert!(!b.ping(1).unwrap().alert);
+    }
+}

@@ -1,0 +1,133 @@
+//! The XH430-W350 control table: address, size and access of every register the controller
+//! and the set-up use (`shared/dynamixel/xh430-w350.md`). Units are in `crate::servo::units`.
+
+/// One register.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Reg {
+    pub addr: u16,
+    pub size: u16,
+    pub name: &'static str,
+    pub writable: bool,
+    pub default: i64,
+}
+
+impl Reg {
+    /// EEPROM registers (addresses below 64) are writable only with torque off.
+    pub fn eeprom(&self) -> bool {
+        self.addr < 64
+    }
+}
+
+const fn rw(addr: u16, size: u16, name: &'static str, default: i64) -> Reg {
+    Reg { addr, size, name, writable: true, default }
+}
+const fn ro(addr: u16, size: u16, name: &'static str, default: i64) -> Reg {
+    Reg { addr, size, name, writable: false, default }
+}
+
+/// Model Number of the XH430-W350.
+pub const MODEL_XH430_W350: u16 = 1000;
+/// The virtual servo's firmware version.
+pub const FIRMWARE: u8 = 46;
+
+pub const MODEL_NUMBER: Reg = ro(0, 2, "Model Number", MODEL_XH430_W350 as i64);
+pub const FIRMWARE_VERSION: Reg = ro(6, 1, "Firmware Version", FIRMWARE as i64);
+pub const ID: Reg = rw(7, 1, "ID", 1);
+pub const BAUD_RATE: Reg = rw(8, 1, "Baud Rate", 1);
+pub const RETURN_DELAY_TIME: Reg = rw(9, 1, "Return Delay Time", 250);
+pub const DRIVE_MODE: Reg = rw(10, 1, "Drive Mode", 0);
+pub const OPERATING_MODE: Reg = rw(11, 1, "Operating Mode", 3);
+pub const PROTOCOL_TYPE: Reg = rw(13, 1, "Protocol Type", 2);
+pub const HOMING_OFFSET: Reg = rw(20, 4, "Homing Offset", 0);
+pub const TEMPERATURE_LIMIT: Reg = rw(31, 1, "Temperature Limit", 80);
+pub const PWM_LIMIT: Reg = rw(36, 2, "PWM Limit", 885);
+pub const CURRENT_LIMIT: Reg = rw(38, 2, "Current Limit", 648);
+pub const VELOCITY_LIMIT: Reg = rw(44, 4, "Velocity Limit", 130);
+pub const MAX_POSITION_LIMIT: Reg = rw(48, 4, "Max Position Limit", 4095);
+pub const MIN_POSITION_LIMIT: Reg = rw(52, 4, "Min Position Limit", 0);
+pub const SHUTDOWN: Reg = rw(63, 1, "Shutdown", 0x34);
+pub const TORQUE_ENABLE: Reg = rw(64, 1, "Torque Enable", 0);
+pub const LED: Reg = rw(65, 1, "LED", 0);
+pub const STATUS_RETURN_LEVEL: Reg = rw(68, 1, "Status Return Level", 2);
+pub const HARDWARE_ERROR_STATUS: Reg = ro(70, 1, "Hardware Error Status", 0);
+pub const VELOCITY_I_GAIN: Reg = rw(76, 2, "Velocity I Gain", 1920);
+pub const VELOCITY_P_GAIN: Reg = rw(78, 2, "Velocity P Gain", 100);
+pub const POSITION_D_GAIN: Reg = rw(80, 2, "Position D Gain", 0);
+pub const POSITION_I_GAIN: Reg = rw(82, 2, "Position I Gain", 0);
+pub const POSITION_P_GAIN: Reg = rw(84, 2, "Position P Gain", 900);
+pub const BUS_WATCHDOG: Reg = rw(98, 1, "Bus Watchdog", 0);
+pub const GOAL_PWM: Reg = rw(100, 2, "Goal PWM", 885);
+pub const GOAL_CURRENT: Reg = rw(102, 2, "Goal Current", 648);
+pub const GOAL_VELOCITY: Reg = rw(104, 4, "Goal Velocity", 0);
+pub const PROFILE_ACCELERATION: Reg = rw(108, 4, "Profile Acceleration", 0);
+pub const PROFILE_VELOCITY: Reg = rw(112, 4, "Profile Velocity", 0);
+pub const GOAL_POSITION: Reg = rw(116, 4, "Goal Position", 2048);
+pub const REALTIME_TICK: Reg = ro(120, 2, "Realtime Tick", 0);
+pub const MOVING: Reg = ro(122, 1, "Moving", 0);
+pub const MOVING_STATUS: Reg = ro(123, 1, "Moving Status", 0);
+pub const PRESENT_PWM: Reg = ro(124, 2, "Present PWM", 0);
+pub const PRESENT_CURRENT: Reg = ro(126, 2, "Present Current", 0);
+pub const PRESENT_VELOCITY: Reg = ro(128, 4, "Present Velocity", 0);
+pub const PRESENT_POSITION: Reg = ro(132, 4, "Present Position", 2048);
+pub const PRESENT_INPUT_VOLTAGE: Reg = ro(144, 2, "Present Input Voltage", 150);
+pub const PRESENT_TEMPERATURE: Reg = ro(146, 1, "Present Temperature", 30);
+
+/// Every register above, by address.
+pub const ALL: [Reg; 41] = [
+    MODEL_NUMBER, FIRMWARE_VERSION, ID, BAUD_RATE, RETURN_DELAY_TIME, DRIVE_MODE, OPERATING_MODE,
+    PROTOCOL_TYPE, HOMING_OFFSET, TEMPERATURE_LIMIT, PWM_LIMIT, CURRENT_LIMIT, VELOCITY_LIMIT,
+    MAX_POSITION_LIMIT, MIN_POSITION_LIMIT, SHUTDOWN, TORQUE_ENABLE, LED, STATUS_RETURN_LEVEL,
+    HARDWARE_ERROR_STATUS, VELOCITY_I_GAIN, VELOCITY_P_GAIN, POSITION_D_GAIN, POSITION_I_GAIN,
+    POSITION_P_GAIN, BUS_WATCHDOG, GOAL_PWM, GOAL_CURRENT, GOAL_VELOCITY, PROFILE_ACCELERATION,
+    PROFILE_VELOCITY, GOAL_POSITION, REALTIME_TICK, MOVING, MOVING_STATUS, PRESENT_PWM,
+    PRESENT_CURRENT, PRESENT_VELOCITY, PRESENT_POSITION, PRESENT_INPUT_VOLTAGE, PRESENT_TEMPERATURE,
+];
+
+/// Size of the control table the virtual servo keeps (addresses 0 to 146).
+pub const TABLE_SIZE: usize = 147;
+
+/// The register starting at `addr`, if any.
+pub fn at(addr: u16) -> Option<Reg> {
+    ALL.iter().copied().find(|r| r.addr == addr)
+}
+
+/// The registers overlapping the byte range [addr, addr + len).
+pub fn overlapping(addr: u16, len: u16) -> impl Iterator<Item = Reg> {
+    let end = addr as u32 + len as u32;
+    ALL.into_iter().filter(move |r| (r.addr as u32) < end && (r.addr + r.size) as u32 > addr as u32)
+}
+
+/// Baud Rate register value → bits per second.
+pub fn baud_of(register: u8) -> Option<u32> {
+    Some(match register {
+        0 => 9_600,
+        1 => 57_600,
+        2 => 115_200,
+        3 => 1_000_000,
+        4 => 2_000_000,
+        5 => 3_000_000,
+        6 => 4_000_000,
+        7 => 4_500_000,
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registers_are_sorted_disjoint_and_fit() {
+        for w in ALL.windows(2) {
+            assert!(w[0].addr + w[0].size <= w[1].addr, "{} overlaps {}", w[0].name, w[1].name);
+        }
+        let last = ALL[ALL.len() - 1];
+        assert_eq!((last.addr + last.size) as usize, TABLE_SIZE);
+        assert_eq!(at(116), Some(GOAL_POSITION));
+        assert_eq!(at(117), None);
+        let names: Vec<_> = overlapping(126, 10).map(|r| r.name).collect();
+        assert_eq!(names, vec!["Present Current", "Present Velocity", "Present Position"]);
+        assert!(OPERATING_MODE.eeprom() && !TORQUE_ENABLE.eeprom());
+        assert_eq!(baud_of(3), Some(1_000_000));
+    }
+}
