@@ -39,12 +39,12 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
-    /// Drive the real robot over a Dynamixel bus (not built yet).
-    Robot(Rest),
-    /// Show the real robot's pose live without commanding it (not built yet).
-    Mirror(Rest),
-    /// Expose the simulated servos as a Dynamixel chain on a pty (not built yet).
-    VirtualBus(Rest),
+    /// Drive the real robot over a Dynamixel Protocol 2.0 bus with the sim's controller.
+    Robot(RobotArgs),
+    /// Read the real robot's state live without commanding it (torque untouched).
+    Mirror(MirrorArgs),
+    /// Expose the simulated robot's servos as a Dynamixel chain on a pseudo-terminal.
+    VirtualBus(VirtualBusArgs),
     /// Check or show scene files.
     #[command(subcommand)]
     Scene(SceneCommand),
@@ -168,6 +168,91 @@ pub struct SweepRunArgs {
 }
 
 #[derive(clap::Args, Debug)]
+pub struct BusArgs {
+    /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty).
+    #[arg(long)]
+    pub port: PathBuf,
+    /// Baud rate.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub baud: u32,
+    /// Servo IDs in body order, head first (e.g. `1-24`).
+    #[arg(long, default_value = "1-24")]
+    pub ids: String,
+    /// Reply timeout, ms.
+    #[arg(long, default_value_t = 20)]
+    pub timeout_ms: u64,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Log every cycle to this CSV file (the columns of `run --out`'s timeseries.csv).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Print the final report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RobotArgs {
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// Scene file (robot and controller parameters; default: the paper's).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Impedance/admittance ratio for the hybrid controller.
+    #[arg(long)]
+    pub r: Option<f64>,
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    /// Run without the 3D viewer (the viewer is not built yet: always headless for now).
+    #[arg(long)]
+    pub headless: bool,
+    /// Reboot this servo (clears an overload; torque comes back off) and exit.
+    #[arg(long, value_name = "ID")]
+    pub reboot: Option<u8>,
+    /// Override a scene field, e.g. `--set controller.rate_hz=200` (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MirrorArgs {
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// Read rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct VirtualBusArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Also make a symlink to the pty here.
+    #[arg(long)]
+    pub link: Option<PathBuf>,
+    /// Baud rate a client may set (a pty has no baud limit; accepted for compatibility).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub baud: u32,
+    /// Exit after this much simulated time after the first torque enable, s (default:
+    /// until Ctrl-C).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Start pose: at the bottom (up) or top (down) of the rack.
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    /// Seed of the rack's and servos' variations and sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the final state as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
 pub struct BenchArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
@@ -245,9 +330,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::View(_) => Err(CliError::NotBuilt("view")),
         Command::Experiment(a) => experiment(a),
         Command::Sweep(a) => sweep(a),
-        Command::Robot(_) => Err(CliError::NotBuilt("robot")),
-        Command::Mirror(_) => Err(CliError::NotBuilt("mirror")),
-        Command::VirtualBus(_) => Err(CliError::NotBuilt("virtual-bus")),
+        Command::Robot(a) => robot(a),
+        Command::Mirror(a) => mirror(a),
+        Command::VirtualBus(a) => virtual_bus(a),
     }
 }
 
@@ -381,13 +466,7 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
             ));
         }
     }
-    if let Some(s) = a.seconds
-        && !(s.is_finite() && s > 0.0)
-    {
-        return Err(CliError::BadInput(format!(
-            "--seconds {s}: must be a positive number"
-        )));
-    }
+    positive_seconds(a.seconds)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
@@ -428,6 +507,16 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Checks an optional `--seconds`.
+fn positive_seconds(seconds: Option<f64>) -> Result<(), CliError> {
+    match seconds {
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(CliError::BadInput(format!(
+            "--seconds {s}: must be a positive number"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Writes a file through a temporary beside it, so a failed or interrupted run never leaves
 /// a half-written file.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
@@ -441,46 +530,12 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
     })
 }
 
-/// The time series as CSV: time, head position, and per joint the nominal, goal and actual
-/// angle, and the nominal, goal and input torque.
+/// The time series as CSV (see [`crate::sim::Sample::csv_header`]).
 pub fn timeseries_csv(samples: &[Sample]) -> String {
     let joints = samples.first().map_or(0, |s| s.joints.len());
-    let mut out = String::from("t_s,head_x_m,head_y_m,head_z_m");
-    for j in 0..joints {
-        let kind = if crate::scene::Robot::is_pitch(j) {
-            "pitch"
-        } else {
-            "yaw"
-        };
-        for col in [
-            "nominal_angle_rad",
-            "goal_angle_rad",
-            "actual_angle_rad",
-            "nominal_torque_nm",
-            "goal_torque_nm",
-            "input_torque_nm",
-        ] {
-            out += &format!(",j{j:02}_{kind}_{col}");
-        }
-    }
-    out.push('\n');
+    let mut out = Sample::csv_header(joints);
     for s in samples {
-        out += &format!(
-            "{:.3},{:.5},{:.5},{:.5}",
-            s.t, s.head[0], s.head[1], s.head[2]
-        );
-        for j in &s.joints {
-            out += &format!(
-                ",{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
-                j.nominal_angle,
-                j.goal_angle,
-                j.actual_angle,
-                j.nominal_torque,
-                j.goal_torque,
-                j.input_torque
-            );
-        }
-        out.push('\n');
+        out += &s.csv_row();
     }
     out
 }
@@ -612,6 +667,199 @@ fn sweep(a: SweepArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A serial-port bus and the IDs on it.
+type SerialBus = (
+    crate::dynamixel::client::Bus<Box<dyn serialport::SerialPort>>,
+    Vec<u8>,
+);
+
+fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
+    let ids = crate::robot::parse_ids(&a.ids).map_err(CliError::BadInput)?;
+    positive_seconds(a.seconds)?;
+    if a.timeout_ms == 0 {
+        return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));
+    }
+    let port = serialport::new(a.port.to_string_lossy(), a.baud)
+        .timeout(std::time::Duration::from_millis(a.timeout_ms))
+        .open()
+        .map_err(|e| {
+            CliError::BadInput(format!("{}: cannot open the port: {e}", a.port.display()))
+        })?;
+    Ok((
+        crate::dynamixel::client::Bus::new(port, std::time::Duration::from_millis(a.timeout_ms)),
+        ids,
+    ))
+}
+
+fn print_report(
+    r: &crate::robot::Report,
+    json: bool,
+    bus: &crate::dynamixel::client::BusStats,
+) -> Result<(), CliError> {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(r).map_err(|e| CliError::Output(e.to_string()))?
+        );
+    } else {
+        println!(
+            "ended: {} after {:.1} s; {} cycles at {:.1} Hz, {} failed; per cycle {:.0} bytes out + {:.0} in (minimum {:.0}): {:.2} ms of wire time at 1 Mbit/s, {:.2} ms at 4 Mbit/s; bus: {} timeouts, {} CRC errors, {} garbage bytes, {} echoes",
+            r.end,
+            r.seconds,
+            r.cycles,
+            r.rate_hz,
+            r.failed_cycles,
+            r.bytes_out_per_cycle,
+            r.bytes_in_per_cycle,
+            r.min_bytes_per_cycle,
+            r.wire_ms_1mbps,
+            r.wire_ms_4mbps,
+            bus.timeouts,
+            bus.crc_errors,
+            bus.garbage_bytes,
+            bus.echoes
+        );
+        if r.torque_off_at_end {
+            println!("torque off on every servo");
+        }
+    }
+    Ok(())
+}
+
+fn robot(a: RobotArgs) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &a.set)?;
+    if let Some(r) = a.r
+        && (!(0.0..=1.0).contains(&r) || a.controller != Mode::Hybrid)
+    {
+        return Err(CliError::BadInput(format!(
+            "--r {r}: must be in [0, 1], with --controller hybrid"
+        )));
+    }
+    let (mut bus, ids) = open_bus(&a.bus)?;
+    if let Some(id) = a.reboot {
+        bus.reboot(id)
+            .map_err(|e| CliError::Output(e.to_string()))?;
+        println!("servo {id} rebooted (torque off)");
+        return Ok(());
+    }
+    if !a.headless {
+        eprintln!("note: the 3D viewer is not built yet; running headless");
+    }
+    catch_ctrl_c();
+    let spec = crate::robot::DriveSpec {
+        scene,
+        mode: a.controller,
+        r: a.r,
+        direction: a.direction,
+        ids,
+        seconds: a.bus.seconds,
+        log: a.bus.log.clone(),
+    };
+    let report =
+        crate::robot::drive(&mut bus, &spec, &STOP).map_err(|e| CliError::Output(e.to_string()))?;
+    print_report(&report, a.bus.json, &bus.stats)?;
+    if report.end != "time" && report.end != "interrupted" {
+        return Err(CliError::Output(format!(
+            "the drive stopped: {}",
+            report.end
+        )));
+    }
+    Ok(())
+}
+
+fn mirror(a: MirrorArgs) -> Result<(), CliError> {
+    if !(a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1000.0) {
+        return Err(CliError::BadInput(format!(
+            "--rate {}: must be in (0, 1000] Hz",
+            a.rate
+        )));
+    }
+    let (mut bus, ids) = open_bus(&a.bus)?;
+    catch_ctrl_c();
+    let mut last = Instant::now();
+    let report = crate::robot::mirror(
+        &mut bus,
+        &ids,
+        a.rate,
+        a.bus.seconds,
+        &a.bus.log,
+        &STOP,
+        |present| {
+            if !a.bus.json && last.elapsed().as_secs_f64() >= 1.0 {
+                last = Instant::now();
+                let angles: Vec<String> = present
+                    .iter()
+                    .step_by(2)
+                    .map(|p| format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position)))
+                    .collect();
+                println!("pitch angles [rad]: {}", angles.join(" "));
+            }
+        },
+    )
+    .map_err(|e| CliError::Output(e.to_string()))?;
+    print_report(&report, a.bus.json, &bus.stats)
+}
+
+fn virtual_bus(a: VirtualBusArgs) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    positive_seconds(a.seconds)?;
+    let joints = scene.robot.joints();
+    let ids: Vec<u8> = (1..=joints as u8).collect();
+    let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)
+        .map_err(CliError::Output)?;
+    let path = bus.path.clone();
+    let mut spec = TrialSpec::new(scene, Mode::Hybrid, a.direction, a.seed);
+    spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
+    let mut app = crate::sim::bus::app(&spec, bus);
+    // Link only once the sim is built and about to serve, so a client never waits on it.
+    if let Some(link) = &a.link {
+        let _ = std::fs::remove_file(link);
+        std::os::unix::fs::symlink(&path, link)
+            .map_err(|e| CliError::BadInput(format!("--link {}: {e}", link.display())))?;
+    }
+    println!(
+        "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
+        a.link
+            .as_ref()
+            .map_or(String::new(), |l| format!(" (link {})", l.display()))
+    );
+    let _ = std::io::stdout().flush();
+    catch_ctrl_c();
+    let res = crate::sim::bus::run_realtime(&mut app, a.seconds.unwrap_or(f64::INFINITY), &STOP);
+    if let Some(link) = &a.link {
+        let _ = std::fs::remove_file(link);
+    }
+    res.map_err(CliError::Output)?;
+    let result = trial::result(&app, 0.0);
+    let servos = app.world().resource::<crate::sim::Servos>();
+    let torque_on = servos.units.iter().filter(|u| u.torque_enabled()).count();
+    let vb = app.world().get_non_send::<crate::sim::bus::VirtualBus>();
+    let (bytes_in, bytes_out, packets) = vb.map_or((0, 0, 0), |b| {
+        (b.bytes_in, b.bytes_out, b.chain.stats.packets)
+    });
+    if a.json {
+        let mut v = serde_json::to_value(&result).map_err(|e| CliError::Output(e.to_string()))?;
+        v["servos_with_torque_on"] = torque_on.into();
+        v["bus_bytes_in"] = bytes_in.into();
+        v["bus_bytes_out"] = bytes_out.into();
+        v["bus_packets"] = packets.into();
+        println!("{v}");
+    } else {
+        println!(
+            "simulated robot: {} after {:.1} s, head travel {:.3} / {:.3} m; {} servos with torque on; bus: {} packets, {} bytes in, {} out",
+            result.end_detail,
+            result.sim_seconds,
+            result.travel_m,
+            result.course_travel_m,
+            torque_on,
+            packets,
+            bytes_in,
+            bytes_out
+        );
+    }
+    Ok(())
+}
+
 #[derive(serde::Serialize)]
 struct BenchResult {
     controller: String,
@@ -631,12 +879,7 @@ struct BenchResult {
 }
 
 fn bench(a: BenchArgs) -> Result<(), CliError> {
-    if !(a.seconds.is_finite() && a.seconds > 0.0) {
-        return Err(CliError::BadInput(format!(
-            "--seconds {}: must be a positive number",
-            a.seconds
-        )));
-    }
+    positive_seconds(Some(a.seconds))?;
     let mut scene = load_scene(a.scene.as_deref(), &a.set)?;
     // A long rack, so the run is not cut short by reaching the top.
     scene.rack.pipes = scene.rack.pipes.max(60);

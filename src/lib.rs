@@ -10,6 +10,7 @@ pub mod control;
 pub mod dynamixel;
 pub mod experiment;
 pub mod gait;
+pub mod robot;
 pub mod scene;
 pub mod servo;
 pub mod sim;

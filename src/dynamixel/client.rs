@@ -2,7 +2,7 @@
 //! robust against what a real RS485 bus does (timeouts, CRC errors, garbage, echoes,
 //! missing or duplicated IDs, the Alert bit, a port that vanishes). Errors name the servo.
 
-use super::protocol::{self, err, inst, Noise, Packet, Parser, BROADCAST};
+use super::protocol::{self, BROADCAST, Noise, Packet, Parser, err, inst};
 use std::io;
 use std::time::{Duration, Instant};
 
@@ -27,7 +27,11 @@ impl Port for Box<dyn serialport::SerialPort> {
         match io::Read::read(self, buf) {
             Ok(0) => Err(io::Error::new(io::ErrorKind::BrokenPipe, "the port closed")),
             Ok(n) => Ok(n),
-            Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock => Ok(0),
+            Err(e)
+                if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock =>
+            {
+                Ok(0)
+            }
             Err(e) => Err(e),
         }
     }
@@ -104,7 +108,17 @@ pub struct Bus<P: Port> {
 
 impl<P: Port> Bus<P> {
     pub fn new(port: P, timeout: Duration) -> Self {
-        Self { port, parser: Parser::new(), timeout, stats: BusStats::default() }
+        Self {
+            port,
+            parser: Parser::new(),
+            timeout,
+            stats: BusStats::default(),
+        }
+    }
+
+    /// The port (a test's loopback, say).
+    pub fn port_ref(&self) -> &P {
+        &self.port
     }
 
     fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
@@ -156,13 +170,23 @@ impl<P: Port> Bus<P> {
             match self.next_status(deadline)? {
                 None => {
                     self.stats.timeouts += 1;
-                    return Err(BusError::Timeout { id, timeout_ms: self.timeout.as_millis() as u64 });
+                    return Err(BusError::Timeout {
+                        id,
+                        timeout_ms: self.timeout.as_millis() as u64,
+                    });
                 }
                 Some(p) if p.id == id => {
                     if p.error & 0x7F != 0 {
-                        return Err(BusError::Status { id, code: p.error & 0x7F });
+                        return Err(BusError::Status {
+                            id,
+                            code: p.error & 0x7F,
+                        });
                     }
-                    return Ok(Reply { id, alert: p.error & err::ALERT != 0, data: p.params });
+                    return Ok(Reply {
+                        id,
+                        alert: p.error & err::ALERT != 0,
+                        data: p.params,
+                    });
                 }
                 Some(_) => continue,
             }
@@ -174,9 +198,18 @@ impl<P: Port> Bus<P> {
         self.send(id, inst::PING, &[])?;
         let r = self.expect(id)?;
         if r.data.len() != 3 {
-            return Err(BusError::Length { id, got: r.data.len(), want: 3 });
+            return Err(BusError::Length {
+                id,
+                got: r.data.len(),
+                want: 3,
+            });
         }
-        Ok(PingInfo { id, model: u16::from_le_bytes([r.data[0], r.data[1]]), firmware: r.data[2], alert: r.alert })
+        Ok(PingInfo {
+            id,
+            model: u16::from_le_bytes([r.data[0], r.data[1]]),
+            firmware: r.data[2],
+            alert: r.alert,
+        })
     }
 
     /// Broadcast PING: every servo that answers before the timeout, by ID.
@@ -186,7 +219,12 @@ impl<P: Port> Bus<P> {
         let mut found: Vec<PingInfo> = Vec::new();
         while let Some(p) = self.next_status(deadline)? {
             if p.params.len() == 3 && !found.iter().any(|f| f.id == p.id) {
-                found.push(PingInfo { id: p.id, model: u16::from_le_bytes([p.params[0], p.params[1]]), firmware: p.params[2], alert: p.error & err::ALERT != 0 });
+                found.push(PingInfo {
+                    id: p.id,
+                    model: u16::from_le_bytes([p.params[0], p.params[1]]),
+                    firmware: p.params[2],
+                    alert: p.error & err::ALERT != 0,
+                });
             }
         }
         found.sort_by_key(|f| f.id);
@@ -200,7 +238,11 @@ impl<P: Port> Bus<P> {
         self.send(id, inst::READ, &[a[0], a[1], l[0], l[1]])?;
         let r = self.expect(id)?;
         if r.data.len() != len as usize {
-            return Err(BusError::Length { id, got: r.data.len(), want: len as usize });
+            return Err(BusError::Length {
+                id,
+                got: r.data.len(),
+                want: len as usize,
+            });
         }
         Ok(r)
     }
@@ -220,7 +262,12 @@ impl<P: Port> Bus<P> {
     }
 
     /// SYNC WRITE the same register range on several servos (no replies).
-    pub fn sync_write(&mut self, addr: u16, len: u16, data: &[(u8, Vec<u8>)]) -> Result<(), BusError> {
+    pub fn sync_write(
+        &mut self,
+        addr: u16,
+        len: u16,
+        data: &[(u8, Vec<u8>)],
+    ) -> Result<(), BusError> {
         let mut p = addr.to_le_bytes().to_vec();
         p.extend_from_slice(&len.to_le_bytes());
         for (id, d) in data {
@@ -233,7 +280,12 @@ impl<P: Port> Bus<P> {
 
     /// SYNC READ a register range from several servos. Each ID gets its reply or its error:
     /// a missing servo times out without losing the others.
-    pub fn sync_read(&mut self, addr: u16, len: u16, ids: &[u8]) -> Result<Vec<Result<Reply, BusError>>, BusError> {
+    pub fn sync_read(
+        &mut self,
+        addr: u16,
+        len: u16,
+        ids: &[u8],
+    ) -> Result<Vec<Result<Reply, BusError>>, BusError> {
         let mut p = addr.to_le_bytes().to_vec();
         p.extend_from_slice(&len.to_le_bytes());
         p.extend_from_slice(ids);
@@ -241,18 +293,33 @@ impl<P: Port> Bus<P> {
         let deadline = Instant::now() + self.timeout;
         let mut got: Vec<Option<Result<Reply, BusError>>> = ids.iter().map(|_| None).collect();
         while got.iter().any(Option::is_none) {
-            let Some(pkt) = self.next_status(deadline)? else { break };
-            let Some(k) = ids.iter().position(|&i| i == pkt.id) else { continue };
+            let Some(pkt) = self.next_status(deadline)? else {
+                break;
+            };
+            let Some(k) = ids.iter().position(|&i| i == pkt.id) else {
+                continue;
+            };
             if got[k].is_some() {
                 got[k] = Some(Err(BusError::Duplicate { id: pkt.id }));
                 continue;
             }
             got[k] = Some(if pkt.error & 0x7F != 0 {
-                Err(BusError::Status { id: pkt.id, code: pkt.error & 0x7F })
+                Err(BusError::Status {
+                    id: pkt.id,
+                    code: pkt.error & 0x7F,
+                })
             } else if pkt.params.len() != len as usize {
-                Err(BusError::Length { id: pkt.id, got: pkt.params.len(), want: len as usize })
+                Err(BusError::Length {
+                    id: pkt.id,
+                    got: pkt.params.len(),
+                    want: len as usize,
+                })
             } else {
-                Ok(Reply { id: pkt.id, alert: pkt.error & err::ALERT != 0, data: pkt.params })
+                Ok(Reply {
+                    id: pkt.id,
+                    alert: pkt.error & err::ALERT != 0,
+                    data: pkt.params,
+                })
             });
         }
         let timeout_ms = self.timeout.as_millis() as u64;
@@ -287,7 +354,14 @@ pub struct Loopback {
 
 impl Loopback {
     pub fn new(chain: super::device::VirtualChain, units: Vec<crate::servo::Xh430>) -> Self {
-        Self { chain, units, parser: Parser::new(), inbox: Default::default(), echo: false, garbage: Vec::new() }
+        Self {
+            chain,
+            units,
+            parser: Parser::new(),
+            inbox: Default::default(),
+            echo: false,
+            garbage: Vec::new(),
+        }
     }
 }
 
@@ -325,18 +399,27 @@ mod tests {
     fn bus(n: u8) -> Bus<Loopback> {
         let scene = Scene::paper();
         let ids: Vec<u8> = (1..=n).collect();
-        let units = (0..n).map(|_| Xh430::new(Xh430Params::from_scene(&scene))).collect();
-        Bus::new(Loopback::new(VirtualChain::new(&ids, 4.8), units), Duration::from_millis(5))
+        let units = (0..n)
+            .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
+            .collect();
+        Bus::new(
+            Loopback::new(VirtualChain::new(&ids, 4.8), units),
+            Duration::from_millis(5),
+        )
     }
 
     #[test]
     fn ping_scan_read_write_sync() {
         let mut b = bus(4);
         assert_eq!(b.ping(3).unwrap().model, 1000);
-        assert_eq!(b.scan().unwrap().iter().map(|p| p.id).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+        assert_eq!(
+            b.scan().unwrap().iter().map(|p| p.id).collect::<Vec<_>>(),
+            vec![1, 2, 3, 4]
+        );
         b.write(2, 116, &[0x00, 0x08, 0, 0]).unwrap();
         assert_eq!(protocol::le_value(&b.read(2, 116, 4).unwrap().data), 2048);
-        b.sync_write(116, 4, &[(1, vec![1, 0, 0, 0]), (4, vec![4, 0, 0, 0])]).unwrap();
+        b.sync_write(116, 4, &[(1, vec![1, 0, 0, 0]), (4, vec![4, 0, 0, 0])])
+            .unwrap();
         let r = b.sync_read(116, 4, &[1, 4]).unwrap();
         assert_eq!(r[0].as_ref().unwrap().data, vec![1, 0, 0, 0]);
         assert_eq!(r[1].as_ref().unwrap().data, vec![4, 0, 0, 0]);

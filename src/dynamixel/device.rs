@@ -1,9 +1,9 @@
 //! A virtual XH430 servo chain: answers Protocol 2.0 instruction packets from a control
 //! table per servo, and makes the servo models ([`Xh430`]) obey the goal registers.
 
-use super::protocol::{self, err, inst, Packet, BROADCAST};
+use super::protocol::{self, BROADCAST, Packet, err, inst};
 use super::table::{self, Reg, TABLE_SIZE};
-use crate::servo::{units, Goal, OperatingMode, Present, Xh430};
+use crate::servo::{Goal, OperatingMode, Present, Xh430, units};
 
 /// One virtual servo's control table.
 #[derive(Debug, Clone)]
@@ -14,7 +14,10 @@ pub struct VirtualServo {
 
 impl VirtualServo {
     fn new(id: u8, tau_max: f64) -> Self {
-        let mut s = Self { mem: [0; TABLE_SIZE], tau_max };
+        let mut s = Self {
+            mem: [0; TABLE_SIZE],
+            tau_max,
+        };
         for r in table::ALL {
             s.set(r, r.default);
         }
@@ -54,7 +57,14 @@ pub struct VirtualChain {
 
 impl VirtualChain {
     pub fn new(ids: &[u8], tau_max: f64) -> Self {
-        Self { servos: ids.iter().map(|&id| VirtualServo::new(id, tau_max)).collect(), stats: ChainStats::default(), started: std::time::Instant::now() }
+        Self {
+            servos: ids
+                .iter()
+                .map(|&id| VirtualServo::new(id, tau_max))
+                .collect(),
+            stats: ChainStats::default(),
+            started: std::time::Instant::now(),
+        }
     }
 
     pub fn servo(&self, i: usize) -> &VirtualServo {
@@ -90,7 +100,9 @@ impl VirtualChain {
         let level = self.servos[i].get(table::STATUS_RETURN_LEVEL);
         match instruction {
             inst::PING => true,
-            inst::READ | inst::SYNC_READ | inst::BULK_READ => level >= 1 && (!broadcast || instruction != inst::READ),
+            inst::READ | inst::SYNC_READ | inst::BULK_READ => {
+                level >= 1 && (!broadcast || instruction != inst::READ)
+            }
             _ => !broadcast && level >= 2,
         }
     }
@@ -117,7 +129,7 @@ impl VirtualChain {
                 return Err(err::ACCESS);
             }
         }
-        if regs.iter().any(|r| *r == table::OPERATING_MODE) {
+        if regs.contains(&table::OPERATING_MODE) {
             let off = (table::OPERATING_MODE.addr - addr) as usize;
             if !matches!(data.get(off), Some(3) | Some(5)) {
                 return Err(err::DATA_RANGE);
@@ -141,13 +153,20 @@ impl VirtualChain {
                 s.set(r, on);
             }
             a if a == table::OPERATING_MODE.addr => {
-                let mode = if s.get(r) == 3 { OperatingMode::Position } else { OperatingMode::CurrentBasedPosition };
+                let mode = if s.get(r) == 3 {
+                    OperatingMode::Position
+                } else {
+                    OperatingMode::CurrentBasedPosition
+                };
                 let _ = u.set_mode(mode);
                 // As on the real servo: Goal Current goes to the Current Limit.
                 s.set(table::GOAL_CURRENT, u.goal().current as i64);
             }
             a if a == table::GOAL_POSITION.addr || a == table::GOAL_CURRENT.addr => {
-                u.set_goal(Goal { position: s.get(table::GOAL_POSITION) as i32, current: s.get(table::GOAL_CURRENT) as i32 });
+                u.set_goal(Goal {
+                    position: s.get(table::GOAL_POSITION) as i32,
+                    current: s.get(table::GOAL_CURRENT) as i32,
+                });
                 s.set(table::GOAL_CURRENT, u.goal().current as i64);
             }
             a if a == table::POSITION_P_GAIN.addr || a == table::POSITION_D_GAIN.addr => {
@@ -170,7 +189,11 @@ impl VirtualChain {
             return Vec::new();
         }
         let broadcast = pkt.id == BROADCAST;
-        let targets: Vec<usize> = if broadcast { (0..self.servos.len()).collect() } else { self.index(pkt.id).into_iter().collect() };
+        let targets: Vec<usize> = if broadcast {
+            (0..self.servos.len()).collect()
+        } else {
+            self.index(pkt.id).into_iter().collect()
+        };
         let mut out = Vec::new();
         let p = &pkt.params;
         let u16_at = |k: usize| p.get(k..k + 2).map(|b| u16::from_le_bytes([b[0], b[1]]));
@@ -223,39 +246,40 @@ impl VirtualChain {
                     }
                 }
             }
-            inst::SYNC_READ => {
-                match (u16_at(0), u16_at(2)) {
-                    (Some(a), Some(l)) if broadcast && p.len() >= 4 => {
-                        for &id in &p[4..] {
-                            if let Some(i) = self.index(id) {
-                                out.extend(match self.read(i, a, l) {
-                                    Ok(d) => self.status(i, 0, &d, units_),
-                                    Err(e) => self.status(i, e, &[], units_),
-                                });
-                            }
+            inst::SYNC_READ => match (u16_at(0), u16_at(2)) {
+                (Some(a), Some(l)) if broadcast && p.len() >= 4 => {
+                    for &id in &p[4..] {
+                        if let Some(i) = self.index(id) {
+                            out.extend(match self.read(i, a, l) {
+                                Ok(d) => self.status(i, 0, &d, units_),
+                                Err(e) => self.status(i, e, &[], units_),
+                            });
                         }
                     }
-                    _ => self.stats.errors += 1,
                 }
-            }
-            inst::SYNC_WRITE => {
-                match (u16_at(0), u16_at(2)) {
-                    (Some(a), Some(l)) if broadcast && l > 0 && (p.len() - 4) % (l as usize + 1) == 0 => {
-                        for chunk in p[4..].chunks(l as usize + 1) {
-                            if let Some(i) = self.index(chunk[0]) {
-                                if self.write(i, a, &chunk[1..], units_).is_err() {
-                                    self.stats.errors += 1;
-                                }
-                            }
+                _ => self.stats.errors += 1,
+            },
+            inst::SYNC_WRITE => match (u16_at(0), u16_at(2)) {
+                (Some(a), Some(l))
+                    if broadcast && l > 0 && (p.len() - 4).is_multiple_of(l as usize + 1) =>
+                {
+                    for chunk in p[4..].chunks(l as usize + 1) {
+                        if let Some(i) = self.index(chunk[0])
+                            && self.write(i, a, &chunk[1..], units_).is_err()
+                        {
+                            self.stats.errors += 1;
                         }
                     }
-                    _ => self.stats.errors += 1,
                 }
-            }
+                _ => self.stats.errors += 1,
+            },
             inst::BULK_READ => {
-                if broadcast && p.len() % 5 == 0 {
+                if broadcast && p.len().is_multiple_of(5) {
                     for c in p.chunks(5) {
-                        let (a, l) = (u16::from_le_bytes([c[1], c[2]]), u16::from_le_bytes([c[3], c[4]]));
+                        let (a, l) = (
+                            u16::from_le_bytes([c[1], c[2]]),
+                            u16::from_le_bytes([c[3], c[4]]),
+                        );
                         if let Some(i) = self.index(c[0]) {
                             out.extend(match self.read(i, a, l) {
                                 Ok(d) => self.status(i, 0, &d, units_),
@@ -270,12 +294,18 @@ impl VirtualChain {
             inst::BULK_WRITE => {
                 let mut k = 0;
                 while broadcast && k + 5 <= p.len() {
-                    let (id, a, l) = (p[k], u16::from_le_bytes([p[k + 1], p[k + 2]]), u16::from_le_bytes([p[k + 3], p[k + 4]]) as usize);
-                    let Some(data) = p.get(k + 5..k + 5 + l) else { break };
-                    if let Some(i) = self.index(id) {
-                        if self.write(i, a, data, units_).is_err() {
-                            self.stats.errors += 1;
-                        }
+                    let (id, a, l) = (
+                        p[k],
+                        u16::from_le_bytes([p[k + 1], p[k + 2]]),
+                        u16::from_le_bytes([p[k + 3], p[k + 4]]) as usize,
+                    );
+                    let Some(data) = p.get(k + 5..k + 5 + l) else {
+                        break;
+                    };
+                    if let Some(i) = self.index(id)
+                        && self.write(i, a, data, units_).is_err()
+                    {
+                        self.stats.errors += 1;
                     }
                     k += 5 + l;
                 }
@@ -304,7 +334,12 @@ mod tests {
     fn chain(n: usize) -> (VirtualChain, Vec<Xh430>) {
         let scene = Scene::paper();
         let ids: Vec<u8> = (1..=n as u8).collect();
-        (VirtualChain::new(&ids, 4.8), (0..n).map(|_| Xh430::new(Xh430Params::from_scene(&scene))).collect())
+        (
+            VirtualChain::new(&ids, 4.8),
+            (0..n)
+                .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
+                .collect(),
+        )
     }
 
     fn ask(c: &mut VirtualChain, u: &mut [Xh430], bytes: Vec<u8>) -> Vec<Packet> {
@@ -322,48 +357,150 @@ mod tests {
         let (mut c, mut u) = chain(3);
         let r = ask(&mut c, &mut u, protocol::instruction(2, inst::PING, &[]));
         assert_eq!(r.len(), 1);
-        assert_eq!((r[0].id, protocol::le_unsigned(&r[0].params[..2])), (2, 1000));
+        assert_eq!(
+            (r[0].id, protocol::le_unsigned(&r[0].params[..2])),
+            (2, 1000)
+        );
         // Broadcast ping: everyone answers.
-        assert_eq!(ask(&mut c, &mut u, protocol::instruction(BROADCAST, inst::PING, &[])).len(), 3);
+        assert_eq!(
+            ask(
+                &mut c,
+                &mut u,
+                protocol::instruction(BROADCAST, inst::PING, &[])
+            )
+            .len(),
+            3
+        );
         // Unknown ID: silence.
         assert!(ask(&mut c, &mut u, protocol::instruction(9, inst::PING, &[])).is_empty());
         // Mode 5, then torque on; then EEPROM is locked.
-        let r = ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[11, 0, 5]));
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[11, 0, 5]),
+        );
         assert_eq!(r[0].error, 0);
         assert_eq!(u[0].mode(), OperatingMode::CurrentBasedPosition);
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[64, 0, 1]));
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[64, 0, 1]),
+        );
         assert!(u[0].torque_enabled());
-        let r = ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[11, 0, 3]));
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[11, 0, 3]),
+        );
         assert_eq!(r[0].error, err::ACCESS);
         // Read-only registers refuse writes; out-of-table reads are a range error.
-        assert_eq!(ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[132, 0, 1, 0, 0, 0]))[0].error, err::ACCESS);
-        assert_eq!(ask(&mut c, &mut u, protocol::instruction(1, inst::READ, &[140, 0, 20, 0]))[0].error, err::DATA_RANGE);
+        assert_eq!(
+            ask(
+                &mut c,
+                &mut u,
+                protocol::instruction(1, inst::WRITE, &[132, 0, 1, 0, 0, 0])
+            )[0]
+            .error,
+            err::ACCESS
+        );
+        assert_eq!(
+            ask(
+                &mut c,
+                &mut u,
+                protocol::instruction(1, inst::READ, &[140, 0, 20, 0])
+            )[0]
+            .error,
+            err::DATA_RANGE
+        );
         // Unsupported modes are a range error.
-        assert_eq!(ask(&mut c, &mut u, protocol::instruction(2, inst::WRITE, &[11, 0, 16]))[0].error, err::DATA_RANGE);
+        assert_eq!(
+            ask(
+                &mut c,
+                &mut u,
+                protocol::instruction(2, inst::WRITE, &[11, 0, 16])
+            )[0]
+            .error,
+            err::DATA_RANGE
+        );
         // Goal registers reach the model.
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[102, 0, 100, 0]));
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[116, 0, 0x00, 0x0A, 0, 0]));
-        assert_eq!(u[0].goal(), Goal { position: 2560, current: 100 });
-        let r = ask(&mut c, &mut u, protocol::instruction(1, inst::READ, &[116, 0, 4, 0]));
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[102, 0, 100, 0]),
+        );
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[116, 0, 0x00, 0x0A, 0, 0]),
+        );
+        assert_eq!(
+            u[0].goal(),
+            Goal {
+                position: 2560,
+                current: 100
+            }
+        );
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::READ, &[116, 0, 4, 0]),
+        );
         assert_eq!(protocol::le_value(&r[0].params), 2560);
     }
 
     #[test]
     fn sync_read_write_and_the_alert_bit() {
         let (mut c, mut u) = chain(2);
-        let present = vec![Present { position: 1000, velocity: -5, current: 77, hardware_error: 0 }, Present { position: 3000, velocity: 5, current: -77, hardware_error: 0 }];
+        let present = vec![
+            Present {
+                position: 1000,
+                velocity: -5,
+                current: 77,
+                hardware_error: 0,
+            },
+            Present {
+                position: 3000,
+                velocity: 5,
+                current: -77,
+                hardware_error: 0,
+            },
+        ];
         c.refresh(&u, &present);
-        let r = ask(&mut c, &mut u, protocol::instruction(BROADCAST, inst::SYNC_READ, &[126, 0, 10, 0, 2, 1]));
-        assert_eq!(r.iter().map(|p| p.id).collect::<Vec<_>>(), vec![2, 1], "in the order asked");
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(BROADCAST, inst::SYNC_READ, &[126, 0, 10, 0, 2, 1]),
+        );
+        assert_eq!(
+            r.iter().map(|p| p.id).collect::<Vec<_>>(),
+            vec![2, 1],
+            "in the order asked"
+        );
         assert_eq!(protocol::le_value(&r[0].params[0..2]), -77);
         assert_eq!(protocol::le_value(&r[0].params[6..10]), 3000);
         // Sync write goal positions: no reply.
-        let r = ask(&mut c, &mut u, protocol::instruction(BROADCAST, inst::SYNC_WRITE, &[116, 0, 4, 0, 1, 0x96, 0, 0, 0, 2, 0xAA, 0, 0, 0]));
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(
+                BROADCAST,
+                inst::SYNC_WRITE,
+                &[116, 0, 4, 0, 1, 0x96, 0, 0, 0, 2, 0xAA, 0, 0, 0],
+            ),
+        );
         assert!(r.is_empty());
         assert_eq!((u[0].goal().position, u[1].goal().position), (150, 170));
         // Overload: the Alert bit on every status until a reboot.
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[64, 0, 1]));
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[116, 0, 0x00, 0x0C, 0, 0]));
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[64, 0, 1]),
+        );
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[116, 0, 0x00, 0x0C, 0, 0]),
+        );
         for _ in 0..1200 {
             u[0].update(0.0, 0.0, 0.001);
         }
@@ -371,17 +508,28 @@ mod tests {
         let r = ask(&mut c, &mut u, protocol::instruction(1, inst::PING, &[]));
         assert_eq!(r[0].error & err::ALERT, err::ALERT);
         c.refresh(&u, &present);
-        let r = ask(&mut c, &mut u, protocol::instruction(1, inst::READ, &[70, 0, 1, 0]));
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::READ, &[70, 0, 1, 0]),
+        );
         assert_eq!(r[0].params, vec![0x20]);
         ask(&mut c, &mut u, protocol::instruction(1, inst::REBOOT, &[]));
         assert!(!u[0].alert() && !u[0].torque_enabled());
-        assert_eq!(ask(&mut c, &mut u, protocol::instruction(1, inst::PING, &[]))[0].error, 0);
+        assert_eq!(
+            ask(&mut c, &mut u, protocol::instruction(1, inst::PING, &[]))[0].error,
+            0
+        );
     }
 
     #[test]
     fn gains_written_as_registers_reach_the_model() {
         let (mut c, mut u) = chain(1);
-        ask(&mut c, &mut u, protocol::instruction(1, inst::WRITE, &[84, 0, 0x84, 0x03]));
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[84, 0, 0x84, 0x03]),
+        );
         assert!((u[0].params.kp - units::kp_register_to_si(900, 4.8)).abs() < 1e-12);
     }
 }

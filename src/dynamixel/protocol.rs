@@ -44,7 +44,11 @@ pub fn crc16(bytes: &[u8]) -> u16 {
     for &b in bytes {
         crc ^= (b as u16) << 8;
         for _ in 0..8 {
-            crc = if crc & 0x8000 != 0 { (crc << 1) ^ 0x8005 } else { crc << 1 };
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x8005
+            } else {
+                crc << 1
+            };
         }
     }
     crc
@@ -123,7 +127,11 @@ impl Packet {
     }
     /// Re-encodes this packet.
     pub fn to_bytes(&self) -> Vec<u8> {
-        if self.is_status() { status(self.id, self.error, &self.params) } else { instruction(self.id, self.instruction, &self.params) }
+        if self.is_status() {
+            status(self.id, self.error, &self.params)
+        } else {
+            instruction(self.id, self.instruction, &self.params)
+        }
     }
 }
 
@@ -183,7 +191,10 @@ impl Parser {
             let start = self.buf.windows(4).position(|w| w == HEADER);
             let Some(start) = start else {
                 // Keep a possible header prefix at the end.
-                let keep = (1..=3).rev().find(|&k| self.buf.len() >= k && self.buf[self.buf.len() - k..] == HEADER[..k]).unwrap_or(0);
+                let keep = (1..=3)
+                    .rev()
+                    .find(|&k| self.buf.len() >= k && self.buf[self.buf.len() - k..] == HEADER[..k])
+                    .unwrap_or(0);
                 let drop = self.buf.len() - keep;
                 if drop > 0 {
                     self.noise.push(Noise::Garbage(drop));
@@ -223,9 +234,19 @@ impl Parser {
                     self.noise.push(Noise::BadLength { id, len });
                     continue;
                 }
-                return Some(Packet { id, instruction, error: body[1], params: body[2..].to_vec() });
+                return Some(Packet {
+                    id,
+                    instruction,
+                    error: body[1],
+                    params: body[2..].to_vec(),
+                });
             }
-            return Some(Packet { id, instruction, error: 0, params: body[1..].to_vec() });
+            return Some(Packet {
+                id,
+                instruction,
+                error: 0,
+                params: body[1..].to_vec(),
+            });
         }
     }
 }
@@ -241,13 +262,19 @@ pub fn le_value(bytes: &[u8]) -> i64 {
         1 => bytes[0] as i8 as i64,
         2 => i16::from_le_bytes([bytes[0], bytes[1]]) as i64,
         4 => i32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]) as i64,
-        _ => bytes.iter().rev().fold(0i64, |acc, &b| (acc << 8) | b as i64),
+        _ => bytes
+            .iter()
+            .rev()
+            .fold(0i64, |acc, &b| (acc << 8) | b as i64),
     }
 }
 
 /// Reads a little-endian unsigned value.
 pub fn le_unsigned(bytes: &[u8]) -> u64 {
-    bytes.iter().rev().fold(0u64, |acc, &b| (acc << 8) | b as u64)
+    bytes
+        .iter()
+        .rev()
+        .fold(0u64, |acc, &b| (acc << 8) | b as u64)
 }
 
 #[cfg(test)]
@@ -255,7 +282,9 @@ mod tests {
     use super::*;
 
     fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace().map(|h| u8::from_str_radix(h, 16).unwrap()).collect()
+        s.split_whitespace()
+            .map(|h| u8::from_str_radix(h, 16).unwrap())
+            .collect()
     }
 
     #[test]
@@ -267,18 +296,49 @@ mod tests {
     #[test]
     fn shared_test_vectors() {
         let cases: Vec<(Vec<u8>, &str)> = vec![
-            (instruction(1, inst::PING, &[]), "FF FF FD 00 01 03 00 01 19 4E"),
-            (status(1, 0, &[0x06, 0x04, 0x26]), "FF FF FD 00 01 07 00 55 00 06 04 26 65 5D"),
-            (instruction(1, inst::READ, &[0x84, 0x00, 0x04, 0x00]), "FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"),
-            (status(1, 0, &[0xA6, 0, 0, 0]), "FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0"),
-            (instruction(1, inst::WRITE, &[0x74, 0x00, 0x00, 0x02, 0x00, 0x00]), "FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89"),
-            (status(1, 0, &[]), "FF FF FD 00 01 04 00 55 00 A1 0C"),
-            (instruction(1, inst::REBOOT, &[]), "FF FF FD 00 01 03 00 08 2F 4E"),
             (
-                instruction(BROADCAST, inst::SYNC_WRITE, &[0x74, 0x00, 0x04, 0x00, 0x01, 0x96, 0, 0, 0, 0x02, 0xAA, 0, 0, 0]),
+                instruction(1, inst::PING, &[]),
+                "FF FF FD 00 01 03 00 01 19 4E",
+            ),
+            (
+                status(1, 0, &[0x06, 0x04, 0x26]),
+                "FF FF FD 00 01 07 00 55 00 06 04 26 65 5D",
+            ),
+            (
+                instruction(1, inst::READ, &[0x84, 0x00, 0x04, 0x00]),
+                "FF FF FD 00 01 07 00 02 84 00 04 00 1D 15",
+            ),
+            (
+                status(1, 0, &[0xA6, 0, 0, 0]),
+                "FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0",
+            ),
+            (
+                instruction(1, inst::WRITE, &[0x74, 0x00, 0x00, 0x02, 0x00, 0x00]),
+                "FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89",
+            ),
+            (status(1, 0, &[]), "FF FF FD 00 01 04 00 55 00 A1 0C"),
+            (
+                instruction(1, inst::REBOOT, &[]),
+                "FF FF FD 00 01 03 00 08 2F 4E",
+            ),
+            (
+                instruction(
+                    BROADCAST,
+                    inst::SYNC_WRITE,
+                    &[
+                        0x74, 0x00, 0x04, 0x00, 0x01, 0x96, 0, 0, 0, 0x02, 0xAA, 0, 0, 0,
+                    ],
+                ),
                 "FF FF FD 00 FE 11 00 83 74 00 04 00 01 96 00 00 00 02 AA 00 00 00 82 87",
             ),
-            (instruction(BROADCAST, inst::SYNC_READ, &[0x84, 0x00, 0x04, 0x00, 0x01, 0x02]), "FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"),
+            (
+                instruction(
+                    BROADCAST,
+                    inst::SYNC_READ,
+                    &[0x84, 0x00, 0x04, 0x00, 0x01, 0x02],
+                ),
+                "FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA",
+            ),
         ];
         for (built, expect) in cases {
             let expect = hex(expect);
@@ -311,7 +371,12 @@ mod tests {
         p.feed(&pkt);
         let back = p.next_packet().unwrap();
         assert_eq!(back.params, params);
-        for body in [vec![0xFF, 0xFF, 0xFD], vec![0xFF, 0xFF, 0xFD, 0xFF, 0xFF, 0xFD], vec![0xFD, 0xFF, 0xFF], vec![]] {
+        for body in [
+            vec![0xFF, 0xFF, 0xFD],
+            vec![0xFF, 0xFF, 0xFD, 0xFF, 0xFF, 0xFD],
+            vec![0xFD, 0xFF, 0xFF],
+            vec![],
+        ] {
             assert_eq!(unstuff(&stuff(&body)), body);
         }
     }

@@ -19,10 +19,22 @@ impl Reg {
 }
 
 const fn rw(addr: u16, size: u16, name: &'static str, default: i64) -> Reg {
-    Reg { addr, size, name, writable: true, default }
+    Reg {
+        addr,
+        size,
+        name,
+        writable: true,
+        default,
+    }
 }
 const fn ro(addr: u16, size: u16, name: &'static str, default: i64) -> Reg {
-    Reg { addr, size, name, writable: false, default }
+    Reg {
+        addr,
+        size,
+        name,
+        writable: false,
+        default,
+    }
 }
 
 /// Model Number of the XH430-W350.
@@ -74,13 +86,47 @@ pub const PRESENT_TEMPERATURE: Reg = ro(146, 1, "Present Temperature", 30);
 
 /// Every register above, by address.
 pub const ALL: [Reg; 41] = [
-    MODEL_NUMBER, FIRMWARE_VERSION, ID, BAUD_RATE, RETURN_DELAY_TIME, DRIVE_MODE, OPERATING_MODE,
-    PROTOCOL_TYPE, HOMING_OFFSET, TEMPERATURE_LIMIT, PWM_LIMIT, CURRENT_LIMIT, VELOCITY_LIMIT,
-    MAX_POSITION_LIMIT, MIN_POSITION_LIMIT, SHUTDOWN, TORQUE_ENABLE, LED, STATUS_RETURN_LEVEL,
-    HARDWARE_ERROR_STATUS, VELOCITY_I_GAIN, VELOCITY_P_GAIN, POSITION_D_GAIN, POSITION_I_GAIN,
-    POSITION_P_GAIN, BUS_WATCHDOG, GOAL_PWM, GOAL_CURRENT, GOAL_VELOCITY, PROFILE_ACCELERATION,
-    PROFILE_VELOCITY, GOAL_POSITION, REALTIME_TICK, MOVING, MOVING_STATUS, PRESENT_PWM,
-    PRESENT_CURRENT, PRESENT_VELOCITY, PRESENT_POSITION, PRESENT_INPUT_VOLTAGE, PRESENT_TEMPERATURE,
+    MODEL_NUMBER,
+    FIRMWARE_VERSION,
+    ID,
+    BAUD_RATE,
+    RETURN_DELAY_TIME,
+    DRIVE_MODE,
+    OPERATING_MODE,
+    PROTOCOL_TYPE,
+    HOMING_OFFSET,
+    TEMPERATURE_LIMIT,
+    PWM_LIMIT,
+    CURRENT_LIMIT,
+    VELOCITY_LIMIT,
+    MAX_POSITION_LIMIT,
+    MIN_POSITION_LIMIT,
+    SHUTDOWN,
+    TORQUE_ENABLE,
+    LED,
+    STATUS_RETURN_LEVEL,
+    HARDWARE_ERROR_STATUS,
+    VELOCITY_I_GAIN,
+    VELOCITY_P_GAIN,
+    POSITION_D_GAIN,
+    POSITION_I_GAIN,
+    POSITION_P_GAIN,
+    BUS_WATCHDOG,
+    GOAL_PWM,
+    GOAL_CURRENT,
+    GOAL_VELOCITY,
+    PROFILE_ACCELERATION,
+    PROFILE_VELOCITY,
+    GOAL_POSITION,
+    REALTIME_TICK,
+    MOVING,
+    MOVING_STATUS,
+    PRESENT_PWM,
+    PRESENT_CURRENT,
+    PRESENT_VELOCITY,
+    PRESENT_POSITION,
+    PRESENT_INPUT_VOLTAGE,
+    PRESENT_TEMPERATURE,
 ];
 
 /// Size of the control table the virtual servo keeps (addresses 0 to 146).
@@ -94,7 +140,8 @@ pub fn at(addr: u16) -> Option<Reg> {
 /// The registers overlapping the byte range [addr, addr + len).
 pub fn overlapping(addr: u16, len: u16) -> impl Iterator<Item = Reg> {
     let end = addr as u32 + len as u32;
-    ALL.into_iter().filter(move |r| (r.addr as u32) < end && (r.addr + r.size) as u32 > addr as u32)
+    ALL.into_iter()
+        .filter(move |r| (r.addr as u32) < end && (r.addr + r.size) as u32 > addr as u32)
 }
 
 /// Baud Rate register value → bits per second.
@@ -119,14 +166,22 @@ mod tests {
     #[test]
     fn registers_are_sorted_disjoint_and_fit() {
         for w in ALL.windows(2) {
-            assert!(w[0].addr + w[0].size <= w[1].addr, "{} overlaps {}", w[0].name, w[1].name);
+            assert!(
+                w[0].addr + w[0].size <= w[1].addr,
+                "{} overlaps {}",
+                w[0].name,
+                w[1].name
+            );
         }
         let last = ALL[ALL.len() - 1];
         assert_eq!((last.addr + last.size) as usize, TABLE_SIZE);
         assert_eq!(at(116), Some(GOAL_POSITION));
         assert_eq!(at(117), None);
         let names: Vec<_> = overlapping(126, 10).map(|r| r.name).collect();
-        assert_eq!(names, vec!["Present Current", "Present Velocity", "Present Position"]);
+        assert_eq!(
+            names,
+            vec!["Present Current", "Present Velocity", "Present Position"]
+        );
         assert!(OPERATING_MODE.eeprom() && !TORQUE_ENABLE.eeprom());
         assert_eq!(baud_of(3), Some(1_000_000));
     }

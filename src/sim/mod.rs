@@ -18,6 +18,7 @@
 //! ECS synchronisation costs more than the whole physics budget of a 25× real-time trial
 //! (README, "Physics choices").
 
+pub mod bus;
 pub mod trial;
 pub mod world;
 
@@ -94,6 +95,55 @@ pub struct Sample {
     pub joints: Vec<JointTrace>,
 }
 
+impl Sample {
+    /// The CSV header of a time series: time, head position, and per joint the nominal, goal
+    /// and actual angle, and the nominal, goal and input torque (`pipesnake run --out`, the
+    /// robot's log).
+    pub fn csv_header(joints: usize) -> String {
+        let mut out = String::from("t_s,head_x_m,head_y_m,head_z_m");
+        for j in 0..joints {
+            let kind = if crate::scene::Robot::is_pitch(j) {
+                "pitch"
+            } else {
+                "yaw"
+            };
+            for col in [
+                "nominal_angle_rad",
+                "goal_angle_rad",
+                "actual_angle_rad",
+                "nominal_torque_nm",
+                "goal_torque_nm",
+                "input_torque_nm",
+            ] {
+                out += &format!(",j{j:02}_{kind}_{col}");
+            }
+        }
+        out.push('\n');
+        out
+    }
+
+    /// One CSV row (a head position that is not known, as on the robot, is written `NaN`).
+    pub fn csv_row(&self) -> String {
+        let mut out = format!(
+            "{:.3},{:.5},{:.5},{:.5}",
+            self.t, self.head[0], self.head[1], self.head[2]
+        );
+        for j in &self.joints {
+            out += &format!(
+                ",{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
+                j.nominal_angle,
+                j.goal_angle,
+                j.actual_angle,
+                j.nominal_torque,
+                j.goal_torque,
+                j.input_torque
+            );
+        }
+        out.push('\n');
+        out
+    }
+}
+
 /// Where a trial stands.
 #[derive(Resource)]
 pub struct TrialState {
@@ -115,6 +165,8 @@ pub struct TrialState {
     pub max_joint_gap_m: f64,
     pub overloads: u32,
     pub record: bool,
+    /// The body is held in its start pose (physics not stepped) until a torque is enabled.
+    pub held: bool,
     pub samples: Vec<Sample>,
     time_limit_s: f64,
     /// Below this the centre of mass has left the rack, m.
@@ -184,11 +236,22 @@ impl Plugin for SimPlugin {
                     .chain(),
             )
             .add_systems(FixedUpdate, sense.in_set(SimSet::Sense).run_if(running))
-            .add_systems(FixedUpdate, control.in_set(SimSet::Control).run_if(running))
+            .add_systems(
+                FixedUpdate,
+                control
+                    .in_set(SimSet::Control)
+                    .run_if(running)
+                    .run_if(internal_control),
+            )
             .add_systems(FixedUpdate, servo.in_set(SimSet::Servo).run_if(running))
             .add_systems(FixedUpdate, physics.in_set(SimSet::Physics).run_if(running))
             .add_systems(FixedUpdate, monitor.in_set(SimSet::Monitor).run_if(running));
     }
+}
+
+/// The built-in controller runs unless the servos are driven over a bus.
+pub fn internal_control(state: Res<TrialState>) -> bool {
+    !state.spec.external
 }
 
 /// Steps run while the trial has not ended and is not paused.
@@ -240,7 +303,13 @@ pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
 }
 
 /// 4. One physics step.
-pub fn physics(mut physics: ResMut<Physics>) {
+pub fn physics(mut physics: ResMut<Physics>, servos: Res<Servos>, mut state: ResMut<TrialState>) {
+    if state.held {
+        if !servos.units.iter().any(|u| u.torque_enabled()) {
+            return;
+        }
+        state.held = false;
+    }
     physics.0.step();
 }
 
@@ -258,7 +327,14 @@ pub fn monitor(
     state.travel_m = (head[2] - state.head_start_z) * state.spec.direction.sign();
     let settle = brain.gait.settle_s();
 
-    if brain.cycled {
+    // Load is sampled at the control rate: on control cycles, or every control period when
+    // the servos are driven over a bus.
+    let sample = if state.spec.external {
+        !state.held && w.steps().is_multiple_of(brain.steps_per_control as u64)
+    } else {
+        brain.cycled
+    };
+    if sample {
         if state.sim_time > settle {
             let kt = brain.controller.torque_constant();
             let mean = servos

@@ -26,6 +26,10 @@ pub struct TrialSpec {
     pub seconds: Option<f64>,
     /// Keep a time series at the control rate.
     pub record: bool,
+    /// Servos driven from outside (a Dynamixel bus, `pipesnake virtual-bus`): no built-in
+    /// controller; the servos start as powered on (torque off, position mode) and the body
+    /// is held in its start pose, as by hand, until a servo's torque is first enabled.
+    pub external: bool,
 }
 
 impl TrialSpec {
@@ -38,6 +42,7 @@ impl TrialSpec {
             seed,
             seconds: None,
             record: false,
+            external: false,
         }
     }
 }
@@ -188,6 +193,9 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
         .enumerate()
         .map(|(j, &(g, k))| {
             let mut s = Xh430::new(base.spread(g, k));
+            if spec.external {
+                return s;
+            }
             // A fresh servo has torque off, so the mode change cannot fail.
             let _ = s.set_mode(spec.mode.operating_mode());
             s.set_goal(Goal {
@@ -245,6 +253,7 @@ pub(super) fn build(spec: &TrialSpec) -> Parts {
             max_joint_gap_m: 0.0,
             overloads: 0,
             record: spec.record,
+            held: spec.external,
             samples: Vec::new(),
             time_limit_s: spec.seconds.unwrap_or(scene.sim.time_limit_s),
             floor_z: scene.rack.pipe_z_m(0) - scene.rack.pitch_m(),

@@ -1,0 +1,633 @@
+//! The real robot over a Dynamixel bus: `drive` runs the same gait and controller as the
+//! sim (they see the same servo units), `mirror` only reads. Torque is switched off on every
+//! servo at the end of a drive, whatever ends it: done, Ctrl-C, a lost servo, a timeout
+//! streak, an overload, an error or a panic.
+
+use crate::control::{HybridController, Mode};
+use crate::dynamixel::client::{Bus, BusError, Port};
+use crate::dynamixel::table;
+use crate::gait::{Clock, Direction, Drive, Gait};
+use crate::scene::Scene;
+use crate::servo::{Present, units};
+use crate::sim::Sample;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Consecutive failed cycles that stop a drive.
+pub const TIMEOUT_STREAK: u32 = 5;
+
+/// Why a drive could not run or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    #[error("{0}")]
+    Bus(#[from] BusError),
+    #[error("{0}")]
+    Setup(String),
+    #[error("{path}: {reason}")]
+    Log { path: String, reason: String },
+}
+
+/// What to drive.
+#[derive(Debug, Clone)]
+pub struct DriveSpec {
+    pub scene: Scene,
+    pub mode: Mode,
+    pub r: Option<f64>,
+    pub direction: Direction,
+    /// Servo IDs in body order (joint 0, the pitch joint next to the head, first).
+    pub ids: Vec<u8>,
+    /// Stop after this long, s (None: until Ctrl-C).
+    pub seconds: Option<f64>,
+    /// Per-cycle CSV log (the columns of `pipesnake run --out`'s timeseries.csv).
+    pub log: Option<PathBuf>,
+}
+
+/// How a drive or mirror went.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Report {
+    pub end: String,
+    pub cycles: u64,
+    pub seconds: f64,
+    pub rate_hz: f64,
+    pub failed_cycles: u64,
+    pub overloaded: Vec<u8>,
+    pub bytes_out_per_cycle: f64,
+    pub bytes_in_per_cycle: f64,
+    /// The fewest bytes the instructions of one cycle can take (no stuffing, no echo).
+    pub min_bytes_per_cycle: f64,
+    /// Wire time of one cycle's bytes at 1 and 4 Mbit/s (10 bits per byte), ms.
+    pub wire_ms_1mbps: f64,
+    pub wire_ms_4mbps: f64,
+    pub torque_off_at_end: bool,
+}
+
+/// Bytes of the present-state sync read (current, velocity, position: 126..136).
+const READ_ADDR: u16 = table::PRESENT_CURRENT.addr;
+const READ_LEN: u16 = 10;
+
+fn decode(data: &[u8]) -> (i32, i32, i32) {
+    let c = i16::from_le_bytes([data[0], data[1]]) as i32;
+    let v = i32::from_le_bytes([data[2], data[3], data[4], data[5]]);
+    let p = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
+    (c, v, p)
+}
+
+/// The fewest bytes of one control cycle for `n` servos: sync write goal current (2 bytes),
+/// sync write goal position (4 bytes), sync read of 10 bytes and its `n` status replies.
+pub fn min_cycle_bytes(n: usize) -> usize {
+    // Header 4, ID 1, LEN 2, instruction 1, address and length 4, CRC 2: 14 bytes.
+    let sync_write = |len: usize| 14 + n * (1 + len);
+    let sync_read = 14 + n;
+    // Header 4, ID 1, LEN 2, instruction 1, error 1, data, CRC 2.
+    let status = 11 + READ_LEN as usize;
+    sync_write(2) + sync_write(4) + sync_read + n * status
+}
+
+/// Switches torque off on every servo when dropped.
+struct TorqueGuard<'a, P: Port> {
+    bus: &'a mut Bus<P>,
+    ids: Vec<u8>,
+    off: bool,
+}
+
+impl<P: Port> TorqueGuard<'_, P> {
+    fn torque_off(&mut self) -> bool {
+        let data: Vec<(u8, Vec<u8>)> = self.ids.iter().map(|&id| (id, vec![0])).collect();
+        let sync = self
+            .bus
+            .sync_write(table::TORQUE_ENABLE.addr, 1, &data)
+            .is_ok();
+        // Confirm servo by servo; a sync write has no reply.
+        let mut all = sync;
+        for &id in &self.ids {
+            all &= self.bus.write(id, table::TORQUE_ENABLE.addr, &[0]).is_ok();
+        }
+        self.off = true;
+        all
+    }
+}
+
+impl<P: Port> Drop for TorqueGuard<'_, P> {
+    fn drop(&mut self) {
+        if !self.off {
+            self.torque_off();
+        }
+    }
+}
+
+/// Pings every ID and checks the model.
+pub fn check_chain<P: Port>(bus: &mut Bus<P>, ids: &[u8]) -> Result<(), RobotError> {
+    for &id in ids {
+        // A servo just powered (or a bus just opened) may miss the first ping.
+        let mut info = bus.ping(id);
+        for _ in 0..2 {
+            if info.is_ok() {
+                break;
+            }
+            info = bus.ping(id);
+        }
+        let info = info?;
+        if info.model != table::MODEL_XH430_W350 {
+            return Err(BusError::Model {
+                id,
+                model: info.model,
+                expected: table::MODEL_XH430_W350,
+            }
+            .into());
+        }
+    }
+    Ok(())
+}
+
+fn open_log(path: &Option<PathBuf>, joints: usize) -> Result<Option<std::fs::File>, RobotError> {
+    let Some(p) = path else { return Ok(None) };
+    let err = |e: std::io::Error| RobotError::Log {
+        path: p.display().to_string(),
+        reason: e.to_string(),
+    };
+    let mut f = std::fs::File::create(p).map_err(err)?;
+    f.write_all(Sample::csv_header(joints).as_bytes())
+        .map_err(err)?;
+    Ok(Some(f))
+}
+
+/// Drives the robot: set-up, then the controller at the scene's control rate.
+pub fn drive<P: Port>(
+    bus: &mut Bus<P>,
+    spec: &DriveSpec,
+    stop: &AtomicBool,
+) -> Result<Report, RobotError> {
+    let n = spec.ids.len();
+    if n != spec.scene.robot.joints() {
+        return Err(RobotError::Setup(format!(
+            "{} servo IDs for a robot of {} joints (scene robot.n = {})",
+            n,
+            spec.scene.robot.joints(),
+            spec.scene.robot.n
+        )));
+    }
+    check_chain(bus, &spec.ids)?;
+    let mut log = open_log(&spec.log, n)?;
+    let start_bytes = (bus.stats.bytes_out, bus.stats.bytes_in);
+    let mut guard = TorqueGuard {
+        bus,
+        ids: spec.ids.clone(),
+        off: false,
+    };
+    let bus = &mut *guard.bus;
+
+    // Set-up with torque off: no return delay, the operating mode, the gains.
+    let off: Vec<(u8, Vec<u8>)> = spec.ids.iter().map(|&id| (id, vec![0])).collect();
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &off)?;
+    let s = &spec.scene;
+    let (kp, kd) = match spec.mode {
+        Mode::Position => (
+            s.servo.position_mode_kp_nm_per_rad,
+            s.servo.position_mode_kd_nms_per_rad,
+        ),
+        _ => (s.servo.kp_nm_per_rad, s.servo.kd_nms_per_rad),
+    };
+    let kp_reg = units::kp_si_to_register(kp, s.robot.tau_max_nm).to_le_bytes();
+    let kd_reg = units::kd_si_to_register(kd, s.robot.tau_max_nm).to_le_bytes();
+    for &id in &spec.ids {
+        bus.write(id, table::RETURN_DELAY_TIME.addr, &[0])?;
+        bus.write(
+            id,
+            table::OPERATING_MODE.addr,
+            &[spec.mode.operating_mode().register()],
+        )?;
+        bus.write(id, table::POSITION_P_GAIN.addr, &kp_reg)?;
+        bus.write(id, table::POSITION_D_GAIN.addr, &kd_reg)?;
+    }
+
+    let gait = Gait::new(s, spec.direction, 0.0, 0.0);
+    let mut controller = HybridController::new(s, spec.mode);
+    if let Some(r) = spec.r {
+        controller.set_r(r);
+    }
+    let kt = s.servo.torque_constant_nm_per_a;
+    let limit = units::torque_to_current_units(s.robot.tau_max_nm, kt);
+    let start = gait.start_angles().clone();
+    let pos: Vec<(u8, Vec<u8>)> = spec
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(j, &id)| (id, units::rad_to_pulses(start[j]).to_le_bytes().to_vec()))
+        .collect();
+    let cur: Vec<(u8, Vec<u8>)> = spec
+        .ids
+        .iter()
+        .map(|&id| (id, (limit as i16).to_le_bytes().to_vec()))
+        .collect();
+    bus.sync_write(table::GOAL_CURRENT.addr, 2, &cur)?;
+    bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
+    let on: Vec<(u8, Vec<u8>)> = spec.ids.iter().map(|&id| (id, vec![1])).collect();
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &on)?;
+
+    let dt = controller.dt();
+    let period = Duration::from_secs_f64(dt);
+    let mut clock = Clock::default();
+    let drive = Drive::new(spec.direction);
+    let mut present = vec![Present::default(); n];
+    let mut streak = 0;
+    let mut failed = 0u64;
+    let mut cycles = 0u64;
+    let began = Instant::now();
+    let mut next = began;
+    let mut overloaded = Vec::new();
+    let cycle_bytes_from = (bus.stats.bytes_out, bus.stats.bytes_in);
+    let end = loop {
+        if stop.load(Ordering::SeqCst) {
+            break "interrupted".to_string();
+        }
+        if spec
+            .seconds
+            .is_some_and(|s| began.elapsed().as_secs_f64() >= s)
+        {
+            break "time".to_string();
+        }
+        // Sense.
+        let replies = bus.sync_read(READ_ADDR, READ_LEN, &spec.ids)?;
+        let mut ok = true;
+        let mut alerts = Vec::new();
+        for (j, r) in replies.iter().enumerate() {
+            match r {
+                Ok(rep) => {
+                    let (c, v, p) = decode(&rep.data);
+                    present[j] = Present {
+                        position: p,
+                        velocity: v,
+                        current: c,
+                        hardware_error: 0,
+                    };
+                    if rep.alert {
+                        alerts.push(spec.ids[j]);
+                    }
+                }
+                Err(_) => ok = false,
+            }
+        }
+        if ok {
+            streak = 0;
+        } else {
+            streak += 1;
+            failed += 1;
+            if streak >= TIMEOUT_STREAK {
+                let missing: Vec<String> = replies
+                    .iter()
+                    .filter_map(|r| r.as_ref().err().map(|e| e.to_string()))
+                    .collect();
+                break format!(
+                    "lost servos for {TIMEOUT_STREAK} cycles: {}",
+                    missing.join("; ")
+                );
+            }
+        }
+        for id in alerts {
+            let hw = bus
+                .read(id, table::HARDWARE_ERROR_STATUS.addr, 1)
+                .map(|r| r.data[0])
+                .unwrap_or(0);
+            if hw & crate::servo::HW_ERROR_OVERLOAD != 0 {
+                overloaded.push(id);
+            }
+        }
+        if !overloaded.is_empty() {
+            break format!(
+                "overload (servo {})",
+                overloaded
+                    .iter()
+                    .map(|i| i.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        // Control.
+        gait.advance(&mut clock, &drive, dt);
+        let nominal = gait.nominal(&clock);
+        let goals = controller.step(&present, &nominal.angle, &nominal.torque);
+        // Act.
+        let cur: Vec<(u8, Vec<u8>)> = spec
+            .ids
+            .iter()
+            .zip(&goals)
+            .map(|(&id, g)| (id, (g.current as i16).to_le_bytes().to_vec()))
+            .collect();
+        let pos: Vec<(u8, Vec<u8>)> = spec
+            .ids
+            .iter()
+            .zip(&goals)
+            .map(|(&id, g)| (id, g.position.to_le_bytes().to_vec()))
+            .collect();
+        bus.sync_write(table::GOAL_CURRENT.addr, 2, &cur)?;
+        bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
+        cycles += 1;
+        if let Some(f) = log.as_mut() {
+            let row = Sample {
+                t: began.elapsed().as_secs_f64(),
+                head: [f64::NAN; 3],
+                joints: controller.trace().to_vec(),
+            }
+            .csv_row();
+            if let Err(e) = f.write_all(row.as_bytes()) {
+                return Err(RobotError::Log {
+                    path: spec
+                        .log
+                        .as_ref()
+                        .map_or(String::new(), |p| p.display().to_string()),
+                    reason: e.to_string(),
+                });
+            }
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    };
+    let elapsed = began.elapsed().as_secs_f64();
+    let (bo, bi) = (
+        bus.stats.bytes_out - cycle_bytes_from.0,
+        bus.stats.bytes_in - cycle_bytes_from.1,
+    );
+    let _ = start_bytes;
+    let torque_off = guard.torque_off();
+    let per = |b: u64| {
+        if cycles > 0 {
+            b as f64 / cycles as f64
+        } else {
+            0.0
+        }
+    };
+    let bytes = per(bo) + per(bi);
+    Ok(Report {
+        end,
+        cycles,
+        seconds: elapsed,
+        rate_hz: cycles as f64 / elapsed.max(1e-9),
+        failed_cycles: failed,
+        overloaded,
+        bytes_out_per_cycle: per(bo),
+        bytes_in_per_cycle: per(bi),
+        min_bytes_per_cycle: min_cycle_bytes(n) as f64,
+        wire_ms_1mbps: bytes * 10.0 / 1e6 * 1e3,
+        wire_ms_4mbps: bytes * 10.0 / 4e6 * 1e3,
+        torque_off_at_end: torque_off,
+    })
+}
+
+/// Reads the robot without commanding it (torque untouched) and logs its state.
+pub fn mirror<P: Port>(
+    bus: &mut Bus<P>,
+    ids: &[u8],
+    rate_hz: f64,
+    seconds: Option<f64>,
+    log: &Option<PathBuf>,
+    stop: &AtomicBool,
+    mut each: impl FnMut(&[Present]),
+) -> Result<Report, RobotError> {
+    check_chain(bus, ids)?;
+    let mut file = open_log(log, ids.len())?;
+    let period = Duration::from_secs_f64(1.0 / rate_hz);
+    let began = Instant::now();
+    let mut next = began;
+    let mut present = vec![Present::default(); ids.len()];
+    let (mut cycles, mut failed) = (0u64, 0u64);
+    let from = (bus.stats.bytes_out, bus.stats.bytes_in);
+    let mut streak = 0;
+    let end = loop {
+        if stop.load(Ordering::SeqCst) {
+            break "interrupted".to_string();
+        }
+        if seconds.is_some_and(|s| began.elapsed().as_secs_f64() >= s) {
+            break "time".to_string();
+        }
+        let replies = bus.sync_read(READ_ADDR, READ_LEN, ids)?;
+        let mut ok = true;
+        for (j, r) in replies.iter().enumerate() {
+            match r {
+                Ok(rep) => {
+                    let (c, v, p) = decode(&rep.data);
+                    present[j] = Present {
+                        position: p,
+                        velocity: v,
+                        current: c,
+                        hardware_error: if rep.alert { 0x80 } else { 0 },
+                    };
+                }
+                Err(_) => ok = false,
+            }
+        }
+        streak = if ok { 0 } else { streak + 1 };
+        failed += u64::from(!ok);
+        if streak >= TIMEOUT_STREAK {
+            break format!("lost servos for {TIMEOUT_STREAK} cycles");
+        }
+        cycles += 1;
+        each(&present);
+        if let Some(f) = file.as_mut() {
+            let joints: Vec<crate::control::JointTrace> = present
+                .iter()
+                .map(|p| crate::control::JointTrace {
+                    actual_angle: units::pulses_to_rad(p.position),
+                    input_torque: units::current_units_to_torque(
+                        p.current,
+                        4.8 / (units::CURRENT_LIMIT_UNITS as f64 * units::AMPS_PER_UNIT),
+                    ),
+                    nominal_angle: f64::NAN,
+                    goal_angle: f64::NAN,
+                    nominal_torque: f64::NAN,
+                    goal_torque: f64::NAN,
+                })
+                .collect();
+            let row = Sample {
+                t: began.elapsed().as_secs_f64(),
+                head: [f64::NAN; 3],
+                joints,
+            }
+            .csv_row();
+            f.write_all(row.as_bytes()).map_err(|e| RobotError::Log {
+                path: log
+                    .as_ref()
+                    .map_or(String::new(), |p| p.display().to_string()),
+                reason: e.to_string(),
+            })?;
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    };
+    let elapsed = began.elapsed().as_secs_f64();
+    let per = |b: u64| {
+        if cycles > 0 {
+            b as f64 / cycles as f64
+        } else {
+            0.0
+        }
+    };
+    let (bo, bi) = (
+        per(bus.stats.bytes_out - from.0),
+        per(bus.stats.bytes_in - from.1),
+    );
+    Ok(Report {
+        end,
+        cycles,
+        seconds: elapsed,
+        rate_hz: cycles as f64 / elapsed.max(1e-9),
+        failed_cycles: failed,
+        overloaded: Vec::new(),
+        bytes_out_per_cycle: bo,
+        bytes_in_per_cycle: bi,
+        min_bytes_per_cycle: (14 + ids.len() + ids.len() * (11 + READ_LEN as usize)) as f64,
+        wire_ms_1mbps: (bo + bi) * 10.0 / 1e6 * 1e3,
+        wire_ms_4mbps: (bo + bi) * 10.0 / 4e6 * 1e3,
+        torque_off_at_end: false,
+    })
+}
+
+/// Parses an ID list: `1-24`, `1,2,5-8`.
+pub fn parse_ids(s: &str) -> Result<Vec<u8>, String> {
+    let mut ids = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let a: u8 = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("--ids {s}: `{part}` is not an ID or range"))?;
+        let b: u8 = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("--ids {s}: `{part}` is not an ID or range"))?;
+        if a > b || b > 252 {
+            return Err(format!(
+                "--ids {s}: `{part}`: IDs are 0 to 252, low to high"
+            ));
+        }
+        ids.extend(a..=b);
+    }
+    let mut sorted = ids.clone();
+    sorted.sort();
+    sorted.dedup();
+    if sorted.len() != ids.len() {
+        return Err(format!("--ids {s}: an ID appears twice"));
+    }
+    if ids.is_empty() {
+        return Err(format!("--ids {s}: no IDs"));
+    }
+    Ok(ids)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamixel::client::Loopback;
+    use crate::dynamixel::device::VirtualChain;
+    use crate::servo::{Xh430, Xh430Params};
+
+    fn bus(n: usize) -> Bus<Loopback> {
+        let scene = Scene::paper();
+        let ids: Vec<u8> = (1..=n as u8).collect();
+        Bus::new(
+            Loopback::new(
+                VirtualChain::new(&ids, 4.8),
+                (0..n)
+                    .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
+                    .collect(),
+            ),
+            Duration::from_millis(5),
+        )
+    }
+
+    #[test]
+    fn ids() {
+        assert_eq!(parse_ids("1-3,7").unwrap(), vec![1, 2, 3, 7]);
+        assert!(
+            parse_ids("3-1").is_err()
+                && parse_ids("1,1").is_err()
+                && parse_ids("x").is_err()
+                && parse_ids("").is_err()
+                && parse_ids("250-260").is_err()
+        );
+    }
+
+    #[test]
+    fn drive_sets_up_runs_and_ends_with_torque_off() {
+        let mut b = bus(24);
+        let spec = DriveSpec {
+            scene: Scene::paper(),
+            mode: Mode::Hybrid,
+            r: None,
+            direction: Direction::Up,
+            ids: (1..=24).collect(),
+            seconds: Some(0.2),
+            log: None,
+        };
+        let stop = AtomicBool::new(false);
+        let rep = drive(&mut b, &spec, &stop).unwrap();
+        assert_eq!(rep.end, "time");
+        assert!(rep.cycles >= 10, "{rep:?}");
+        assert!(rep.torque_off_at_end);
+        for u in &b.port_ref().units {
+            assert!(!u.torque_enabled());
+            assert_eq!(u.mode(), crate::servo::OperatingMode::CurrentBasedPosition);
+        }
+        assert_eq!(rep.failed_cycles, 0);
+        // What we sent per cycle is the minimum for these instructions (nothing stuffed).
+        assert!(
+            (rep.bytes_out_per_cycle + rep.bytes_in_per_cycle - rep.min_bytes_per_cycle).abs()
+                <= 8.0,
+            "{rep:?}"
+        );
+    }
+
+    #[test]
+    fn wrong_model_or_missing_servo_refuses_to_start() {
+        let mut b = bus(23);
+        let spec = DriveSpec {
+            scene: Scene::paper(),
+            mode: Mode::Hybrid,
+            r: None,
+            direction: Direction::Up,
+            ids: (1..=24).collect(),
+            seconds: Some(0.1),
+            log: None,
+        };
+        let e = drive(&mut b, &spec, &AtomicBool::new(false)).unwrap_err();
+        assert!(e.to_string().starts_with("servo 24:"), "{e}");
+        let spec = DriveSpec {
+            ids: (1..=23).collect(),
+            ..spec
+        };
+        assert!(
+            drive(&mut b, &spec, &AtomicBool::new(false))
+                .unwrap_err()
+                .to_string()
+                .contains("23 servo IDs")
+        );
+    }
+
+    #[test]
+    fn a_panic_mid_drive_still_turns_torque_off() {
+        let mut b = bus(2);
+        b.write(1, 64, &[1]).unwrap();
+        b.write(2, 64, &[1]).unwrap();
+        let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let _g = TorqueGuard {
+                bus: &mut b,
+                ids: vec![1, 2],
+                off: false,
+            };
+            panic!("controller bug");
+        }));
+        assert!(res.is_err());
+        assert!(b.port_ref().units.iter().all(|u| !u.torque_enabled()));
+    }
+}

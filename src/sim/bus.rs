@@ -1,0 +1,147 @@
+//! The simulated robot's servos as a Dynamixel Protocol 2.0 chain on a pseudo-terminal
+//! (`pipesnake virtual-bus`): any Dynamixel client moves the simulated robot.
+
+use super::{Servos, SimSet, TrialState, trial};
+use crate::dynamixel::device::VirtualChain;
+use crate::dynamixel::protocol::Parser;
+use bevy::prelude::*;
+use serialport::SerialPort;
+use std::io::{Read, Write};
+use std::time::{Duration, Instant};
+
+/// The device end of the bus.
+pub struct VirtualBus {
+    port: serialport::TTYPort,
+    /// Kept open so the pty stays up while clients come and go.
+    _slave: serialport::TTYPort,
+    pub path: String,
+    pub chain: VirtualChain,
+    parser: Parser,
+    pub bytes_in: u64,
+    pub bytes_out: u64,
+    pub io_error: Option<String>,
+}
+
+impl VirtualBus {
+    /// Opens a pty pair; clients open `path`.
+    pub fn open(ids: &[u8], tau_max: f64) -> Result<Self, String> {
+        let (master, slave) = serialport::TTYPort::pair()
+            .map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+        let path = slave.name().ok_or("the pseudo-terminal has no name")?;
+        Ok(Self {
+            port: master,
+            _slave: slave,
+            path,
+            chain: VirtualChain::new(ids, tau_max),
+            parser: Parser::new(),
+            bytes_in: 0,
+            bytes_out: 0,
+            io_error: None,
+        })
+    }
+
+    /// Reads what arrived, answers every complete instruction packet.
+    pub fn serve(&mut self, servos: &mut Servos) {
+        self.chain.refresh(&servos.units, &servos.present);
+        let mut buf = [0u8; 4096];
+        loop {
+            let avail = match self.port.bytes_to_read() {
+                Ok(n) => n as usize,
+                Err(e) => {
+                    self.io_error = Some(e.to_string());
+                    return;
+                }
+            };
+            if avail == 0 {
+                break;
+            }
+            let want = avail.min(buf.len());
+            let n = match self.port.read(&mut buf[..want]) {
+                Ok(n) => n,
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
+                Err(e) => {
+                    self.io_error = Some(e.to_string());
+                    return;
+                }
+            };
+            if n == 0 {
+                break;
+            }
+            self.bytes_in += n as u64;
+            self.parser.feed(&buf[..n]);
+        }
+        while let Some(pkt) = self.parser.next_packet() {
+            let reply = self.chain.handle(&pkt, &mut servos.units);
+            if !reply.is_empty() {
+                if let Err(e) = self.port.write_all(&reply).and_then(|_| self.port.flush()) {
+                    self.io_error = Some(e.to_string());
+                }
+                self.bytes_out += reply.len() as u64;
+            }
+        }
+        let _ = self.parser.take_noise();
+    }
+}
+
+/// Serves the bus each physics step, after sensing and before the servo models run, also
+/// once the trial has ended (the servos still answer).
+pub fn serve_bus(mut bus: NonSendMut<VirtualBus>, mut servos: ResMut<Servos>) {
+    bus.serve(&mut servos);
+}
+
+/// The headless app of `pipesnake virtual-bus`: the sim with its servos on `bus`, one
+/// physics step per update.
+pub fn app(spec: &trial::TrialSpec, bus: VirtualBus) -> App {
+    let mut spec = spec.clone();
+    spec.external = true;
+    let mut app = trial::headless_app(&spec, 1);
+    app.insert_non_send(bus)
+        .add_systems(FixedUpdate, serve_bus.in_set(SimSet::Control));
+    app
+}
+
+/// Runs the app in real time (one physics step per physics period of wall time) until
+/// `seconds` of simulated time have passed since the first torque enable, or `stop` is set.
+pub fn run_realtime(
+    app: &mut App,
+    seconds: f64,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<(), String> {
+    let dt = Duration::from_secs_f64(
+        1.0 / app
+            .world()
+            .resource::<TrialState>()
+            .spec
+            .scene
+            .sim
+            .physics_hz,
+    );
+    let mut next = Instant::now();
+    // Time since the first torque enable (the trial's physics may end before it).
+    let mut t = 0.0;
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        app.update();
+        if let Some(e) = app
+            .world()
+            .get_non_send::<VirtualBus>()
+            .and_then(|b| b.io_error.clone())
+        {
+            return Err(format!("virtual bus: {e}"));
+        }
+        if !app.world().resource::<TrialState>().held {
+            t += dt.as_secs_f64();
+        }
+        if t >= seconds {
+            break;
+        }
+        next += dt;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else if now - next > Duration::from_millis(100) {
+            // Fell behind (a busy machine): do not try to catch up in a burst.
+            next = now;
+        }
+    }
+    Ok(())
+}

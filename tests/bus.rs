@@ -1,0 +1,215 @@
+//! The Dynamixel bus end to end: `pipesnake virtual-bus` and `pipesnake robot` joined by a
+//! pseudo-terminal, and the official ROBOTIS DynamixelSDK against the virtual bus.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
+
+/// The bus tests run in real time: one at a time, so they do not starve each other.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn link(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("pipesnake-bus-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+/// Starts a virtual bus and waits for its pty link.
+fn virtual_bus(link: &std::path::Path, seconds: &str) -> Child {
+    let child = Command::new(BIN)
+        .args([
+            "virtual-bus",
+            "--link",
+            link.to_str().unwrap(),
+            "--seconds",
+            seconds,
+            "--seed",
+            "1",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !link.exists() {
+        assert!(Instant::now() < deadline, "the virtual bus did not come up");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
+fn last_json(o: &Output) -> serde_json::Value {
+    let s = String::from_utf8_lossy(&o.stdout);
+    let line = s
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON in {s}"));
+    serde_json::from_str(line).unwrap()
+}
+
+#[test]
+fn robot_mode_drives_the_simulated_robot_up_the_rack() {
+    let _one = serial();
+    let l = link("e2e");
+    let bus = virtual_bus(&l, "23");
+    let robot = Command::new(BIN)
+        .args([
+            "robot",
+            "--port",
+            l.to_str().unwrap(),
+            "--controller",
+            "hybrid",
+            "--seconds",
+            "20",
+            "--headless",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        robot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&robot.stderr)
+    );
+    let r = last_json(&robot);
+    assert_eq!(r["end"], "time");
+    // A busy CI machine may delay a reply now and then; the bus itself loses nothing.
+    assert!(r["failed_cycles"].as_u64().unwrap() <= 20, "{r}");
+    assert_eq!(r["torque_off_at_end"], true);
+    assert!(r["rate_hz"].as_f64().unwrap() > 95.0, "{r}");
+    let b = last_json(&bus.wait_with_output().unwrap());
+    // As the sim alone: the hybrid controller climbs the whole rack, no overload.
+    assert_eq!(b["end_reason"], "reached_end", "{b}");
+    assert_eq!(b["overloads"], 0);
+    assert!(
+        b["mean_velocity_mps"].as_f64().unwrap() > 0.8 * b["noslip_velocity_mps"].as_f64().unwrap(),
+        "{b}"
+    );
+    // The robot ended with torque off on every servo.
+    assert_eq!(b["servos_with_torque_on"], 0);
+}
+
+#[test]
+fn a_vanishing_bus_is_reported_not_a_panic() {
+    let _one = serial();
+    let l = link("vanish");
+    let bus = virtual_bus(&l, "2");
+    let robot = Command::new(BIN)
+        .args([
+            "robot",
+            "--port",
+            l.to_str().unwrap(),
+            "--seconds",
+            "20",
+            "--headless",
+        ])
+        .output()
+        .unwrap();
+    let _ = bus.wait_with_output();
+    assert_eq!(
+        robot.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&robot.stdout)
+    );
+    let err = String::from_utf8_lossy(&robot.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("port") || err.contains("lost servos") || err.contains("servo"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_robot_arguments_fail_cleanly() {
+    for args in [
+        vec!["robot", "--port", "/dev/pipesnake-no-such-port"],
+        vec!["robot", "--port", "/dev/null", "--ids", "5-1"],
+        vec![
+            "robot",
+            "--port",
+            "/dev/null",
+            "--r",
+            "0.5",
+            "--controller",
+            "position",
+        ],
+        vec!["mirror", "--port", "/dev/pipesnake-no-such-port"],
+        vec!["mirror", "--port", "/dev/null", "--rate", "0"],
+    ] {
+        let o = Command::new(BIN).args(&args).output().unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+#[test]
+fn mirror_reads_without_touching_torque() {
+    let _one = serial();
+    let l = link("mirror");
+    let bus = virtual_bus(&l, "1");
+    // Mirror only reads (sync read of present current, velocity, position), so the bus never
+    // sees a torque enable and would run until stopped.
+    let o = Command::new(BIN)
+        .args([
+            "mirror",
+            "--port",
+            l.to_str().unwrap(),
+            "--seconds",
+            "0.5",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = last_json(&o);
+    assert!(r["cycles"].as_u64().unwrap() >= 10);
+    assert_eq!(r["failed_cycles"], 0);
+    let mut bus = bus;
+    let _ = bus.kill();
+    let _ = bus.wait();
+}
+
+#[test]
+fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
+    let _one = serial();
+    let have_sdk = Command::new("python3")
+        .args(["-c", "import dynamixel_sdk"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have_sdk {
+        // CI installs the SDK (.ci/run); a developer machine may not have it.
+        assert!(
+            std::env::var("CI").is_err(),
+            "dynamixel-sdk is not installed in CI"
+        );
+        eprintln!("skipped: pip install dynamixel-sdk to run this test");
+        return;
+    }
+    let l = link("sdk");
+    let mut bus = virtual_bus(&l, "5");
+    let o = Command::new("python3")
+        .args([
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/sdk_check.py"),
+            l.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let _ = bus.kill();
+    let _ = bus.wait();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}");
+    assert!(out.contains(" passed, 0 failed"), "{out}");
+}
