@@ -23,14 +23,15 @@ pub const EXIT_NOT_BUILT: u8 = 3;
     about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver"
 )]
 pub struct Cli {
+    /// What to do (default: `view`).
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// 3D viewer with HUD and gamepad teleoperation (not built yet).
-    View(Rest),
+    /// 3D viewer with HUD and keyboard/gamepad teleoperation (the default command).
+    View(ViewArgs),
     /// Run one headless trial and report it.
     Run(RunArgs),
     /// Reproduce the paper's experiment (§4.3): Figures 5-11, results, summary, report.
@@ -50,11 +51,30 @@ pub enum Command {
     Scene(SceneCommand),
 }
 
-/// Arguments of a command that is not built yet.
 #[derive(clap::Args, Debug)]
-pub struct Rest {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    pub args: Vec<String>,
+pub struct ViewArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Start paused (P resumes, N steps).
+    #[arg(long)]
+    pub paused: bool,
+    /// Render --frames frames, save the last as this PNG and exit (needs an X server; use
+    /// xvfb-run on a machine without a screen).
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Frames to render before the screenshot.
+    #[arg(long, default_value_t = 90)]
+    pub frames: u32,
+    /// Window size, WxH.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
 }
 
 #[derive(Subcommand, Debug)]
@@ -280,8 +300,12 @@ pub enum CliError {
     BadInput(String),
     #[error("{0}")]
     Output(String),
-    #[error("pipesnake {0}: not built yet (see README, \"Status\")")]
+    #[error(
+        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo run --release --features render -- view` (README, \"Viewer\")"
+    )]
     NotBuilt(&'static str),
+    #[error("{0}")]
+    NoDisplay(String),
     #[error("{0}")]
     Experiment(#[from] crate::experiment::ExperimentError),
 }
@@ -289,7 +313,7 @@ pub enum CliError {
 impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::NotBuilt(_) => EXIT_NOT_BUILT,
+            CliError::NotBuilt(_) | CliError::NoDisplay(_) => EXIT_NOT_BUILT,
             CliError::Output(_) => 1,
             CliError::Experiment(crate::experiment::ExperimentError::Output { .. }) => 1,
             CliError::Experiment(crate::experiment::ExperimentError::Interrupted { .. }) => 130,
@@ -314,7 +338,11 @@ pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliErro
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        // No command: the viewer, with its defaults.
+        return run(Cli::parse_from(["pipesnake", "view"]));
+    };
+    match command {
         Command::Scene(SceneCommand::Check { file }) => {
             Scene::load(&file)?;
             println!("ok: {}", file.display());
@@ -327,7 +355,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Run(a) => run_trial(a),
         Command::Bench(a) => bench(a),
-        Command::View(_) => Err(CliError::NotBuilt("view")),
+        Command::View(a) => view(a),
         Command::Experiment(a) => experiment(a),
         Command::Sweep(a) => sweep(a),
         Command::Robot(a) => robot(a),
@@ -665,6 +693,86 @@ fn sweep(a: SweepArgs) -> Result<(), CliError> {
     }
     println!("wrote {}", r.out.join("sweep.csv").display());
     Ok(())
+}
+
+/// Parses `WxH`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
+    let bad = || {
+        CliError::BadInput(format!(
+            "--size {s}: expected WxH, e.g. 1280x720, each 64 to 8192"
+        ))
+    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(64..=8192).contains(&w) || !(64..=8192).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+fn view(a: ViewArgs) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    let size = parse_size(&a.size)?;
+    if a.frames == 0 {
+        return Err(CliError::BadInput("--frames must be at least 1".into()));
+    }
+    if let Some(p) = &a.screenshot {
+        let ok = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        if !ok {
+            return Err(CliError::BadInput(format!(
+                "--screenshot {}: must be a .png file",
+                p.display()
+            )));
+        }
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(CliError::BadInput(format!(
+                    "--screenshot {}: no directory {}",
+                    p.display(),
+                    dir.display()
+                )));
+            }
+        }
+    }
+    let spec = TrialSpec::new(scene, a.controller, a.direction, a.seed);
+    view_impl(spec, a.paused, a.screenshot, a.frames, size)
+}
+
+#[cfg(feature = "render")]
+fn view_impl(
+    spec: TrialSpec,
+    paused: bool,
+    screenshot: Option<PathBuf>,
+    frames: u32,
+    size: (u32, u32),
+) -> Result<(), CliError> {
+    let opts = crate::view::ViewOptions {
+        spec,
+        paused,
+        screenshot,
+        frames,
+        size,
+    };
+    if !crate::view::display_available() {
+        return Err(CliError::NoDisplay(
+            crate::view::run(opts).err().unwrap_or_default(),
+        ));
+    }
+    crate::view::run(opts).map_err(CliError::Output)
+}
+
+#[cfg(not(feature = "render"))]
+fn view_impl(
+    _: TrialSpec,
+    _: bool,
+    _: Option<PathBuf>,
+    _: u32,
+    _: (u32, u32),
+) -> Result<(), CliError> {
+    Err(CliError::NotBuilt("view"))
 }
 
 /// A serial-port bus and the IDs on it.

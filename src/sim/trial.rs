@@ -122,7 +122,7 @@ pub struct TrialResult {
 }
 
 /// The resources of a trial, built from its spec.
-pub(super) struct Parts {
+pub struct Parts {
     pub physics: Physics,
     pub servos: Servos,
     pub brain: Brain,
@@ -139,7 +139,7 @@ fn symmetric(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
 }
 
 /// Draws the trial's randomization and builds world, servos and controller.
-pub(super) fn build(spec: &TrialSpec) -> Parts {
+pub fn build(spec: &TrialSpec) -> Parts {
     let scene = &spec.scene;
     let rz = &scene.randomize;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);

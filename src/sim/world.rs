@@ -95,6 +95,14 @@ pub struct Pipe {
     pub length: f64,
 }
 
+/// One contact point between a link and a pipe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    pub point: [f64; 3],
+    pub normal: [f64; 3],
+    pub force_n: f64,
+}
+
 /// The pose of one link for rendering and logs: centre, rotation (x, y, z, w), half length.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkPose {
@@ -370,6 +378,29 @@ impl SimWorld {
                 }
             })
             .collect()
+    }
+
+    /// The contacts between links and pipes this step: point, normal (from the pipe into
+    /// the link), and normal force (N, from the solver's impulse).
+    pub fn contacts(&self) -> Vec<Contact> {
+        let mut out = Vec::new();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let Some(c1) = self.world.colliders.get(pair.collider1) else {
+                continue;
+            };
+            for m in &pair.manifolds {
+                for p in &m.points {
+                    let w = c1.position() * p.local_p1;
+                    let n = m.data.normal;
+                    out.push(Contact {
+                        point: [w.x as f64, w.y as f64, w.z as f64],
+                        normal: [n.x as f64, n.y as f64, n.z as f64],
+                        force_n: p.data.impulse as f64 / self.dt,
+                    });
+                }
+            }
+        }
+        out
     }
 
     /// The deepest link-in-pipe penetration: (link, pipe, depth m), depth ≤ 0 when clear.
