@@ -727,14 +727,15 @@ fn view(a: ViewArgs) -> Result<(), CliError> {
                 p.display()
             )));
         }
-        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            if !dir.is_dir() {
-                return Err(CliError::BadInput(format!(
-                    "--screenshot {}: no directory {}",
-                    p.display(),
-                    dir.display()
-                )));
-            }
+        if let Some(dir) = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
+        {
+            return Err(CliError::BadInput(format!(
+                "--screenshot {}: no directory {}",
+                p.display(),
+                dir.display()
+            )));
         }
     }
     let spec = TrialSpec::new(scene, a.controller, a.direction, a.seed);

@@ -181,19 +181,24 @@ fn run_rejects_bad_flags_before_running() {
 }
 
 #[test]
-fn unbuilt_commands_say_so() {
-    for c in [
-        "view",
-        "experiment",
-        "sweep",
-        "robot",
-        "mirror",
-        "virtual-bus",
-    ] {
-        let o = pipesnake(&[c]);
-        assert_eq!(o.status.code(), Some(3), "{c}");
-        assert!(stderr(&o).contains("not built yet"), "{c}: {}", stderr(&o));
+fn the_lean_build_says_how_to_get_the_viewer() {
+    // `cargo test` builds without the `render` feature; `pipesnake` alone means `view`.
+    for args in [vec!["view"], vec![]] {
+        let o = pipesnake(&args);
+        if cfg!(feature = "render") {
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(3), "{args:?}");
+        assert!(
+            stderr(&o).contains("--features render"),
+            "{args:?}: {}",
+            stderr(&o)
+        );
     }
+    let o = pipesnake(&["view", "--size", "12x"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = pipesnake(&["view", "--screenshot", "/tmp/x.jpg"]);
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]

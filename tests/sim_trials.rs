@@ -156,3 +156,29 @@ fn start_pose_is_clear_of_the_pipes() {
         }
     }
 }
+
+#[test]
+fn frame_pacing_does_not_change_the_physics() {
+    // The viewer steps the fixed-step sim a varying number of times per frame; the physics
+    // must come out the same as headless.
+    let mut scene = Scene::paper();
+    scene.sim.time_limit_s = 3.0;
+    let spec = TrialSpec::new(scene, Mode::Hybrid, Direction::Up, 11);
+    let finish = |steps_per_update: u32| {
+        let mut app = trial::headless_app(&spec, steps_per_update);
+        while app
+            .world()
+            .resource::<pipesnake::sim::TrialState>()
+            .end
+            .is_none()
+        {
+            app.update();
+        }
+        let mut r = trial::result(&app, 0.0);
+        r.wall_seconds = 0.0;
+        r
+    };
+    let a = finish(10);
+    assert_eq!(a, finish(1));
+    assert_eq!(a, finish(7));
+}

@@ -9,7 +9,6 @@
 
 use crate::control::{HybridController, Mode};
 use crate::gait::Direction;
-use crate::servo::units;
 use crate::sim::trial::{self, TrialSpec};
 use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
 use crate::teleop::{self, Action};
@@ -282,10 +281,10 @@ fn setup_scene(
         Transform::default(),
         OrbitCamera {
             target,
-            yaw: 0.55,
-            pitch: 0.12,
-            distance: 3.0,
-            follow: false,
+            yaw: 0.6,
+            pitch: 0.15,
+            distance: 1.9,
+            follow: true,
             side: false,
         },
     ));
@@ -361,6 +360,12 @@ fn setup_hud(mut commands: Commands, servos: Res<Servos>) {
             BackgroundColor(Color::srgba(1.0, 1.0, 1.0, 0.75)),
         ))
         .with_children(|c| {
+            c.spawn((
+                Text::new("3rd pitch joint: goal angle (blue), actual angle (orange), input torque (green)"),
+                text_font(11.0),
+                TextColor(Color::srgb(0.1, 0.1, 0.1)),
+                Node { position_type: PositionType::Absolute, top: px(2), left: px(4), ..default() },
+            ));
             let colors = [
                 Color::srgb(0.17, 0.48, 0.71),
                 Color::srgb(0.84, 0.38, 0.15),
@@ -499,7 +504,7 @@ fn teleop_input(
             }
             Action::Step => {
                 if time.is_paused() {
-                    commands.run_schedule(FixedMain);
+                    commands.run_schedule(FixedUpdate);
                 }
             }
             Action::SlowMotion => {
@@ -575,8 +580,14 @@ fn camera_control(
         }
         c.distance = (c.distance * (1.0 - scroll.delta.y * 0.1)).clamp(0.3, 12.0);
         if c.follow {
-            let head = to_bevy(physics.0.head());
-            c.target = c.target.lerp(head, 0.1);
+            // The middle of the body, between head and tail.
+            let (h, t) = (physics.0.head(), physics.0.tail());
+            let mid = to_bevy([
+                0.5 * (h[0] + t[0]),
+                0.5 * (h[1] + t[1]),
+                0.5 * (h[2] + t[2]),
+            ]);
+            c.target = c.target.lerp(mid, 0.1);
         }
         if c.side {
             // Along the pipes, as the paper's photographs: the weave is seen edge on to the pipes.
@@ -632,7 +643,7 @@ fn update_hud(
     for mut t in text.iter_mut() {
         *t = Text::new(format!(
             "sim time {:6.2} s   real-time factor {:4.2}   frame {:5.1} ms\n\
-             controller {}   r = {:.1}   direction {}   speed ×{:.2}   {}\n\
+             controller {}   r = {:.1}   direction {}   speed x{:.2}   {}\n\
              head travel {:+.3} / {:.3} m   velocity {:.4} m/s (no-slip {:.4})\n\
              motors in overload: {}   seed {}   H: help",
             state.sim_time,
@@ -657,10 +668,11 @@ fn update_hud(
         };
         let f = (u.torque_nm().abs() / tau_max).min(1.0) as f32;
         node.height = px(2.0 + 66.0 * f);
+        // Green (no load) to amber (τ_max); red only for a motor in overload.
         *color = BackgroundColor(if u.alert() {
             Color::srgb(0.9, 0.0, 0.0)
         } else {
-            Color::srgb(0.2 + 0.7 * f, 0.6 * (1.0 - f) + 0.1, 0.2)
+            Color::srgb(0.2 + 0.75 * f, 0.65 - 0.15 * f, 0.2 - 0.1 * f)
         });
     }
     // The plot of the 3rd pitch joint.
@@ -701,7 +713,7 @@ fn overlays(
 ) {
     let tau_max = state.spec.scene.robot.tau_max_nm;
     for (i, h) in view.link_materials.iter().enumerate() {
-        if let Some(m) = materials.get_mut(h) {
+        if let Some(mut m) = materials.get_mut(h) {
             let shade = if i % 2 == 0 { 0.22 } else { 0.30 };
             m.base_color = if view.overlays {
                 // Torque heat map: the larger |τ| of the link's joints, blue (0) to red (τ_max).
