@@ -226,7 +226,7 @@ pub struct RobotArgs {
     pub r: Option<f64>,
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
-    /// Run without the 3D viewer (the viewer is not built yet: always headless for now).
+    /// Run without the 3D viewer (the robot is not shown in the viewer yet: always headless).
     #[arg(long)]
     pub headless: bool,
     /// Reboot this servo (clears an overload; torque comes back off) and exit.
@@ -886,10 +886,12 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
     let (mut bus, ids) = open_bus(&a.bus)?;
     catch_ctrl_c();
     let mut last = Instant::now();
+    let kt = crate::scene::Servo::default().torque_constant_nm_per_a;
     let report = crate::robot::mirror(
         &mut bus,
         &ids,
         a.rate,
+        kt,
         a.bus.seconds,
         &a.bus.log,
         &STOP,

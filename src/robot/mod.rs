@@ -85,6 +85,106 @@ pub fn min_cycle_bytes(n: usize) -> usize {
     sync_write(2) + sync_write(4) + sync_read + n * status
 }
 
+/// One sync read of present current, velocity and position into `present` (a servo that did
+/// not answer keeps its last values). Returns the errors, and the IDs whose status carried the
+/// Alert bit.
+fn sense<P: Port>(
+    bus: &mut Bus<P>,
+    ids: &[u8],
+    present: &mut [Present],
+) -> Result<(Vec<String>, Vec<u8>), BusError> {
+    let mut errors = Vec::new();
+    let mut alerts = Vec::new();
+    for (j, r) in bus
+        .sync_read(READ_ADDR, READ_LEN, ids)?
+        .into_iter()
+        .enumerate()
+    {
+        match r {
+            Ok(rep) => {
+                let (c, v, p) = decode(&rep.data);
+                present[j] = Present {
+                    position: p,
+                    velocity: v,
+                    current: c,
+                    hardware_error: if rep.alert { 0x80 } else { 0 },
+                };
+                if rep.alert {
+                    alerts.push(ids[j]);
+                }
+            }
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    Ok((errors, alerts))
+}
+
+/// Sleeps until the next period starts (without trying to catch up when late).
+fn wait_for(next: &mut Instant, period: Duration) {
+    *next += period;
+    let now = Instant::now();
+    if *next > now {
+        std::thread::sleep(*next - now);
+    } else {
+        *next = now;
+    }
+}
+
+/// Appends one row to a cycle log.
+fn log_row(
+    file: &mut Option<std::fs::File>,
+    path: &Option<PathBuf>,
+    sample: Sample,
+) -> Result<(), RobotError> {
+    let Some(f) = file.as_mut() else {
+        return Ok(());
+    };
+    f.write_all(sample.csv_row().as_bytes())
+        .map_err(|e| RobotError::Log {
+            path: path
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string()),
+            reason: e.to_string(),
+        })
+}
+
+/// Traffic since `from`, and the report.
+#[allow(clippy::too_many_arguments)]
+fn report(
+    end: String,
+    cycles: u64,
+    began: Instant,
+    failed: u64,
+    overloaded: Vec<u8>,
+    traffic: (u64, u64),
+    min_bytes: usize,
+    torque_off_at_end: bool,
+) -> Report {
+    let seconds = began.elapsed().as_secs_f64();
+    let per = |b: u64| {
+        if cycles > 0 {
+            b as f64 / cycles as f64
+        } else {
+            0.0
+        }
+    };
+    let (bo, bi) = (per(traffic.0), per(traffic.1));
+    Report {
+        end,
+        cycles,
+        seconds,
+        rate_hz: cycles as f64 / seconds.max(1e-9),
+        failed_cycles: failed,
+        overloaded,
+        bytes_out_per_cycle: bo,
+        bytes_in_per_cycle: bi,
+        min_bytes_per_cycle: min_bytes as f64,
+        wire_ms_1mbps: (bo + bi) * 10.0 / 1e6 * 1e3,
+        wire_ms_4mbps: (bo + bi) * 10.0 / 4e6 * 1e3,
+        torque_off_at_end,
+    }
+}
+
 /// Switches torque off on every servo when dropped.
 struct TorqueGuard<'a, P: Port> {
     bus: &'a mut Bus<P>,
@@ -170,7 +270,6 @@ pub fn drive<P: Port>(
     }
     check_chain(bus, &spec.ids)?;
     let mut log = open_log(&spec.log, n)?;
-    let start_bytes = (bus.stats.bytes_out, bus.stats.bytes_in);
     let mut guard = TorqueGuard {
         bus,
         ids: spec.ids.clone(),
@@ -231,13 +330,11 @@ pub fn drive<P: Port>(
     let mut clock = Clock::default();
     let drive = Drive::new(spec.direction);
     let mut present = vec![Present::default(); n];
-    let mut streak = 0;
-    let mut failed = 0u64;
-    let mut cycles = 0u64;
+    let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
+    let mut overloaded = Vec::new();
+    let from = (bus.stats.bytes_out, bus.stats.bytes_in);
     let began = Instant::now();
     let mut next = began;
-    let mut overloaded = Vec::new();
-    let cycle_bytes_from = (bus.stats.bytes_out, bus.stats.bytes_in);
     let end = loop {
         if stop.load(Ordering::SeqCst) {
             break "interrupted".to_string();
@@ -249,39 +346,16 @@ pub fn drive<P: Port>(
             break "time".to_string();
         }
         // Sense.
-        let replies = bus.sync_read(READ_ADDR, READ_LEN, &spec.ids)?;
-        let mut ok = true;
-        let mut alerts = Vec::new();
-        for (j, r) in replies.iter().enumerate() {
-            match r {
-                Ok(rep) => {
-                    let (c, v, p) = decode(&rep.data);
-                    present[j] = Present {
-                        position: p,
-                        velocity: v,
-                        current: c,
-                        hardware_error: 0,
-                    };
-                    if rep.alert {
-                        alerts.push(spec.ids[j]);
-                    }
-                }
-                Err(_) => ok = false,
-            }
-        }
-        if ok {
+        let (errors, alerts) = sense(bus, &spec.ids, &mut present)?;
+        if errors.is_empty() {
             streak = 0;
         } else {
             streak += 1;
             failed += 1;
             if streak >= TIMEOUT_STREAK {
-                let missing: Vec<String> = replies
-                    .iter()
-                    .filter_map(|r| r.as_ref().err().map(|e| e.to_string()))
-                    .collect();
                 break format!(
                     "lost servos for {TIMEOUT_STREAK} cycles: {}",
-                    missing.join("; ")
+                    errors.join("; ")
                 );
             }
         }
@@ -324,67 +398,36 @@ pub fn drive<P: Port>(
         bus.sync_write(table::GOAL_CURRENT.addr, 2, &cur)?;
         bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
         cycles += 1;
-        if let Some(f) = log.as_mut() {
-            let row = Sample {
-                t: began.elapsed().as_secs_f64(),
-                head: [f64::NAN; 3],
-                joints: controller.trace().to_vec(),
-            }
-            .csv_row();
-            if let Err(e) = f.write_all(row.as_bytes()) {
-                return Err(RobotError::Log {
-                    path: spec
-                        .log
-                        .as_ref()
-                        .map_or(String::new(), |p| p.display().to_string()),
-                    reason: e.to_string(),
-                });
-            }
-        }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
-            next = now;
-        }
+        let sample = Sample {
+            t: began.elapsed().as_secs_f64(),
+            head: [f64::NAN; 3],
+            joints: controller.trace().to_vec(),
+        };
+        log_row(&mut log, &spec.log, sample)?;
+        wait_for(&mut next, period);
     };
-    let elapsed = began.elapsed().as_secs_f64();
-    let (bo, bi) = (
-        bus.stats.bytes_out - cycle_bytes_from.0,
-        bus.stats.bytes_in - cycle_bytes_from.1,
-    );
-    let _ = start_bytes;
+    let traffic = (bus.stats.bytes_out - from.0, bus.stats.bytes_in - from.1);
     let torque_off = guard.torque_off();
-    let per = |b: u64| {
-        if cycles > 0 {
-            b as f64 / cycles as f64
-        } else {
-            0.0
-        }
-    };
-    let bytes = per(bo) + per(bi);
-    Ok(Report {
+    Ok(report(
         end,
         cycles,
-        seconds: elapsed,
-        rate_hz: cycles as f64 / elapsed.max(1e-9),
-        failed_cycles: failed,
+        began,
+        failed,
         overloaded,
-        bytes_out_per_cycle: per(bo),
-        bytes_in_per_cycle: per(bi),
-        min_bytes_per_cycle: min_cycle_bytes(n) as f64,
-        wire_ms_1mbps: bytes * 10.0 / 1e6 * 1e3,
-        wire_ms_4mbps: bytes * 10.0 / 4e6 * 1e3,
-        torque_off_at_end: torque_off,
-    })
+        traffic,
+        min_cycle_bytes(n),
+        torque_off,
+    ))
 }
 
-/// Reads the robot without commanding it (torque untouched) and logs its state.
+/// Reads the robot without commanding it (torque untouched) and logs its state; `kt` converts
+/// present current to torque in the log.
+#[allow(clippy::too_many_arguments)]
 pub fn mirror<P: Port>(
     bus: &mut Bus<P>,
     ids: &[u8],
     rate_hz: f64,
+    kt: f64,
     seconds: Option<f64>,
     log: &Option<PathBuf>,
     stop: &AtomicBool,
@@ -393,12 +436,11 @@ pub fn mirror<P: Port>(
     check_chain(bus, ids)?;
     let mut file = open_log(log, ids.len())?;
     let period = Duration::from_secs_f64(1.0 / rate_hz);
+    let mut present = vec![Present::default(); ids.len()];
+    let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
+    let from = (bus.stats.bytes_out, bus.stats.bytes_in);
     let began = Instant::now();
     let mut next = began;
-    let mut present = vec![Present::default(); ids.len()];
-    let (mut cycles, mut failed) = (0u64, 0u64);
-    let from = (bus.stats.bytes_out, bus.stats.bytes_in);
-    let mut streak = 0;
     let end = loop {
         if stop.load(Ordering::SeqCst) {
             break "interrupted".to_string();
@@ -406,91 +448,51 @@ pub fn mirror<P: Port>(
         if seconds.is_some_and(|s| began.elapsed().as_secs_f64() >= s) {
             break "time".to_string();
         }
-        let replies = bus.sync_read(READ_ADDR, READ_LEN, ids)?;
-        let mut ok = true;
-        for (j, r) in replies.iter().enumerate() {
-            match r {
-                Ok(rep) => {
-                    let (c, v, p) = decode(&rep.data);
-                    present[j] = Present {
-                        position: p,
-                        velocity: v,
-                        current: c,
-                        hardware_error: if rep.alert { 0x80 } else { 0 },
-                    };
-                }
-                Err(_) => ok = false,
-            }
-        }
-        streak = if ok { 0 } else { streak + 1 };
-        failed += u64::from(!ok);
+        let (errors, _) = sense(bus, ids, &mut present)?;
+        streak = if errors.is_empty() { 0 } else { streak + 1 };
+        failed += u64::from(!errors.is_empty());
         if streak >= TIMEOUT_STREAK {
-            break format!("lost servos for {TIMEOUT_STREAK} cycles");
+            break format!(
+                "lost servos for {TIMEOUT_STREAK} cycles: {}",
+                errors.join("; ")
+            );
         }
         cycles += 1;
         each(&present);
-        if let Some(f) = file.as_mut() {
-            let joints: Vec<crate::control::JointTrace> = present
-                .iter()
-                .map(|p| crate::control::JointTrace {
-                    actual_angle: units::pulses_to_rad(p.position),
-                    input_torque: units::current_units_to_torque(
-                        p.current,
-                        4.8 / (units::CURRENT_LIMIT_UNITS as f64 * units::AMPS_PER_UNIT),
-                    ),
-                    nominal_angle: f64::NAN,
-                    goal_angle: f64::NAN,
-                    nominal_torque: f64::NAN,
-                    goal_torque: f64::NAN,
-                })
-                .collect();
-            let row = Sample {
+        let joints = present
+            .iter()
+            .map(|p| crate::control::JointTrace {
+                actual_angle: units::pulses_to_rad(p.position),
+                input_torque: units::current_units_to_torque(p.current, kt),
+                nominal_angle: f64::NAN,
+                goal_angle: f64::NAN,
+                nominal_torque: f64::NAN,
+                goal_torque: f64::NAN,
+            })
+            .collect();
+        log_row(
+            &mut file,
+            log,
+            Sample {
                 t: began.elapsed().as_secs_f64(),
                 head: [f64::NAN; 3],
                 joints,
-            }
-            .csv_row();
-            f.write_all(row.as_bytes()).map_err(|e| RobotError::Log {
-                path: log
-                    .as_ref()
-                    .map_or(String::new(), |p| p.display().to_string()),
-                reason: e.to_string(),
-            })?;
-        }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
-            next = now;
-        }
+            },
+        )?;
+        wait_for(&mut next, period);
     };
-    let elapsed = began.elapsed().as_secs_f64();
-    let per = |b: u64| {
-        if cycles > 0 {
-            b as f64 / cycles as f64
-        } else {
-            0.0
-        }
-    };
-    let (bo, bi) = (
-        per(bus.stats.bytes_out - from.0),
-        per(bus.stats.bytes_in - from.1),
-    );
-    Ok(Report {
+    let traffic = (bus.stats.bytes_out - from.0, bus.stats.bytes_in - from.1);
+    let min = 14 + ids.len() + ids.len() * (11 + READ_LEN as usize);
+    Ok(report(
         end,
         cycles,
-        seconds: elapsed,
-        rate_hz: cycles as f64 / elapsed.max(1e-9),
-        failed_cycles: failed,
-        overloaded: Vec::new(),
-        bytes_out_per_cycle: bo,
-        bytes_in_per_cycle: bi,
-        min_bytes_per_cycle: (14 + ids.len() + ids.len() * (11 + READ_LEN as usize)) as f64,
-        wire_ms_1mbps: (bo + bi) * 10.0 / 1e6 * 1e3,
-        wire_ms_4mbps: (bo + bi) * 10.0 / 4e6 * 1e3,
-        torque_off_at_end: false,
-    })
+        began,
+        failed,
+        Vec::new(),
+        traffic,
+        min,
+        false,
+    ))
 }
 
 /// Parses an ID list: `1-24`, `1,2,5-8`.
