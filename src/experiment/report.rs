@@ -5,6 +5,14 @@
 use super::{ExperimentError, ExperimentOutcome, ExperimentSpec, GroupSummary, write_atomic};
 use std::path::Path;
 
+/// "mean ± std" of the successful trials' velocity, or "—" when none succeeded.
+fn velocity(g: &GroupSummary) -> String {
+    match (g.velocity_mean_mps, g.velocity_std_mps) {
+        (Some(m), Some(sd)) => format!("{m:.4} ± {sd:.4}"),
+        _ => "—".into(),
+    }
+}
+
 fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("—".into(), |x| format!("{x:.digits$}"))
 }
@@ -16,10 +24,7 @@ pub fn summary_table(groups: &[GroupSummary]) -> String {
         "controller", "dir", "success", "travel [m]", "load [N·m]", "velocity [m/s]", "overload"
     );
     for g in groups {
-        let vel = match (g.velocity_mean_mps, g.velocity_std_mps) {
-            (Some(m), Some(sd)) => format!("{m:.4} ± {sd:.4}"),
-            _ => "—".into(),
-        };
+        let vel = velocity(g);
         s += &format!(
             "{:<11} {:<5} {:>8} {:>15} {:>15} {:>17} {:>9}\n",
             g.controller,
@@ -204,7 +209,7 @@ fn markdown(
     md += "## Summary\n\n| controller | direction | reached the end | travel [m] | load [N·m] | velocity of successes [m/s] | overloads | how trials ended |\n|---|---|---|---|---|---|---|---|\n";
     for g in &outcome.summary {
         md += &format!(
-            "| {} | {} | {}/{} | {:.3} ± {:.3} | {:.3} ± {:.3} | {} ± {} | {} | {} |\n",
+            "| {} | {} | {}/{} | {:.3} ± {:.3} | {:.3} ± {:.3} | {} | {} | {} |\n",
             g.controller,
             g.direction,
             g.successes,
@@ -213,8 +218,7 @@ fn markdown(
             g.travel_std_m,
             g.load_mean_nm,
             g.load_std_nm,
-            opt(g.velocity_mean_mps, 4),
-            opt(g.velocity_std_mps, 4),
+            velocity(g),
             g.overloads,
             reasons(g)
         );
