@@ -232,6 +232,9 @@ pub struct RobotArgs {
     /// Reboot this servo (clears an overload; torque comes back off) and exit.
     #[arg(long, value_name = "ID")]
     pub reboot: Option<u8>,
+    /// Do not read teleop keys from the terminal.
+    #[arg(long)]
+    pub no_keys: bool,
     /// Override a scene field, e.g. `--set controller.rate_hz=200` (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
@@ -852,9 +855,15 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         return Ok(());
     }
     if !a.headless {
-        eprintln!("note: the 3D viewer is not built yet; running headless");
+        eprintln!("note: the robot is not shown in the 3D viewer yet; running headless");
     }
     catch_ctrl_c();
+    let keyboard = !a.no_keys && std::io::IsTerminal::is_terminal(&std::io::stdin());
+    if keyboard {
+        eprintln!(
+            "keys: Space/P start or stop the wave, Up/Down direction, +/- speed, ]/[ r, q/Esc/Ctrl-C stop (torque off)"
+        );
+    }
     let spec = crate::robot::DriveSpec {
         scene,
         mode: a.controller,
@@ -863,6 +872,7 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         ids,
         seconds: a.bus.seconds,
         log: a.bus.log.clone(),
+        keyboard,
     };
     let report =
         crate::robot::drive(&mut bus, &spec, &STOP).map_err(|e| CliError::Output(e.to_string()))?;

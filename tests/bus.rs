@@ -216,3 +216,62 @@ fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
     assert!(o.status.success(), "{out}");
     assert!(out.contains(" passed, 0 failed"), "{out}");
 }
+
+#[test]
+fn terminal_keys_steer_the_robot_drive() {
+    // The robot reads teleop keys when its stdin is a terminal: `script` gives it one.
+    let _one = serial();
+    let l = link("keys");
+    let mut bus = virtual_bus(&l, "30");
+    let log = std::env::temp_dir().join(format!("pipesnake-keys-{}.csv", std::process::id()));
+    let cmd = format!(
+        "{BIN} robot --port {} --seconds 6 --headless --timeout-ms 100 --log {}",
+        l.display(),
+        log.display()
+    );
+    let mut child = Command::new("script")
+        .args(["-qfec", &cmd, "/dev/null"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("script (util-linux) runs the robot on a pseudo-terminal");
+    std::thread::sleep(Duration::from_secs(3));
+    use std::io::Write;
+    child.stdin.as_mut().unwrap().write_all(b" ").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let _ = bus.kill();
+    let _ = bus.wait();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("torque off on every servo"));
+    // Space stopped the wave: the nominal angle of the 3rd pitch joint freezes.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let rows: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[4 + 4 * 6].parse().unwrap())
+        })
+        .collect();
+    let late: Vec<f64> = rows.iter().filter(|r| r.0 > 4.5).map(|r| r.1).collect();
+    let early: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.0 > 1.5 && r.0 < 2.5)
+        .map(|r| r.1)
+        .collect();
+    assert!(late.len() > 50 && early.len() > 50);
+    let spread = |v: &[f64]| {
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - v.iter().copied().fold(f64::INFINITY, f64::min)
+    };
+    assert!(
+        spread(&early) > 0.05,
+        "the wave was moving: {}",
+        spread(&early)
+    );
+    assert!(spread(&late) < 1e-9, "the wave stopped: {}", spread(&late));
+}

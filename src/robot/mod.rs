@@ -42,6 +42,68 @@ pub struct DriveSpec {
     pub seconds: Option<f64>,
     /// Per-cycle CSV log (the columns of `pipesnake run --out`'s timeseries.csv).
     pub log: Option<PathBuf>,
+    /// Read teleop keys from the terminal (when stdin is one).
+    pub keyboard: bool,
+}
+
+/// Keyboard teleop in the terminal, with the viewer's keys for the actions that are safe on a
+/// robot in the rack (no mode change or reset: those need torque off). Raw mode is on while
+/// the drive runs and restored when this is dropped, however the drive ends.
+struct TerminalKeys {
+    on: bool,
+}
+
+impl TerminalKeys {
+    fn new(enable: bool) -> Self {
+        use std::io::IsTerminal;
+        let on = enable
+            && std::io::stdin().is_terminal()
+            && crossterm::terminal::enable_raw_mode().is_ok();
+        Self { on }
+    }
+
+    /// The actions pressed since the last call; `true` when the operator asked to stop
+    /// (q, Esc or Ctrl-C, which raw mode delivers as a key).
+    fn poll(&mut self) -> (Vec<crate::teleop::Action>, bool) {
+        use crate::teleop::Action;
+        use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+        let mut actions = Vec::new();
+        if !self.on {
+            return (actions, false);
+        }
+        while event::poll(Duration::ZERO).unwrap_or(false) {
+            let Ok(Event::Key(k)) = event::read() else {
+                continue;
+            };
+            if k.kind != KeyEventKind::Press {
+                continue;
+            }
+            let a = match k.code {
+                KeyCode::Char('c') if k.modifiers.contains(KeyModifiers::CONTROL) => {
+                    return (actions, true);
+                }
+                KeyCode::Char('q') | KeyCode::Esc => return (actions, true),
+                KeyCode::Char(' ') | KeyCode::Char('p') => Action::ToggleWave,
+                KeyCode::Up => Action::Up,
+                KeyCode::Down => Action::Down,
+                KeyCode::Char('=') | KeyCode::Char('+') => Action::Faster,
+                KeyCode::Char('-') => Action::Slower,
+                KeyCode::Char(']') => Action::RUp,
+                KeyCode::Char('[') => Action::RDown,
+                _ => continue,
+            };
+            actions.push(a);
+        }
+        (actions, false)
+    }
+}
+
+impl Drop for TerminalKeys {
+    fn drop(&mut self) {
+        if self.on {
+            let _ = crossterm::terminal::disable_raw_mode();
+        }
+    }
 }
 
 /// How a drive or mirror went.
@@ -328,7 +390,8 @@ pub fn drive<P: Port>(
     let dt = controller.dt();
     let period = Duration::from_secs_f64(dt);
     let mut clock = Clock::default();
-    let drive = Drive::new(spec.direction);
+    let mut drive = Drive::new(spec.direction);
+    let mut keys = TerminalKeys::new(spec.keyboard);
     let mut present = vec![Present::default(); n];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
     let mut overloaded = Vec::new();
@@ -344,6 +407,26 @@ pub fn drive<P: Port>(
             .is_some_and(|s| began.elapsed().as_secs_f64() >= s)
         {
             break "time".to_string();
+        }
+        // Teleop.
+        let (actions, quit) = keys.poll();
+        if quit {
+            break "interrupted".to_string();
+        }
+        for a in actions {
+            use crate::teleop::{Action, adjust_r, adjust_speed};
+            match a {
+                Action::ToggleWave => drive.running = !drive.running,
+                Action::Up => drive.direction = Direction::Up,
+                Action::Down => drive.direction = Direction::Down,
+                Action::Faster | Action::Slower => {
+                    drive.speed = adjust_speed(drive.speed, a == Action::Faster)
+                }
+                Action::RUp | Action::RDown => {
+                    controller.set_r(adjust_r(controller.r(), a == Action::RUp))
+                }
+                _ => {}
+            }
         }
         // Sense.
         let (errors, alerts) = sense(bus, &spec.ids, &mut present)?;
@@ -571,6 +654,7 @@ mod tests {
             ids: (1..=24).collect(),
             seconds: Some(0.2),
             log: None,
+            keyboard: false,
         };
         let stop = AtomicBool::new(false);
         let rep = drive(&mut b, &spec, &stop).unwrap();
@@ -601,6 +685,7 @@ mod tests {
             ids: (1..=24).collect(),
             seconds: Some(0.1),
             log: None,
+            keyboard: false,
         };
         let e = drive(&mut b, &spec, &AtomicBool::new(false)).unwrap_err();
         assert!(e.to_string().starts_with("servo 24:"), "{e}");
