@@ -290,29 +290,64 @@ impl<P: Port> Bus<P> {
         p.extend_from_slice(&len.to_le_bytes());
         p.extend_from_slice(ids);
         self.send(BROADCAST, inst::SYNC_READ, &p)?;
+        let wanted: Vec<(u8, u16)> = ids.iter().map(|&id| (id, len)).collect();
+        self.collect(&wanted)
+    }
+
+    /// BULK READ: a register range of its own from each servo, `(id, addr, len)`.
+    pub fn bulk_read(
+        &mut self,
+        reads: &[(u8, u16, u16)],
+    ) -> Result<Vec<Result<Reply, BusError>>, BusError> {
+        let mut p = Vec::with_capacity(reads.len() * 5);
+        for &(id, addr, len) in reads {
+            p.push(id);
+            p.extend_from_slice(&addr.to_le_bytes());
+            p.extend_from_slice(&len.to_le_bytes());
+        }
+        self.send(BROADCAST, inst::BULK_READ, &p)?;
+        let wanted: Vec<(u8, u16)> = reads.iter().map(|&(id, _, len)| (id, len)).collect();
+        self.collect(&wanted)
+    }
+
+    /// BULK WRITE: data of its own at a register of its own on each servo (no replies).
+    pub fn bulk_write(&mut self, writes: &[(u8, u16, Vec<u8>)]) -> Result<(), BusError> {
+        let mut p = Vec::new();
+        for (id, addr, data) in writes {
+            p.push(*id);
+            p.extend_from_slice(&addr.to_le_bytes());
+            p.extend_from_slice(&(data.len() as u16).to_le_bytes());
+            p.extend_from_slice(data);
+        }
+        self.send(BROADCAST, inst::BULK_WRITE, &p)
+    }
+
+    /// Gathers one status per `(id, len)` until the timeout; the missing ones time out.
+    fn collect(&mut self, wanted: &[(u8, u16)]) -> Result<Vec<Result<Reply, BusError>>, BusError> {
         let deadline = Instant::now() + self.timeout;
-        let mut got: Vec<Option<Result<Reply, BusError>>> = ids.iter().map(|_| None).collect();
+        let mut got: Vec<Option<Result<Reply, BusError>>> = wanted.iter().map(|_| None).collect();
         while got.iter().any(Option::is_none) {
             let Some(pkt) = self.next_status(deadline)? else {
                 break;
             };
-            let Some(k) = ids.iter().position(|&i| i == pkt.id) else {
+            let Some(k) = wanted.iter().position(|&(i, _)| i == pkt.id) else {
                 continue;
             };
             if got[k].is_some() {
                 got[k] = Some(Err(BusError::Duplicate { id: pkt.id }));
                 continue;
             }
+            let len = wanted[k].1 as usize;
             got[k] = Some(if pkt.error & 0x7F != 0 {
                 Err(BusError::Status {
                     id: pkt.id,
                     code: pkt.error & 0x7F,
                 })
-            } else if pkt.params.len() != len as usize {
+            } else if pkt.params.len() != len {
                 Err(BusError::Length {
                     id: pkt.id,
                     got: pkt.params.len(),
-                    want: len as usize,
+                    want: len,
                 })
             } else {
                 Ok(Reply {
@@ -326,8 +361,8 @@ impl<P: Port> Bus<P> {
         let mut missing = 0;
         let out = got
             .into_iter()
-            .zip(ids)
-            .map(|(g, &id)| {
+            .zip(wanted)
+            .map(|(g, &(id, _))| {
                 g.unwrap_or_else(|| {
                     missing += 1;
                     Err(BusError::Timeout { id, timeout_ms })
@@ -423,6 +458,18 @@ mod tests {
         let r = b.sync_read(116, 4, &[1, 4]).unwrap();
         assert_eq!(r[0].as_ref().unwrap().data, vec![1, 0, 0, 0]);
         assert_eq!(r[1].as_ref().unwrap().data, vec![4, 0, 0, 0]);
+    }
+
+    #[test]
+    fn bulk_read_and_write() {
+        let mut b = bus(3);
+        b.bulk_write(&[(1, 116, vec![7, 0, 0, 0]), (3, 102, vec![100, 0])])
+            .unwrap();
+        let r = b.bulk_read(&[(1, 116, 4), (3, 102, 2), (9, 0, 2)]).unwrap();
+        assert_eq!(r[0].as_ref().unwrap().data, vec![7, 0, 0, 0]);
+        assert_eq!(r[1].as_ref().unwrap().data, vec![100, 0]);
+        assert!(matches!(r[2], Err(BusError::Timeout { id: 9, .. })));
+        assert_eq!(b.port_ref().units[2].goal().current, 100);
     }
 
     #[test]
