@@ -51,15 +51,45 @@ pub enum Command {
     Scene(SceneCommand),
 }
 
+/// The scene and controller of a trial, a drive or the viewer.
 #[derive(clap::Args, Debug)]
-pub struct ViewArgs {
+pub struct ControlArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
     pub scene: Option<PathBuf>,
+    /// Controller.
     #[arg(long, value_enum, default_value = "hybrid")]
     pub controller: Mode,
+    /// Impedance/admittance ratio r for the hybrid controller (default: the scene's).
+    #[arg(long)]
+    pub r: Option<f64>,
+    /// Direction of travel.
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
+    /// Override a scene field, e.g. `--set rack.gap_m=0.15` (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ControlArgs {
+    /// The scene with its overrides, after checking `--r`.
+    pub fn scene(&self) -> Result<Scene, CliError> {
+        if let Some(r) = self.r
+            && (!(0.0..=1.0).contains(&r) || self.controller != Mode::Hybrid)
+        {
+            return Err(CliError::BadInput(format!(
+                "--r {r}: must be in [0, 1], with --controller hybrid"
+            )));
+        }
+        load_scene(self.scene.as_deref(), &self.set)
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Random seed of the trial's variations and sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Start paused (P resumes, N steps).
@@ -87,18 +117,8 @@ pub enum SceneCommand {
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Scene file (default: the paper's scene).
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
-    /// Controller.
-    #[arg(long, value_enum, default_value = "hybrid")]
-    pub controller: Mode,
-    /// Impedance/admittance ratio r for the hybrid controller (default: the scene's).
-    #[arg(long)]
-    pub r: Option<f64>,
-    /// Direction of travel.
-    #[arg(long, value_enum, default_value = "up")]
-    pub direction: Direction,
+    #[command(flatten)]
+    pub control: ControlArgs,
     /// Time limit after settling, s (default: the scene's).
     #[arg(long)]
     pub seconds: Option<f64>,
@@ -111,9 +131,6 @@ pub struct RunArgs {
     /// Also write DIR/timeseries.csv and DIR/result.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Override a scene field, e.g. `--set rack.gap_m=0.15` (repeatable).
-    #[arg(long = "set", value_name = "FIELD=VALUE")]
-    pub set: Vec<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -216,16 +233,8 @@ pub struct BusArgs {
 pub struct RobotArgs {
     #[command(flatten)]
     pub bus: BusArgs,
-    /// Scene file (robot and controller parameters; default: the paper's).
-    #[arg(long)]
-    pub scene: Option<PathBuf>,
-    #[arg(long, value_enum, default_value = "hybrid")]
-    pub controller: Mode,
-    /// Impedance/admittance ratio for the hybrid controller.
-    #[arg(long)]
-    pub r: Option<f64>,
-    #[arg(long, value_enum, default_value = "up")]
-    pub direction: Direction,
+    #[command(flatten)]
+    pub control: ControlArgs,
     /// Run without the 3D viewer (the robot is not shown in the viewer yet: always headless).
     #[arg(long)]
     pub headless: bool,
@@ -235,9 +244,6 @@ pub struct RobotArgs {
     /// Do not read teleop keys from the terminal.
     #[arg(long)]
     pub no_keys: bool,
-    /// Override a scene field, e.g. `--set controller.rate_hz=200` (repeatable).
-    #[arg(long = "set", value_name = "FIELD=VALUE")]
-    pub set: Vec<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -486,24 +492,14 @@ pub fn show_scene(scene: &Scene, file: Option<&Path>) -> String {
 }
 
 fn run_trial(a: RunArgs) -> Result<(), CliError> {
-    let scene = load_scene(a.scene.as_deref(), &a.set)?;
-    if let Some(r) = a.r {
-        if !(0.0..=1.0).contains(&r) {
-            return Err(CliError::BadInput(format!("--r {r}: must be in [0, 1]")));
-        }
-        if a.controller != Mode::Hybrid {
-            return Err(CliError::BadInput(
-                "--r applies to --controller hybrid only".into(),
-            ));
-        }
-    }
+    let scene = a.control.scene()?;
     positive_seconds(a.seconds)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
     }
-    let mut spec = TrialSpec::new(scene, a.controller, a.direction, a.seed);
-    spec.r = a.r;
+    let mut spec = TrialSpec::new(scene, a.control.controller, a.control.direction, a.seed);
+    spec.r = a.control.r;
     spec.seconds = a.seconds;
     spec.record = a.out.is_some();
     let (result, samples) = trial::run(&spec);
@@ -717,7 +713,7 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
 }
 
 fn view(a: ViewArgs) -> Result<(), CliError> {
-    let scene = load_scene(a.scene.as_deref(), &[])?;
+    let scene = a.control.scene()?;
     let size = parse_size(&a.size)?;
     if a.frames == 0 {
         return Err(CliError::BadInput("--frames must be at least 1".into()));
@@ -741,7 +737,8 @@ fn view(a: ViewArgs) -> Result<(), CliError> {
             )));
         }
     }
-    let spec = TrialSpec::new(scene, a.controller, a.direction, a.seed);
+    let mut spec = TrialSpec::new(scene, a.control.controller, a.control.direction, a.seed);
+    spec.r = a.control.r;
     view_impl(spec, a.paused, a.screenshot, a.frames, size)
 }
 
@@ -839,14 +836,7 @@ fn print_report(
 }
 
 fn robot(a: RobotArgs) -> Result<(), CliError> {
-    let scene = load_scene(a.scene.as_deref(), &a.set)?;
-    if let Some(r) = a.r
-        && (!(0.0..=1.0).contains(&r) || a.controller != Mode::Hybrid)
-    {
-        return Err(CliError::BadInput(format!(
-            "--r {r}: must be in [0, 1], with --controller hybrid"
-        )));
-    }
+    let scene = a.control.scene()?;
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
         bus.reboot(id)
@@ -866,9 +856,9 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
     }
     let spec = crate::robot::DriveSpec {
         scene,
-        mode: a.controller,
-        r: a.r,
-        direction: a.direction,
+        mode: a.control.controller,
+        r: a.control.r,
+        direction: a.control.direction,
         ids,
         seconds: a.bus.seconds,
         log: a.bus.log.clone(),
