@@ -289,6 +289,9 @@ pub struct BenchArgs {
     /// Simulated seconds to run (after settling).
     #[arg(long, default_value_t = 20.0)]
     pub seconds: f64,
+    /// Trial seed (seed 1 climbs the whole 20 s; a trial that falls ends early).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Controller.
     #[arg(long, value_enum, default_value = "hybrid")]
     pub controller: Mode,
@@ -994,7 +997,7 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
     let mut scene = load_scene(a.scene.as_deref(), &a.set)?;
     // A long rack, so the run is not cut short by reaching the top.
     scene.rack.pipes = scene.rack.pipes.max(60);
-    let mut spec = TrialSpec::new(scene.clone(), a.controller, Direction::Up, 0);
+    let mut spec = TrialSpec::new(scene.clone(), a.controller, Direction::Up, a.seed);
     spec.seconds = Some(a.seconds);
     let started = Instant::now();
     let app = trial::run_app(&spec);

@@ -381,13 +381,12 @@ pub fn monitor(
         });
         return;
     }
-    // Validity: every 10 steps (and always on the last).
+    // Validity, every 10 steps.
     if w.steps().is_multiple_of(10) {
-        let (_, _, depth) = w.deepest_penetration();
-        state.max_penetration_m = state.max_penetration_m.max(depth);
-        let (_, gap) = w.largest_joint_gap();
-        state.max_joint_gap_m = state.max_joint_gap_m.max(gap);
-        if let Err(bad) = w.check(state.max_penetration_allowed, state.max_gap_allowed) {
+        let health = w.check(state.max_penetration_allowed, state.max_gap_allowed);
+        state.max_penetration_m = state.max_penetration_m.max(health.depth_m);
+        state.max_joint_gap_m = state.max_joint_gap_m.max(health.gap_m);
+        if let Some(bad) = health.invalid {
             state.end = Some(EndReason::Invalid(bad));
             return;
         }

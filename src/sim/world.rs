@@ -95,6 +95,17 @@ pub struct Pipe {
     pub length: f64,
 }
 
+/// What [`SimWorld::check`] measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Health {
+    /// Deepest link-in-pipe penetration, m (negative: clear).
+    pub depth_m: f64,
+    /// Largest joint anchor gap, m.
+    pub gap_m: f64,
+    /// Why the physics is no longer valid, if it is not.
+    pub invalid: Option<Invalid>,
+}
+
 /// One contact point between a link and a pipe.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
@@ -449,28 +460,34 @@ impl SimWorld {
         worst
     }
 
-    /// Checks the state: finite, no link deep inside a pipe, no joint torn apart.
-    pub fn check(&self, max_penetration_m: f64, max_joint_gap_m: f64) -> Result<(), Invalid> {
-        for l in &self.links {
-            let b = &self.world.bodies[l.body];
-            if !b.translation().is_finite() || !b.linvel().is_finite() || !b.rotation().is_finite()
-            {
-                return Err(Invalid::NotFinite);
-            }
-        }
+    /// Measures the state — deepest penetration, largest joint gap — and checks it: finite,
+    /// no link deeper than `max_penetration_m` inside a pipe, no joint torn further than
+    /// `max_joint_gap_m`.
+    pub fn check(&self, max_penetration_m: f64, max_joint_gap_m: f64) -> Health {
         let (link, pipe, depth_m) = self.deepest_penetration();
-        if depth_m > max_penetration_m {
-            return Err(Invalid::Penetration {
+        let (joint, gap_m) = self.largest_joint_gap();
+        let finite = self.links.iter().all(|l| {
+            let b = &self.world.bodies[l.body];
+            b.translation().is_finite() && b.linvel().is_finite() && b.rotation().is_finite()
+        });
+        let invalid = if !finite {
+            Some(Invalid::NotFinite)
+        } else if depth_m > max_penetration_m {
+            Some(Invalid::Penetration {
                 link,
                 pipe,
                 depth_m,
-            });
+            })
+        } else if gap_m > max_joint_gap_m {
+            Some(Invalid::JointGap { joint, gap_m })
+        } else {
+            None
+        };
+        Health {
+            depth_m,
+            gap_m,
+            invalid,
         }
-        let (joint, gap_m) = self.largest_joint_gap();
-        if gap_m > max_joint_gap_m {
-            return Err(Invalid::JointGap { joint, gap_m });
-        }
-        Ok(())
     }
 }
 
