@@ -182,3 +182,65 @@ fn frame_pacing_does_not_change_the_physics() {
     assert_eq!(a, finish(1));
     assert_eq!(a, finish(7));
 }
+
+/// The real robot's 3D pose in the viewer is estimated from its joint angles alone
+/// (`robot::pose`). Here the simulator knows the truth: the estimate from the servos' noisy,
+/// quantized present positions and the gait's no-slip prior must land on the true links.
+#[test]
+fn pose_from_joint_angles_matches_the_simulated_body() {
+    use pipesnake::robot::pose::PoseEstimator;
+    use pipesnake::servo::units::pulses_to_rad;
+    use pipesnake::sim::{Brain, Physics, Servos, TrialState};
+    let scene = Scene::paper();
+    for direction in [Direction::Up, Direction::Down] {
+        let spec = TrialSpec::new(scene.clone(), Mode::Hybrid, direction, 1);
+        let mut app = trial::headless_app(&spec, 100);
+        let u0 = app.world().resource::<Brain>().gait.course.u_head_start;
+        let mut est = PoseEstimator::new(&scene, u0);
+        let (mut worst, mut sum, mut n, mut worst_rms) = (0.0f64, 0.0, 0, 0.0f64);
+        // Every 0.5 s for 12 s: settling, the ramp and climbing two pipes.
+        for _ in 0..24 {
+            for _ in 0..5 {
+                app.update();
+            }
+            let w = app.world();
+            assert!(w.resource::<TrialState>().end.is_none());
+            let angles: Vec<f64> = w
+                .resource::<Servos>()
+                .present
+                .iter()
+                .map(|p| pulses_to_rad(p.position))
+                .collect();
+            let brain = w.resource::<Brain>();
+            let e = est.estimate(&angles, Some(brain.gait.nominal_u_head(&brain.clock)));
+            let truth = w.resource::<Physics>().0.link_poses();
+            for (a, b) in e.links.iter().zip(&truth) {
+                let d = ((a.center[0] - b.center[0]).powi(2)
+                    + (a.center[1] - b.center[1]).powi(2)
+                    + (a.center[2] - b.center[2]).powi(2))
+                .sqrt();
+                worst = worst.max(d);
+                sum += d;
+                n += 1;
+            }
+            worst_rms = worst_rms.max(e.rms_m);
+        }
+        let mean = sum / n as f64;
+        eprintln!(
+            "{direction:?}: link centre error mean {:.1} mm, worst {:.1} mm; fit rms up to {:.1} mm",
+            1e3 * mean,
+            1e3 * worst,
+            1e3 * worst_rms
+        );
+        // Measured (seed 1, a steady climb): mean 9 mm; the worst link is off by up to 7 cm
+        // where the body bulges off the weave against a pipe (the fit's rms shows it). A
+        // wrong branch of the backbone (half or a whole period off) would put links 0.2–0.7 m
+        // away. (Seed 0 going up sticks and strains for seconds before it slips and finally
+        // falls: there the body leaves the weave and the error grows to 5–15 cm, with the rms
+        // at 50–130 mm saying so — README, "Robot in the viewer".)
+        assert!(
+            mean < 0.015 && worst < 0.1,
+            "{direction:?}: mean {mean} worst {worst}"
+        );
+    }
+}

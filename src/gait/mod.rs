@@ -354,6 +354,13 @@ impl Gait {
         Nominal { angle, torque }
     }
 
+    /// Where the commanded wave puts the head end on the woven backbone at `clock`, m of arc
+    /// length: where the body is if it has followed its shape without slipping (the prior
+    /// of `robot::pose`'s estimate).
+    pub fn nominal_u_head(&self, clock: &Clock) -> f64 {
+        self.u_wave0 + (clock.phase + self.phase0) * self.backbone.period() / (2.0 * PI)
+    }
+
     /// The head's vertical speed if the body slid along its own shape without slipping, m/s
     /// (at drive speed 1): ω_η·2s/2π for the woven backbone, ω_η/ω_λ for the paper's wave.
     pub fn noslip_velocity_mps(&self) -> f64 {

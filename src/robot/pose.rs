@@ -1,0 +1,285 @@
+//! Where the real robot is, from what its servos report. The robot has no sensor for its
+//! base pose, only 24 joint angles, so its 3D pose for the viewer is estimated in two steps:
+//!
+//! 1. [`forward_kinematics`]: the body's shape from the joint angles (pitch joints about the
+//!    link's x axis, yaw joints about its z axis, links along +y, as in the simulator);
+//! 2. [`PoseEstimator`]: that shape placed in the rack by a least-squares rigid fit (rotation
+//!    about the pipes' axis, [`fit_about_x`]) of its head end, pitch joints and tail end onto
+//!    the woven backbone, searched along the
+//!    backbone's arc length near a prior (the gait's no-slip progress while driving, the last
+//!    estimate while mirroring).
+//!
+//! The fit's RMS residual says how well the body matches the weave; a large one means the
+//! robot is not where the weave puts it (jammed, slipped off, held by hand). The backbone
+//! repeats every two pipes, so only the prior decides *which* pair of pipes the robot is on.
+
+use crate::gait::woven::{self, Backbone};
+use crate::scene::{Robot, Scene};
+use crate::sim::world::LinkPose;
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Link lengths head to tail: the end links, then one joint spacing between successive
+/// joints (the simulator's links, `sim::world`).
+pub fn link_lengths(robot: &Robot) -> Vec<f64> {
+    let mut l = vec![robot.link_spacing_m; robot.links()];
+    l[0] = robot.end_link_m;
+    if let Some(last) = l.last_mut() {
+        *last = robot.end_link_m;
+    }
+    l
+}
+
+/// The body's shape in its own frame: the head end at the origin, link 0 along +y. Returns
+/// the link end points (head end, every joint, tail end) and each link's rotation.
+pub fn forward_kinematics(
+    lengths: &[f64],
+    angles: &[f64],
+) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>) {
+    let mut rot = UnitQuaternion::identity();
+    let mut p = Vector3::zeros();
+    let mut points = vec![p];
+    let mut rots = Vec::with_capacity(lengths.len());
+    for (i, &len) in lengths.iter().enumerate() {
+        p += rot * Vector3::y() * len;
+        points.push(p);
+        rots.push(rot);
+        if let Some(&theta) = angles.get(i) {
+            let axis = if Robot::is_pitch(i) {
+                Vector3::x_axis()
+            } else {
+                Vector3::z_axis()
+            };
+            rot *= UnitQuaternion::from_axis_angle(&axis, theta);
+        }
+    }
+    (points, rots)
+}
+
+/// The rigid motion (R, t) that best maps `a` onto `b` in least squares with R a rotation
+/// about the x axis (along the pipes), and the RMS residual. The body hangs in the rack's
+/// plane with its pitch axes along the pipes; a general rotation would also fit the body
+/// turned over (pitch axes reversed), which mirrors the weave and makes half a period
+/// ambiguous.
+pub fn fit_about_x(
+    a: &[Vector3<f64>],
+    b: &[Vector3<f64>],
+) -> (UnitQuaternion<f64>, Vector3<f64>, f64) {
+    let n = a.len().min(b.len()).max(1) as f64;
+    let ca = a.iter().sum::<Vector3<f64>>() / n;
+    let cb = b.iter().sum::<Vector3<f64>>() / n;
+    let (mut sin, mut cos) = (0.0, 0.0);
+    for (p, q) in a.iter().zip(b) {
+        let (p, q) = (p - ca, q - cb);
+        sin += p.y * q.z - p.z * q.y;
+        cos += p.y * q.y + p.z * q.z;
+    }
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), sin.atan2(cos));
+    let t = cb - rot * ca;
+    let sq: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(p, q)| (rot * p + t - q).norm_squared())
+        .sum();
+    (rot, t, (sq / n).sqrt())
+}
+
+/// One estimate of the body's pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseEstimate {
+    /// The links in the rack's frame (x along the pipes, z up), as the simulator reports them.
+    pub links: Vec<LinkPose>,
+    /// The head end's arc length on the backbone, m.
+    pub u_head: f64,
+    /// The head end, m.
+    pub head: [f64; 3],
+    /// RMS distance of the head end, pitch joints and tail end from the backbone, m.
+    pub rms_m: f64,
+}
+
+/// Places the body measured by its joint angles onto the rack's woven backbone.
+#[derive(Debug, Clone)]
+pub struct PoseEstimator {
+    backbone: Backbone,
+    chords: Vec<f64>,
+    lengths: Vec<f64>,
+    /// Indices into the FK points of the head end, the pitch joints and the tail end.
+    fit_points: Vec<usize>,
+    u: f64,
+}
+
+/// Arc-length samples of the coarse search over one backbone period.
+const GRID: usize = 64;
+
+impl PoseEstimator {
+    /// `u_start`: the head end's arc length to start tracking from (the course's start).
+    pub fn new(scene: &Scene, u_start: f64) -> Self {
+        let lengths = link_lengths(&scene.robot);
+        let links = lengths.len();
+        let mut fit_points = vec![0];
+        fit_points.extend((0..scene.robot.n).map(|k| 2 * k + 1));
+        fit_points.push(links);
+        Self {
+            backbone: crate::gait::backbone(scene),
+            chords: crate::gait::chords(&scene.robot),
+            lengths,
+            fit_points,
+            u: u_start,
+        }
+    }
+
+    fn cost(&self, body: &[Vector3<f64>], u: f64) -> f64 {
+        let target = self.target(u);
+        fit_about_x(body, &target).2
+    }
+
+    fn target(&self, u: f64) -> Vec<Vector3<f64>> {
+        woven::place(&self.backbone, u, &self.chords)
+            .0
+            .iter()
+            .map(|p| Vector3::new(0.0, p[0], p[1]))
+            .collect()
+    }
+
+    /// Estimates the pose from the joint angles (rad, body order). `prior`: where the head
+    /// end should be on the backbone (m of arc length), else near the last estimate.
+    pub fn estimate(&mut self, angles: &[f64], prior: Option<f64>) -> PoseEstimate {
+        let (points, rots) = forward_kinematics(&self.lengths, angles);
+        let body: Vec<Vector3<f64>> = self.fit_points.iter().map(|&i| points[i]).collect();
+        // Coarse: one period centred on the prior; fine: golden section around the best.
+        let period = self.backbone.period();
+        let centre = prior.filter(|u| u.is_finite()).unwrap_or(self.u);
+        let step = period / GRID as f64;
+        let (mut best_u, mut best) = (centre, f64::INFINITY);
+        for k in 0..=GRID {
+            let u = centre - 0.5 * period + k as f64 * step;
+            let c = self.cost(&body, u);
+            // Ties (a symmetric pose) go to the candidate nearest the prior.
+            if c < best - 1e-9
+                || ((c - best).abs() <= 1e-9 && (u - centre).abs() < (best_u - centre).abs())
+            {
+                best = c;
+                best_u = u;
+            }
+        }
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut lo, mut hi) = (best_u - step, best_u + step);
+        let mut x1 = hi - g * (hi - lo);
+        let mut x2 = lo + g * (hi - lo);
+        let (mut f1, mut f2) = (self.cost(&body, x1), self.cost(&body, x2));
+        for _ in 0..24 {
+            if f1 < f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - g * (hi - lo);
+                f1 = self.cost(&body, x1);
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + g * (hi - lo);
+                f2 = self.cost(&body, x2);
+            }
+        }
+        let u = 0.5 * (lo + hi);
+        let u = if self.cost(&body, u) <= best {
+            u
+        } else {
+            best_u
+        };
+        self.u = u;
+        let (rot, t, rms) = fit_about_x(&body, &self.target(u));
+        let links = rots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let c = rot * (0.5 * (points[i] + points[i + 1])) + t;
+                let q = rot * r;
+                LinkPose {
+                    center: [c.x, c.y, c.z],
+                    rotation: [q.i, q.j, q.k, q.w],
+                    half_len: 0.5 * self.lengths[i],
+                }
+            })
+            .collect();
+        let h = rot * points[0] + t;
+        PoseEstimate {
+            links,
+            u_head: u,
+            head: [h.x, h.y, h.z],
+            rms_m: rms,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::{Direction, Gait};
+
+    #[test]
+    fn fit_recovers_a_motion_about_x_and_not_a_turn_over() {
+        let a: Vec<Vector3<f64>> = (0..8)
+            .map(|i| Vector3::new(0.0, (i as f64).sin() * 0.05, (i * i) as f64 * 0.01))
+            .collect();
+        let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 2.5);
+        let t = Vector3::new(0.0, -1.0, 2.0);
+        let b: Vec<_> = a.iter().map(|p| r * p + t).collect();
+        let (r2, t2, rms) = fit_about_x(&a, &b);
+        assert!(rms < 1e-9 && r2.angle_to(&r) < 1e-9 && (t2 - t).norm() < 1e-9);
+        // The mirror image (y → −y) is a turn-over: it does not fit.
+        let m: Vec<_> = b.iter().map(|p| Vector3::new(p.x, -p.y, p.z)).collect();
+        assert!(fit_about_x(&a, &m).2 > 0.01);
+    }
+
+    #[test]
+    fn fk_of_the_start_pose_lies_on_the_backbone_where_the_gait_put_it() {
+        let scene = Scene::paper();
+        for dir in [Direction::Up, Direction::Down] {
+            let gait = Gait::new(&scene, dir, 0.0, 0.0);
+            let angles: Vec<f64> = gait.start_angles().iter().copied().collect();
+            // Start the search a third of a period off: the fit must still find the place.
+            let u0 = gait.course.u_head_start;
+            let mut est =
+                PoseEstimator::new(&scene, u0 + 0.3 * crate::gait::backbone(&scene).period());
+            let e = est.estimate(&angles, None);
+            assert!(e.rms_m < 1e-4, "{dir:?}: rms {}", e.rms_m);
+            assert!(
+                (e.u_head - u0).abs() < 1e-3,
+                "{dir:?}: u {} vs {u0}",
+                e.u_head
+            );
+            // The links' ends meet (a chain) and lie in the body plane x = 0.
+            for w in e.links.windows(2) {
+                let end = |l: &LinkPose, s: f64| {
+                    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        l.rotation[3],
+                        l.rotation[0],
+                        l.rotation[1],
+                        l.rotation[2],
+                    ));
+                    Vector3::from(l.center) + q * Vector3::y() * (s * l.half_len)
+                };
+                assert!((end(&w[0], 1.0) - end(&w[1], -1.0)).norm() < 1e-9);
+                assert!(w[0].center[0].abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn a_bent_body_fits_worse_than_the_woven_one() {
+        let scene = Scene::paper();
+        let gait = Gait::new(&scene, Direction::Up, 0.0, 0.0);
+        let mut angles: Vec<f64> = gait.start_angles().iter().copied().collect();
+        let mut est = PoseEstimator::new(&scene, gait.course.u_head_start);
+        let good = est.estimate(&angles, None).rms_m;
+        for a in angles.iter_mut().step_by(2) {
+            *a = 0.0;
+        }
+        let straight = est.estimate(&angles, None).rms_m;
+        assert!(
+            straight > 100.0 * good.max(1e-6) && straight > 0.01,
+            "{good} vs {straight}"
+        );
+    }
+}
