@@ -1,5 +1,10 @@
-//! Teleoperation actions and their keyboard and gamepad mapping: one table, shown in the
-//! viewer's help overlay and the README, so an operator learns it once.
+//! Teleoperation actions and their keyboard and gamepad bindings: one table ([`BINDINGS`]),
+//! read by the viewer (bevy input), the robot's terminal (crossterm) and the robot's
+//! headless gamepad (gilrs), and shown in the viewer's help overlay and the README, so an
+//! operator learns it once and the front ends cannot drift apart.
+
+#[cfg(feature = "gamepad")]
+pub mod gamepad;
 
 /// What an operator can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -23,78 +28,253 @@ pub enum Action {
     SideView,
 }
 
-/// Each action, its keyboard key, its gamepad button (Xbox / PlayStation names) and what it
-/// does.
-pub const MAPPING: [(Action, &str, &str, &str); 17] = [
-    (
+/// A key, independent of the input library that reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Key {
+    Space,
+    ArrowUp,
+    ArrowDown,
+    /// `=` (the unshifted `+` key) and keypad `+`.
+    Plus,
+    /// `-` and keypad `-`.
+    Minus,
+    BracketRight,
+    BracketLeft,
+    /// A letter key, upper case.
+    Letter(char),
+    F12,
+}
+
+/// A gamepad button, by position (the SDL / gilrs / bevy names: South is A on Xbox, Cross
+/// on PlayStation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Button {
+    Start,
+    Select,
+    Mode,
+    DPadUp,
+    DPadDown,
+    DPadLeft,
+    DPadRight,
+    /// RB / R1.
+    RightBumper,
+    /// LB / L1.
+    LeftBumper,
+    /// RT / R2.
+    RightTrigger,
+    /// LT / L2.
+    LeftTrigger,
+    North,
+    South,
+    East,
+    West,
+    RightThumb,
+    LeftThumb,
+}
+
+/// One action's key, gamepad button and what it does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Binding {
+    pub action: Action,
+    pub key: Key,
+    pub key_label: &'static str,
+    pub button: Button,
+    pub button_label: &'static str,
+    pub what: &'static str,
+}
+
+const fn b(
+    action: Action,
+    key: Key,
+    key_label: &'static str,
+    button: Button,
+    button_label: &'static str,
+    what: &'static str,
+) -> Binding {
+    Binding {
+        action,
+        key,
+        key_label,
+        button,
+        button_label,
+        what,
+    }
+}
+
+/// Every action's key and gamepad button (Xbox / PlayStation names).
+pub const BINDINGS: [Binding; 17] = [
+    b(
         Action::ToggleWave,
+        Key::Space,
         "Space",
+        Button::Start,
         "Start / Options",
         "start or stop the wave",
     ),
-    (Action::Up, "Up arrow", "D-pad up", "travel up the rack"),
-    (
+    b(
+        Action::Up,
+        Key::ArrowUp,
+        "Up arrow",
+        Button::DPadUp,
+        "D-pad up",
+        "travel up the rack",
+    ),
+    b(
         Action::Down,
+        Key::ArrowDown,
         "Down arrow",
+        Button::DPadDown,
         "D-pad down",
         "travel down the rack",
     ),
-    (Action::Faster, "= / +", "D-pad right", "wave speed +10 %"),
-    (Action::Slower, "-", "D-pad left", "wave speed −10 %"),
-    (Action::RUp, "]", "RB / R1", "ratio r + 0.1 (hybrid)"),
-    (Action::RDown, "[", "LB / L1", "ratio r − 0.1 (hybrid)"),
-    (
+    b(
+        Action::Faster,
+        Key::Plus,
+        "= / +",
+        Button::DPadRight,
+        "D-pad right",
+        "wave speed +10 %",
+    ),
+    b(
+        Action::Slower,
+        Key::Minus,
+        "-",
+        Button::DPadLeft,
+        "D-pad left",
+        "wave speed −10 %",
+    ),
+    b(
+        Action::RUp,
+        Key::BracketRight,
+        "]",
+        Button::RightBumper,
+        "RB / R1",
+        "ratio r + 0.1 (hybrid)",
+    ),
+    b(
+        Action::RDown,
+        Key::BracketLeft,
+        "[",
+        Button::LeftBumper,
+        "LB / L1",
+        "ratio r − 0.1 (hybrid)",
+    ),
+    b(
         Action::CycleMode,
+        Key::Letter('M'),
         "M",
+        Button::North,
         "Y / Triangle",
         "next controller mode",
     ),
-    (Action::Reset, "R", "Back / Share", "reset the trial"),
-    (
-        Action::Pause,
-        "P",
-        "B / Circle",
-        "pause or resume the simulation",
+    b(
+        Action::Reset,
+        Key::Letter('R'),
+        "R",
+        Button::Select,
+        "Back / Share",
+        "reset the trial (sim)",
     ),
-    (
+    b(
+        Action::Pause,
+        Key::Letter('P'),
+        "P",
+        Button::East,
+        "B / Circle",
+        "pause or resume (robot: the wave)",
+    ),
+    b(
         Action::Step,
+        Key::Letter('N'),
         "N",
+        Button::West,
         "X / Square",
         "one physics step (while paused)",
     ),
-    (
+    b(
         Action::SlowMotion,
+        Key::Letter('T'),
         "T",
+        Button::South,
         "A / Cross",
         "slow motion (¼ speed) on or off",
     ),
-    (
+    b(
         Action::ToggleOverlays,
+        Key::Letter('O'),
         "O",
+        Button::RightTrigger,
         "RT / R2",
         "contacts, torque heat map, backbone",
     ),
-    (Action::Screenshot, "F12", "LT / L2", "save a screenshot"),
-    (Action::Help, "H", "Guide / PS", "show or hide this help"),
-    (
+    b(
+        Action::Screenshot,
+        Key::F12,
+        "F12",
+        Button::LeftTrigger,
+        "LT / L2",
+        "save a screenshot",
+    ),
+    b(
+        Action::Help,
+        Key::Letter('H'),
+        "H",
+        Button::Mode,
+        "Guide / PS",
+        "show or hide this help",
+    ),
+    b(
         Action::FollowHead,
+        Key::Letter('F'),
         "F",
+        Button::RightThumb,
         "R3 (right stick press)",
         "camera follows the head",
     ),
-    (
+    b(
         Action::SideView,
+        Key::Letter('V'),
         "V",
+        Button::LeftThumb,
         "L3 (left stick press)",
         "fixed side view along the pipes",
     ),
 ];
 
+/// The action bound to a key.
+pub fn key_action(key: Key) -> Option<Action> {
+    BINDINGS.iter().find(|b| b.key == key).map(|b| b.action)
+}
+
+/// The action bound to a gamepad button.
+pub fn button_action(button: Button) -> Option<Action> {
+    BINDINGS
+        .iter()
+        .find(|b| b.button == button)
+        .map(|b| b.action)
+}
+
+/// The actions a driven robot obeys (the others belong to the simulator or the viewer).
+pub fn robot_action(a: Action) -> bool {
+    matches!(
+        a,
+        Action::ToggleWave
+            | Action::Pause
+            | Action::Up
+            | Action::Down
+            | Action::Faster
+            | Action::Slower
+            | Action::RUp
+            | Action::RDown
+            | Action::CycleMode
+    )
+}
+
 /// The help text: one line per action.
 pub fn help_text() -> String {
     let mut s = String::from("key            gamepad                 action\n");
-    for (_, key, pad, what) in MAPPING {
-        s += &format!("{key:<14} {pad:<23} {what}\n");
+    for b in BINDINGS {
+        s += &format!("{:<14} {:<23} {}\n", b.key_label, b.button_label, b.what);
     }
     s
 }
@@ -116,16 +296,45 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_action_once_and_distinct_keys() {
-        let mut keys: Vec<&str> = MAPPING.iter().map(|m| m.1).collect();
-        keys.sort();
-        keys.dedup();
-        assert_eq!(keys.len(), MAPPING.len());
-        let mut pads: Vec<&str> = MAPPING.iter().map(|m| m.2).collect();
-        pads.sort();
-        pads.dedup();
-        assert_eq!(pads.len(), MAPPING.len());
-        assert_eq!(help_text().lines().count(), MAPPING.len() + 1);
+    fn every_action_once_and_distinct_keys_and_buttons() {
+        let n = BINDINGS.len();
+        let distinct = |v: Vec<String>| {
+            let mut v = v;
+            v.sort();
+            v.dedup();
+            v.len()
+        };
+        assert_eq!(
+            distinct(BINDINGS.iter().map(|b| format!("{:?}", b.action)).collect()),
+            n
+        );
+        assert_eq!(
+            distinct(BINDINGS.iter().map(|b| format!("{:?}", b.key)).collect()),
+            n
+        );
+        assert_eq!(
+            distinct(BINDINGS.iter().map(|b| format!("{:?}", b.button)).collect()),
+            n
+        );
+        assert_eq!(
+            distinct(BINDINGS.iter().map(|b| b.key_label.to_string()).collect()),
+            n
+        );
+        assert_eq!(
+            distinct(
+                BINDINGS
+                    .iter()
+                    .map(|b| b.button_label.to_string())
+                    .collect()
+            ),
+            n
+        );
+        for b in BINDINGS {
+            assert_eq!(key_action(b.key), Some(b.action));
+            assert_eq!(button_action(b.button), Some(b.action));
+        }
+        assert_eq!(key_action(Key::Letter('Z')), None);
+        assert_eq!(help_text().lines().count(), n + 1);
     }
 
     #[test]
