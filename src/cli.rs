@@ -95,8 +95,15 @@ pub struct ViewArgs {
     /// Start paused (P resumes, N steps).
     #[arg(long)]
     pub paused: bool,
-    /// Render --frames frames, save the last as this PNG and exit (needs an X server; use
-    /// xvfb-run on a machine without a screen).
+    #[command(flatten)]
+    pub window: WindowArgs,
+}
+
+/// The viewer's window.
+#[derive(clap::Args, Debug, Clone)]
+pub struct WindowArgs {
+    /// Render --frames frames, save the last as this PNG and close the viewer (needs an X
+    /// server; use xvfb-run on a machine without a screen).
     #[arg(long, value_name = "FILE.png")]
     pub screenshot: Option<PathBuf>,
     /// Frames to render before the screenshot.
@@ -105,6 +112,51 @@ pub struct ViewArgs {
     /// Window size, WxH.
     #[arg(long, default_value = "1280x720")]
     pub size: String,
+}
+
+impl WindowArgs {
+    /// Checks the flags; returns the window size.
+    pub fn check(&self) -> Result<(u32, u32), CliError> {
+        let size = parse_size(&self.size)?;
+        if self.frames == 0 {
+            return Err(CliError::BadInput("--frames must be at least 1".into()));
+        }
+        if let Some(p) = &self.screenshot {
+            let ok = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+            if !ok {
+                return Err(CliError::BadInput(format!(
+                    "--screenshot {}: must be a .png file",
+                    p.display()
+                )));
+            }
+            if let Some(dir) = p
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
+            {
+                return Err(CliError::BadInput(format!(
+                    "--screenshot {}: no directory {}",
+                    p.display(),
+                    dir.display()
+                )));
+            }
+        }
+        Ok(size)
+    }
+}
+
+/// Whether a robot, mirror or virtual bus is shown in the viewer.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DisplayArgs {
+    /// Run without the 3D viewer (the default where the build has no viewer or there is no
+    /// display).
+    #[arg(long, conflicts_with_all = ["view", "screenshot"])]
+    pub headless: bool,
+    /// Show it in the 3D viewer (the default where the build has the viewer and a display
+    /// is set); an error where it cannot.
+    #[arg(long)]
+    pub view: bool,
+    #[command(flatten)]
+    pub window: WindowArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -235,9 +287,8 @@ pub struct RobotArgs {
     pub bus: BusArgs,
     #[command(flatten)]
     pub control: ControlArgs,
-    /// Run without the 3D viewer (the robot is not shown in the viewer yet: always headless).
-    #[arg(long)]
-    pub headless: bool,
+    #[command(flatten)]
+    pub display: DisplayArgs,
     /// Reboot this servo (clears an overload; torque comes back off) and exit.
     #[arg(long, value_name = "ID")]
     pub reboot: Option<u8>,
@@ -253,6 +304,12 @@ pub struct MirrorArgs {
     /// Read rate, Hz.
     #[arg(long, default_value_t = 50.0)]
     pub rate: f64,
+    /// Scene file: the robot's and the rack's geometry for the 3D pose (default: the
+    /// paper's).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: DisplayArgs,
 }
 
 #[derive(clap::Args, Debug)]
@@ -279,6 +336,8 @@ pub struct VirtualBusArgs {
     /// Print the final state as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub display: DisplayArgs,
 }
 
 #[derive(clap::Args, Debug)]
@@ -313,7 +372,7 @@ pub enum CliError {
     #[error("{0}")]
     Output(String),
     #[error(
-        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo run --release --features render -- view` (README, \"Viewer\")"
+        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (README, \"Viewer\"), or add --headless where the command has it"
     )]
     NotBuilt(&'static str),
     #[error("{0}")]
@@ -717,48 +776,115 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
 
 fn view(a: ViewArgs) -> Result<(), CliError> {
     let scene = a.control.scene()?;
-    let size = parse_size(&a.size)?;
-    if a.frames == 0 {
-        return Err(CliError::BadInput("--frames must be at least 1".into()));
-    }
-    if let Some(p) = &a.screenshot {
-        let ok = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
-        if !ok {
-            return Err(CliError::BadInput(format!(
-                "--screenshot {}: must be a .png file",
-                p.display()
-            )));
-        }
-        if let Some(dir) = p
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
-        {
-            return Err(CliError::BadInput(format!(
-                "--screenshot {}: no directory {}",
-                p.display(),
-                dir.display()
-            )));
-        }
-    }
-    let mut spec = TrialSpec::new(scene, a.control.controller, a.control.direction, a.seed);
+    let size = a.window.check()?;
+    let mut spec = TrialSpec::new(
+        scene.clone(),
+        a.control.controller,
+        a.control.direction,
+        a.seed,
+    );
     spec.r = a.control.r;
-    view_impl(spec, a.paused, a.screenshot, a.frames, size)
+    view_impl(ViewSource::Sim(spec), scene, a.paused, &a.window, size)
+}
+
+/// What the viewer shows (the viewer's `Source`, here also in builds without it).
+#[allow(clippy::large_enum_variant)]
+pub enum ViewSource {
+    Sim(TrialSpec),
+    Live(crate::robot::live::LiveRx),
+}
+
+/// Whether to open the viewer for a robot, mirror or virtual bus: `--headless` never;
+/// `--view` or `--screenshot` always (an error where it cannot); else where the build has
+/// the viewer and a display is set.
+fn wants_viewer(d: &DisplayArgs, command: &'static str) -> Result<bool, CliError> {
+    d.window.check()?;
+    if d.headless {
+        return Ok(false);
+    }
+    let asked = d.view || d.window.screenshot.is_some();
+    if !cfg!(feature = "render") {
+        return if asked {
+            Err(CliError::NotBuilt(command))
+        } else {
+            Ok(false)
+        };
+    }
+    if display_available() {
+        return Ok(true);
+    }
+    if asked {
+        return Err(CliError::NoDisplay(format!(
+            "pipesnake {command} --view: no display (DISPLAY or WAYLAND_DISPLAY); run it under xvfb-run with --screenshot, or with --headless"
+        )));
+    }
+    eprintln!(
+        "note: no display: running headless (--headless says so; --view insists on the viewer)"
+    );
+    Ok(false)
+}
+
+fn display_available() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
+}
+
+/// Runs `work` on its own thread while the viewer shows `rx` on this one; when the viewer
+/// closes, `STOP` ends the work (a driven robot then turns torque off) and its result is
+/// returned. Without a viewer (`show` false) the work runs here.
+fn with_viewer<T: Send + 'static>(
+    show: Option<(crate::robot::live::LiveRx, Scene, &WindowArgs)>,
+    work: impl FnOnce() -> Result<T, CliError> + Send + 'static,
+) -> Result<T, CliError> {
+    let Some((rx, scene, window)) = show else {
+        return work();
+    };
+    let size = window.check()?;
+    let handle = std::thread::Builder::new()
+        .name("bus".into())
+        .spawn(work)
+        .map_err(|e| CliError::Output(format!("cannot start the bus thread: {e}")))?;
+    // The viewer opens on a body: wait for the first snapshot that has one (a virtual bus
+    // builds its sim first), or for the work to fail.
+    let began = Instant::now();
+    while rx.latest().is_none_or(|s| s.links.is_empty()) {
+        if handle.is_finished() || began.elapsed().as_secs() > 60 {
+            STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+            return handle.join().map_err(|_| {
+                CliError::Output("the bus thread panicked (torque was switched off)".into())
+            })?;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let shown = view_impl(ViewSource::Live(rx), scene, false, window, size);
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+    let res = handle.join().map_err(|_| {
+        CliError::Output("the bus thread panicked (torque was switched off)".into())
+    })?;
+    shown?;
+    res
 }
 
 #[cfg(feature = "render")]
 fn view_impl(
-    spec: TrialSpec,
+    source: ViewSource,
+    scene: Scene,
     paused: bool,
-    screenshot: Option<PathBuf>,
-    frames: u32,
+    window: &WindowArgs,
     size: (u32, u32),
 ) -> Result<(), CliError> {
     let opts = crate::view::ViewOptions {
-        spec,
+        source: match source {
+            ViewSource::Sim(spec) => crate::view::Source::Sim(spec),
+            ViewSource::Live(rx) => crate::view::Source::Live(rx),
+        },
+        scene,
         paused,
-        screenshot,
-        frames,
+        screenshot: window.screenshot.clone(),
+        frames: window.frames,
         size,
+        close_when: Some(&STOP),
     };
     if !crate::view::display_available() {
         return Err(CliError::NoDisplay(
@@ -770,10 +896,10 @@ fn view_impl(
 
 #[cfg(not(feature = "render"))]
 fn view_impl(
-    _: TrialSpec,
+    _: ViewSource,
+    _: Scene,
     _: bool,
-    _: Option<PathBuf>,
-    _: u32,
+    _: &WindowArgs,
     _: (u32, u32),
 ) -> Result<(), CliError> {
     Err(CliError::NotBuilt("view"))
@@ -840,6 +966,7 @@ fn print_report(
 
 fn robot(a: RobotArgs) -> Result<(), CliError> {
     let scene = a.control.scene()?;
+    let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
         bus.reboot(id)
@@ -847,18 +974,16 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         println!("servo {id} rebooted (torque off)");
         return Ok(());
     }
-    if !a.headless {
-        eprintln!("note: the robot is not shown in the 3D viewer yet; running headless");
-    }
     catch_ctrl_c();
     let keyboard = !a.no_keys && std::io::IsTerminal::is_terminal(&std::io::stdin());
     if keyboard {
         eprintln!(
-            "keys: Space/P start or stop the wave, Up/Down direction, +/- speed, ]/[ r, q/Esc/Ctrl-C stop (torque off)"
+            "keys: Space/P start or stop the wave, Up/Down direction, +/- speed, ]/[ r, M controller, q/Esc/Ctrl-C stop (torque off)"
         );
     }
+    let source = format!("robot on {} ({} servos)", a.bus.port.display(), ids.len());
     let spec = crate::robot::DriveSpec {
-        scene,
+        scene: scene.clone(),
         mode: a.control.controller,
         r: a.control.r,
         direction: a.control.direction,
@@ -866,10 +991,20 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         seconds: a.bus.seconds,
         log: a.bus.log.clone(),
         keyboard,
+        // With the viewer, its own gamepad backend reads the pads.
+        gamepad: !show,
     };
-    let report =
-        crate::robot::drive(&mut bus, &spec, &STOP).map_err(|e| CliError::Output(e.to_string()))?;
-    print_report(&report, a.bus.json, &bus.stats)?;
+    let (tx, rx) = crate::robot::live::channel(crate::robot::start_snapshot(
+        &scene,
+        a.control.direction,
+        source,
+    ));
+    let (report, stats) = with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
+        let report = crate::robot::drive(&mut bus, &spec, &STOP, show.then_some(&tx))
+            .map_err(|e| CliError::Output(e.to_string()))?;
+        Ok((report, bus.stats.clone()))
+    })?;
+    print_report(&report, a.bus.json, &stats)?;
     if report.end != "time" && report.end != "interrupted" {
         return Err(CliError::Output(format!(
             "the drive stopped: {}",
@@ -886,72 +1021,120 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
             a.rate
         )));
     }
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    let show = wants_viewer(&a.display, "mirror")?;
     let (mut bus, ids) = open_bus(&a.bus)?;
     catch_ctrl_c();
-    let mut last = Instant::now();
-    let kt = crate::scene::Servo::default().torque_constant_nm_per_a;
-    let report = crate::robot::mirror(
-        &mut bus,
-        &ids,
-        a.rate,
-        kt,
-        a.bus.seconds,
-        &a.bus.log,
-        &STOP,
-        |present| {
-            if !a.bus.json && last.elapsed().as_secs_f64() >= 1.0 {
-                last = Instant::now();
-                let angles: Vec<String> = present
-                    .iter()
-                    .step_by(2)
-                    .map(|p| format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position)))
-                    .collect();
-                println!("pitch angles [rad]: {}", angles.join(" "));
-            }
-        },
-    )
-    .map_err(|e| CliError::Output(e.to_string()))?;
-    print_report(&report, a.bus.json, &bus.stats)
+    let source = format!(
+        "mirror of {} ({} servos, read only)",
+        a.bus.port.display(),
+        ids.len()
+    );
+    let (tx, rx) =
+        crate::robot::live::channel(crate::robot::start_snapshot(&scene, Direction::Up, source));
+    let (json, seconds, log, rate) = (a.bus.json, a.bus.seconds, a.bus.log.clone(), a.rate);
+    let scene2 = scene.clone();
+    let (report, stats) = with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
+        let mut last = Instant::now();
+        let report = crate::robot::mirror(
+            &mut bus,
+            &ids,
+            rate,
+            &scene2,
+            seconds,
+            &log,
+            &STOP,
+            show.then_some(&tx),
+            |present| {
+                if !json && !show && last.elapsed().as_secs_f64() >= 1.0 {
+                    last = Instant::now();
+                    let angles: Vec<String> = present
+                        .iter()
+                        .step_by(2)
+                        .map(|p| format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position)))
+                        .collect();
+                    println!("pitch angles [rad]: {}", angles.join(" "));
+                }
+            },
+        )
+        .map_err(|e| CliError::Output(e.to_string()))?;
+        Ok((report, bus.stats.clone()))
+    })?;
+    print_report(&report, json, &stats)
 }
 
 fn virtual_bus(a: VirtualBusArgs) -> Result<(), CliError> {
     let scene = load_scene(a.scene.as_deref(), &[])?;
     positive_seconds(a.seconds)?;
+    let show = wants_viewer(&a.display, "virtual-bus")?;
     let joints = scene.robot.joints();
     let ids: Vec<u8> = (1..=joints as u8).collect();
     let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)
         .map_err(CliError::Output)?;
     let path = bus.path.clone();
-    let mut spec = TrialSpec::new(scene, Mode::Hybrid, a.direction, a.seed);
+    let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
-    let mut app = crate::sim::bus::app(&spec, bus);
-    // Link only once the sim is built and about to serve, so a client never waits on it.
-    if let Some(link) = &a.link {
-        let _ = std::fs::remove_file(link);
-        std::os::unix::fs::symlink(&path, link)
-            .map_err(|e| CliError::BadInput(format!("--link {}: {e}", link.display())))?;
-    }
-    println!(
-        "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
-        a.link
-            .as_ref()
-            .map_or(String::new(), |l| format!(" (link {})", l.display()))
-    );
-    let _ = std::io::stdout().flush();
     catch_ctrl_c();
-    let res = crate::sim::bus::run_realtime(&mut app, a.seconds.unwrap_or(f64::INFINITY), &STOP);
-    if let Some(link) = &a.link {
-        let _ = std::fs::remove_file(link);
-    }
-    res.map_err(CliError::Output)?;
-    let result = trial::result(&app, 0.0);
+    // The viewer's first snapshot comes from the sim thread once it is built.
+    let source = format!("virtual bus on {path}");
+    let (tx, rx) = crate::robot::live::channel(crate::robot::live::Snapshot::new(
+        source.clone(),
+        Vec::new(),
+        Vec::new(),
+    ));
+    with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
+        let mut app = crate::sim::bus::app(&spec, bus);
+        if show {
+            tx.publish(crate::sim::bus::snapshot(&app, &source));
+        }
+        // Link only once the sim is built and about to serve, so a client never waits on it.
+        if let Some(link) = &a.link {
+            let _ = std::fs::remove_file(link);
+            std::os::unix::fs::symlink(&path, link)
+                .map_err(|e| CliError::BadInput(format!("--link {}: {e}", link.display())))?;
+        }
+        println!(
+            "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
+            a.link
+                .as_ref()
+                .map_or(String::new(), |l| format!(" (link {})", l.display()))
+        );
+        let _ = std::io::stdout().flush();
+        let mut last = Instant::now();
+        let res = crate::sim::bus::run_realtime(
+            &mut app,
+            a.seconds.unwrap_or(f64::INFINITY),
+            &STOP,
+            |app| {
+                if show && last.elapsed() >= std::time::Duration::from_millis(33) {
+                    last = Instant::now();
+                    tx.publish(crate::sim::bus::snapshot(app, &source));
+                }
+            },
+        );
+        if let Some(link) = &a.link {
+            let _ = std::fs::remove_file(link);
+        }
+        if show {
+            let mut s = crate::sim::bus::snapshot(&app, &source);
+            s.ended = true;
+            s.status = format!("virtual bus closed ({})", s.status);
+            tx.publish(s);
+        }
+        res.map_err(CliError::Output)?;
+        virtual_bus_report(&app, a.json)
+    })
+}
+
+fn virtual_bus_report(app: &bevy::app::App, json: bool) -> Result<(), CliError> {
+    let result = trial::result(app, 0.0);
     let servos = app.world().resource::<crate::sim::Servos>();
     let torque_on = servos.units.iter().filter(|u| u.torque_enabled()).count();
     let vb = app.world().get_non_send::<crate::sim::bus::VirtualBus>();
     let (bytes_in, bytes_out, packets) = vb.map_or((0, 0, 0), |b| {
         (b.bytes_in, b.bytes_out, b.chain.stats.packets)
     });
-    if a.json {
+    if json {
         let mut v = serde_json::to_value(&result).map_err(|e| CliError::Output(e.to_string()))?;
         v["servos_with_torque_on"] = torque_on.into();
         v["bus_bytes_in"] = bytes_in.into();

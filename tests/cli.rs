@@ -199,6 +199,38 @@ fn the_lean_build_says_how_to_get_the_viewer() {
     assert_eq!(o.status.code(), Some(2));
     let o = pipesnake(&["view", "--screenshot", "/tmp/x.jpg"]);
     assert_eq!(o.status.code(), Some(2));
+    // A robot, a mirror or a virtual bus asked to show itself: before any port is opened.
+    for cmd in [
+        vec!["robot", "--port", "/dev/null/none", "--view"],
+        vec!["mirror", "--port", "/dev/null/none", "--view"],
+        vec!["virtual-bus", "--screenshot", "/tmp/x.png"],
+    ] {
+        let o = pipesnake(&cmd);
+        if cfg!(feature = "render") {
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(3), "{cmd:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--features render"), "{}", stderr(&o));
+    }
+    // --headless with a screenshot is a contradiction; a bad screenshot name is refused first.
+    let o = pipesnake(&[
+        "robot",
+        "--port",
+        "/dev/null/none",
+        "--headless",
+        "--screenshot",
+        "a.png",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = pipesnake(&[
+        "mirror",
+        "--port",
+        "/dev/null/none",
+        "--screenshot",
+        "a.jpg",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("must be a .png"), "{}", stderr(&o));
 }
 
 #[test]

@@ -1,9 +1,51 @@
 //! The viewer rendered without a screen: `pipesnake view --screenshot` under Xvfb (Mesa's
-//! software Vulkan where there is no GPU), and a check of the picture. Built only with the
-//! `render` feature; `.ci/run` installs Xvfb and Mesa and runs it.
+//! software Vulkan where there is no GPU), and a check of the picture; the same for a robot
+//! driven over a bus and for a virtual bus shown live. Built only with the `render` feature;
+//! `.ci/run` installs Xvfb and Mesa and runs it.
 #![cfg(feature = "render")]
 
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// One render at a time: software rendering takes every core, and the live tests run a
+/// real-time bus beside it.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static M: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    M.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// `bin args` on this display, or under Xvfb where there is none.
+fn on_x(bin: &str, args: &[&str]) -> Command {
+    let has_display = std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty());
+    if has_display {
+        let mut c = Command::new(bin);
+        c.args(args);
+        c
+    } else {
+        let mut c = Command::new("xvfb-run");
+        c.args(["-a", "-s", "-screen 0 1280x720x24", bin])
+            .args(args);
+        c
+    }
+}
+
+fn orange_pixels(px: &[[u8; 3]]) -> usize {
+    px.iter()
+        .filter(|p| p[0] > 170 && p[1] > 80 && p[1] < 190 && p[2] < 80)
+        .count()
+}
+
+fn wait_for_link(link: &std::path::Path) {
+    let began = Instant::now();
+    while !link.exists() {
+        assert!(
+            began.elapsed() < Duration::from_secs(30),
+            "no virtual bus at {}",
+            link.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
 
 fn decode(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
     let file = std::fs::File::open(path).unwrap();
@@ -22,6 +64,7 @@ fn decode(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
 
 #[test]
 fn screenshot_of_the_paper_scene_mid_climb() {
+    let _one = serial();
     let out = std::env::temp_dir().join(format!("pipesnake-render-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&out);
     let bin = env!("CARGO_BIN_EXE_pipesnake");
@@ -34,16 +77,9 @@ fn screenshot_of_the_paper_scene_mid_climb() {
         "--size",
         "640x360",
     ];
-    let has_display = std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty());
-    let o = if has_display {
-        Command::new(bin).args(args).output().unwrap()
-    } else {
-        Command::new("xvfb-run")
-            .args(["-a", "-s", "-screen 0 1280x720x24", bin])
-            .args(args)
-            .output()
-            .expect("xvfb-run (Debian package xvfb) is needed to render without a screen")
-    };
+    let o = on_x(bin, &args)
+        .output()
+        .expect("xvfb-run (Debian package xvfb) is needed to render without a screen");
     assert!(
         o.status.success(),
         "{}\n{}",
@@ -62,10 +98,7 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     distinct.dedup();
     assert!(distinct.len() > 40, "only {} colours", distinct.len());
     // The sponge rings (orange) and the snake's joint markers (red) are in view...
-    let orange = px
-        .iter()
-        .filter(|p| p[0] > 170 && p[1] > 80 && p[1] < 190 && p[2] < 80)
-        .count();
+    let orange = orange_pixels(&px);
     assert!(orange > 50, "no orange rings in view ({orange} px)");
     // ...and the metal pipes (light grey, brighter than the background's blue-grey is not
     // required: grey with little saturation).
@@ -97,4 +130,112 @@ fn without_a_display_it_says_so() {
         "{err}"
     );
     assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes() {
+    let _one = serial();
+    let bin = env!("CARGO_BIN_EXE_pipesnake");
+    let dir = std::env::temp_dir();
+    let link = dir.join(format!("pipesnake-render-bus-{}", std::process::id()));
+    let out = dir.join(format!("pipesnake-render-robot-{}.png", std::process::id()));
+    let _ = std::fs::remove_file(&out);
+    let mut bus = Command::new(bin)
+        .args(["virtual-bus", "--headless", "--seconds", "120", "--link"])
+        .arg(&link)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_link(&link);
+    // No --seconds: the drive runs until the viewer has taken its picture and closes.
+    let o = on_x(
+        bin,
+        &[
+            "robot",
+            "--port",
+            link.to_str().unwrap(),
+            "--timeout-ms",
+            "100",
+            "--screenshot",
+            out.to_str().unwrap(),
+            "--frames",
+            "25",
+            "--size",
+            "640x360",
+        ],
+    )
+    .output()
+    .unwrap();
+    let _ = bus.kill();
+    let _ = bus.wait();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("ended: interrupted"), "{stdout}");
+    assert!(stdout.contains("torque off on every servo"), "{stdout}");
+    assert!(stderr.contains("mean frame time"), "{stderr}");
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (640, 360));
+    assert!(orange_pixels(&px) > 50, "no robot in view");
+}
+
+#[test]
+fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
+    let _one = serial();
+    let bin = env!("CARGO_BIN_EXE_pipesnake");
+    let dir = std::env::temp_dir();
+    let link = dir.join(format!("pipesnake-render-vbus-{}", std::process::id()));
+    let out = dir.join(format!("pipesnake-render-vbus-{}.png", std::process::id()));
+    let _ = std::fs::remove_file(&out);
+    let viewer = on_x(
+        bin,
+        &[
+            "virtual-bus",
+            "--link",
+            link.to_str().unwrap(),
+            "--screenshot",
+            out.to_str().unwrap(),
+            "--frames",
+            "20",
+            "--size",
+            "640x360",
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    wait_for_link(&link);
+    let mut robot = Command::new(bin)
+        .args([
+            "robot",
+            "--headless",
+            "--seconds",
+            "60",
+            "--timeout-ms",
+            "100",
+            "--port",
+        ])
+        .arg(&link)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = viewer.wait_with_output().unwrap();
+    // The virtual bus closed with its viewer: the client loses its port and says so.
+    let began = Instant::now();
+    while robot.try_wait().unwrap().is_none() && began.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let _ = robot.kill();
+    let r = robot.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("packets"), "{stdout}");
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (640, 360));
+    assert!(orange_pixels(&px) > 50, "no robot in view");
+    let rerr = String::from_utf8_lossy(&r.stderr);
+    assert!(!rerr.contains("panicked"), "{rerr}");
 }

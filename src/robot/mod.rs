@@ -3,6 +3,9 @@
 //! servo at the end of a drive, whatever ends it: done, Ctrl-C, a lost servo, a timeout
 //! streak, an overload, an error or a panic.
 
+pub mod live;
+pub mod pose;
+
 use crate::control::{HybridController, Mode};
 use crate::dynamixel::client::{Bus, BusError, Port};
 use crate::dynamixel::table;
@@ -44,11 +47,13 @@ pub struct DriveSpec {
     pub log: Option<PathBuf>,
     /// Read teleop keys from the terminal (when stdin is one).
     pub keyboard: bool,
+    /// Read gamepads directly (feature `gamepad`; off when the viewer reads them).
+    pub gamepad: bool,
 }
 
-/// Keyboard teleop in the terminal, with the viewer's keys for the actions that are safe on a
-/// robot in the rack (no mode change or reset: those need torque off). Raw mode is on while
-/// the drive runs and restored when this is dropped, however the drive ends.
+/// Keyboard teleop in the terminal, with the viewer's keys (`teleop::BINDINGS`); the robot
+/// obeys the actions of [`crate::teleop::robot_action`], q, Esc and Ctrl-C stop it. Raw mode
+/// is on while the drive runs and restored when this is dropped, however the drive ends.
 struct TerminalKeys {
     on: bool,
 }
@@ -65,7 +70,6 @@ impl TerminalKeys {
     /// The actions pressed since the last call; `true` when the operator asked to stop
     /// (q, Esc or Ctrl-C, which raw mode delivers as a key).
     fn poll(&mut self) -> (Vec<crate::teleop::Action>, bool) {
-        use crate::teleop::Action;
         use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
         let mut actions = Vec::new();
         if !self.on {
@@ -78,19 +82,25 @@ impl TerminalKeys {
             if k.kind != KeyEventKind::Press {
                 continue;
             }
-            let a = match k.code {
+            use crate::teleop::Key;
+            let key = match k.code {
                 KeyCode::Char('c') if k.modifiers.contains(KeyModifiers::CONTROL) => {
                     return (actions, true);
                 }
                 KeyCode::Char('q') | KeyCode::Esc => return (actions, true),
-                KeyCode::Char(' ') | KeyCode::Char('p') => Action::ToggleWave,
-                KeyCode::Up => Action::Up,
-                KeyCode::Down => Action::Down,
-                KeyCode::Char('=') | KeyCode::Char('+') => Action::Faster,
-                KeyCode::Char('-') => Action::Slower,
-                KeyCode::Char(']') => Action::RUp,
-                KeyCode::Char('[') => Action::RDown,
+                KeyCode::Char(' ') => Key::Space,
+                KeyCode::Up => Key::ArrowUp,
+                KeyCode::Down => Key::ArrowDown,
+                KeyCode::Char('=') | KeyCode::Char('+') => Key::Plus,
+                KeyCode::Char('-') => Key::Minus,
+                KeyCode::Char(']') => Key::BracketRight,
+                KeyCode::Char('[') => Key::BracketLeft,
+                KeyCode::F(12) => Key::F12,
+                KeyCode::Char(c) if c.is_ascii_alphabetic() => Key::Letter(c.to_ascii_uppercase()),
                 _ => continue,
+            };
+            let Some(a) = crate::teleop::key_action(key) else {
+                continue;
             };
             actions.push(a);
         }
@@ -315,11 +325,170 @@ fn open_log(path: &Option<PathBuf>, joints: usize) -> Result<Option<std::fs::Fil
     Ok(Some(f))
 }
 
-/// Drives the robot: set-up, then the controller at the scene's control rate.
+/// Position P and D gain registers for a controller mode (position mode: the factory gains
+/// of mode 3; the others: the scene's servo gains).
+fn gain_registers(s: &Scene, mode: Mode) -> ([u8; 2], [u8; 2]) {
+    let (kp, kd) = match mode {
+        Mode::Position => (
+            s.servo.position_mode_kp_nm_per_rad,
+            s.servo.position_mode_kd_nms_per_rad,
+        ),
+        _ => (s.servo.kp_nm_per_rad, s.servo.kd_nms_per_rad),
+    };
+    (
+        units::kp_si_to_register(kp, s.robot.tau_max_nm).to_le_bytes(),
+        units::kd_si_to_register(kd, s.robot.tau_max_nm).to_le_bytes(),
+    )
+}
+
+fn same_for_all(ids: &[u8], data: &[u8]) -> Vec<(u8, Vec<u8>)> {
+    ids.iter().map(|&id| (id, data.to_vec())).collect()
+}
+
+/// Changes the servos' operating mode mid-drive, as the XH430 allows it only with torque
+/// off: torque off, mode and gains, goal position = present position, torque on, then a
+/// sync read confirms the mode. Sync writes only, so torque is off for a few packets' time
+/// (≈ 0.5 ms at 1 Mbit/s). Returns how long torque was off.
+fn switch_operating_mode<P: Port>(
+    bus: &mut Bus<P>,
+    ids: &[u8],
+    s: &Scene,
+    mode: Mode,
+    present: &[Present],
+) -> Result<Duration, RobotError> {
+    let began = Instant::now();
+    let (kp, kd) = gain_registers(s, mode);
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(ids, &[0]))?;
+    bus.sync_write(
+        table::OPERATING_MODE.addr,
+        1,
+        &same_for_all(ids, &[mode.operating_mode().register()]),
+    )?;
+    bus.sync_write(table::POSITION_P_GAIN.addr, 2, &same_for_all(ids, &kp))?;
+    bus.sync_write(table::POSITION_D_GAIN.addr, 2, &same_for_all(ids, &kd))?;
+    let hold: Vec<(u8, Vec<u8>)> = ids
+        .iter()
+        .zip(present)
+        .map(|(&id, p)| (id, p.position.to_le_bytes().to_vec()))
+        .collect();
+    bus.sync_write(table::GOAL_POSITION.addr, 4, &hold)?;
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(ids, &[1]))?;
+    let off = began.elapsed();
+    for (j, r) in bus
+        .sync_read(table::OPERATING_MODE.addr, 1, ids)?
+        .into_iter()
+        .enumerate()
+    {
+        let got = r.map_err(RobotError::Bus)?.data[0];
+        if got != mode.operating_mode().register() {
+            return Err(RobotError::Setup(format!(
+                "servo {}: operating mode is {got} after switching to {} (expected {})",
+                ids[j],
+                mode.name(),
+                mode.operating_mode().register()
+            )));
+        }
+    }
+    Ok(off)
+}
+
+/// The viewer's snapshot is refreshed at most this often.
+const PUBLISH_PERIOD: Duration = Duration::from_millis(33);
+
+/// The operator's inputs of one cycle: terminal keys, a headless gamepad and the viewer.
+struct Teleop {
+    keys: TerminalKeys,
+    #[cfg(feature = "gamepad")]
+    pads: Option<crate::teleop::gamepad::Pads>,
+}
+
+impl Teleop {
+    fn new(keyboard: bool, _gamepad: bool) -> Self {
+        Self {
+            keys: TerminalKeys::new(keyboard),
+            #[cfg(feature = "gamepad")]
+            pads: if _gamepad {
+                match crate::teleop::gamepad::Pads::new() {
+                    Ok(p) => {
+                        let names = p.connected();
+                        eprintln!(
+                            "gamepads: {}",
+                            if names.is_empty() {
+                                "none connected yet (plug one in any time)".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        );
+                        Some(p)
+                    }
+                    Err(e) => {
+                        eprintln!("note: {e}; keyboard only");
+                        None
+                    }
+                }
+            } else {
+                None
+            },
+        }
+    }
+
+    /// The actions of this cycle, and whether the operator asked to stop.
+    fn poll(&mut self, live: Option<&live::LiveTx>) -> (Vec<crate::teleop::Action>, bool) {
+        let (mut actions, quit) = self.keys.poll();
+        #[cfg(feature = "gamepad")]
+        if let Some(p) = self.pads.as_mut() {
+            actions.extend(p.poll());
+        }
+        if let Some(l) = live {
+            actions.extend(l.actions());
+        }
+        (actions, quit)
+    }
+}
+
+/// The HUD's view of a drive or a mirror, with the body placed by `robot::pose`.
+#[allow(clippy::too_many_arguments)]
+fn publish(
+    live: &live::LiveTx,
+    est: &mut pose::PoseEstimator,
+    present: &[Present],
+    prior: Option<f64>,
+    kt: f64,
+    t: f64,
+    rate_hz: f64,
+    head_start_z: &mut Option<f64>,
+    sign: f64,
+    update: impl FnOnce(&mut live::Snapshot),
+) {
+    let angles: Vec<f64> = present
+        .iter()
+        .map(|p| units::pulses_to_rad(p.position))
+        .collect();
+    let e = est.estimate(&angles, prior);
+    let z0 = *head_start_z.get_or_insert(e.head[2]);
+    live.update(|s| {
+        s.links = e.links;
+        s.pose = live::PoseSource::Estimated { rms_m: e.rms_m };
+        s.t = t;
+        s.rate_hz = rate_hz;
+        s.torques = present
+            .iter()
+            .map(|p| units::current_units_to_torque(p.current, kt))
+            .collect();
+        s.alerts = present.iter().map(|p| p.hardware_error != 0).collect();
+        s.travel_m = (e.head[2] - z0) * sign;
+        update(s);
+    });
+}
+
+/// Drives the robot: set-up, then the controller at the scene's control rate. With `live`,
+/// the viewer sees the robot (pose estimated from the joint angles) and its teleop reaches
+/// the drive.
 pub fn drive<P: Port>(
     bus: &mut Bus<P>,
     spec: &DriveSpec,
     stop: &AtomicBool,
+    live: Option<&live::LiveTx>,
 ) -> Result<Report, RobotError> {
     let n = spec.ids.len();
     if n != spec.scene.robot.joints() {
@@ -338,20 +507,42 @@ pub fn drive<P: Port>(
         off: false,
     };
     let bus = &mut *guard.bus;
+    let res = drive_loop(bus, spec, stop, live, &mut log);
+    let torque_off = guard.torque_off();
+    if let Some(l) = live {
+        let end = match &res {
+            Ok(r) => r.end.clone(),
+            Err(e) => e.to_string(),
+        };
+        l.update(|s| {
+            s.ended = true;
+            s.status = format!(
+                "ended: {end}; {}",
+                if torque_off {
+                    "torque off on every servo"
+                } else {
+                    "TORQUE OFF NOT CONFIRMED: check the robot"
+                }
+            );
+        });
+    }
+    let mut r = res?;
+    r.torque_off_at_end = torque_off;
+    Ok(r)
+}
 
+fn drive_loop<P: Port>(
+    bus: &mut Bus<P>,
+    spec: &DriveSpec,
+    stop: &AtomicBool,
+    live: Option<&live::LiveTx>,
+    log: &mut Option<std::fs::File>,
+) -> Result<Report, RobotError> {
+    let n = spec.ids.len();
     // Set-up with torque off: no return delay, the operating mode, the gains.
-    let off: Vec<(u8, Vec<u8>)> = spec.ids.iter().map(|&id| (id, vec![0])).collect();
-    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &off)?;
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(&spec.ids, &[0]))?;
     let s = &spec.scene;
-    let (kp, kd) = match spec.mode {
-        Mode::Position => (
-            s.servo.position_mode_kp_nm_per_rad,
-            s.servo.position_mode_kd_nms_per_rad,
-        ),
-        _ => (s.servo.kp_nm_per_rad, s.servo.kd_nms_per_rad),
-    };
-    let kp_reg = units::kp_si_to_register(kp, s.robot.tau_max_nm).to_le_bytes();
-    let kd_reg = units::kd_si_to_register(kd, s.robot.tau_max_nm).to_le_bytes();
+    let (kp_reg, kd_reg) = gain_registers(s, spec.mode);
     for &id in &spec.ids {
         bus.write(id, table::RETURN_DELAY_TIME.addr, &[0])?;
         bus.write(
@@ -364,10 +555,16 @@ pub fn drive<P: Port>(
     }
 
     let gait = Gait::new(s, spec.direction, 0.0, 0.0);
-    let mut controller = HybridController::new(s, spec.mode);
-    if let Some(r) = spec.r {
-        controller.set_r(r);
-    }
+    let new_controller = |mode: Mode| {
+        let mut c = HybridController::new(s, mode);
+        if mode == Mode::Hybrid
+            && let Some(r) = spec.r
+        {
+            c.set_r(r);
+        }
+        c
+    };
+    let mut controller = new_controller(spec.mode);
     let kt = s.servo.torque_constant_nm_per_a;
     let limit = units::torque_to_current_units(s.robot.tau_max_nm, kt);
     let start = gait.start_angles().clone();
@@ -377,21 +574,23 @@ pub fn drive<P: Port>(
         .enumerate()
         .map(|(j, &id)| (id, units::rad_to_pulses(start[j]).to_le_bytes().to_vec()))
         .collect();
-    let cur: Vec<(u8, Vec<u8>)> = spec
-        .ids
-        .iter()
-        .map(|&id| (id, (limit as i16).to_le_bytes().to_vec()))
-        .collect();
-    bus.sync_write(table::GOAL_CURRENT.addr, 2, &cur)?;
+    bus.sync_write(
+        table::GOAL_CURRENT.addr,
+        2,
+        &same_for_all(&spec.ids, &(limit as i16).to_le_bytes()),
+    )?;
     bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
-    let on: Vec<(u8, Vec<u8>)> = spec.ids.iter().map(|&id| (id, vec![1])).collect();
-    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &on)?;
+    bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(&spec.ids, &[1]))?;
 
     let dt = controller.dt();
     let period = Duration::from_secs_f64(dt);
     let mut clock = Clock::default();
     let mut drive = Drive::new(spec.direction);
-    let mut keys = TerminalKeys::new(spec.keyboard);
+    let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
+    let mut est = pose::PoseEstimator::new(s, gait.course.u_head_start);
+    let mut head_start_z = None;
+    let mut last_pub: Option<Instant> = None;
+    let mut note = (String::new(), Instant::now());
     let mut present = vec![Present::default(); n];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
     let mut overloaded = Vec::new();
@@ -409,14 +608,16 @@ pub fn drive<P: Port>(
             break "time".to_string();
         }
         // Teleop.
-        let (actions, quit) = keys.poll();
+        let (actions, quit) = teleop.poll(live);
         if quit {
+            // Also closes a viewer showing this drive.
+            stop.store(true, Ordering::SeqCst);
             break "interrupted".to_string();
         }
         for a in actions {
             use crate::teleop::{Action, adjust_r, adjust_speed};
             match a {
-                Action::ToggleWave => drive.running = !drive.running,
+                Action::ToggleWave | Action::Pause => drive.running = !drive.running,
                 Action::Up => drive.direction = Direction::Up,
                 Action::Down => drive.direction = Direction::Down,
                 Action::Faster | Action::Slower => {
@@ -424,6 +625,25 @@ pub fn drive<P: Port>(
                 }
                 Action::RUp | Action::RDown => {
                     controller.set_r(adjust_r(controller.r(), a == Action::RUp))
+                }
+                Action::CycleMode => {
+                    let mode = controller.mode().next();
+                    let msg = if mode.operating_mode() != controller.mode().operating_mode() {
+                        let off = switch_operating_mode(bus, &spec.ids, s, mode, &present)?;
+                        format!(
+                            "controller {}: operating mode {} (torque off {:.1} ms)",
+                            mode.name(),
+                            mode.operating_mode().register(),
+                            1e3 * off.as_secs_f64()
+                        )
+                    } else {
+                        format!("controller {}", mode.name())
+                    };
+                    if !spec.keyboard || live.is_some() {
+                        eprintln!("{msg}");
+                    }
+                    note = (msg, Instant::now());
+                    controller = new_controller(mode);
                 }
                 _ => {}
             }
@@ -481,16 +701,63 @@ pub fn drive<P: Port>(
         bus.sync_write(table::GOAL_CURRENT.addr, 2, &cur)?;
         bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
         cycles += 1;
+        let t = began.elapsed().as_secs_f64();
         let sample = Sample {
-            t: began.elapsed().as_secs_f64(),
+            t,
             head: [f64::NAN; 3],
             joints: controller.trace().to_vec(),
         };
-        log_row(&mut log, &spec.log, sample)?;
+        log_row(log, &spec.log, sample)?;
+        if let Some(l) = live.filter(|_| last_pub.is_none_or(|p| p.elapsed() >= PUBLISH_PERIOD)) {
+            last_pub = Some(Instant::now());
+            let wave_t = (clock.t - gait.settle_s()).max(0.0);
+            let trace = controller.trace().to_vec();
+            let (mode, r) = (controller.mode(), controller.r());
+            let noslip = gait.noslip_velocity_mps() * drive.speed;
+            let note_text = if note.1.elapsed() < Duration::from_secs(4) {
+                note.0.clone()
+            } else {
+                String::new()
+            };
+            let detail = format!(
+                "{} cycles, {} failed   bus {:.0} bytes/cycle",
+                cycles,
+                failed,
+                (bus.stats.bytes_out - from.0 + bus.stats.bytes_in - from.1) as f64 / cycles as f64
+            );
+            publish(
+                l,
+                &mut est,
+                &present,
+                Some(gait.nominal_u_head(&clock)),
+                kt,
+                t,
+                cycles as f64 / t.max(1e-9),
+                &mut head_start_z,
+                spec.direction.sign(),
+                |snap| {
+                    snap.joints = trace;
+                    snap.controller = Some((mode, r));
+                    snap.drive = Some(drive);
+                    snap.status = if drive.running {
+                        "running".into()
+                    } else {
+                        "wave stopped".into()
+                    };
+                    snap.velocity_mps = if wave_t > 0.0 {
+                        snap.travel_m / wave_t
+                    } else {
+                        0.0
+                    };
+                    snap.noslip_mps = noslip;
+                    snap.detail = detail;
+                    snap.note = note_text;
+                },
+            );
+        }
         wait_for(&mut next, period);
     };
     let traffic = (bus.stats.bytes_out - from.0, bus.stats.bytes_in - from.1);
-    let torque_off = guard.torque_off();
     Ok(report(
         end,
         cycles,
@@ -499,28 +766,65 @@ pub fn drive<P: Port>(
         overloaded,
         traffic,
         min_cycle_bytes(n),
-        torque_off,
+        false,
     ))
 }
 
 /// Reads the robot without commanding it (torque untouched) and logs its state; `kt` converts
-/// present current to torque in the log.
+/// present current to torque in the log. With `live`, the viewer shows it (pose estimated
+/// from the joint angles, tracked from `u_start` on the backbone).
 #[allow(clippy::too_many_arguments)]
 pub fn mirror<P: Port>(
     bus: &mut Bus<P>,
     ids: &[u8],
     rate_hz: f64,
-    kt: f64,
+    scene: &Scene,
     seconds: Option<f64>,
     log: &Option<PathBuf>,
     stop: &AtomicBool,
+    live: Option<&live::LiveTx>,
     mut each: impl FnMut(&[Present]),
 ) -> Result<Report, RobotError> {
+    let res = mirror_loop(
+        bus, ids, rate_hz, scene, seconds, log, stop, live, &mut each,
+    );
+    if let Some(l) = live {
+        let end = match &res {
+            Ok(r) => r.end.clone(),
+            Err(e) => e.to_string(),
+        };
+        l.update(|s| {
+            s.ended = true;
+            s.status = format!("ended: {end}");
+        });
+    }
+    res
+}
+
+#[allow(clippy::too_many_arguments)]
+fn mirror_loop<P: Port>(
+    bus: &mut Bus<P>,
+    ids: &[u8],
+    rate_hz: f64,
+    scene: &Scene,
+    seconds: Option<f64>,
+    log: &Option<PathBuf>,
+    stop: &AtomicBool,
+    live: Option<&live::LiveTx>,
+    each: &mut impl FnMut(&[Present]),
+) -> Result<Report, RobotError> {
     check_chain(bus, ids)?;
+    let kt = scene.servo.torque_constant_nm_per_a;
     let mut file = open_log(log, ids.len())?;
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let mut present = vec![Present::default(); ids.len()];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
+    let mut est = pose::PoseEstimator::new(
+        scene,
+        crate::gait::course(scene, Direction::Up).u_head_start,
+    );
+    let mut head_start_z = None;
+    let mut last_pub: Option<Instant> = None;
     let from = (bus.stats.bytes_out, bus.stats.bytes_in);
     let began = Instant::now();
     let mut next = began;
@@ -542,7 +846,7 @@ pub fn mirror<P: Port>(
         }
         cycles += 1;
         each(&present);
-        let joints = present
+        let joints: Vec<_> = present
             .iter()
             .map(|p| crate::control::JointTrace {
                 actual_angle: units::pulses_to_rad(p.position),
@@ -553,11 +857,33 @@ pub fn mirror<P: Port>(
                 goal_torque: f64::NAN,
             })
             .collect();
+        let t = began.elapsed().as_secs_f64();
+        if let Some(l) = live.filter(|_| last_pub.is_none_or(|p| p.elapsed() >= PUBLISH_PERIOD)) {
+            last_pub = Some(Instant::now());
+            let trace = joints.clone();
+            let detail = format!("{cycles} reads, {failed} failed   torque untouched (read only)");
+            publish(
+                l,
+                &mut est,
+                &present,
+                None,
+                kt,
+                t,
+                cycles as f64 / t.max(1e-9),
+                &mut head_start_z,
+                1.0,
+                |snap| {
+                    snap.joints = trace;
+                    snap.status = "mirroring".into();
+                    snap.detail = detail;
+                },
+            );
+        }
         log_row(
             &mut file,
             log,
             Sample {
-                t: began.elapsed().as_secs_f64(),
+                t,
                 head: [f64::NAN; 3],
                 joints,
             },
@@ -576,6 +902,30 @@ pub fn mirror<P: Port>(
         min,
         false,
     ))
+}
+
+/// The rack as built (the robot's own rack has no measured pipe errors: the nominal one).
+pub fn rack_pipes(scene: &Scene) -> Vec<crate::sim::world::Pipe> {
+    (0..scene.rack.pipes)
+        .map(|k| crate::sim::world::Pipe {
+            y: 0.0,
+            z: scene.rack.pipe_z_m(k),
+            radius: scene.rack.pipe_radius_m,
+            length: scene.rack.pipe_length_m,
+        })
+        .collect()
+}
+
+/// What the viewer shows before the first reading: the body in the course's start pose.
+pub fn start_snapshot(scene: &Scene, direction: Direction, source: String) -> live::Snapshot {
+    let gait = Gait::new(scene, direction, 0.0, 0.0);
+    let angles: Vec<f64> = gait.start_angles().iter().copied().collect();
+    let e = pose::PoseEstimator::new(scene, gait.course.u_head_start).estimate(&angles, None);
+    let mut s = live::Snapshot::new(source, rack_pipes(scene), e.links);
+    s.pose = live::PoseSource::Estimated { rms_m: e.rms_m };
+    s.course_travel_m = gait.course.travel_m;
+    s.status = "connecting".into();
+    s
 }
 
 /// Parses an ID list: `1-24`, `1,2,5-8`.
@@ -655,9 +1005,10 @@ mod tests {
             seconds: Some(0.2),
             log: None,
             keyboard: false,
+            gamepad: false,
         };
         let stop = AtomicBool::new(false);
-        let rep = drive(&mut b, &spec, &stop).unwrap();
+        let rep = drive(&mut b, &spec, &stop, None).unwrap();
         assert_eq!(rep.end, "time");
         assert!(rep.cycles >= 10, "{rep:?}");
         assert!(rep.torque_off_at_end);
@@ -675,6 +1026,56 @@ mod tests {
     }
 
     #[test]
+    fn the_viewer_sees_the_drive_and_its_mode_change_reaches_the_servos() {
+        use crate::teleop::Action;
+        let mut b = bus(24);
+        let scene = Scene::paper();
+        let spec = DriveSpec {
+            scene: scene.clone(),
+            mode: Mode::Hybrid,
+            r: None,
+            direction: Direction::Up,
+            ids: (1..=24).collect(),
+            seconds: Some(0.8),
+            log: None,
+            keyboard: false,
+            gamepad: false,
+        };
+        let (tx, rx) = live::channel(start_snapshot(&scene, Direction::Up, "test".into()));
+        let stop = AtomicBool::new(false);
+        let rep = std::thread::scope(|sc| {
+            let (b, spec, stop) = (&mut b, &spec, &stop);
+            let h = sc.spawn(move || drive(b, spec, stop, Some(&tx)).unwrap());
+            std::thread::sleep(Duration::from_millis(300));
+            let mid = rx.latest().unwrap();
+            assert_eq!(mid.controller.map(|c| c.0), Some(Mode::Hybrid));
+            assert_eq!(mid.links.len(), scene.robot.links());
+            // (The loopback servos do not move: a straight body, fitted as well as it can be.)
+            assert!(matches!(mid.pose, live::PoseSource::Estimated { rms_m } if rms_m.is_finite()));
+            assert!(mid.rate_hz > 50.0 && !mid.ended, "{mid:?}");
+            // Hybrid → position: operating mode 5 → 3, torque back on.
+            rx.send(Action::CycleMode);
+            std::thread::sleep(Duration::from_millis(200));
+            let after = rx.latest().unwrap();
+            assert_eq!(after.controller.map(|c| c.0), Some(Mode::Position));
+            assert!(after.note.contains("operating mode 3"), "{}", after.note);
+            h.join().unwrap()
+        });
+        assert_eq!(rep.end, "time");
+        assert!(rep.torque_off_at_end && rep.failed_cycles == 0);
+        for u in &b.port_ref().units {
+            assert_eq!(u.mode(), crate::servo::OperatingMode::Position);
+            assert!(!u.torque_enabled());
+        }
+        let last = rx.latest().unwrap();
+        assert!(
+            last.ended && last.status.contains("torque off on every servo"),
+            "{}",
+            last.status
+        );
+    }
+
+    #[test]
     fn wrong_model_or_missing_servo_refuses_to_start() {
         let mut b = bus(23);
         let spec = DriveSpec {
@@ -686,15 +1087,16 @@ mod tests {
             seconds: Some(0.1),
             log: None,
             keyboard: false,
+            gamepad: false,
         };
-        let e = drive(&mut b, &spec, &AtomicBool::new(false)).unwrap_err();
+        let e = drive(&mut b, &spec, &AtomicBool::new(false), None).unwrap_err();
         assert!(e.to_string().starts_with("servo 24:"), "{e}");
         let spec = DriveSpec {
             ids: (1..=23).collect(),
             ..spec
         };
         assert!(
-            drive(&mut b, &spec, &AtomicBool::new(false))
+            drive(&mut b, &spec, &AtomicBool::new(false), None)
                 .unwrap_err()
                 .to_string()
                 .contains("23 servo IDs")

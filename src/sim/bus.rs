@@ -101,11 +101,13 @@ pub fn app(spec: &trial::TrialSpec, bus: VirtualBus) -> App {
 }
 
 /// Runs the app in real time (one physics step per physics period of wall time) until
-/// `seconds` of simulated time have passed since the first torque enable, or `stop` is set.
+/// `seconds` of simulated time have passed since the first torque enable, or `stop` is set;
+/// `each` sees the app after every step (the viewer's snapshots).
 pub fn run_realtime(
     app: &mut App,
     seconds: f64,
     stop: &std::sync::atomic::AtomicBool,
+    mut each: impl FnMut(&App),
 ) -> Result<(), String> {
     let dt = Duration::from_secs_f64(
         1.0 / app
@@ -121,6 +123,7 @@ pub fn run_realtime(
     let mut t = 0.0;
     while !stop.load(std::sync::atomic::Ordering::SeqCst) {
         app.update();
+        each(app);
         if let Some(e) = app
             .world()
             .get_non_send::<VirtualBus>()
@@ -144,4 +147,23 @@ pub fn run_realtime(
         }
     }
     Ok(())
+}
+
+/// The viewer's snapshot of the virtual bus's simulated robot.
+pub fn snapshot(app: &App, source: &str) -> crate::robot::live::Snapshot {
+    let w = app.world();
+    let mut s = super::snapshot(
+        source,
+        &w.resource::<super::Physics>().0,
+        w.resource::<super::Brain>(),
+        w.resource::<Servos>(),
+        w.resource::<TrialState>(),
+    );
+    if let Some(b) = w.get_non_send::<VirtualBus>() {
+        s.detail = format!(
+            "{}   bus: {} packets, {} bytes in, {} out",
+            s.detail, b.chain.stats.packets, b.bytes_in, b.bytes_out
+        );
+    }
+    s
 }

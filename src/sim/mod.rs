@@ -399,3 +399,74 @@ pub fn monitor(
         state.end = Some(EndReason::TimeLimit);
     }
 }
+
+/// What the viewer shows of a simulated trial (`source` names it in the HUD). When the
+/// servos are driven over a bus, the joints' goals are the goal registers the client wrote.
+pub fn snapshot(
+    source: &str,
+    physics: &SimWorld,
+    brain: &Brain,
+    servos: &Servos,
+    state: &TrialState,
+) -> crate::robot::live::Snapshot {
+    use crate::servo::units;
+    let mut s =
+        crate::robot::live::Snapshot::new(source, physics.pipes().to_vec(), physics.link_poses());
+    s.t = state.sim_time;
+    s.joints = if state.spec.external {
+        let kt = brain.controller.torque_constant();
+        servos
+            .units
+            .iter()
+            .zip(&servos.state)
+            .zip(&servos.present)
+            .map(|((u, &(theta, _)), p)| {
+                let g = u.goal();
+                JointTrace {
+                    nominal_angle: f64::NAN,
+                    goal_angle: units::pulses_to_rad(g.position),
+                    actual_angle: theta,
+                    nominal_torque: f64::NAN,
+                    goal_torque: units::current_units_to_torque(g.current, kt),
+                    input_torque: units::current_units_to_torque(p.current, kt),
+                }
+            })
+            .collect()
+    } else {
+        brain.controller.trace().to_vec()
+    };
+    s.torques = servos.units.iter().map(|u| u.torque_nm()).collect();
+    s.alerts = servos.units.iter().map(|u| u.alert()).collect();
+    s.contacts = physics.contacts();
+    if !state.spec.external {
+        s.controller = Some((brain.controller.mode(), brain.controller.r()));
+        s.drive = Some(brain.drive);
+    }
+    s.status = match &state.end {
+        Some(e) => format!("ended: {e}"),
+        None if state.held => "held in the start pose (torque off)".into(),
+        None if !state.spec.external && !brain.drive.running => "wave stopped".into(),
+        None => "running".into(),
+    };
+    s.ended = state.end.is_some();
+    s.travel_m = state.travel_m;
+    s.course_travel_m = state.course_travel_m;
+    let wave_t = state.wave_time(brain.gait.settle_s());
+    s.velocity_mps = if wave_t > 0.0 {
+        state.travel_m / wave_t
+    } else {
+        0.0
+    };
+    s.noslip_mps = brain.gait.noslip_velocity_mps()
+        * if state.spec.external {
+            1.0
+        } else {
+            brain.drive.speed
+        };
+    s.detail = format!(
+        "seed {}   motors in overload: {}",
+        state.spec.seed,
+        s.alerts.iter().filter(|&&a| a).count()
+    );
+    s
+}

@@ -1,31 +1,53 @@
-//! `pipesnake view`: the 3D viewer (feature `render`). A bevy PBR render of the rack and the
-//! snake over the same `SimPlugin` as the headless trials, with an orbit camera, a HUD, live
-//! torque bars and a plot of the 3rd pitch joint, overlays, keyboard and gamepad teleop, and a
-//! screenshot mode for machines without a screen (Xvfb, Mesa's software Vulkan).
+//! The 3D viewer (feature `render`): a bevy PBR render of the rack and the snake with an orbit
+//! camera, a HUD, live torque bars and a plot of the 3rd pitch joint, overlays, keyboard and
+//! gamepad teleop, and a screenshot mode for machines without a screen (Xvfb, Mesa's
+//! software Vulkan).
 //!
-//! The simulation stays on its fixed step (`FixedUpdate`) whatever the frame rate: rendering
-//! reads the physics state, never writes it, so a seed gives the same physics in the viewer
-//! as headless (pausing, slow motion and single steps change only when steps happen).
+//! It shows one of two sources, through the same [`Snapshot`] each frame:
+//! - [`Source::Sim`] (`pipesnake view`): the `SimPlugin` of the headless trials in this app.
+//!   The simulation stays on its fixed step (`FixedUpdate`) whatever the frame rate:
+//!   rendering reads the physics state, never writes it, so a seed gives the same physics in
+//!   the viewer as headless (pausing, slow motion and single steps change only when steps
+//!   happen).
+//! - [`Source::Live`] (`pipesnake robot`, `mirror`, `virtual-bus`): a driver on its own
+//!   thread publishes snapshots and takes the robot's teleop actions (`robot::live`), so the
+//!   bus never waits for a frame.
 
 use crate::control::{HybridController, Mode};
 use crate::gait::Direction;
+use crate::robot::live::{LiveRx, PoseSource, Snapshot};
+use crate::scene::Scene;
 use crate::sim::trial::{self, TrialSpec};
 use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
-use crate::teleop::{self, Action};
+use crate::teleop::{self, Action, Button, Key};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 use std::path::PathBuf;
 
+/// What the viewer shows.
+#[derive(Clone)]
+#[allow(clippy::large_enum_variant)]
+pub enum Source {
+    /// A simulated trial in this app.
+    Sim(TrialSpec),
+    /// A robot, mirror or virtual bus on another thread.
+    Live(LiveRx),
+}
+
 /// How to open the viewer.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct ViewOptions {
-    pub spec: TrialSpec,
+    pub source: Source,
+    /// The scene (rack, robot) of the source.
+    pub scene: Scene,
     pub paused: bool,
     /// Render `frames` frames, save the last as this PNG, exit.
     pub screenshot: Option<PathBuf>,
     pub frames: u32,
     pub size: (u32, u32),
+    /// The viewer closes when this is set (Ctrl-C, or the operator stopped the drive).
+    pub close_when: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 /// Sim (x along the pipes, y across, z up) to bevy (y up): x_b = y, y_b = z, z_b = x.
@@ -66,9 +88,23 @@ const PLOT_SAMPLES: usize = 120;
 const PLOT_W: f32 = 360.0;
 const PLOT_H: f32 = 130.0;
 
+/// The source's state this frame.
+#[derive(Resource)]
+struct Frame(Snapshot);
+
+/// The live source's channel.
+#[derive(Resource)]
+struct Live(LiveRx);
+
+/// The actions pressed this frame.
+#[derive(Resource, Default)]
+struct Pressed(Vec<Action>);
+
 #[derive(Resource)]
 struct ViewState {
     opts: ViewOptions,
+    /// A message of the viewer's own (an action not available for this source) and when.
+    note: Option<(String, f64)>,
     overlays: bool,
     frames: u32,
     frame_time_sum: f64,
@@ -108,9 +144,6 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
         }),
         ..default()
     }))
-    .add_plugins(SimPlugin {
-        spec: opts.spec.clone(),
-    })
     .insert_resource(ClearColor(Color::srgb(0.80, 0.84, 0.88)))
     .insert_resource(GlobalAmbientLight {
         color: Color::WHITE,
@@ -127,12 +160,19 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
         plot: Default::default(),
         link_materials: Vec::new(),
         slow: false,
+        note: None,
     })
+    .init_resource::<Pressed>()
     .add_systems(Startup, (setup_scene, setup_hud))
     .add_systems(
         Update,
         (
-            teleop_input,
+            collect_input,
+            sim_actions.run_if(resource_exists::<Physics>),
+            live_actions.run_if(resource_exists::<Live>),
+            view_actions,
+            sim_frame.run_if(resource_exists::<Physics>),
+            live_frame.run_if(resource_exists::<Live>),
             sync_links,
             camera_control,
             update_hud,
@@ -141,6 +181,27 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
         )
             .chain(),
     );
+    match &opts.source {
+        Source::Sim(spec) => {
+            app.add_plugins(SimPlugin { spec: spec.clone() });
+            let w = app.world();
+            let frame = crate::sim::snapshot(
+                "simulation",
+                &w.resource::<Physics>().0,
+                w.resource::<Brain>(),
+                w.resource::<Servos>(),
+                w.resource::<TrialState>(),
+            );
+            app.insert_resource(Frame(frame));
+        }
+        Source::Live(rx) => {
+            let first = rx
+                .latest()
+                .ok_or_else(|| "the robot's thread stopped before the viewer opened".to_string())?;
+            app.insert_resource(Frame(first))
+                .insert_resource(Live(rx.clone()));
+        }
+    }
     if opts.paused {
         app.add_systems(Startup, |mut t: ResMut<Time<Virtual>>| t.pause());
     }
@@ -154,12 +215,11 @@ fn setup_scene(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
-    physics: Res<Physics>,
-    state: Res<TrialState>,
+    frame: Res<Frame>,
     mut view: ResMut<ViewState>,
 ) {
-    let scene = &state.spec.scene;
-    let w = &physics.0;
+    let scene = &view.opts.scene.clone();
+    let f = &frame.0;
     let metal = materials.add(StandardMaterial {
         base_color: Color::srgb(0.72, 0.74, 0.78),
         metallic: 0.9,
@@ -193,8 +253,8 @@ fn setup_scene(
 
     // The rack: pipes along bevy z, two supports at their ends, a floor.
     let len = scene.rack.pipe_length_m as f32;
-    let top = w.pipes().iter().map(|p| p.z).fold(0.0, f64::max) as f32 + 0.2;
-    for p in w.pipes() {
+    let top = f.pipes.iter().map(|p| p.z).fold(0.0, f64::max) as f32 + 0.2;
+    for p in &f.pipes {
         commands.spawn((
             Mesh3d(meshes.add(Cylinder::new(p.radius as f32, len))),
             MeshMaterial3d(metal.clone()),
@@ -218,7 +278,7 @@ fn setup_scene(
     // The snake: one capsule per module, its sponge-rubber ring, joint markers (red pitch,
     // blue yaw). Links are not bevy children of each other; markers are children of a link.
     let r = scene.robot.radius_m as f32;
-    for (i, pose) in w.link_poses().iter().enumerate() {
+    for (i, pose) in f.links.iter().enumerate() {
         let shade = if i % 2 == 0 { 0.22 } else { 0.30 };
         let mat = materials.add(StandardMaterial {
             base_color: Color::srgb(shade, shade + 0.03, shade + 0.10),
@@ -244,7 +304,7 @@ fn setup_scene(
                     MeshMaterial3d(ring.clone()),
                     Transform::default(),
                 ));
-                if i + 1 < w.link_poses().len() {
+                if i + 1 < f.links.len() {
                     let pitch = crate::scene::Robot::is_pitch(i);
                     c.spawn((
                         Mesh3d(meshes.add(Sphere::new(0.35 * r))),
@@ -294,7 +354,7 @@ fn text_font(size: f32) -> TextFont {
     TextFont::from_font_size(size)
 }
 
-fn setup_hud(mut commands: Commands, servos: Res<Servos>) {
+fn setup_hud(mut commands: Commands, frame: Res<Frame>) {
     commands.spawn((
         Text::new(""),
         text_font(15.0),
@@ -334,7 +394,7 @@ fn setup_hud(mut commands: Commands, servos: Res<Servos>) {
             ..default()
         })
         .with_children(|c| {
-            for j in 0..servos.units.len() {
+            for j in 0..frame.0.torques.len() {
                 c.spawn((
                     Node {
                         width: px(9),
@@ -388,78 +448,181 @@ fn setup_hud(mut commands: Commands, servos: Res<Servos>) {
         });
 }
 
-fn actions(keys: &ButtonInput<KeyCode>, pads: &Query<&Gamepad>) -> Vec<Action> {
-    let key_map = [
-        (KeyCode::Space, Action::ToggleWave),
-        (KeyCode::ArrowUp, Action::Up),
-        (KeyCode::ArrowDown, Action::Down),
-        (KeyCode::Equal, Action::Faster),
-        (KeyCode::NumpadAdd, Action::Faster),
-        (KeyCode::Minus, Action::Slower),
-        (KeyCode::NumpadSubtract, Action::Slower),
-        (KeyCode::BracketRight, Action::RUp),
-        (KeyCode::BracketLeft, Action::RDown),
-        (KeyCode::KeyM, Action::CycleMode),
-        (KeyCode::KeyR, Action::Reset),
-        (KeyCode::KeyP, Action::Pause),
-        (KeyCode::KeyN, Action::Step),
-        (KeyCode::KeyT, Action::SlowMotion),
-        (KeyCode::KeyO, Action::ToggleOverlays),
-        (KeyCode::F12, Action::Screenshot),
-        (KeyCode::KeyH, Action::Help),
-        (KeyCode::KeyF, Action::FollowHead),
-        (KeyCode::KeyV, Action::SideView),
-    ];
-    let pad_map = [
-        (GamepadButton::Start, Action::ToggleWave),
-        (GamepadButton::DPadUp, Action::Up),
-        (GamepadButton::DPadDown, Action::Down),
-        (GamepadButton::DPadRight, Action::Faster),
-        (GamepadButton::DPadLeft, Action::Slower),
-        (GamepadButton::RightTrigger, Action::RUp),
-        (GamepadButton::LeftTrigger, Action::RDown),
-        (GamepadButton::North, Action::CycleMode),
-        (GamepadButton::Select, Action::Reset),
-        (GamepadButton::East, Action::Pause),
-        (GamepadButton::West, Action::Step),
-        (GamepadButton::South, Action::SlowMotion),
-        (GamepadButton::RightTrigger2, Action::ToggleOverlays),
-        (GamepadButton::LeftTrigger2, Action::Screenshot),
-        (GamepadButton::Mode, Action::Help),
-        (GamepadButton::RightThumb, Action::FollowHead),
-        (GamepadButton::LeftThumb, Action::SideView),
-    ];
-    let mut out: Vec<Action> = key_map
-        .iter()
-        .filter(|(k, _)| keys.just_pressed(*k))
-        .map(|(_, a)| *a)
-        .collect();
-    // Pads plugged in or out while running come and go from this query.
-    for pad in pads.iter() {
-        out.extend(
-            pad_map
-                .iter()
-                .filter(|(b, _)| pad.just_pressed(*b))
-                .map(|(_, a)| *a),
-        );
+/// The bevy key codes of a teleop key.
+fn key_codes(k: Key) -> &'static [KeyCode] {
+    match k {
+        Key::Space => &[KeyCode::Space],
+        Key::ArrowUp => &[KeyCode::ArrowUp],
+        Key::ArrowDown => &[KeyCode::ArrowDown],
+        Key::Plus => &[KeyCode::Equal, KeyCode::NumpadAdd],
+        Key::Minus => &[KeyCode::Minus, KeyCode::NumpadSubtract],
+        Key::BracketRight => &[KeyCode::BracketRight],
+        Key::BracketLeft => &[KeyCode::BracketLeft],
+        Key::F12 => &[KeyCode::F12],
+        Key::Letter(c) => match c {
+            'M' => &[KeyCode::KeyM],
+            'R' => &[KeyCode::KeyR],
+            'P' => &[KeyCode::KeyP],
+            'N' => &[KeyCode::KeyN],
+            'T' => &[KeyCode::KeyT],
+            'O' => &[KeyCode::KeyO],
+            'H' => &[KeyCode::KeyH],
+            'F' => &[KeyCode::KeyF],
+            'V' => &[KeyCode::KeyV],
+            _ => &[],
+        },
     }
-    out
 }
 
-#[allow(clippy::too_many_arguments)]
-fn teleop_input(
-    mut commands: Commands,
+/// The bevy gamepad button of a teleop button.
+fn pad_button(b: Button) -> GamepadButton {
+    match b {
+        Button::Start => GamepadButton::Start,
+        Button::Select => GamepadButton::Select,
+        Button::Mode => GamepadButton::Mode,
+        Button::DPadUp => GamepadButton::DPadUp,
+        Button::DPadDown => GamepadButton::DPadDown,
+        Button::DPadLeft => GamepadButton::DPadLeft,
+        Button::DPadRight => GamepadButton::DPadRight,
+        Button::RightBumper => GamepadButton::RightTrigger,
+        Button::LeftBumper => GamepadButton::LeftTrigger,
+        Button::RightTrigger => GamepadButton::RightTrigger2,
+        Button::LeftTrigger => GamepadButton::LeftTrigger2,
+        Button::North => GamepadButton::North,
+        Button::South => GamepadButton::South,
+        Button::East => GamepadButton::East,
+        Button::West => GamepadButton::West,
+        Button::RightThumb => GamepadButton::RightThumb,
+        Button::LeftThumb => GamepadButton::LeftThumb,
+    }
+}
+
+/// The actions pressed this frame, on the keyboard and on every pad (pads plugged in or out
+/// while running come and go from the query).
+fn collect_input(
     keys: Res<ButtonInput<KeyCode>>,
     pads: Query<&Gamepad>,
+    mut pressed: ResMut<Pressed>,
+) {
+    pressed.0.clear();
+    for b in teleop::BINDINGS {
+        let key = key_codes(b.key).iter().any(|k| keys.just_pressed(*k));
+        let pad = pads.iter().any(|p| p.just_pressed(pad_button(b.button)));
+        if key || pad {
+            pressed.0.push(b.action);
+        }
+    }
+}
+
+/// Robot actions go to the live source's driver; simulator actions get a note.
+fn live_actions(
+    pressed: Res<Pressed>,
+    live: Res<Live>,
+    frame: Res<Frame>,
+    time: Res<Time<Real>>,
+    mut view: ResMut<ViewState>,
+) {
+    for &a in &pressed.0 {
+        if !teleop::robot_action(a) {
+            if matches!(a, Action::Reset | Action::Step | Action::SlowMotion) {
+                view.note = Some((
+                    "reset, single step and slow motion are for the simulator".into(),
+                    time.elapsed_secs_f64(),
+                ));
+            }
+            continue;
+        }
+        if frame.0.drive.is_none() {
+            view.note = Some((
+                format!(
+                    "{}: read only here, not driven by this program",
+                    frame.0.source
+                ),
+                time.elapsed_secs_f64(),
+            ));
+            continue;
+        }
+        live.0.send(a);
+    }
+}
+
+/// The viewer's own actions, for every source.
+fn view_actions(
+    mut commands: Commands,
+    pressed: Res<Pressed>,
+    mut view: ResMut<ViewState>,
+    mut help: Query<&mut Visibility, With<HelpText>>,
+    mut cams: Query<&mut OrbitCamera>,
+) {
+    for &a in &pressed.0 {
+        match a {
+            Action::ToggleOverlays => view.overlays = !view.overlays,
+            Action::Screenshot => {
+                view.shots += 1;
+                let path = format!("pipesnake-{:03}.png", view.shots);
+                info!("saving {path}");
+                commands
+                    .spawn(Screenshot::primary_window())
+                    .observe(save_to_disk(path));
+            }
+            Action::Help => {
+                for mut v in help.iter_mut() {
+                    *v = if *v == Visibility::Hidden {
+                        Visibility::Visible
+                    } else {
+                        Visibility::Hidden
+                    };
+                }
+            }
+            Action::FollowHead => {
+                for mut c in cams.iter_mut() {
+                    c.follow = !c.follow;
+                }
+            }
+            Action::SideView => {
+                for mut c in cams.iter_mut() {
+                    c.side = !c.side;
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The simulator's state into the frame.
+fn sim_frame(
+    physics: Res<Physics>,
+    brain: Res<Brain>,
+    servos: Res<Servos>,
+    state: Res<TrialState>,
+    time: Res<Time<Virtual>>,
+    mut frame: ResMut<Frame>,
+) {
+    let mut f = crate::sim::snapshot("simulation", &physics.0, &brain, &servos, &state);
+    if time.is_paused() && !f.ended {
+        f.status = "paused".into();
+    }
+    frame.0 = f;
+}
+
+/// The live source's latest snapshot into the frame.
+fn live_frame(live: Res<Live>, mut frame: ResMut<Frame>) {
+    if let Some(s) = live.0.latest() {
+        frame.0 = s;
+    }
+}
+
+/// The simulator's actions: the drive, the controller, reset, pause, step, slow motion.
+fn sim_actions(
+    mut commands: Commands,
+    pressed: Res<Pressed>,
     mut brain: ResMut<Brain>,
     mut servos: ResMut<Servos>,
     mut state: ResMut<TrialState>,
     mut time: ResMut<Time<Virtual>>,
     mut view: ResMut<ViewState>,
-    mut help: Query<&mut Visibility, With<HelpText>>,
-    mut cams: Query<&mut OrbitCamera>,
 ) {
-    for a in actions(&keys, &pads) {
+    for &a in &pressed.0 {
         match a {
             Action::ToggleWave => brain.drive.running = !brain.drive.running,
             Action::Up => brain.drive.direction = Direction::Up,
@@ -502,49 +665,18 @@ fn teleop_input(
                     time.pause();
                 }
             }
-            Action::Step => {
-                if time.is_paused() {
-                    commands.run_schedule(FixedUpdate);
-                }
-            }
+            Action::Step if time.is_paused() => commands.run_schedule(FixedUpdate),
             Action::SlowMotion => {
                 view.slow = !view.slow;
                 time.set_relative_speed(if view.slow { 0.25 } else { 1.0 });
             }
-            Action::ToggleOverlays => view.overlays = !view.overlays,
-            Action::Screenshot => {
-                view.shots += 1;
-                let path = format!("pipesnake-{:03}.png", view.shots);
-                info!("saving {path}");
-                commands
-                    .spawn(Screenshot::primary_window())
-                    .observe(save_to_disk(path));
-            }
-            Action::Help => {
-                for mut v in help.iter_mut() {
-                    *v = if *v == Visibility::Hidden {
-                        Visibility::Visible
-                    } else {
-                        Visibility::Hidden
-                    };
-                }
-            }
-            Action::FollowHead => {
-                for mut c in cams.iter_mut() {
-                    c.follow = !c.follow;
-                }
-            }
-            Action::SideView => {
-                for mut c in cams.iter_mut() {
-                    c.side = !c.side;
-                }
-            }
+            _ => {}
         }
     }
 }
 
-fn sync_links(physics: Res<Physics>, mut links: Query<(&LinkVisual, &mut Transform)>) {
-    let poses = physics.0.link_poses();
+fn sync_links(frame: Res<Frame>, mut links: Query<(&LinkVisual, &mut Transform)>) {
+    let poses = &frame.0.links;
     let m = sim_to_bevy_rotation();
     for (l, mut t) in links.iter_mut() {
         if let Some(p) = poses.get(l.0) {
@@ -564,7 +696,7 @@ fn camera_control(
     buttons: Res<ButtonInput<MouseButton>>,
     motion: Res<AccumulatedMouseMotion>,
     scroll: Res<AccumulatedMouseScroll>,
-    physics: Res<Physics>,
+    frame: Res<Frame>,
     mut cams: Query<(&mut OrbitCamera, &mut Transform)>,
 ) {
     for (mut c, mut t) in cams.iter_mut() {
@@ -580,13 +712,8 @@ fn camera_control(
         }
         c.distance = (c.distance * (1.0 - scroll.delta.y * 0.1)).clamp(0.3, 12.0);
         if c.follow {
-            // The middle of the body, between head and tail.
-            let (h, t) = (physics.0.head(), physics.0.tail());
-            let mid = to_bevy([
-                0.5 * (h[0] + t[0]),
-                0.5 * (h[1] + t[1]),
-                0.5 * (h[2] + t[2]),
-            ]);
+            // The middle of the body.
+            let mid = to_bevy(frame.0.middle());
             c.target = c.target.lerp(mid, 0.1);
         }
         if c.side {
@@ -605,11 +732,75 @@ fn camera_control(
     }
 }
 
+/// Above this fit residual the estimated pose is flagged in the HUD (measured on the
+/// simulator: ≤ 25 mm while climbing steadily, 50–130 mm while the body sticks and strains).
+const POSE_UNCERTAIN_M: f64 = 0.03;
+
+/// The HUD's text for a frame (`rtf`: the simulator's real-time factor, for the in-app sim).
+fn hud_text(f: &Snapshot, rtf: Option<f64>, frame_ms: f64, note: Option<&str>) -> String {
+    let speed = match rtf {
+        Some(r) => format!("real-time factor {r:4.2}"),
+        None if f.rate_hz > 0.0 => format!("loop {:5.1} Hz", f.rate_hz),
+        None => String::new(),
+    };
+    let mut out = format!(
+        "{}   time {:6.2} s   {}   frame {:5.1} ms\n",
+        f.source, f.t, speed, frame_ms
+    );
+    match (f.controller, f.drive) {
+        (Some((mode, r)), Some(d)) => {
+            out += &format!(
+                "controller {}   r = {:.1}   direction {}   speed x{:.2}   {}\n",
+                mode.name(),
+                r,
+                d.direction.name(),
+                d.speed,
+                f.status
+            )
+        }
+        _ => out += &format!("{}\n", f.status),
+    }
+    let estimated = matches!(f.pose, PoseSource::Estimated { .. });
+    out += &format!(
+        "head travel{} {:+.3}{} m   velocity {:.4} m/s{}\n",
+        if estimated { " (estimated)" } else { "" },
+        f.travel_m,
+        if f.course_travel_m > 0.0 {
+            format!(" / {:.3}", f.course_travel_m)
+        } else {
+            String::new()
+        },
+        f.velocity_mps,
+        if f.noslip_mps > 0.0 {
+            format!(" (no-slip {:.4})", f.noslip_mps)
+        } else {
+            String::new()
+        }
+    );
+    if let PoseSource::Estimated { rms_m } = f.pose {
+        out += &format!(
+            "pose: joint angles fitted to the woven backbone, rms {:.1} mm{}\n",
+            1e3 * rms_m,
+            if rms_m > POSE_UNCERTAIN_M {
+                " — uncertain: the body is off the weave (stuck, slipping or held)"
+            } else {
+                ""
+            }
+        );
+    }
+    out += &format!("{}   H: help", f.detail);
+    for n in [note, Some(f.note.as_str())].into_iter().flatten() {
+        if !n.is_empty() {
+            out += &format!("\n{n}");
+        }
+    }
+    out
+}
+
 #[allow(clippy::too_many_arguments)]
 fn update_hud(
-    brain: Res<Brain>,
-    servos: Res<Servos>,
-    state: Res<TrialState>,
+    frame: Res<Frame>,
+    sim: Option<Res<Physics>>,
     time: Res<Time<Real>>,
     virt: Res<Time<Virtual>>,
     mut view: ResMut<ViewState>,
@@ -617,66 +808,42 @@ fn update_hud(
     mut bars: Query<(&TorqueBar, &mut Node, &mut BackgroundColor), Without<PlotDot>>,
     mut dots: Query<(&PlotDot, &mut Node), Without<TorqueBar>>,
 ) {
+    let f = &frame.0;
     let dt = time.delta_secs_f64();
     view.frames += 1;
     view.frame_time_sum += dt;
-    let tau_max = state.spec.scene.robot.tau_max_nm;
-    let settle = brain.gait.settle_s();
-    let wave_t = state.wave_time(settle);
-    let v = if wave_t > 0.0 {
-        state.travel_m / wave_t
-    } else {
-        0.0
-    };
-    let rtf = if dt > 0.0 {
-        virt.delta_secs_f64() / dt
-    } else {
-        0.0
-    };
-    let overloads = servos.units.iter().filter(|u| u.alert()).count();
-    let status = match &state.end {
-        Some(e) => format!("ended: {e}"),
-        None if virt.is_paused() => "paused".into(),
-        None if !brain.drive.running => "wave stopped".into(),
-        None => "running".into(),
-    };
+    let tau_max = view.opts.scene.robot.tau_max_nm;
+    let rtf = sim.is_some().then(|| {
+        if dt > 0.0 {
+            virt.delta_secs_f64() / dt
+        } else {
+            0.0
+        }
+    });
+    let now = time.elapsed_secs_f64();
+    if view.note.as_ref().is_some_and(|(_, t)| now - t > 4.0) {
+        view.note = None;
+    }
+    let note = view.note.as_ref().map(|(n, _)| n.as_str());
     for mut t in text.iter_mut() {
-        *t = Text::new(format!(
-            "sim time {:6.2} s   real-time factor {:4.2}   frame {:5.1} ms\n\
-             controller {}   r = {:.1}   direction {}   speed x{:.2}   {}\n\
-             head travel {:+.3} / {:.3} m   velocity {:.4} m/s (no-slip {:.4})\n\
-             motors in overload: {}   seed {}   H: help",
-            state.sim_time,
-            rtf,
-            1000.0 * dt,
-            brain.controller.mode().name(),
-            brain.controller.r(),
-            brain.drive.direction.name(),
-            brain.drive.speed,
-            status,
-            state.travel_m,
-            state.course_travel_m,
-            v,
-            brain.gait.noslip_velocity_mps() * brain.drive.speed,
-            overloads,
-            state.spec.seed,
-        ));
+        *t = Text::new(hud_text(f, rtf, 1000.0 * dt, note));
     }
     for (b, mut node, mut color) in bars.iter_mut() {
-        let Some(u) = servos.units.get(b.0) else {
+        let Some(tau) = f.torques.get(b.0) else {
             continue;
         };
-        let f = (u.torque_nm().abs() / tau_max).min(1.0) as f32;
-        node.height = px(2.0 + 66.0 * f);
+        let alert = f.alerts.get(b.0).copied().unwrap_or(false);
+        let x = (tau.abs() / tau_max).min(1.0) as f32;
+        node.height = px(2.0 + 66.0 * x);
         // Green (no load) to amber (τ_max); red only for a motor in overload.
-        *color = BackgroundColor(if u.alert() {
+        *color = BackgroundColor(if alert {
             Color::srgb(0.9, 0.0, 0.0)
         } else {
-            Color::srgb(0.2 + 0.75 * f, 0.65 - 0.15 * f, 0.2 - 0.1 * f)
+            Color::srgb(0.2 + 0.75 * x, 0.65 - 0.15 * x, 0.2 - 0.1 * x)
         });
     }
     // The plot of the 3rd pitch joint.
-    if let Some(j) = brain.controller.trace().get(4) {
+    if let Some(j) = f.joints.get(4) {
         view.plot.push_back([
             j.goal_angle as f32,
             j.actual_angle as f32,
@@ -692,11 +859,16 @@ fn update_hud(
             node.display = Display::None;
             continue;
         };
-        node.display = Display::Flex;
         let y = match d.0 {
             0 | 1 => sample[d.0] / 1.6,
             _ => sample[2],
         };
+        // A mirror has no goal: no dot.
+        if !y.is_finite() {
+            node.display = Display::None;
+            continue;
+        }
+        node.display = Display::Flex;
         node.left = px(PLOT_W * d.1 as f32 / PLOT_SAMPLES as f32);
         node.top = px(PLOT_H * (0.5 - 0.45 * y.clamp(-1.0, 1.0)));
     }
@@ -704,14 +876,12 @@ fn update_hud(
 
 fn overlays(
     view: Res<ViewState>,
-    physics: Res<Physics>,
-    brain: Res<Brain>,
-    servos: Res<Servos>,
-    state: Res<TrialState>,
+    frame: Res<Frame>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut gizmos: Gizmos,
 ) {
-    let tau_max = state.spec.scene.robot.tau_max_nm;
+    let f = &frame.0;
+    let tau_max = view.opts.scene.robot.tau_max_nm;
     for (i, h) in view.link_materials.iter().enumerate() {
         if let Some(mut m) = materials.get_mut(h) {
             let shade = if i % 2 == 0 { 0.22 } else { 0.30 };
@@ -720,11 +890,11 @@ fn overlays(
                 let t = [i.checked_sub(1), Some(i)]
                     .iter()
                     .flatten()
-                    .filter_map(|&j| servos.units.get(j))
-                    .map(|u| u.torque_nm().abs())
+                    .filter_map(|&j| f.torques.get(j))
+                    .map(|t| t.abs())
                     .fold(0.0, f64::max);
-                let f = (t / tau_max).min(1.0) as f32;
-                Color::srgb(0.15 + 0.8 * f, 0.2, 0.8 - 0.7 * f)
+                let x = (t / tau_max).min(1.0) as f32;
+                Color::srgb(0.15 + 0.8 * x, 0.2, 0.8 - 0.7 * x)
             } else {
                 Color::srgb(shade, shade + 0.03, shade + 0.10)
             };
@@ -734,8 +904,8 @@ fn overlays(
         return;
     }
     // The nominal backbone through the rack.
-    let b = brain.gait.backbone();
-    let top = physics.0.pipes().iter().map(|p| p.z).fold(0.0, f64::max) + b.pitch;
+    let b = crate::gait::backbone(&view.opts.scene);
+    let top = f.pipes.iter().map(|p| p.z).fold(0.0, f64::max) + b.pitch;
     let pts: Vec<Vec3> = (0..2000)
         .map(|k| k as f64 * 0.002)
         .map(|u| b.point(u))
@@ -743,8 +913,9 @@ fn overlays(
         .map(|p| to_bevy([0.0, p[0], p[1]]))
         .collect();
     gizmos.linestrip(pts, Color::srgb(0.1, 0.8, 0.2));
-    // Contact points and forces on the pipes.
-    for c in physics.0.contacts() {
+    // Contact points and forces on the pipes (the simulator's; a real robot has no
+    // contact sensors).
+    for c in &f.contacts {
         let p = to_bevy(c.point);
         let n = to_bevy(c.normal);
         gizmos.sphere(
@@ -766,6 +937,14 @@ fn screenshot_mode(
     capturing: Query<(), With<Capturing>>,
     mut exit: MessageWriter<AppExit>,
 ) {
+    if view
+        .opts
+        .close_when
+        .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+    {
+        exit.write(AppExit::Success);
+        return;
+    }
     let Some(path) = view.opts.screenshot.clone() else {
         return;
     };
