@@ -347,18 +347,19 @@ fn same_for_all(ids: &[u8], data: &[u8]) -> Vec<(u8, Vec<u8>)> {
 
 /// Changes the servos' operating mode mid-drive, as the XH430 allows it only with torque
 /// off: torque off, mode and gains, goal position = present position, torque on, then a
-/// sync read confirms the mode. Sync writes only, so torque is off for a few packets' time
-/// (≈ 0.5 ms at 1 Mbit/s). Returns how long torque was off.
+/// sync read confirms the mode. Sync writes only, so torque is off only for the bytes between
+/// the torque-off and torque-on packets (for 24 servos 430 bytes: 4.3 ms at 1 Mbit/s, in
+/// which the body sags about 0.1 mm). Returns those bytes.
 fn switch_operating_mode<P: Port>(
     bus: &mut Bus<P>,
     ids: &[u8],
     s: &Scene,
     mode: Mode,
     present: &[Present],
-) -> Result<Duration, RobotError> {
-    let began = Instant::now();
+) -> Result<u64, RobotError> {
     let (kp, kd) = gain_registers(s, mode);
     bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(ids, &[0]))?;
+    let off_from = bus.stats.bytes_out;
     bus.sync_write(
         table::OPERATING_MODE.addr,
         1,
@@ -373,7 +374,7 @@ fn switch_operating_mode<P: Port>(
         .collect();
     bus.sync_write(table::GOAL_POSITION.addr, 4, &hold)?;
     bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(ids, &[1]))?;
-    let off = began.elapsed();
+    let off = bus.stats.bytes_out - off_from;
     for (j, r) in bus
         .sync_read(table::OPERATING_MODE.addr, 1, ids)?
         .into_iter()
@@ -631,17 +632,16 @@ fn drive_loop<P: Port>(
                     let msg = if mode.operating_mode() != controller.mode().operating_mode() {
                         let off = switch_operating_mode(bus, &spec.ids, s, mode, &present)?;
                         format!(
-                            "controller {}: operating mode {} (torque off {:.1} ms)",
+                            "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
                             mode.name(),
                             mode.operating_mode().register(),
-                            1e3 * off.as_secs_f64()
+                            off as f64 * 10.0 / 1e3
                         )
                     } else {
                         format!("controller {}", mode.name())
                     };
-                    if !spec.keyboard || live.is_some() {
-                        eprintln!("{msg}");
-                    }
+                    // (\r: the terminal may be in raw mode for the keys.)
+                    eprint!("{msg}\r\n");
                     note = (msg, Instant::now());
                     controller = new_controller(mode);
                 }
