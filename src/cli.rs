@@ -857,7 +857,16 @@ fn with_viewer<T: Send + 'static>(
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    let shown = view_impl(ViewSource::Live(rx), scene, false, window, size);
+    // A viewer that panics (no GPU adapter, a driver bug) must not take the bus thread down
+    // with it before that thread has switched torque off: catch it, stop, join.
+    let shown = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        view_impl(ViewSource::Live(rx), scene, false, window, size)
+    }))
+    .unwrap_or_else(|_| {
+        Err(CliError::Output(
+            "the viewer crashed (see above); the bus thread was stopped".into(),
+        ))
+    });
     STOP.store(true, std::sync::atomic::Ordering::SeqCst);
     let res = handle.join().map_err(|_| {
         CliError::Output("the bus thread panicked (torque was switched off)".into())
@@ -999,12 +1008,14 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         a.control.direction,
         source,
     ));
-    let (report, stats) = with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
+    let json = a.bus.json;
+    // The report is printed by the bus thread, so it is there even if the viewer fails.
+    let report = with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
         let report = crate::robot::drive(&mut bus, &spec, &STOP, show.then_some(&tx))
             .map_err(|e| CliError::Output(e.to_string()))?;
-        Ok((report, bus.stats.clone()))
+        print_report(&report, json, &bus.stats)?;
+        Ok(report)
     })?;
-    print_report(&report, a.bus.json, &stats)?;
     if report.end != "time" && report.end != "interrupted" {
         return Err(CliError::Output(format!(
             "the drive stopped: {}",
@@ -1034,7 +1045,7 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
         crate::robot::live::channel(crate::robot::start_snapshot(&scene, Direction::Up, source));
     let (json, seconds, log, rate) = (a.bus.json, a.bus.seconds, a.bus.log.clone(), a.rate);
     let scene2 = scene.clone();
-    let (report, stats) = with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
+    with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
         let mut last = Instant::now();
         let report = crate::robot::mirror(
             &mut bus,
@@ -1058,9 +1069,8 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
             },
         )
         .map_err(|e| CliError::Output(e.to_string()))?;
-        Ok((report, bus.stats.clone()))
-    })?;
-    print_report(&report, json, &stats)
+        print_report(&report, json, &bus.stats)
+    })
 }
 
 fn virtual_bus(a: VirtualBusArgs) -> Result<(), CliError> {
