@@ -295,6 +295,10 @@ pub struct RobotArgs {
     /// Do not read teleop keys from the terminal.
     #[arg(long)]
     pub no_keys: bool,
+    /// Bus Watchdog: the servos stop by themselves (hold their position) when no packet
+    /// arrives for this long, ms — a crashed, killed or unplugged controller. 0: off.
+    #[arg(long, default_value_t = 100)]
+    pub watchdog_ms: u32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -975,6 +979,7 @@ fn print_report(
 
 fn robot(a: RobotArgs) -> Result<(), CliError> {
     let scene = a.control.scene()?;
+    crate::robot::watchdog_units(a.watchdog_ms).map_err(CliError::BadInput)?;
     let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
@@ -1002,6 +1007,7 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         keyboard,
         // With the viewer, its own gamepad backend reads the pads.
         gamepad: !show,
+        watchdog_ms: a.watchdog_ms,
     };
     let (tx, rx) = crate::robot::live::channel(crate::robot::start_snapshot(
         &scene,
@@ -1141,8 +1147,13 @@ fn virtual_bus_report(app: &bevy::app::App, json: bool) -> Result<(), CliError> 
     let servos = app.world().resource::<crate::sim::Servos>();
     let torque_on = servos.units.iter().filter(|u| u.torque_enabled()).count();
     let vb = app.world().get_non_send::<crate::sim::bus::VirtualBus>();
-    let (bytes_in, bytes_out, packets) = vb.map_or((0, 0, 0), |b| {
-        (b.bytes_in, b.bytes_out, b.chain.stats.packets)
+    let (bytes_in, bytes_out, packets, watchdog) = vb.map_or((0, 0, 0, 0), |b| {
+        (
+            b.bytes_in,
+            b.bytes_out,
+            b.chain.stats.packets,
+            b.chain.watchdog_errors(),
+        )
     });
     if json {
         let mut v = serde_json::to_value(&result).map_err(|e| CliError::Output(e.to_string()))?;
@@ -1150,15 +1161,17 @@ fn virtual_bus_report(app: &bevy::app::App, json: bool) -> Result<(), CliError> 
         v["bus_bytes_in"] = bytes_in.into();
         v["bus_bytes_out"] = bytes_out.into();
         v["bus_packets"] = packets.into();
+        v["servos_stopped_by_watchdog"] = watchdog.into();
         println!("{v}");
     } else {
         println!(
-            "simulated robot: {} after {:.1} s, head travel {:.3} / {:.3} m; {} servos with torque on; bus: {} packets, {} bytes in, {} out",
+            "simulated robot: {} after {:.1} s, head travel {:.3} / {:.3} m; {} servos with torque on, {} stopped by their bus watchdog; bus: {} packets, {} bytes in, {} out",
             result.end_detail,
             result.sim_seconds,
             result.travel_m,
             result.course_travel_m,
             torque_on,
+            watchdog,
             packets,
             bytes_in,
             bytes_out

@@ -129,6 +129,42 @@ fn a_vanishing_bus_is_reported_not_a_panic() {
 }
 
 #[test]
+fn a_killed_driver_leaves_the_servos_stopped_by_their_bus_watchdog() {
+    // kill -9 gives the driver no chance to switch torque off: the servos' own Bus Watchdog
+    // (set by the drive, 100 ms) must stop them. Without it they would keep the last goals.
+    let _one = serial();
+    for (watchdog, stopped) in [("100", 24), ("0", 0)] {
+        let l = link(&format!("kill-{watchdog}"));
+        let bus = virtual_bus(&l, "6");
+        let mut robot = Command::new(BIN)
+            .args([
+                "robot",
+                "--headless",
+                "--seconds",
+                "30",
+                "--watchdog-ms",
+                watchdog,
+            ])
+            .arg("--port")
+            .arg(&l)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_secs(3));
+        robot.kill().unwrap(); // SIGKILL
+        let _ = robot.wait();
+        let v = last_json(&bus.wait_with_output().unwrap());
+        assert_eq!(
+            v["servos_stopped_by_watchdog"], stopped,
+            "--watchdog-ms {watchdog}: {v}"
+        );
+        // Stopped, not limp: torque stays on (the robot holds in the rack).
+        assert_eq!(v["servos_with_torque_on"], 24, "{v}");
+    }
+}
+
+#[test]
 fn bad_robot_arguments_fail_cleanly() {
     for args in [
         vec!["robot", "--port", "/dev/pipesnake-no-such-port"],
@@ -144,6 +180,8 @@ fn bad_robot_arguments_fail_cleanly() {
         ],
         vec!["mirror", "--port", "/dev/pipesnake-no-such-port"],
         vec!["mirror", "--port", "/dev/null", "--rate", "0"],
+        vec!["robot", "--port", "/dev/null", "--watchdog-ms", "10"],
+        vec!["robot", "--port", "/dev/null", "--watchdog-ms", "3000"],
     ] {
         let o = Command::new(BIN).args(&args).output().unwrap();
         assert_eq!(

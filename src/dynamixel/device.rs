@@ -45,6 +45,8 @@ pub struct ChainStats {
     pub packets: u64,
     pub replies: u64,
     pub errors: u64,
+    /// Servos stopped by their Bus Watchdog.
+    pub watchdog_trips: u64,
 }
 
 /// The chain: servo i of `units` has ID `ids[i]`.
@@ -53,7 +55,12 @@ pub struct VirtualChain {
     servos: Vec<VirtualServo>,
     pub stats: ChainStats,
     started: std::time::Instant,
+    /// When the last instruction packet arrived (the Bus Watchdog's clock).
+    last_instruction: std::time::Instant,
 }
+
+/// Bus Watchdog (98) after it has expired.
+pub const WATCHDOG_ERROR: i64 = -1;
 
 impl VirtualChain {
     pub fn new(ids: &[u8], tau_max: f64) -> Self {
@@ -64,6 +71,7 @@ impl VirtualChain {
                 .collect(),
             stats: ChainStats::default(),
             started: std::time::Instant::now(),
+            last_instruction: std::time::Instant::now(),
         }
     }
 
@@ -84,6 +92,38 @@ impl VirtualChain {
             s.set(table::MOVING, (p.velocity != 0) as i64);
             s.set(table::REALTIME_TICK, tick);
         }
+    }
+
+    /// Bus Watchdog (98): a servo with torque on and the watchdog set (1–127, 20 ms units)
+    /// stops when no instruction packet has arrived for longer than that: it holds its
+    /// present position (goal position := present position), the goal registers become
+    /// read-only (Access Error) and the register reads −1, until 0 is written. Torque stays
+    /// on, as on the XH430 (e-manual, "Bus Watchdog"). Checked at every refresh and before
+    /// every packet.
+    pub fn watchdog(&mut self, units_: &mut [Xh430]) {
+        let gap_ms = self.last_instruction.elapsed().as_secs_f64() * 1e3;
+        for (i, s) in self.servos.iter_mut().enumerate() {
+            let wd = s.get(table::BUS_WATCHDOG);
+            if wd > 0 && units_[i].torque_enabled() && gap_ms > 20.0 * wd as f64 {
+                let hold = s.get(table::PRESENT_POSITION);
+                let current = units_[i].goal().current;
+                units_[i].set_goal(Goal {
+                    position: hold as i32,
+                    current,
+                });
+                s.set(table::GOAL_POSITION, hold);
+                s.set(table::BUS_WATCHDOG, WATCHDOG_ERROR);
+                self.stats.watchdog_trips += 1;
+            }
+        }
+    }
+
+    /// How many servos are stopped by their Bus Watchdog now.
+    pub fn watchdog_errors(&self) -> usize {
+        self.servos
+            .iter()
+            .filter(|s| s.get(table::BUS_WATCHDOG) == WATCHDOG_ERROR)
+            .count()
     }
 
     fn index(&self, id: u8) -> Option<usize> {
@@ -124,8 +164,18 @@ impl VirtualChain {
         }
         let torque_on = units_[i].torque_enabled();
         let regs: Vec<Reg> = table::overlapping(addr, data.len() as u16).collect();
+        let watchdog_error = self.servos[i].get(table::BUS_WATCHDOG) == WATCHDOG_ERROR;
         for r in &regs {
             if !r.writable || (r.eeprom() && torque_on) {
+                return Err(err::ACCESS);
+            }
+            let goal = [
+                table::GOAL_PWM,
+                table::GOAL_CURRENT,
+                table::GOAL_VELOCITY,
+                table::GOAL_POSITION,
+            ];
+            if watchdog_error && goal.contains(r) {
                 return Err(err::ACCESS);
             }
         }
@@ -188,6 +238,8 @@ impl VirtualChain {
         if pkt.is_status() {
             return Vec::new();
         }
+        self.watchdog(units_);
+        self.last_instruction = std::time::Instant::now();
         let broadcast = pkt.id == BROADCAST;
         let targets: Vec<usize> = if broadcast {
             (0..self.servos.len()).collect()
@@ -330,6 +382,7 @@ mod tests {
     use super::*;
     use crate::scene::Scene;
     use crate::servo::Xh430Params;
+    use std::time::Duration;
 
     fn chain(n: usize) -> (VirtualChain, Vec<Xh430>) {
         let scene = Scene::paper();
@@ -446,6 +499,57 @@ mod tests {
             protocol::instruction(1, inst::READ, &[116, 0, 4, 0]),
         );
         assert_eq!(protocol::le_value(&r[0].params), 2560);
+    }
+
+    #[test]
+    fn the_bus_watchdog_stops_a_servo_whose_controller_went_quiet() {
+        let (mut c, mut u) = chain(1);
+        let present = vec![Present {
+            position: 3000,
+            ..Present::default()
+        }];
+        c.refresh(&u, &present);
+        let write = |c: &mut VirtualChain, u: &mut [Xh430], p: &[u8]| {
+            ask(c, u, protocol::instruction(1, inst::WRITE, p))[0].error
+        };
+        assert_eq!(write(&mut c, &mut u, &[116, 0, 0x00, 0x08, 0, 0]), 0); // goal 2048
+        assert_eq!(write(&mut c, &mut u, &[98, 0, 5]), 0); // 100 ms
+        // Torque off: the watchdog does not watch.
+        std::thread::sleep(Duration::from_millis(150));
+        c.watchdog(&mut u);
+        assert_eq!(c.watchdog_errors(), 0);
+        assert_eq!(write(&mut c, &mut u, &[64, 0, 1]), 0);
+        // Packets every 10 ms keep it quiet...
+        for _ in 0..6 {
+            std::thread::sleep(Duration::from_millis(10));
+            c.watchdog(&mut u);
+            ask(&mut c, &mut u, protocol::instruction(1, inst::PING, &[]));
+        }
+        assert_eq!(c.watchdog_errors(), 0);
+        // ...silence stops it: it holds where it is, torque on, goals read-only, 98 reads −1.
+        std::thread::sleep(Duration::from_millis(150));
+        c.watchdog(&mut u);
+        assert_eq!(c.watchdog_errors(), 1);
+        assert_eq!(c.stats.watchdog_trips, 1);
+        assert!(u[0].torque_enabled());
+        assert_eq!(u[0].goal().position, 3000);
+        let r = ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::READ, &[98, 0, 1, 0]),
+        );
+        assert_eq!(r[0].params, vec![0xFF]);
+        assert_eq!(
+            write(&mut c, &mut u, &[116, 0, 0x00, 0x08, 0, 0]),
+            err::ACCESS
+        );
+        assert_eq!(u[0].goal().position, 3000);
+        // Writing 0 clears it; goals are accepted again; torque off still works throughout.
+        assert_eq!(write(&mut c, &mut u, &[98, 0, 0]), 0);
+        assert_eq!(write(&mut c, &mut u, &[116, 0, 0x00, 0x08, 0, 0]), 0);
+        assert_eq!(u[0].goal().position, 2048);
+        assert_eq!(write(&mut c, &mut u, &[64, 0, 0]), 0);
+        assert!(!u[0].torque_enabled());
     }
 
     #[test]

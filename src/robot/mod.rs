@@ -49,6 +49,20 @@ pub struct DriveSpec {
     pub keyboard: bool,
     /// Read gamepads directly (feature `gamepad`; off when the viewer reads them).
     pub gamepad: bool,
+    /// Bus Watchdog, ms (0: off): the servos stop by themselves (hold their position) when
+    /// no packet arrives for this long — a crashed, killed or unplugged controller.
+    pub watchdog_ms: u32,
+}
+
+/// The Bus Watchdog register for `ms` (20 ms units, rounded up; 0 = off), or why not.
+pub fn watchdog_units(ms: u32) -> Result<u8, String> {
+    match ms {
+        0 => Ok(0),
+        20..=2540 => Ok(ms.div_ceil(20) as u8),
+        _ => Err(format!(
+            "--watchdog-ms {ms}: 0 (off) or 20 to 2540 ms (the XH430's 20 ms units, 1 to 127)"
+        )),
+    }
 }
 
 /// Keyboard teleop in the terminal, with the viewer's keys (`teleop::BINDINGS`); the robot
@@ -271,6 +285,8 @@ impl<P: Port> TorqueGuard<'_, P> {
             .bus
             .sync_write(table::TORQUE_ENABLE.addr, 1, &data)
             .is_ok();
+        // And the Bus Watchdog off (it only watches with torque on; 0 also clears an error).
+        let _ = self.bus.sync_write(table::BUS_WATCHDOG.addr, 1, &data);
         // Confirm servo by servo; a sync write has no reply.
         let mut all = sync;
         for &id in &self.ids {
@@ -581,6 +597,8 @@ fn drive_loop<P: Port>(
         &same_for_all(&spec.ids, &(limit as i16).to_le_bytes()),
     )?;
     bus.sync_write(table::GOAL_POSITION.addr, 4, &pos)?;
+    let wd = watchdog_units(spec.watchdog_ms).map_err(RobotError::Setup)?;
+    bus.sync_write(table::BUS_WATCHDOG.addr, 1, &same_for_all(&spec.ids, &[wd]))?;
     bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(&spec.ids, &[1]))?;
 
     let dt = controller.dt();
@@ -1006,6 +1024,7 @@ mod tests {
             log: None,
             keyboard: false,
             gamepad: false,
+            watchdog_ms: 100,
         };
         let stop = AtomicBool::new(false);
         let rep = drive(&mut b, &spec, &stop, None).unwrap();
@@ -1040,6 +1059,7 @@ mod tests {
             log: None,
             keyboard: false,
             gamepad: false,
+            watchdog_ms: 100,
         };
         let (tx, rx) = live::channel(start_snapshot(&scene, Direction::Up, "test".into()));
         let stop = AtomicBool::new(false);
@@ -1088,6 +1108,7 @@ mod tests {
             log: None,
             keyboard: false,
             gamepad: false,
+            watchdog_ms: 100,
         };
         let e = drive(&mut b, &spec, &AtomicBool::new(false), None).unwrap_err();
         assert!(e.to_string().starts_with("servo 24:"), "{e}");

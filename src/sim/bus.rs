@@ -43,6 +43,7 @@ impl VirtualBus {
     /// Reads what arrived, answers every complete instruction packet.
     pub fn serve(&mut self, servos: &mut Servos) {
         self.chain.refresh(&servos.units, &servos.present);
+        self.chain.watchdog(&mut servos.units);
         let mut buf = [0u8; 4096];
         loop {
             let avail = match self.port.bytes_to_read() {
