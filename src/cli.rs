@@ -970,6 +970,9 @@ fn print_report(
             bus.garbage_bytes,
             bus.echoes
         );
+        for e in &r.hardware_errors {
+            println!("servo {}: hardware error {}", e.id, e.what);
+        }
         if r.torque_off_at_end {
             println!("torque off on every servo");
         }

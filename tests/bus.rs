@@ -165,6 +165,67 @@ fn a_killed_driver_leaves_the_servos_stopped_by_their_bus_watchdog() {
 }
 
 #[test]
+fn an_overload_stops_the_drive_and_a_reboot_clears_it() {
+    // Position control overloads a servo within seconds (as in the sim alone and the paper):
+    // the drive stops, names the servo, switches torque off; the mirror sees the Alert bit;
+    // `robot --reboot ID` clears it.
+    let _one = serial();
+    let l = link("overload");
+    let mut bus = virtual_bus(&l, "40");
+    let port = l.to_str().unwrap();
+    let robot = Command::new(BIN)
+        .args([
+            "robot",
+            "--controller",
+            "position",
+            "--seconds",
+            "25",
+            "--headless",
+        ])
+        .args(["--json", "--port", port])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&robot.stderr);
+    assert_eq!(robot.status.code(), Some(1), "{err}");
+    assert!(err.contains("the drive stopped: overload (servo "), "{err}");
+    let v = last_json(&robot);
+    assert_eq!(v["torque_off_at_end"], true, "{v}");
+    let id = v["overloaded"][0].as_u64().unwrap();
+    assert_eq!(v["hardware_errors"][0]["what"], "overload (0x20)", "{v}");
+    let mirror = |bus_ids: &str| {
+        let o = Command::new(BIN)
+            .args(["mirror", "--headless", "--seconds", "0.3", "--json"])
+            .args(["--port", port, "--ids", bus_ids])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        last_json(&o)["hardware_errors"].clone()
+    };
+    let hw = mirror("1-24");
+    assert!(
+        hw.as_array().unwrap().iter().any(|e| e["id"] == id),
+        "servo {id} still reports its overload: {hw}"
+    );
+    let reboot = Command::new(BIN)
+        .args(["robot", "--port", port, "--reboot", &id.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        reboot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&reboot.stderr)
+    );
+    assert!(String::from_utf8_lossy(&reboot.stdout).contains("rebooted"));
+    let hw = mirror("1-24");
+    assert!(
+        !hw.as_array().unwrap().iter().any(|e| e["id"] == id),
+        "servo {id} cleared by the reboot: {hw}"
+    );
+    let _ = bus.kill();
+    let _ = bus.wait();
+}
+
+#[test]
 fn bad_robot_arguments_fail_cleanly() {
     for args in [
         vec!["robot", "--port", "/dev/pipesnake-no-such-port"],

@@ -186,3 +186,40 @@ mod tests {
         assert_eq!(baud_of(3), Some(1_000_000));
     }
 }
+
+/// The bits of Hardware Error Status (70) by name.
+pub const HARDWARE_ERRORS: [(u8, &str); 5] = [
+    (0x01, "input voltage"),
+    (0x04, "overheating"),
+    (0x08, "motor encoder"),
+    (0x10, "electrical shock"),
+    (0x20, "overload"),
+];
+
+/// Hardware Error Status in words: `overheating, overload (0x24)`.
+pub fn describe_hardware_error(bits: u8) -> String {
+    let names: Vec<&str> = HARDWARE_ERRORS
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    let names = if names.is_empty() {
+        "unknown".to_string()
+    } else {
+        names.join(", ")
+    };
+    format!("{names} (0x{bits:02X})")
+}
+
+#[cfg(test)]
+mod hw_tests {
+    #[test]
+    fn hardware_errors_in_words() {
+        assert_eq!(super::describe_hardware_error(0x20), "overload (0x20)");
+        assert_eq!(
+            super::describe_hardware_error(0x24),
+            "overheating, overload (0x24)"
+        );
+        assert_eq!(super::describe_hardware_error(0x40), "unknown (0x40)");
+    }
+}

@@ -139,6 +139,9 @@ pub struct Report {
     pub rate_hz: f64,
     pub failed_cycles: u64,
     pub overloaded: Vec<u8>,
+    /// Servos that reported a hardware error (Alert bit, then Hardware Error Status), with
+    /// its bits in words.
+    pub hardware_errors: Vec<HardwareError>,
     pub bytes_out_per_cycle: f64,
     pub bytes_in_per_cycle: f64,
     /// The fewest bytes the instructions of one cycle can take (no stuffing, no echo).
@@ -147,6 +150,32 @@ pub struct Report {
     pub wire_ms_1mbps: f64,
     pub wire_ms_4mbps: f64,
     pub torque_off_at_end: bool,
+}
+
+/// One servo's hardware error.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct HardwareError {
+    pub id: u8,
+    pub status: u8,
+    pub what: String,
+}
+
+/// Reads Hardware Error Status of the servos whose status carried the Alert bit.
+fn hardware_errors<P: Port>(bus: &mut Bus<P>, alerts: &[u8]) -> Vec<HardwareError> {
+    alerts
+        .iter()
+        .filter_map(|&id| {
+            let status = bus
+                .read(id, table::HARDWARE_ERROR_STATUS.addr, 1)
+                .map(|r| r.data[0])
+                .ok()?;
+            (status != 0).then(|| HardwareError {
+                id,
+                status,
+                what: table::describe_hardware_error(status),
+            })
+        })
+        .collect()
 }
 
 /// Bytes of the present-state sync read (current, velocity, position: 126..136).
@@ -241,7 +270,7 @@ fn report(
     cycles: u64,
     began: Instant,
     failed: u64,
-    overloaded: Vec<u8>,
+    hw: Vec<HardwareError>,
     traffic: (u64, u64),
     min_bytes: usize,
     torque_off_at_end: bool,
@@ -261,7 +290,12 @@ fn report(
         seconds,
         rate_hz: cycles as f64 / seconds.max(1e-9),
         failed_cycles: failed,
-        overloaded,
+        overloaded: hw
+            .iter()
+            .filter(|e| e.status & crate::servo::HW_ERROR_OVERLOAD != 0)
+            .map(|e| e.id)
+            .collect(),
+        hardware_errors: hw,
         bytes_out_per_cycle: bo,
         bytes_in_per_cycle: bi,
         min_bytes_per_cycle: min_bytes as f64,
@@ -612,7 +646,7 @@ fn drive_loop<P: Port>(
     let mut note = (String::new(), Instant::now());
     let mut present = vec![Present::default(); n];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
-    let mut overloaded = Vec::new();
+    let mut hw = Vec::new();
     let from = (bus.stats.bytes_out, bus.stats.bytes_in);
     let began = Instant::now();
     let mut next = began;
@@ -680,24 +714,24 @@ fn drive_loop<P: Port>(
                 );
             }
         }
-        for id in alerts {
-            let hw = bus
-                .read(id, table::HARDWARE_ERROR_STATUS.addr, 1)
-                .map(|r| r.data[0])
-                .unwrap_or(0);
-            if hw & crate::servo::HW_ERROR_OVERLOAD != 0 {
-                overloaded.push(id);
-            }
-        }
-        if !overloaded.is_empty() {
-            break format!(
-                "overload (servo {})",
-                overloaded
-                    .iter()
-                    .map(|i| i.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
+        // A servo with a hardware error has switched its own torque off: stop the drive.
+        hw = hardware_errors(bus, &alerts);
+        if !hw.is_empty() {
+            break if hw
+                .iter()
+                .all(|e| e.status == crate::servo::HW_ERROR_OVERLOAD)
+            {
+                let ids: Vec<String> = hw.iter().map(|e| e.id.to_string()).collect();
+                format!("overload (servo {})", ids.join(", "))
+            } else {
+                format!(
+                    "hardware error ({})",
+                    hw.iter()
+                        .map(|e| format!("servo {}: {}", e.id, e.what))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                )
+            };
         }
         // Control.
         gait.advance(&mut clock, &drive, dt);
@@ -781,7 +815,7 @@ fn drive_loop<P: Port>(
         cycles,
         began,
         failed,
-        overloaded,
+        hw,
         traffic,
         min_cycle_bytes(n),
         false,
@@ -841,6 +875,7 @@ fn mirror_loop<P: Port>(
         scene,
         crate::gait::course(scene, Direction::Up).u_head_start,
     );
+    let mut last_alerts = Vec::new();
     let mut head_start_z = None;
     let mut last_pub: Option<Instant> = None;
     let from = (bus.stats.bytes_out, bus.stats.bytes_in);
@@ -853,7 +888,8 @@ fn mirror_loop<P: Port>(
         if seconds.is_some_and(|s| began.elapsed().as_secs_f64() >= s) {
             break "time".to_string();
         }
-        let (errors, _) = sense(bus, ids, &mut present)?;
+        let (errors, alerts) = sense(bus, ids, &mut present)?;
+        last_alerts = alerts;
         streak = if errors.is_empty() { 0 } else { streak + 1 };
         failed += u64::from(!errors.is_empty());
         if streak >= TIMEOUT_STREAK {
@@ -910,16 +946,9 @@ fn mirror_loop<P: Port>(
     };
     let traffic = (bus.stats.bytes_out - from.0, bus.stats.bytes_in - from.1);
     let min = 14 + ids.len() + ids.len() * (11 + READ_LEN as usize);
-    Ok(report(
-        end,
-        cycles,
-        began,
-        failed,
-        Vec::new(),
-        traffic,
-        min,
-        false,
-    ))
+    // What the servos alerting at the end report (read only: nothing is cleared).
+    let hw = hardware_errors(bus, &last_alerts);
+    Ok(report(end, cycles, began, failed, hw, traffic, min, false))
 }
 
 /// The rack as built (the robot's own rack has no measured pipe errors: the nominal one).
