@@ -312,6 +312,10 @@ pub struct MirrorArgs {
     /// paper's).
     #[arg(long)]
     pub scene: Option<PathBuf>,
+    /// Where the robot was placed, for the 3D pose: at the bottom of the rack (up) or at
+    /// the top (down).
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
     #[command(flatten)]
     pub display: DisplayArgs,
 }
@@ -849,10 +853,14 @@ fn with_viewer<T: Send + 'static>(
         .name("bus".into())
         .spawn(work)
         .map_err(|e| CliError::Output(format!("cannot start the bus thread: {e}")))?;
-    // The viewer opens on a body: wait for the first snapshot that has one (a virtual bus
-    // builds its sim first), or for the work to fail.
+    // The viewer opens on the first measured snapshot (the servos answered the set-up, or
+    // the virtual bus has built its sim); if the work fails first (no servo answers, a wrong
+    // model), its error is the result and no window opens.
     let began = Instant::now();
-    while rx.latest().is_none_or(|s| s.links.is_empty()) {
+    while rx
+        .latest()
+        .is_none_or(|s| !s.measured || s.links.is_empty())
+    {
         if handle.is_finished() || began.elapsed().as_secs() > 60 {
             STOP.store(true, std::sync::atomic::Ordering::SeqCst);
             return handle.join().map_err(|_| {
@@ -1051,7 +1059,8 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
         ids.len()
     );
     let (tx, rx) =
-        crate::robot::live::channel(crate::robot::start_snapshot(&scene, Direction::Up, source));
+        crate::robot::live::channel(crate::robot::start_snapshot(&scene, a.direction, source));
+    let start = a.direction;
     let (json, seconds, log, rate) = (a.bus.json, a.bus.seconds, a.bus.log.clone(), a.rate);
     let scene2 = scene.clone();
     with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
@@ -1061,6 +1070,7 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
             &ids,
             rate,
             &scene2,
+            start,
             seconds,
             &log,
             &STOP,

@@ -53,6 +53,9 @@ pub struct Snapshot {
     pub note: String,
     /// The driver has stopped (torque is off on a driven robot).
     pub ended: bool,
+    /// Something has been measured (the servos answered, or the sim is built): the viewer
+    /// opens on this, so a robot that does not answer fails before a window appears.
+    pub measured: bool,
 }
 
 impl Snapshot {
@@ -80,6 +83,7 @@ impl Snapshot {
             detail: String::new(),
             note: String::new(),
             ended: false,
+            measured: false,
         }
     }
 

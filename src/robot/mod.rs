@@ -518,6 +518,7 @@ fn publish(
     let e = est.estimate(&angles, prior);
     let z0 = *head_start_z.get_or_insert(e.head[2]);
     live.update(|s| {
+        s.measured = true;
         s.links = e.links;
         s.pose = live::PoseSource::Estimated { rms_m: e.rms_m };
         s.t = t;
@@ -824,13 +825,14 @@ fn drive_loop<P: Port>(
 
 /// Reads the robot without commanding it (torque untouched) and logs its state; `kt` converts
 /// present current to torque in the log. With `live`, the viewer shows it (pose estimated
-/// from the joint angles, tracked from `u_start` on the backbone).
+/// from the joint angles, tracked from where a trial in `start`'s direction starts).
 #[allow(clippy::too_many_arguments)]
 pub fn mirror<P: Port>(
     bus: &mut Bus<P>,
     ids: &[u8],
     rate_hz: f64,
     scene: &Scene,
+    start: Direction,
     seconds: Option<f64>,
     log: &Option<PathBuf>,
     stop: &AtomicBool,
@@ -838,7 +840,7 @@ pub fn mirror<P: Port>(
     mut each: impl FnMut(&[Present]),
 ) -> Result<Report, RobotError> {
     let res = mirror_loop(
-        bus, ids, rate_hz, scene, seconds, log, stop, live, &mut each,
+        bus, ids, rate_hz, scene, start, seconds, log, stop, live, &mut each,
     );
     if let Some(l) = live {
         let end = match &res {
@@ -859,6 +861,7 @@ fn mirror_loop<P: Port>(
     ids: &[u8],
     rate_hz: f64,
     scene: &Scene,
+    start: Direction,
     seconds: Option<f64>,
     log: &Option<PathBuf>,
     stop: &AtomicBool,
@@ -871,10 +874,7 @@ fn mirror_loop<P: Port>(
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let mut present = vec![Present::default(); ids.len()];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
-    let mut est = pose::PoseEstimator::new(
-        scene,
-        crate::gait::course(scene, Direction::Up).u_head_start,
-    );
+    let mut est = pose::PoseEstimator::new(scene, crate::gait::course(scene, start).u_head_start);
     let mut last_alerts = Vec::new();
     let mut head_start_z = None;
     let mut last_pub: Option<Instant> = None;

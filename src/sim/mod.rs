@@ -413,6 +413,7 @@ pub fn snapshot(
     let mut s =
         crate::robot::live::Snapshot::new(source, physics.pipes().to_vec(), physics.link_poses());
     s.t = state.sim_time;
+    s.measured = true;
     s.joints = if state.spec.external {
         let kt = brain.controller.torque_constant();
         servos
