@@ -934,6 +934,9 @@ type SerialBus = (
 
 fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
     let ids = crate::robot::parse_ids(&a.ids).map_err(CliError::BadInput)?;
+    if let Some(w) = crate::robot::latency_warning(&a.port, std::path::Path::new("/sys")) {
+        eprintln!("{w}");
+    }
     positive_seconds(a.seconds)?;
     if a.timeout_ms == 0 {
         return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));

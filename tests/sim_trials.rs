@@ -237,7 +237,7 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
         // wrong branch of the backbone (half or a whole period off) would put links 0.2–0.7 m
         // away. (Seed 0 going up sticks and strains for seconds before it slips and finally
         // falls: there the body leaves the weave and the error grows to 5–15 cm, with the rms
-        // at 50–130 mm saying so — README, "Robot in the viewer".)
+        // at 50–130 mm saying so — README, the bus section, "In the viewer".)
         assert!(
             mean < 0.015 && worst < 0.1,
             "{direction:?}: mean {mean} worst {worst}"

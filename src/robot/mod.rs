@@ -975,6 +975,28 @@ pub fn start_snapshot(scene: &Scene, direction: Direction, source: String) -> li
     s
 }
 
+/// The FTDI USB-serial latency timer of `port` (USB2Dynamixel and U2D2 are FTDI chips), read
+/// from sysfs under `sys` (`/sys` on Linux): a warning when it is above 1 ms. The driver's
+/// default is 16 ms, so the 24 status replies of a sync read trickle in 16 ms apart and a
+/// 100 Hz loop cannot keep up. `None` when the port is not a USB serial port or all is well.
+pub fn latency_warning(port: &std::path::Path, sys: &std::path::Path) -> Option<String> {
+    let dev = std::fs::canonicalize(port).ok()?;
+    let name = dev.file_name()?.to_str()?;
+    let file = sys
+        .join("bus/usb-serial/devices")
+        .join(name)
+        .join("latency_timer");
+    let ms: u32 = std::fs::read_to_string(&file).ok()?.trim().parse().ok()?;
+    (ms > 1).then(|| {
+        format!(
+            "warning: {} has a USB latency timer of {ms} ms; a sync read of many servos waits that long per burst. \
+             Set it to 1 ms: echo 1 | sudo tee {}",
+            port.display(),
+            file.display()
+        )
+    })
+}
+
 /// Parses an ID list: `1-24`, `1,2,5-8`.
 pub fn parse_ids(s: &str) -> Result<Vec<u8>, String> {
     let mut ids = Vec::new();
@@ -1026,6 +1048,31 @@ mod tests {
             ),
             Duration::from_millis(5),
         )
+    }
+
+    #[test]
+    fn the_usb_latency_timer_is_checked() {
+        let dir = std::env::temp_dir().join(format!("pipesnake-sys-{}", std::process::id()));
+        let dev = dir.join("dev");
+        let sysfs = dir.join("sys");
+        let timer = sysfs.join("bus/usb-serial/devices/ttyUSB7");
+        std::fs::create_dir_all(&dev).unwrap();
+        std::fs::create_dir_all(&timer).unwrap();
+        let port = dev.join("ttyUSB7");
+        std::fs::write(&port, "").unwrap();
+        std::fs::write(timer.join("latency_timer"), "16\n").unwrap();
+        // Through a by-id style link, too.
+        let link = dev.join("usb-FTDI_USB2Dynamixel");
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&port, &link).unwrap();
+        let w = latency_warning(&link, &sysfs).unwrap();
+        assert!(w.contains("16 ms") && w.contains("echo 1"), "{w}");
+        std::fs::write(timer.join("latency_timer"), "1\n").unwrap();
+        assert_eq!(latency_warning(&link, &sysfs), None);
+        // Not a USB serial port (a pty, a missing path): nothing to say.
+        assert_eq!(latency_warning(&dir.join("nope"), &sysfs), None);
+        assert_eq!(latency_warning(&dev, &sysfs), None);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
