@@ -984,6 +984,9 @@ fn print_report(
         for e in &r.hardware_errors {
             println!("servo {}: hardware error {}", e.id, e.what);
         }
+        if let Some(w) = r.rate_warning() {
+            println!("{w}");
+        }
         if r.torque_off_at_end {
             println!("torque off on every servo");
         }

@@ -137,6 +137,8 @@ pub struct Report {
     pub cycles: u64,
     pub seconds: f64,
     pub rate_hz: f64,
+    /// The rate asked for (the scene's control rate, or the mirror's --rate), Hz.
+    pub target_hz: f64,
     pub failed_cycles: u64,
     pub overloaded: Vec<u8>,
     /// Servos that reported a hardware error (Alert bit, then Hardware Error Status), with
@@ -176,6 +178,21 @@ fn hardware_errors<P: Port>(bus: &mut Bus<P>, alerts: &[u8]) -> Vec<HardwareErro
             })
         })
         .collect()
+}
+
+impl Report {
+    /// A warning when the loop ran measurably slower than asked (over a run long enough to
+    /// tell): the gait and the controller assume the asked rate, so a slow bus slows the wave
+    /// and distorts the admittance dynamics.
+    pub fn rate_warning(&self) -> Option<String> {
+        (self.seconds > 1.0 && self.rate_hz < 0.95 * self.target_hz).then(|| {
+            format!(
+                "warning: the loop ran at {:.1} Hz, below the {:.0} Hz asked for ({:.2} ms of wire time per cycle at 1 Mbit/s): \
+                 use a faster baud rate (4 Mbit/s: {:.2} ms) or a lower controller.rate_hz",
+                self.rate_hz, self.target_hz, self.wire_ms_1mbps, self.wire_ms_4mbps
+            )
+        })
+    }
 }
 
 /// Bytes of the present-state sync read (current, velocity, position: 126..136).
@@ -268,6 +285,7 @@ fn log_row(
 fn report(
     end: String,
     cycles: u64,
+    target_hz: f64,
     began: Instant,
     failed: u64,
     hw: Vec<HardwareError>,
@@ -289,6 +307,7 @@ fn report(
         cycles,
         seconds,
         rate_hz: cycles as f64 / seconds.max(1e-9),
+        target_hz,
         failed_cycles: failed,
         overloaded: hw
             .iter()
@@ -814,6 +833,7 @@ fn drive_loop<P: Port>(
     Ok(report(
         end,
         cycles,
+        1.0 / dt,
         began,
         failed,
         hw,
@@ -948,7 +968,9 @@ fn mirror_loop<P: Port>(
     let min = 14 + ids.len() + ids.len() * (11 + READ_LEN as usize);
     // What the servos alerting at the end report (read only: nothing is cleared).
     let hw = hardware_errors(bus, &last_alerts);
-    Ok(report(end, cycles, began, failed, hw, traffic, min, false))
+    Ok(report(
+        end, cycles, rate_hz, began, failed, hw, traffic, min, false,
+    ))
 }
 
 /// The rack as built (the robot's own rack has no measured pipe errors: the nominal one).
@@ -1073,6 +1095,30 @@ mod tests {
         assert_eq!(latency_warning(&dir.join("nope"), &sysfs), None);
         assert_eq!(latency_warning(&dev, &sysfs), None);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_slow_loop_is_reported() {
+        let mut b = bus(24);
+        let spec = DriveSpec {
+            scene: Scene::paper(),
+            mode: Mode::Hybrid,
+            r: None,
+            direction: Direction::Up,
+            ids: (1..=24).collect(),
+            seconds: Some(0.2),
+            log: None,
+            keyboard: false,
+            gamepad: false,
+            watchdog_ms: 100,
+        };
+        let mut r = drive(&mut b, &spec, &AtomicBool::new(false), None).unwrap();
+        assert_eq!(r.target_hz, 100.0);
+        assert_eq!(r.rate_warning(), None, "{r:?}");
+        r.seconds = 10.0;
+        r.rate_hz = 80.0;
+        let w = r.rate_warning().unwrap();
+        assert!(w.contains("80.0 Hz") && w.contains("4 Mbit/s"), "{w}");
     }
 
     #[test]
