@@ -795,10 +795,13 @@ fn view(a: ViewArgs) -> Result<(), CliError> {
     view_impl(ViewSource::Sim(spec), scene, a.paused, &a.window, size)
 }
 
-/// What the viewer shows (the viewer's `Source`, here also in builds without it).
+/// What the viewer shows (`view::Source`; here, so that builds without the viewer know it).
+#[derive(Clone)]
 #[allow(clippy::large_enum_variant)]
 pub enum ViewSource {
+    /// A simulated trial in the viewer's app.
     Sim(TrialSpec),
+    /// A robot, mirror or virtual bus on another thread.
     Live(crate::robot::live::LiveRx),
 }
 
@@ -832,7 +835,8 @@ fn wants_viewer(d: &DisplayArgs, command: &'static str) -> Result<bool, CliError
     Ok(false)
 }
 
-fn display_available() -> bool {
+/// Whether a window can be opened here (an X or Wayland display is set).
+pub fn display_available() -> bool {
     ["DISPLAY", "WAYLAND_DISPLAY"]
         .iter()
         .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
@@ -896,10 +900,7 @@ fn view_impl(
     size: (u32, u32),
 ) -> Result<(), CliError> {
     let opts = crate::view::ViewOptions {
-        source: match source {
-            ViewSource::Sim(spec) => crate::view::Source::Sim(spec),
-            ViewSource::Live(rx) => crate::view::Source::Live(rx),
-        },
+        source,
         scene,
         paused,
         screenshot: window.screenshot.clone(),

@@ -1097,28 +1097,20 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
-    #[test]
-    fn a_slow_loop_is_reported() {
-        let mut b = bus(24);
-        let spec = DriveSpec {
+    /// The paper's robot, hybrid, upwards, on IDs 1..=n for `seconds`.
+    fn spec(n: u8, seconds: f64) -> DriveSpec {
+        DriveSpec {
             scene: Scene::paper(),
             mode: Mode::Hybrid,
             r: None,
             direction: Direction::Up,
-            ids: (1..=24).collect(),
-            seconds: Some(0.2),
+            ids: (1..=n).collect(),
+            seconds: Some(seconds),
             log: None,
             keyboard: false,
             gamepad: false,
             watchdog_ms: 100,
-        };
-        let mut r = drive(&mut b, &spec, &AtomicBool::new(false), None).unwrap();
-        assert_eq!(r.target_hz, 100.0);
-        assert_eq!(r.rate_warning(), None, "{r:?}");
-        r.seconds = 10.0;
-        r.rate_hz = 80.0;
-        let w = r.rate_warning().unwrap();
-        assert!(w.contains("80.0 Hz") && w.contains("4 Mbit/s"), "{w}");
+        }
     }
 
     #[test]
@@ -1136,18 +1128,7 @@ mod tests {
     #[test]
     fn drive_sets_up_runs_and_ends_with_torque_off() {
         let mut b = bus(24);
-        let spec = DriveSpec {
-            scene: Scene::paper(),
-            mode: Mode::Hybrid,
-            r: None,
-            direction: Direction::Up,
-            ids: (1..=24).collect(),
-            seconds: Some(0.2),
-            log: None,
-            keyboard: false,
-            gamepad: false,
-            watchdog_ms: 100,
-        };
+        let spec = spec(24, 0.2);
         let stop = AtomicBool::new(false);
         let rep = drive(&mut b, &spec, &stop, None).unwrap();
         assert_eq!(rep.end, "time");
@@ -1158,6 +1139,16 @@ mod tests {
             assert_eq!(u.mode(), crate::servo::OperatingMode::CurrentBasedPosition);
         }
         assert_eq!(rep.failed_cycles, 0);
+        // At the asked rate: no warning; a loop 20 % slow over a long run gets one.
+        assert_eq!(rep.target_hz, 100.0);
+        assert_eq!(rep.rate_warning(), None, "{rep:?}");
+        let slow = Report {
+            seconds: 10.0,
+            rate_hz: 80.0,
+            ..rep.clone()
+        };
+        let w = slow.rate_warning().unwrap();
+        assert!(w.contains("80.0 Hz") && w.contains("4 Mbit/s"), "{w}");
         // What we sent per cycle is the minimum for these instructions (nothing stuffed).
         assert!(
             (rep.bytes_out_per_cycle + rep.bytes_in_per_cycle - rep.min_bytes_per_cycle).abs()
@@ -1171,18 +1162,7 @@ mod tests {
         use crate::teleop::Action;
         let mut b = bus(24);
         let scene = Scene::paper();
-        let spec = DriveSpec {
-            scene: scene.clone(),
-            mode: Mode::Hybrid,
-            r: None,
-            direction: Direction::Up,
-            ids: (1..=24).collect(),
-            seconds: Some(0.8),
-            log: None,
-            keyboard: false,
-            gamepad: false,
-            watchdog_ms: 100,
-        };
+        let spec = spec(24, 0.8);
         let (tx, rx) = live::channel(start_snapshot(&scene, Direction::Up, "test".into()));
         let stop = AtomicBool::new(false);
         let rep = std::thread::scope(|sc| {
@@ -1220,18 +1200,7 @@ mod tests {
     #[test]
     fn wrong_model_or_missing_servo_refuses_to_start() {
         let mut b = bus(23);
-        let spec = DriveSpec {
-            scene: Scene::paper(),
-            mode: Mode::Hybrid,
-            r: None,
-            direction: Direction::Up,
-            ids: (1..=24).collect(),
-            seconds: Some(0.1),
-            log: None,
-            keyboard: false,
-            gamepad: false,
-            watchdog_ms: 100,
-        };
+        let spec = spec(24, 0.1);
         let e = drive(&mut b, &spec, &AtomicBool::new(false), None).unwrap_err();
         assert!(e.to_string().starts_with("servo 24:"), "{e}");
         let spec = DriveSpec {

@@ -152,15 +152,8 @@ pub fn run_realtime(
 
 /// The viewer's snapshot of the virtual bus's simulated robot.
 pub fn snapshot(app: &App, source: &str) -> crate::robot::live::Snapshot {
-    let w = app.world();
-    let mut s = super::snapshot(
-        source,
-        &w.resource::<super::Physics>().0,
-        w.resource::<super::Brain>(),
-        w.resource::<Servos>(),
-        w.resource::<TrialState>(),
-    );
-    if let Some(b) = w.get_non_send::<VirtualBus>() {
+    let mut s = super::snapshot_of(app.world(), source);
+    if let Some(b) = app.world().get_non_send::<VirtualBus>() {
         s.detail = format!(
             "{}   bus: {} packets, {} bytes in, {} out",
             s.detail, b.chain.stats.packets, b.bytes_in, b.bytes_out

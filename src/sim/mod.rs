@@ -471,3 +471,14 @@ pub fn snapshot(
     );
     s
 }
+
+/// [`snapshot`] of the trial in `world`.
+pub fn snapshot_of(world: &World, source: &str) -> crate::robot::live::Snapshot {
+    snapshot(
+        source,
+        &world.resource::<Physics>().0,
+        world.resource::<Brain>(),
+        world.resource::<Servos>(),
+        world.resource::<TrialState>(),
+    )
+}

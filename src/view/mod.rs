@@ -17,7 +17,7 @@ use crate::control::{HybridController, Mode};
 use crate::gait::Direction;
 use crate::robot::live::{LiveRx, PoseSource, Snapshot};
 use crate::scene::Scene;
-use crate::sim::trial::{self, TrialSpec};
+use crate::sim::trial;
 use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
 use crate::teleop::{self, Action, Button, Key};
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
@@ -25,15 +25,9 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 use std::path::PathBuf;
 
-/// What the viewer shows.
-#[derive(Clone)]
-#[allow(clippy::large_enum_variant)]
-pub enum Source {
-    /// A simulated trial in this app.
-    Sim(TrialSpec),
-    /// A robot, mirror or virtual bus on another thread.
-    Live(LiveRx),
-}
+/// What the viewer shows: a simulated trial in this app, or a robot, mirror or virtual bus
+/// on another thread.
+pub use crate::cli::ViewSource as Source;
 
 /// How to open the viewer.
 #[derive(Clone)]
@@ -115,12 +109,7 @@ struct ViewState {
     slow: bool,
 }
 
-/// Whether a window can be opened here.
-pub fn display_available() -> bool {
-    ["DISPLAY", "WAYLAND_DISPLAY"]
-        .iter()
-        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
-}
+pub use crate::cli::display_available;
 
 /// Opens the viewer (blocks until it is closed or the screenshot is written).
 pub fn run(opts: ViewOptions) -> Result<(), String> {
@@ -184,14 +173,7 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
     match &opts.source {
         Source::Sim(spec) => {
             app.add_plugins(SimPlugin { spec: spec.clone() });
-            let w = app.world();
-            let frame = crate::sim::snapshot(
-                "simulation",
-                &w.resource::<Physics>().0,
-                w.resource::<Brain>(),
-                w.resource::<Servos>(),
-                w.resource::<TrialState>(),
-            );
+            let frame = crate::sim::snapshot_of(app.world(), "simulation");
             app.insert_resource(Frame(frame));
         }
         Source::Live(rx) => {
