@@ -232,14 +232,14 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
             1e3 * worst,
             1e3 * worst_rms
         );
-        // Measured (seed 1, a steady climb): mean 9 mm; the worst link is off by up to 7 cm
-        // where the body bulges off the weave against a pipe (the fit's rms shows it). A
-        // wrong branch of the backbone (half or a whole period off) would put links 0.2–0.7 m
-        // away. (Seed 0 going up sticks and strains for seconds before it slips and finally
-        // falls: there the body leaves the weave and the error grows to 5–15 cm, with the rms
-        // at 50–130 mm saying so — README, the bus section, "In the viewer".)
+        // Measured (seed 1): mean 1.9 mm up, 2.3 mm down; worst link 6.6 / 8.5 mm. The backbone
+        // fit alone (before `clear_of_pipes`) gave mean 9 mm, worst 7 cm where the body bulges
+        // off the weave. A wrong branch of the backbone (half or a whole period off) would put
+        // links 0.2–0.7 m away. (Seeds 2 and 3: mean ≤ 3.4 mm, worst ≤ 12 mm. Seed 0 going up
+        // sticks and strains for seconds before it slips and falls: mean 47 mm there. README,
+        // the bus section, "In the viewer".)
         assert!(
-            mean < 0.015 && worst < 0.1,
+            mean < 0.005 && worst < 0.02,
             "{direction:?}: mean {mean} worst {worst}"
         );
     }

@@ -1,5 +1,5 @@
 //! Where the real robot is, from what its servos report. The robot has no sensor for its
-//! base pose, only 24 joint angles, so its 3D pose for the viewer is estimated in two steps:
+//! base pose, only 24 joint angles, so its 3D pose for the viewer is estimated in three steps:
 //!
 //! 1. [`forward_kinematics`]: the body's shape from the joint angles (pitch joints about the
 //!    link's x axis, yaw joints about its z axis, links along +y, as in the simulator);
@@ -7,7 +7,9 @@
 //!    about the pipes' axis, [`fit_about_x`]) of its head end, pitch joints and tail end onto
 //!    the woven backbone, searched along the
 //!    backbone's arc length near a prior (the gait's no-slip progress while driving, the last
-//!    estimate while mirroring).
+//!    estimate while mirroring);
+//! 3. [`clear_of_pipes`]: that placement moved rigidly, the least it can, until no link is
+//!    inside a pipe (the rack as built: nominal pipe positions).
 //!
 //! The fit's RMS residual says how well the body matches the weave; a large one means the
 //! robot is not where the weave puts it (jammed, slipped off, held by hand). The backbone
@@ -100,15 +102,24 @@ pub struct PoseEstimate {
 #[derive(Debug, Clone)]
 pub struct PoseEstimator {
     backbone: Backbone,
-    chords: Vec<f64>,
+    /// The body placed on the backbone at `PLACEMENTS` head positions over one period (the
+    /// placement one period on is the same, two pipes higher).
+    placements: Vec<Vec<Vector3<f64>>>,
     lengths: Vec<f64>,
     /// Indices into the FK points of the head end, the pitch joints and the tail end.
     fit_points: Vec<usize>,
+    /// The rack's pipe axes (y, z) as built, and the closest a link's centre line can come.
+    pipes: Vec<[f64; 2]>,
+    contact_m: f64,
     u: f64,
 }
 
 /// Arc-length samples of the coarse search over one backbone period.
 const GRID: usize = 64;
+
+/// Tabulated placements over one backbone period (2.7 mm apart on the paper's rack; linear
+/// interpolation between them is within micrometres of the curve).
+const PLACEMENTS: usize = 256;
 
 impl PoseEstimator {
     /// `u_start`: the head end's arc length to start tracking from (the course's start).
@@ -118,11 +129,27 @@ impl PoseEstimator {
         let mut fit_points = vec![0];
         fit_points.extend((0..scene.robot.n).map(|k| 2 * k + 1));
         fit_points.push(links);
+        let backbone = crate::gait::backbone(scene);
+        let chords = crate::gait::chords(&scene.robot);
+        let period = backbone.period();
+        let placements = (0..PLACEMENTS)
+            .map(|k| {
+                woven::place(&backbone, k as f64 * period / PLACEMENTS as f64, &chords)
+                    .0
+                    .iter()
+                    .map(|p| Vector3::new(0.0, p[0], p[1]))
+                    .collect()
+            })
+            .collect();
         Self {
-            backbone: crate::gait::backbone(scene),
-            chords: crate::gait::chords(&scene.robot),
+            backbone,
+            placements,
             lengths,
             fit_points,
+            pipes: (0..scene.rack.pipes)
+                .map(|k| [0.0, scene.rack.pipe_z_m(k)])
+                .collect(),
+            contact_m: scene.rack.pipe_radius_m + scene.robot.radius_m,
             u: u_start,
         }
     }
@@ -132,11 +159,27 @@ impl PoseEstimator {
         fit_about_x(body, &target).2
     }
 
+    /// The body's head end, pitch joints and tail end on the backbone with the head at `u`.
     fn target(&self, u: f64) -> Vec<Vector3<f64>> {
-        woven::place(&self.backbone, u, &self.chords)
-            .0
-            .iter()
-            .map(|p| Vector3::new(0.0, p[0], p[1]))
+        let x = u / self.backbone.period();
+        let periods = x.floor();
+        let s = (x - periods) * PLACEMENTS as f64;
+        let i = (s.floor() as usize).min(PLACEMENTS - 1);
+        let f = s - i as f64;
+        let rise = |k: f64| Vector3::new(0.0, 0.0, 2.0 * self.backbone.pitch * k);
+        let (a, b, b_rise) = if i + 1 < PLACEMENTS {
+            (&self.placements[i], &self.placements[i + 1], rise(periods))
+        } else {
+            (
+                &self.placements[i],
+                &self.placements[0],
+                rise(periods + 1.0),
+            )
+        };
+        let a_rise = rise(periods);
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (p + a_rise) * (1.0 - f) + (q + b_rise) * f)
             .collect()
     }
 
@@ -201,14 +244,160 @@ impl PoseEstimator {
                     half_len: 0.5 * self.lengths[i],
                 }
             })
-            .collect();
-        let h = rot * points[0] + t;
+            .collect::<Vec<_>>();
+        // The weave is an idealisation: where the body is off it, the fit leaves links inside
+        // pipes; the least rigid move out of them is much closer to the truth (measured
+        // against the simulator, tests/sim_trials.rs: mean link error 9 → 2 mm).
+        let links = clear_of_pipes(&links, &self.pipes, self.contact_m);
+        let h = link_ends(&links[0]).0;
         PoseEstimate {
             links,
             u_head: u,
             head: [h.x, h.y, h.z],
             rms_m: rms,
         }
+    }
+}
+
+/// The two ends of a link, m.
+fn link_ends(l: &LinkPose) -> (Vector3<f64>, Vector3<f64>) {
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        l.rotation[3],
+        l.rotation[0],
+        l.rotation[1],
+        l.rotation[2],
+    ));
+    let c = Vector3::from(l.center);
+    let a = q * Vector3::y() * l.half_len;
+    (c - a, c + a)
+}
+
+/// Distance in the rack's (y, z) plane from the pipe axis `q` to the segment a–b.
+fn axis_distance(a: Vector3<f64>, b: Vector3<f64>, q: [f64; 2]) -> f64 {
+    let (ay, az, by, bz) = (a.y, a.z, b.y, b.z);
+    let (dy, dz) = (by - ay, bz - az);
+    let len2 = dy * dy + dz * dz;
+    let f = if len2 > 0.0 {
+        (((q[0] - ay) * dy + (q[1] - az) * dz) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((ay + f * dy - q[0]).powi(2) + (az + f * dz - q[1]).powi(2)).sqrt()
+}
+
+/// Moves a placed body rigidly (a rotation about the pipes' axis through its centre and a
+/// shift in the rack's plane), as little as it can, so that no link's centre line comes
+/// closer than `rho` to a pipe axis (`pipes`: (y, z) of each axis). For drawing: the backbone
+/// fit alone can leave links inside pipes where the body is off the weave.
+pub fn clear_of_pipes(links: &[LinkPose], pipes: &[[f64; 2]], rho: f64) -> Vec<LinkPose> {
+    let n = links.len().max(1) as f64;
+    let centre = links
+        .iter()
+        .map(|l| Vector3::from(l.center))
+        .sum::<Vector3<f64>>()
+        / n;
+    let ends: Vec<(Vector3<f64>, Vector3<f64>)> = links.iter().map(link_ends).collect();
+    let moved = |p: &[f64; 3], v: Vector3<f64>| {
+        let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p[0]);
+        r * (v - centre) + centre + Vector3::new(0.0, p[1], p[2])
+    };
+    // Least squares: the move (1 cm, 0.05 rad scales) and each penetration (1 mm scale).
+    let cost = |p: &[f64; 3]| {
+        let mut c = (p[0] / 0.05).powi(2) + (p[1] / 0.01).powi(2) + (p[2] / 0.01).powi(2);
+        for (a, b) in &ends {
+            let (a, b) = (moved(p, *a), moved(p, *b));
+            for q in pipes {
+                let pen = rho - axis_distance(a, b, *q);
+                if pen > 0.0 {
+                    c += (pen / 0.001).powi(2);
+                }
+            }
+        }
+        c
+    };
+    let best = nelder_mead(cost, [0.0; 3], [0.02, 0.005, 0.005], 300);
+    if best == [0.0; 3] {
+        return links.to_vec();
+    }
+    let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), best[0]);
+    links
+        .iter()
+        .map(|l| {
+            let c = moved(&best, Vector3::from(l.center));
+            let q = r * UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                l.rotation[3],
+                l.rotation[0],
+                l.rotation[1],
+                l.rotation[2],
+            ));
+            LinkPose {
+                center: [c.x, c.y, c.z],
+                rotation: [q.i, q.j, q.k, q.w],
+                half_len: l.half_len,
+            }
+        })
+        .collect()
+}
+
+/// Nelder–Mead in three dimensions from `x0` with initial steps `step`.
+fn nelder_mead(
+    f: impl Fn(&[f64; 3]) -> f64,
+    x0: [f64; 3],
+    step: [f64; 3],
+    iters: usize,
+) -> [f64; 3] {
+    let mut simplex: Vec<([f64; 3], f64)> = vec![(x0, f(&x0))];
+    for k in 0..3 {
+        let mut x = x0;
+        x[k] += step[k];
+        simplex.push((x, f(&x)));
+    }
+    let comb = |a: &[f64; 3], b: &[f64; 3], t: f64| {
+        [
+            a[0] + t * (b[0] - a[0]),
+            a[1] + t * (b[1] - a[1]),
+            a[2] + t * (b[2] - a[2]),
+        ]
+    };
+    for _ in 0..iters {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if (simplex[3].1 - simplex[0].1).abs() < 1e-9 {
+            break;
+        }
+        let mut c = [0.0; 3];
+        for (x, _) in &simplex[..3] {
+            for k in 0..3 {
+                c[k] += x[k] / 3.0;
+            }
+        }
+        let worst = simplex[3];
+        let r = comb(&c, &worst.0, -1.0);
+        let fr = f(&r);
+        if fr < simplex[0].1 {
+            let e = comb(&c, &worst.0, -2.0);
+            let fe = f(&e);
+            simplex[3] = if fe < fr { (e, fe) } else { (r, fr) };
+        } else if fr < simplex[2].1 {
+            simplex[3] = (r, fr);
+        } else {
+            let k = comb(&c, &worst.0, 0.5);
+            let fk = f(&k);
+            if fk < worst.1 {
+                simplex[3] = (k, fk);
+            } else {
+                let best = simplex[0].0;
+                for s in simplex.iter_mut().skip(1) {
+                    s.0 = comb(&best, &s.0, 0.5);
+                    s.1 = f(&s.0);
+                }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    if simplex[0].1 < f(&x0) {
+        simplex[0].0
+    } else {
+        x0
     }
 }
 

@@ -714,9 +714,10 @@ fn camera_control(
     }
 }
 
-/// Above this fit residual the estimated pose is flagged in the HUD (measured on the
-/// simulator: ≤ 25 mm while climbing steadily, 50–130 mm while the body sticks and strains).
-const POSE_UNCERTAIN_M: f64 = 0.03;
+/// Above this fit residual the HUD says the body is off the weave (measured on the
+/// simulator: up to 40 mm at moments of a steady climb, 50–130 mm while the body sticks and
+/// strains, where the pose estimate also degrades: `robot::pose`).
+const OFF_THE_WEAVE_M: f64 = 0.045;
 
 /// The HUD's text for a frame (`rtf`: the simulator's real-time factor, for the in-app sim).
 fn hud_text(f: &Snapshot, rtf: Option<f64>, frame_ms: f64, note: Option<&str>) -> String {
@@ -761,10 +762,10 @@ fn hud_text(f: &Snapshot, rtf: Option<f64>, frame_ms: f64, note: Option<&str>) -
     );
     if let PoseSource::Estimated { rms_m } = f.pose {
         out += &format!(
-            "pose: joint angles fitted to the woven backbone, rms {:.1} mm{}\n",
+            "pose estimated from the joint angles; shape {:.1} mm rms off the weave{}\n",
             1e3 * rms_m,
-            if rms_m > POSE_UNCERTAIN_M {
-                " — uncertain: the body is off the weave (stuck, slipping or held)"
+            if rms_m > OFF_THE_WEAVE_M {
+                " — straining, slipping or held"
             } else {
                 ""
             }
