@@ -456,6 +456,34 @@ mod tests {
     }
 
     #[test]
+    fn a_body_inside_a_pipe_is_moved_out_the_least_and_a_clear_one_stays() {
+        // A straight horizontal body along y at z = 0.02, a pipe axis at (0, 0): 20 mm from
+        // the centre line, 50 mm needed.
+        let link = |y: f64| LinkPose {
+            center: [0.0, y, 0.02],
+            // Link axis (+y) along the rack's y.
+            rotation: [0.0, 0.0, 0.0, 1.0],
+            half_len: 0.03,
+        };
+        let body: Vec<LinkPose> = (-3..=3).map(|k| link(0.06 * k as f64)).collect();
+        let moved = clear_of_pipes(&body, &[[0.0, 0.0]], 0.05);
+        let min_d = moved
+            .iter()
+            .map(|l| {
+                let (a, b) = link_ends(l);
+                axis_distance(a, b, [0.0, 0.0])
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!((0.0495..0.055).contains(&min_d), "clearance {min_d}");
+        // Moved up (the least move), not sideways or turned much.
+        let dz = moved[3].center[2] - body[3].center[2];
+        assert!((0.025..0.035).contains(&dz), "dz {dz}");
+        assert!(moved[3].center[1].abs() < 0.005);
+        let clear = clear_of_pipes(&body, &[[0.0, -0.2]], 0.05);
+        assert_eq!(clear, body);
+    }
+
+    #[test]
     fn a_bent_body_fits_worse_than_the_woven_one() {
         let scene = Scene::paper();
         let gait = Gait::new(&scene, Direction::Up, 0.0, 0.0);
