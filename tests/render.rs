@@ -180,6 +180,54 @@ fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes
 }
 
 #[test]
+fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
+    let _one = serial();
+    let bin = env!("CARGO_BIN_EXE_pipesnake");
+    let dir = std::env::temp_dir();
+    let link = dir.join(format!("pipesnake-render-mirror-{}", std::process::id()));
+    let out = dir.join(format!(
+        "pipesnake-render-mirror-{}.png",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&out);
+    let mut bus = Command::new(bin)
+        .args(["virtual-bus", "--headless", "--seconds", "120", "--link"])
+        .arg(&link)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_link(&link);
+    let o = on_x(
+        bin,
+        &[
+            "mirror",
+            "--port",
+            link.to_str().unwrap(),
+            "--screenshot",
+            out.to_str().unwrap(),
+            "--frames",
+            "10",
+            "--size",
+            "640x360",
+        ],
+    )
+    .output()
+    .unwrap();
+    let _ = bus.kill();
+    let _ = bus.wait();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("ended: interrupted"), "{stdout}");
+    assert!(
+        !stdout.contains("torque off"),
+        "a mirror leaves torque alone: {stdout}"
+    );
+    let (_, _, px) = decode(&out);
+    assert!(orange_pixels(&px) > 50, "no robot in view");
+}
+
+#[test]
 fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
     let _one = serial();
     let bin = env!("CARGO_BIN_EXE_pipesnake");
