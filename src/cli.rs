@@ -1067,33 +1067,28 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
     );
     let (tx, rx) =
         crate::robot::live::channel(crate::robot::start_snapshot(&scene, a.direction, source));
-    let start = a.direction;
-    let (json, seconds, log, rate) = (a.bus.json, a.bus.seconds, a.bus.log.clone(), a.rate);
-    let scene2 = scene.clone();
+    let json = a.bus.json;
+    let spec = crate::robot::MirrorSpec {
+        scene: scene.clone(),
+        ids,
+        rate_hz: a.rate,
+        start: a.direction,
+        seconds: a.bus.seconds,
+        log: a.bus.log.clone(),
+    };
     with_viewer(show.then_some((rx, scene, &a.display.window)), move || {
         let mut last = Instant::now();
-        let report = crate::robot::mirror(
-            &mut bus,
-            &ids,
-            rate,
-            &scene2,
-            start,
-            seconds,
-            &log,
-            &STOP,
-            show.then_some(&tx),
-            |present| {
-                if !json && !show && last.elapsed().as_secs_f64() >= 1.0 {
-                    last = Instant::now();
-                    let angles: Vec<String> = present
-                        .iter()
-                        .step_by(2)
-                        .map(|p| format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position)))
-                        .collect();
-                    println!("pitch angles [rad]: {}", angles.join(" "));
-                }
-            },
-        )
+        let report = crate::robot::mirror(&mut bus, &spec, &STOP, show.then_some(&tx), |present| {
+            if !json && !show && last.elapsed().as_secs_f64() >= 1.0 {
+                last = Instant::now();
+                let angles: Vec<String> = present
+                    .iter()
+                    .step_by(2)
+                    .map(|p| format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position)))
+                    .collect();
+                println!("pitch angles [rad]: {}", angles.join(" "));
+            }
+        })
         .map_err(|e| CliError::Output(e.to_string()))?;
         print_report(&report, json, &bus.stats)
     })

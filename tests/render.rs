@@ -35,6 +35,18 @@ fn orange_pixels(px: &[[u8; 3]]) -> usize {
         .count()
 }
 
+/// A headless virtual bus at `link`, up and linked.
+fn headless_bus(link: &std::path::Path) -> std::process::Child {
+    let bus = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(["virtual-bus", "--headless", "--seconds", "120", "--link"])
+        .arg(link)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_link(link);
+    bus
+}
+
 fn wait_for_link(link: &std::path::Path) {
     let began = Instant::now();
     while !link.exists() {
@@ -140,13 +152,7 @@ fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes
     let link = dir.join(format!("pipesnake-render-bus-{}", std::process::id()));
     let out = dir.join(format!("pipesnake-render-robot-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&out);
-    let mut bus = Command::new(bin)
-        .args(["virtual-bus", "--headless", "--seconds", "120", "--link"])
-        .arg(&link)
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    wait_for_link(&link);
+    let mut bus = headless_bus(&link);
     // No --seconds: the drive runs until the viewer has taken its picture and closes.
     let o = on_x(
         bin,
@@ -190,13 +196,7 @@ fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
         std::process::id()
     ));
     let _ = std::fs::remove_file(&out);
-    let mut bus = Command::new(bin)
-        .args(["virtual-bus", "--headless", "--seconds", "120", "--link"])
-        .arg(&link)
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    wait_for_link(&link);
+    let mut bus = headless_bus(&link);
     let o = on_x(
         bin,
         &[

@@ -580,23 +580,21 @@ pub fn drive<P: Port>(
     let bus = &mut *guard.bus;
     let res = drive_loop(bus, spec, stop, live, &mut log);
     let torque_off = guard.torque_off();
-    if let Some(l) = live {
-        let end = match &res {
-            Ok(r) => r.end.clone(),
-            Err(e) => e.to_string(),
-        };
-        l.update(|s| {
-            s.ended = true;
-            s.status = format!(
-                "ended: {end}; {}",
-                if torque_off {
-                    "torque off on every servo"
-                } else {
-                    "TORQUE OFF NOT CONFIRMED: check the robot"
-                }
-            );
-        });
-    }
+    let end = match &res {
+        Ok(r) => r.end.clone(),
+        Err(e) => e.to_string(),
+    };
+    mark_ended(
+        live,
+        format!(
+            "ended: {end}; {}",
+            if torque_off {
+                "torque off on every servo"
+            } else {
+                "TORQUE OFF NOT CONFIRMED: check the robot"
+            }
+        ),
+    );
     let mut r = res?;
     r.torque_off_at_end = torque_off;
     Ok(r)
@@ -843,51 +841,65 @@ fn drive_loop<P: Port>(
     ))
 }
 
-/// Reads the robot without commanding it (torque untouched) and logs its state; `kt` converts
-/// present current to torque in the log. With `live`, the viewer shows it (pose estimated
-/// from the joint angles, tracked from where a trial in `start`'s direction starts).
-#[allow(clippy::too_many_arguments)]
+/// What to mirror.
+#[derive(Debug, Clone)]
+pub struct MirrorSpec {
+    /// The robot's and the rack's geometry (the 3D pose), the torque constant (the log).
+    pub scene: Scene,
+    pub ids: Vec<u8>,
+    pub rate_hz: f64,
+    /// Where the robot was placed: the pose starts tracking where a trial in this direction
+    /// starts.
+    pub start: Direction,
+    pub seconds: Option<f64>,
+    pub log: Option<PathBuf>,
+}
+
+/// Tells a viewer that the driver has stopped, and how.
+fn mark_ended(live: Option<&live::LiveTx>, status: String) {
+    if let Some(l) = live {
+        l.update(|s| {
+            s.ended = true;
+            s.status = status;
+        });
+    }
+}
+
+/// Reads the robot without commanding it (torque untouched) and logs its state. With
+/// `live`, the viewer shows it (pose estimated from the joint angles); `each` sees every
+/// reading.
 pub fn mirror<P: Port>(
     bus: &mut Bus<P>,
-    ids: &[u8],
-    rate_hz: f64,
-    scene: &Scene,
-    start: Direction,
-    seconds: Option<f64>,
-    log: &Option<PathBuf>,
+    spec: &MirrorSpec,
     stop: &AtomicBool,
     live: Option<&live::LiveTx>,
     mut each: impl FnMut(&[Present]),
 ) -> Result<Report, RobotError> {
-    let res = mirror_loop(
-        bus, ids, rate_hz, scene, start, seconds, log, stop, live, &mut each,
-    );
-    if let Some(l) = live {
-        let end = match &res {
-            Ok(r) => r.end.clone(),
-            Err(e) => e.to_string(),
-        };
-        l.update(|s| {
-            s.ended = true;
-            s.status = format!("ended: {end}");
-        });
-    }
+    let res = mirror_loop(bus, spec, stop, live, &mut each);
+    let end = match &res {
+        Ok(r) => r.end.clone(),
+        Err(e) => e.to_string(),
+    };
+    mark_ended(live, format!("ended: {end}"));
     res
 }
 
-#[allow(clippy::too_many_arguments)]
 fn mirror_loop<P: Port>(
     bus: &mut Bus<P>,
-    ids: &[u8],
-    rate_hz: f64,
-    scene: &Scene,
-    start: Direction,
-    seconds: Option<f64>,
-    log: &Option<PathBuf>,
+    spec: &MirrorSpec,
     stop: &AtomicBool,
     live: Option<&live::LiveTx>,
     each: &mut impl FnMut(&[Present]),
 ) -> Result<Report, RobotError> {
+    let MirrorSpec {
+        scene,
+        ids,
+        rate_hz,
+        start,
+        seconds,
+        log,
+    } = spec;
+    let (rate_hz, start, seconds) = (*rate_hz, *start, *seconds);
     check_chain(bus, ids)?;
     let kt = scene.servo.torque_constant_nm_per_a;
     let mut file = open_log(log, ids.len())?;
