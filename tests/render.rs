@@ -144,86 +144,61 @@ fn without_a_display_it_says_so() {
     assert!(!err.contains("panicked"));
 }
 
+/// `pipesnake COMMAND --port <a headless virtual bus> ARGS --screenshot … --size 640x360`
+/// under X: it must succeed; returns its stdout, stderr and the picture's pixels.
+fn shown_on_a_bus(name: &str, command: &str, args: &[&str]) -> (String, String, Vec<[u8; 3]>) {
+    let dir = std::env::temp_dir();
+    let link = dir.join(format!("pipesnake-render-{name}-{}", std::process::id()));
+    let out = dir.join(format!(
+        "pipesnake-render-{name}-{}.png",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&out);
+    let mut bus = headless_bus(&link);
+    let mut all = vec![
+        command,
+        "--port",
+        link.to_str().unwrap(),
+        "--screenshot",
+        out.to_str().unwrap(),
+        "--size",
+        "640x360",
+    ];
+    all.extend_from_slice(args);
+    let o = on_x(env!("CARGO_BIN_EXE_pipesnake"), &all)
+        .output()
+        .unwrap();
+    let _ = bus.kill();
+    let _ = bus.wait();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (640, 360));
+    (stdout, stderr, px)
+}
+
 #[test]
 fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes() {
     let _one = serial();
-    let bin = env!("CARGO_BIN_EXE_pipesnake");
-    let dir = std::env::temp_dir();
-    let link = dir.join(format!("pipesnake-render-bus-{}", std::process::id()));
-    let out = dir.join(format!("pipesnake-render-robot-{}.png", std::process::id()));
-    let _ = std::fs::remove_file(&out);
-    let mut bus = headless_bus(&link);
     // No --seconds: the drive runs until the viewer has taken its picture and closes.
-    let o = on_x(
-        bin,
-        &[
-            "robot",
-            "--port",
-            link.to_str().unwrap(),
-            "--timeout-ms",
-            "100",
-            "--screenshot",
-            out.to_str().unwrap(),
-            "--frames",
-            "25",
-            "--size",
-            "640x360",
-        ],
-    )
-    .output()
-    .unwrap();
-    let _ = bus.kill();
-    let _ = bus.wait();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let (stdout, stderr, px) =
+        shown_on_a_bus("robot", "robot", &["--timeout-ms", "100", "--frames", "25"]);
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     assert!(stdout.contains("torque off on every servo"), "{stdout}");
     assert!(stderr.contains("mean frame time"), "{stderr}");
-    let (w, h, px) = decode(&out);
-    assert_eq!((w, h), (640, 360));
     assert!(orange_pixels(&px) > 50, "no robot in view");
 }
 
 #[test]
 fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
     let _one = serial();
-    let bin = env!("CARGO_BIN_EXE_pipesnake");
-    let dir = std::env::temp_dir();
-    let link = dir.join(format!("pipesnake-render-mirror-{}", std::process::id()));
-    let out = dir.join(format!(
-        "pipesnake-render-mirror-{}.png",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_file(&out);
-    let mut bus = headless_bus(&link);
-    let o = on_x(
-        bin,
-        &[
-            "mirror",
-            "--port",
-            link.to_str().unwrap(),
-            "--screenshot",
-            out.to_str().unwrap(),
-            "--frames",
-            "10",
-            "--size",
-            "640x360",
-        ],
-    )
-    .output()
-    .unwrap();
-    let _ = bus.kill();
-    let _ = bus.wait();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let (stdout, _, px) = shown_on_a_bus("mirror", "mirror", &["--frames", "10"]);
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     assert!(
         !stdout.contains("torque off"),
         "a mirror leaves torque alone: {stdout}"
     );
-    let (_, _, px) = decode(&out);
     assert!(orange_pixels(&px) > 50, "no robot in view");
 }
 
