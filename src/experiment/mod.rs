@@ -82,12 +82,12 @@ pub struct ExperimentSpec {
 }
 
 /// The columns of `results.csv`.
-pub const RESULTS_HEADER: &str = "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds";
+pub const RESULTS_HEADER: &str = "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds,chatter_sign_changes_per_s,chatter_rms_nm,velocity_jitter_radps";
 
 /// One `results.csv` row.
 pub fn result_row(r: &TrialResult) -> String {
     format!(
-        "{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{:.5},{:.3},{:.3}",
+        "{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{:.5},{:.3},{:.3},{:.2},{:.4},{:.4}",
         r.controller,
         r.direction,
         r.seed,
@@ -100,7 +100,10 @@ pub fn result_row(r: &TrialResult) -> String {
         r.overloads,
         r.noslip_velocity_mps,
         r.sim_seconds,
-        r.wall_seconds
+        r.wall_seconds,
+        r.chatter_sign_changes_per_s,
+        r.chatter_rms_nm,
+        r.velocity_jitter_radps
     )
 }
 
@@ -131,6 +134,13 @@ pub struct GroupSummary {
     pub velocity_std_mps: Option<f64>,
     /// Trials that ended in a servo overload.
     pub overloads: usize,
+    /// Mean over the trials of the 3rd pitch joint's goal-torque sign changes per second.
+    pub chatter_sign_changes_per_s: f64,
+    /// Mean over the trials of the rms of that joint's T_d^r − T₀, N·m.
+    pub chatter_rms_nm: f64,
+    /// Mean over the trials of the rms change of present velocity between control cycles,
+    /// rad/s.
+    pub velocity_jitter_radps: f64,
     /// How the trials ended: reason → count.
     pub end_reasons: BTreeMap<String, usize>,
 }
@@ -147,6 +157,10 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
         0.0
     };
     (m, var.sqrt())
+}
+
+fn mean_of(rs: &[&TrialResult], f: impl Fn(&TrialResult) -> f64) -> f64 {
+    rs.iter().map(|r| f(r)).sum::<f64>() / rs.len().max(1) as f64
 }
 
 /// Summarises results per controller and direction, then per controller over both.
@@ -186,6 +200,9 @@ pub fn summarize(results: &[TrialResult], modes: &[Mode]) -> Vec<GroupSummary> {
                 velocity_mean_mps: (!succ.is_empty()).then_some(vm),
                 velocity_std_mps: (!succ.is_empty()).then_some(vs),
                 overloads: rs.iter().filter(|r| r.end_reason == "overload").count(),
+                chatter_sign_changes_per_s: mean_of(&rs, |r| r.chatter_sign_changes_per_s),
+                chatter_rms_nm: mean_of(&rs, |r| r.chatter_rms_nm),
+                velocity_jitter_radps: mean_of(&rs, |r| r.velocity_jitter_radps),
                 end_reasons: reasons,
             });
         }
@@ -364,6 +381,9 @@ mod tests {
             mean_load_nm: load,
             load_std_nm: 0.1,
             overloads: u32::from(end == "overload"),
+            chatter_sign_changes_per_s: 0.0,
+            chatter_rms_nm: 0.0,
+            velocity_jitter_radps: 0.0,
             max_penetration_m: 0.0,
             max_joint_gap_m: 0.0,
             sim_seconds: 10.0,

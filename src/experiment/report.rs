@@ -223,6 +223,28 @@ fn markdown(
             reasons(g)
         );
     }
+    md += "\n## Torque chatter and velocity jitter\n\nPer controller, both directions, mean over the trials, over the wave (after settling), at the \
+           control rate: sign changes per second of the goal torque T_d^r of the 3rd pitch joint \
+           (Figures 7–10), the rms of its adjustment T_d^r − T₀, and the rms change of present \
+           velocity from one control cycle to the next (all joints). The paper shows no figure of \
+           its own for these.\n\n| controller | T_d^r sign changes [1/s] | rms T_d^r − T₀ [N·m] | velocity jitter [rad/s] |\n|---|---|---|---|\n";
+    for g in outcome.summary.iter().filter(|g| g.direction == "both") {
+        md += &if g.controller == "position" {
+            // Position control sends Goal Current = τ_max: there is no adjusted torque.
+            format!(
+                "| position | — (goal current τ_max) | — | {:.3} |\n",
+                g.velocity_jitter_radps
+            )
+        } else {
+            format!(
+                "| {} | {:.1} | {:.3} | {:.3} |\n",
+                g.controller,
+                g.chatter_sign_changes_per_s,
+                g.chatter_rms_nm,
+                g.velocity_jitter_radps
+            )
+        };
+    }
     md += "\n## The paper's results beside ours\n\n| the paper | here | agrees |\n|---|---|---|\n";
     for (claim, ok, detail) in comparisons(&outcome.summary) {
         md += &format!(

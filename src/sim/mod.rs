@@ -144,6 +144,87 @@ impl Sample {
     }
 }
 
+/// How much the controller's goal torque chatters and the reported velocity jitters, over
+/// the wave (after settling), sampled at the control rate.
+///
+/// * sign changes per second of T_d^r, the goal torque sent to the watched joint (the 3rd
+///   pitch joint of Figures 7–10), and the rms of its adjustment T_d^r − T₀;
+/// * the rms change of present velocity from one control cycle to the next, over all joints.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Chatter {
+    /// The watched joint.
+    pub joint: usize,
+    last_sign: f64,
+    sign_changes: u64,
+    adjust_sq_sum: f64,
+    cycles: u64,
+    prev_velocity: Vec<f64>,
+    velocity_step_sq_sum: f64,
+    velocity_steps: u64,
+}
+
+impl Chatter {
+    /// Watches `joint` (index from the head, 0-based).
+    pub fn new(joint: usize) -> Self {
+        Self {
+            joint,
+            ..Self::default()
+        }
+    }
+
+    /// One control cycle: the watched joint's goal and nominal torque, N·m, and every
+    /// joint's present velocity, rad/s.
+    pub fn record(&mut self, goal_torque: f64, nominal_torque: f64, velocities: &[f64]) {
+        let sign = if goal_torque > 0.0 {
+            1.0
+        } else if goal_torque < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        if sign != 0.0 {
+            if self.last_sign != 0.0 && sign != self.last_sign {
+                self.sign_changes += 1;
+            }
+            self.last_sign = sign;
+        }
+        self.adjust_sq_sum += (goal_torque - nominal_torque).powi(2);
+        self.cycles += 1;
+        if self.prev_velocity.len() == velocities.len() {
+            for (a, b) in velocities.iter().zip(&self.prev_velocity) {
+                self.velocity_step_sq_sum += (a - b).powi(2);
+                self.velocity_steps += 1;
+            }
+        }
+        self.prev_velocity.clear();
+        self.prev_velocity.extend_from_slice(velocities);
+    }
+
+    /// Sign changes of the goal torque per second, given the control period, s.
+    pub fn sign_changes_per_s(&self, control_dt: f64) -> f64 {
+        if self.cycles == 0 {
+            return 0.0;
+        }
+        self.sign_changes as f64 / (self.cycles as f64 * control_dt)
+    }
+
+    /// The rms of T_d^r − T₀, N·m.
+    pub fn adjust_rms_nm(&self) -> f64 {
+        if self.cycles == 0 {
+            return 0.0;
+        }
+        (self.adjust_sq_sum / self.cycles as f64).sqrt()
+    }
+
+    /// The rms change of present velocity between control cycles, rad/s.
+    pub fn velocity_jitter_radps(&self) -> f64 {
+        if self.velocity_steps == 0 {
+            return 0.0;
+        }
+        (self.velocity_step_sq_sum / self.velocity_steps as f64).sqrt()
+    }
+}
+
 /// Where a trial stands.
 #[derive(Resource)]
 pub struct TrialState {
@@ -164,6 +245,8 @@ pub struct TrialState {
     pub max_penetration_m: f64,
     pub max_joint_gap_m: f64,
     pub overloads: u32,
+    /// Goal-torque chatter and velocity jitter of the built-in controller.
+    pub chatter: Chatter,
     pub record: bool,
     /// The body is held in its start pose (physics not stepped) until a torque is enabled.
     pub held: bool,
@@ -357,6 +440,19 @@ pub fn monitor(
             state.load_sum += mean;
             state.load_sq_sum += mean * mean;
             state.load_n += 1;
+            if !state.spec.external {
+                let trace = brain.controller.trace();
+                let velocities: Vec<f64> = servos
+                    .present
+                    .iter()
+                    .map(|p| crate::servo::units::units_to_radps(p.velocity))
+                    .collect();
+                if let Some(t) = trace.get(state.chatter.joint) {
+                    state
+                        .chatter
+                        .record(t.goal_torque, t.nominal_torque, &velocities);
+                }
+            }
         }
         if state.record {
             state.samples.push(Sample {

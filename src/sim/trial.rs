@@ -13,6 +13,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
 
+/// The joint whose goal torque the chatter figures watch: the 3rd pitch joint from the head
+/// (joints 0, 2, 4 are pitch), the joint of the paper's Figures 7–10.
+pub const CHATTER_JOINT: usize = 4;
+
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialSpec {
@@ -112,6 +116,13 @@ pub struct TrialResult {
     pub load_std_nm: f64,
     /// Servos in overload at the end.
     pub overloads: u32,
+    /// Sign changes per second of the goal torque T_d^r of the 3rd pitch joint (Figures
+    /// 7–10), over the wave.
+    pub chatter_sign_changes_per_s: f64,
+    /// The rms of that joint's torque adjustment T_d^r − T₀, N·m.
+    pub chatter_rms_nm: f64,
+    /// The rms change of present velocity between control cycles, all joints, rad/s.
+    pub velocity_jitter_radps: f64,
     /// Deepest link-in-pipe penetration seen, m (negative: never touched that deep).
     pub max_penetration_m: f64,
     /// Largest joint anchor gap seen, m.
@@ -252,6 +263,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             max_penetration_m: f64::NEG_INFINITY,
             max_joint_gap_m: 0.0,
             overloads: 0,
+            chatter: super::Chatter::new(CHATTER_JOINT),
             record: spec.record,
             held: spec.external,
             samples: Vec::new(),
@@ -306,6 +318,9 @@ pub fn result(app: &App, wall_seconds: f64) -> TrialResult {
         mean_load_nm: mean_load,
         load_std_nm: load_std,
         overloads: state.overloads,
+        chatter_sign_changes_per_s: state.chatter.sign_changes_per_s(brain.controller.dt()),
+        chatter_rms_nm: state.chatter.adjust_rms_nm(),
+        velocity_jitter_radps: state.chatter.velocity_jitter_radps(),
         max_penetration_m: state.max_penetration_m,
         max_joint_gap_m: state.max_joint_gap_m,
         sim_seconds: state.sim_time,
