@@ -40,6 +40,8 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
+    /// One servo of the simulator's joint code on BAM's pendulum testbench.
+    ServoBench(ServoBenchArgs),
     /// Drive the real robot over a Dynamixel Protocol 2.0 bus with the sim's controller.
     Robot(RobotArgs),
     /// Read the real robot's state live without commanding it (torque untouched).
@@ -370,6 +372,47 @@ pub struct BenchArgs {
     pub set: Vec<String>,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct ServoBenchArgs {
+    /// Tip mass, kg.
+    #[arg(long, default_value_t = 0.5)]
+    pub mass: f64,
+    /// Arm mass, kg.
+    #[arg(long = "arm-mass", default_value_t = 0.1)]
+    pub arm_mass: f64,
+    /// Arm length, m.
+    #[arg(long, default_value_t = 0.15)]
+    pub length: f64,
+    /// BAM's trajectory (6 s).
+    #[arg(long, value_enum, default_value = "lift-and-drop")]
+    pub trajectory: crate::sim::bench::Trajectory,
+    /// Operating mode: position (3) or current-based position (5, Goal Current = limit).
+    #[arg(long, value_enum, default_value = "position")]
+    pub mode: BenchMode,
+    /// The actuator from a BAM params file (`bam/params/<servo>/m*.json`).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Scene file (its `servo` section and physics rate; default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Write DIR/servo.csv (at the physics rate) and DIR/servo.png.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Override a scene field (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// The servo bench's operating modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchMode {
+    Position,
+    CurrentBased,
+}
+
 /// A command's failure: what to print and the exit status.
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
@@ -434,6 +477,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Run(a) => run_trial(a),
         Command::Bench(a) => bench(a),
+        Command::ServoBench(a) => servo_bench(a),
         Command::View(a) => view(a),
         Command::Experiment(a) => experiment(a),
         Command::Sweep(a) => sweep(a),
@@ -559,6 +603,120 @@ pub fn show_scene(scene: &Scene, file: Option<&Path>) -> String {
     s += &scene.to_ron();
     s.push('\n');
     s
+}
+
+fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
+    use crate::sim::bench::{self, BenchSpec};
+    for (flag, v, positive) in [
+        ("--mass", a.mass, false),
+        ("--arm-mass", a.arm_mass, false),
+        ("--length", a.length, true),
+    ] {
+        if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+            return Err(CliError::BadInput(format!(
+                "{flag} {v}: must be a {} number",
+                if positive { "positive" } else { "non-negative" }
+            )));
+        }
+    }
+    if a.mass + a.arm_mass <= 0.0 {
+        return Err(CliError::BadInput(
+            "--mass and --arm-mass: the pendulum needs some mass".into(),
+        ));
+    }
+    let mut scene = match a.scene.as_deref() {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    if let Some(p) = &a.params {
+        scene.apply_bam_params(p, "--params")?;
+    }
+    let scene = {
+        let mut s = scene;
+        for set in &a.set {
+            let (field, value) = set.split_once('=').ok_or_else(|| {
+                CliError::BadInput(format!("--set {set}: expected FIELD=VALUE"))
+            })?;
+            s.set_field(field.trim(), value, "--set")?;
+        }
+        s
+    };
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
+    }
+    let spec = BenchSpec {
+        mass_kg: a.mass,
+        arm_mass_kg: a.arm_mass,
+        length_m: a.length,
+        trajectory: a.trajectory,
+        mode: match a.mode {
+            BenchMode::Position => crate::servo::OperatingMode::Position,
+            BenchMode::CurrentBased => crate::servo::OperatingMode::CurrentBasedPosition,
+        },
+        scene,
+    };
+    let started = Instant::now();
+    let rows = bench::run(&spec);
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(dir) = &a.out {
+        let mut csv = String::from(bench::CSV_HEADER) + "\n";
+        for r in &rows {
+            csv += &r.csv();
+            csv.push('\n');
+        }
+        write_atomic(&dir.join("servo.csv"), &csv)?;
+        let fig = crate::experiment::figures::ServoBenchFigure {
+            title: format!(
+                "servo bench: {:?}, {:?} mode, m {} kg, arm {} kg, l {} m{}",
+                spec.trajectory,
+                a.mode,
+                a.mass,
+                a.arm_mass,
+                a.length,
+                a.params
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", {}", p.display()))
+            ),
+            rows: rows.clone(),
+        };
+        crate::experiment::figures::save(dir, "servo", &fig)?;
+    }
+    let last = rows.last().copied();
+    let rms_err = (rows
+        .iter()
+        .filter(|r| r.torque_enable)
+        .map(|r| (r.q_rad - r.goal_rad).powi(2))
+        .sum::<f64>()
+        / rows.iter().filter(|r| r.torque_enable).count().max(1) as f64)
+        .sqrt();
+    let summary = serde_json::json!({
+        "trajectory": spec.trajectory,
+        "mode": format!("{:?}", a.mode).to_lowercase(),
+        "steps": rows.len(),
+        "physics_hz": spec.scene.sim.physics_hz,
+        "final_q_rad": last.map_or(0.0, |r| r.q_rad),
+        "tracking_rms_rad": rms_err,
+        "armature_kgm2": spec.scene.servo.armature_kgm2,
+        "wall_seconds": wall,
+    });
+    if a.json {
+        println!("{summary}");
+    } else {
+        println!(
+            "servo bench: {:?}, {:?} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
+            spec.trajectory,
+            a.mode,
+            rows.len(),
+            spec.scene.sim.physics_hz,
+            rms_err,
+            last.map_or(0.0, |r| r.q_rad),
+            a.out
+                .as_ref()
+                .map_or(String::new(), |d| format!("; wrote {}/servo.csv and servo.png", d.display()))
+        );
+    }
+    Ok(())
 }
 
 fn run_trial(a: RunArgs) -> Result<(), CliError> {

@@ -108,9 +108,18 @@ pub fn friction_torque(p_dot: f64, p_ddot: f64, inertia: f64, damping: f64, coul
     inertia * p_ddot + damping * p_dot + coulomb * sgn
 }
 
-/// Eq. 6, the external torque: T_e = T_s − T_f.
+/// Eq. 6, the external torque, with the load sign: T_e = T_s + T_f, where T_s = −T_m is the
+/// load (minus the torque T_m the motor reports applying) and T_f is Eq. 7's torque the motor
+/// spends on its own rotor and gear.
+///
+/// The paper writes T_e = T_s − T_f with T_s "the total torque the motor is subjected to".
+/// With T_s taken as the load (−T_m, as the admittance law needs: a load pushing the joint
+/// positive must move P_d positive), subtracting T_f would *add* the friction: a joint
+/// moving freely with no contact, whose motor supplies exactly T_m = T_f, would read
+/// T_e = −2·T_f instead of 0. What the motor spends on its own rotor and gear is not an
+/// external torque, so it is removed from the motor's torque: T_e = −(T_m − T_f).
 pub fn external_torque(t_s: f64, t_f: f64) -> f64 {
-    t_s - t_f
+    t_s + t_f
 }
 
 /// Eq. 9, the ratio blend: T_d^r = T₀ + r (T_d − T₀), P_d^r = P₀ + (1 − r)(P_d − P₀).
@@ -335,7 +344,8 @@ mod tests {
         assert!((friction_torque(2.0, 10.0, 0.007, 0.012, 0.006) - 0.1).abs() < 1e-12);
         assert!((friction_torque(-2.0, 0.0, 0.007, 0.012, 0.006) + 0.030).abs() < 1e-12);
         assert_eq!(friction_torque(0.0, 0.0, 0.007, 0.012, 0.006), 0.0);
-        assert!((external_torque(1.5, 0.1) - 1.4).abs() < 1e-12);
+        // T_s = 1.5 (a load pushing positive), the motor spending 0.1 on its gear.
+        assert!((external_torque(1.5, 0.1) - 1.6).abs() < 1e-12);
     }
 
     #[test]

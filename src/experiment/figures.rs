@@ -190,6 +190,48 @@ impl Figure for BoxFigure {
     }
 }
 
+/// One panel of time series with a legend (Figures 7–10, the servo bench).
+fn panel<DB: DrawingBackend>(
+    area: Draw<'_, DB>,
+    t_end: f64,
+    y: &str,
+    lines: &[Line<'_>],
+) -> Res {
+    let vals = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1));
+    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (lo, hi) = pad_range(lo, hi);
+    let mut chart = t!(ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, lo..hi));
+    t!(chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc(y)
+        .label_style(("sans-serif", 14))
+        .draw());
+    for (name, pts, color) in lines {
+        let c = *color;
+        t!(chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
+            .map(|s| s.label(*name).legend(move |(x, y)| PathElement::new(
+                [(x, y), (x + 18, y)],
+                c.stroke_width(2)
+            ))));
+    }
+    t!(chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 14))
+        .draw());
+    Ok(())
+}
+
 /// Figures 7–10: the 3rd pitch joint over one trial.
 pub struct JointFigure {
     pub title: String,
@@ -252,46 +294,6 @@ impl Figure for JointFigure {
                 RGBColor(214, 96, 39),
             ),
         ];
-        fn panel<DB: DrawingBackend>(
-            area: Draw<'_, DB>,
-            t_end: f64,
-            y: &str,
-            lines: &[Line<'_>],
-        ) -> Res {
-            let vals = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1));
-            let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
-            let (lo, hi) = pad_range(lo, hi);
-            let mut chart = t!(ChartBuilder::on(area)
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..t_end, lo..hi));
-            t!(chart
-                .configure_mesh()
-                .x_desc("time [s]")
-                .y_desc(y)
-                .label_style(("sans-serif", 14))
-                .draw());
-            for (name, pts, color) in lines {
-                let c = *color;
-                t!(chart
-                    .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
-                    .map(|s| s.label(*name).legend(move |(x, y)| PathElement::new(
-                        [(x, y), (x + 18, y)],
-                        c.stroke_width(2)
-                    ))));
-            }
-            t!(chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 14))
-                .draw());
-            Ok(())
-        }
         panel(&top, t_end, "angle [rad]", &angles)?;
         panel(&bottom, t_end, "torque [N·m]", &torques)
     }
@@ -586,4 +588,44 @@ pub fn experiment_figures(
         )?;
     }
     Ok(())
+}
+
+/// `pipesnake servo-bench`: the pendulum's goal and angle, and the motor and friction
+/// torques, over the trajectory.
+pub struct ServoBenchFigure {
+    pub title: String,
+    pub rows: Vec<crate::sim::bench::BenchRow>,
+}
+
+impl Figure for ServoBenchFigure {
+    fn size(&self) -> (u32, u32) {
+        (1100, 760)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
+        let root = t!(root.titled(&self.title, ("sans-serif", 22)));
+        let (top, bottom) = root.split_vertically(370);
+        let t_end = self.rows.last().map_or(1.0, |r| r.t).max(1.0);
+        let series = |f: &dyn Fn(&crate::sim::bench::BenchRow) -> f64| -> Vec<(f64, f64)> {
+            self.rows.iter().map(|r| (r.t, f(r))).collect()
+        };
+        let angles = [
+            ("goal angle", series(&|r| r.goal_rad), RGBColor(44, 123, 182)),
+            ("angle q", series(&|r| r.q_rad), RGBColor(214, 96, 39)),
+            (
+                "torque enable (0/1)",
+                series(&|r| f64::from(u8::from(r.torque_enable))),
+                RGBColor(150, 150, 150),
+            ),
+        ];
+        let torques = [
+            ("motor torque", series(&|r| r.motor_torque_nm), RGBColor(26, 150, 65)),
+            (
+                "gear friction torque",
+                series(&|r| r.friction_torque_nm),
+                RGBColor(150, 80, 160),
+            ),
+        ];
+        panel(&top, t_end, "angle [rad]", &angles)?;
+        panel(&bottom, t_end, "torque [N·m]", &torques)
+    }
 }

@@ -10,8 +10,11 @@
 //! (N/m, Ns/m, kg) but applies them per joint, to joint angles: here they carry the
 //! matching angular units (N·m/rad, N·m·s/rad, N·m·s²/rad) with the paper's numbers.
 
+pub mod bam;
 mod validate;
 
+use crate::servo::actuator::{Actuator, Electrics};
+pub use crate::servo::actuator::GearFriction;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -327,8 +330,9 @@ pub struct Servo {
     pub kp_nm_per_rad: f64,
     /// Position D gain in current-based position mode (5), N·m·s/rad (Table 3's K_d^m).
     pub kd_nms_per_rad: f64,
-    /// Position P gain in position mode (3), N·m/rad: the stiff factory setting
-    /// (register 84 = 900, see `servo::units`).
+    /// Position P gain in position mode (3), N·m/rad of stall torque: the stiff factory
+    /// setting (register 84 = 900: full PWM after 0.193 rad of error, see `servo::units`)
+    /// times the torque of full PWM at stall, k_t·V/R = 4.19 N·m at 15 V: 21.68 N·m/rad.
     pub position_mode_kp_nm_per_rad: f64,
     /// Position D gain in position mode (3), N·m·s/rad.
     pub position_mode_kd_nms_per_rad: f64,
@@ -338,6 +342,28 @@ pub struct Servo {
     pub overload_fraction: f64,
     /// ... held for longer than this switches the torque off (bit 0x20), s.
     pub overload_time_s: f64,
+    /// I_a, the armature (the rotor's inertia reflected through the 353.5:1 gear), kg·m².
+    /// The paper's Table 3 I = 0.007 (Eq. 7, its identification of the XH430, ref. [20]).
+    pub armature_kgm2: f64,
+    /// Gear friction (BAM's friction budget; defaults: the paper's T_f0 and G).
+    pub friction: GearFriction,
+    /// V, the supply voltage, V: the paper powers the robot at 15 V (§4).
+    pub supply_voltage_v: f64,
+    /// R, the winding resistance, Ω: 14.8 V / 1.5 A, the XH430-W350's stall current at
+    /// 14.8 V (ROBOTIS datasheet, `../shared/dynamixel/xh430-w350.md`).
+    pub resistance_ohm: f64,
+    /// k_e, the back-EMF constant at the output, V·s/rad: 14.8 V over the no-load speed of
+    /// 37 rpm at 14.8 V (datasheet). It gives the datasheet's no-load speed; with R and
+    /// `torque_constant_nm_per_a` it damps position mode by k_t·k_e/R = 1.07 N·m·s/rad.
+    pub back_emf_v_s_per_rad: f64,
+    /// The largest PWM duty, 0–1: PWM Limit (36) = 885 = 100 % (factory).
+    pub pwm_limit: f64,
+    /// An actuator identified by BAM (`better-actuator-models`: a `bam/params/<servo>/m*.json`
+    /// file), relative to the scene file. When set, its values replace `armature_kgm2`,
+    /// `friction`, `torque_constant_nm_per_a`, `resistance_ohm`, `back_emf_v_s_per_rad`
+    /// (BAM's k_e = k_t) and `pwm_limit` (the actuator's firmware duty limit); fields set
+    /// after it (`--set`) override them again.
+    pub bam_params: Option<String>,
 }
 
 impl Default for Servo {
@@ -345,11 +371,36 @@ impl Default for Servo {
         Self {
             kp_nm_per_rad: 24.8605,
             kd_nms_per_rad: 0.3,
-            position_mode_kp_nm_per_rad: 24.8605,
+            // kp_register_to_si(900, k_t·V/R) (tested in scene::tests).
+            position_mode_kp_nm_per_rad: 21.682371238457364,
             position_mode_kd_nms_per_rad: 0.3,
             torque_constant_nm_per_a: 2.7537,
             overload_fraction: 0.95,
             overload_time_s: 1.0,
+            armature_kgm2: 0.007,
+            friction: GearFriction::default(),
+            supply_voltage_v: 15.0,
+            // 14.8 V / 1.5 A and 14.8 V / (37 rpm) (tested in scene::tests).
+            resistance_ohm: 9.866666666666667,
+            back_emf_v_s_per_rad: 3.819718634205488,
+            pwm_limit: 1.0,
+            bam_params: None,
+        }
+    }
+}
+
+impl Servo {
+    /// The motor and gear these fields describe.
+    pub fn actuator(&self) -> Actuator {
+        Actuator {
+            armature_kgm2: self.armature_kgm2,
+            friction: self.friction,
+            electrics: Electrics {
+                supply_voltage_v: self.supply_voltage_v,
+                resistance_ohm: self.resistance_ohm,
+                back_emf_v_s_per_rad: self.back_emf_v_s_per_rad,
+                pwm_limit: self.pwm_limit,
+            },
         }
     }
 }
@@ -364,6 +415,10 @@ pub struct Sim {
     pub solver_iterations: usize,
     /// Rapier PGS iterations inside each substep (rapier's default is 1).
     pub pgs_iterations: usize,
+    /// Passes over each servo joint's own rows per PGS iteration (the vendored rapier's
+    /// `num_joint_row_passes`; 1 = plain rapier). The armature makes the drive row stiff,
+    /// and a stiff row converges slowly against the joint's locked rows (README).
+    pub joint_row_passes: usize,
     /// Friction coefficient between the rubber rings and the pipes.
     pub friction: f64,
     /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
@@ -385,6 +440,7 @@ impl Default for Sim {
             physics_hz: 1000.0,
             solver_iterations: 1,
             pgs_iterations: 4,
+            joint_row_passes: 4,
             friction: 0.5,
             contact_hz: 240.0,
             time_limit_s: 40.0,
@@ -414,6 +470,9 @@ pub struct Randomize {
     pub servo_spread: f64,
     /// Pipe axis position errors (vertical and horizontal), ± m.
     pub pipe_position_m: f64,
+    /// Per-servo spread of the armature and, drawn separately, of the gear friction, ±
+    /// fraction (not from a source: unit-to-unit spread is not published).
+    pub actuator_spread: f64,
 }
 
 impl Default for Randomize {
@@ -426,6 +485,7 @@ impl Default for Randomize {
             torque_noise_nm: 0.05,
             servo_spread: 0.05,
             pipe_position_m: 0.003,
+            actuator_spread: 0.1,
         }
     }
 }
@@ -442,7 +502,40 @@ impl Scene {
             file: path.display().to_string(),
             reason: e.to_string(),
         })?;
-        Self::from_bytes(&bytes, &path.display().to_string())
+        let file = path.display().to_string();
+        let mut scene = Self::from_bytes(&bytes, &file)?;
+        if let Some(bam) = scene.servo.bam_params.clone() {
+            let base = path.parent().unwrap_or(Path::new(""));
+            scene.apply_bam_params(&base.join(bam), &file)?;
+        }
+        Ok(scene)
+    }
+
+    /// Takes the actuator from a BAM params file (see [`Servo::bam_params`] and
+    /// [`bam::apply`]) and re-validates; `file` names the scene in errors.
+    pub fn apply_bam_params(&mut self, bam_file: &Path, file: &str) -> Result<(), SceneError> {
+        let name = bam_file.display().to_string();
+        let invalid = |path: String, reason: String| SceneError::Invalid {
+            file: file.to_string(),
+            path,
+            reason,
+        };
+        let text = std::fs::read_to_string(bam_file).map_err(|e| {
+            invalid(
+                "servo.bam_params".into(),
+                format!("cannot read {name}: {e}"),
+            )
+        })?;
+        bam::apply(&text, &mut self.servo).map_err(|(field, reason)| {
+            let at = if field.is_empty() {
+                String::new()
+            } else {
+                format!("{field}: ")
+            };
+            invalid("servo.bam_params".into(), format!("{name}: {at}{reason}"))
+        })?;
+        self.servo.bam_params = Some(name);
+        self.validate(file)
     }
 
     /// Parses and validates scene text; `file` names it in errors.

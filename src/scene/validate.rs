@@ -229,6 +229,30 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     )?;
     c.within("servo.overload_fraction", sv.overload_fraction, 0.01, 1.0)?;
     c.positive("servo.overload_time_s", sv.overload_time_s)?;
+    c.non_negative("servo.armature_kgm2", sv.armature_kgm2)?;
+    let f = &sv.friction;
+    for (name, v) in [
+        ("coulomb_nm", f.coulomb_nm),
+        ("viscous_nms_per_rad", f.viscous_nms_per_rad),
+        ("stribeck_nm", f.stribeck_nm),
+        ("load_motor", f.load_motor),
+        ("load_external", f.load_external),
+        ("load_motor_stribeck", f.load_motor_stribeck),
+        ("load_external_stribeck", f.load_external_stribeck),
+        ("load_motor_quadratic_per_nm", f.load_motor_quadratic_per_nm),
+        ("load_external_quadratic_per_nm", f.load_external_quadratic_per_nm),
+    ] {
+        c.non_negative(&format!("servo.friction.{name}"), v)?;
+    }
+    c.positive(
+        "servo.friction.stribeck_velocity_rad_per_s",
+        f.stribeck_velocity_rad_per_s,
+    )?;
+    c.positive("servo.friction.stribeck_exponent", f.stribeck_exponent)?;
+    c.positive("servo.supply_voltage_v", sv.supply_voltage_v)?;
+    c.positive("servo.resistance_ohm", sv.resistance_ohm)?;
+    c.non_negative("servo.back_emf_v_s_per_rad", sv.back_emf_v_s_per_rad)?;
+    c.within("servo.pwm_limit", sv.pwm_limit, 0.01, 1.0)?;
 
     let sm = &s.sim;
     c.within("sim.physics_hz", sm.physics_hz, 50.0, 20000.0)?;
@@ -242,6 +266,12 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
         return Err(c.fail(
             "sim.pgs_iterations",
             format!("must be 1 to 64, got {}", sm.pgs_iterations),
+        ));
+    }
+    if !(1..=64).contains(&sm.joint_row_passes) {
+        return Err(c.fail(
+            "sim.joint_row_passes",
+            format!("must be 1 to 64, got {}", sm.joint_row_passes),
         ));
     }
     if ct.rate_hz > sm.physics_hz {
@@ -267,6 +297,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     c.non_negative("randomize.position_noise_rad", rz.position_noise_rad)?;
     c.non_negative("randomize.torque_noise_nm", rz.torque_noise_nm)?;
     c.within("randomize.servo_spread", rz.servo_spread, 0.0, 0.5)?;
+    c.within("randomize.actuator_spread", rz.actuator_spread, 0.0, 0.9)?;
     c.non_negative("randomize.pipe_position_m", rz.pipe_position_m)?;
     if rz.pipe_position_m * 2.0 >= s.gap_clearance_m() {
         return Err(c.fail(
@@ -318,6 +349,13 @@ pub(super) fn set_field(
         path: path.to_string(),
         reason,
     };
+    if path == "servo.bam_params" {
+        // A file path (relative to the working directory), not a value.
+        let mut updated = scene.clone();
+        updated.apply_bam_params(std::path::Path::new(value.trim()), file)?;
+        *scene = updated;
+        return Ok(());
+    }
     let mut tree = serde_json::to_value(&*scene).map_err(|e| invalid(e.to_string()))?;
     let mut node = &mut tree;
     for part in path.split('.') {

@@ -5,16 +5,25 @@
 //! pulses, goal current in 2.69 mA units) and reports what it reports (present position,
 //! velocity, current, hardware error status). Inside it is SI:
 //!
-//! * position control mode (3): τ = kp·(θ_goal − θ) − kd·ω, limited only by τ_max;
-//! * current-based position control mode (5): the same PD law, limited by |goal current|
-//!   (the real firmware uses the goal current's magnitude as the limit);
-//! * overload: a torque of at least `overload_fraction`·τ_max held for longer than
-//!   `overload_time_s` switches the output off, sets bit 0x20 of Hardware Error Status and
-//!   the Alert bit, and stays so until [`Xh430::reboot`] — the paper's "motor reset".
+//! * position control mode (3): the PD law kp·(θ_goal − θ) − kd·ω sets the PWM duty, so the
+//!   drive torque is limited by the duty limit at the supply voltage, and back-EMF damps the
+//!   joint ([`actuator`]);
+//! * current-based position control mode (5): the same PD law, as a current limited by
+//!   |goal current| (the real firmware uses the goal current's magnitude as the limit), held
+//!   by the current loop until the voltage saturates;
+//! * torque off: no motor torque; the gear's armature and friction remain (the servo is
+//!   back-drivable);
+//! * overload: an output of at least `overload_fraction` of its maximum (the PWM duty at its
+//!   limit, or the current at the Current Limit) held for longer than `overload_time_s`
+//!   switches the output off, sets bit 0x20 of Hardware Error Status and the Alert bit, and
+//!   stays so until [`Xh430::reboot`] — the paper's "motor reset". ROBOTIS does not publish
+//!   the firmware's rule; this is a model of it.
 
+pub mod actuator;
 pub mod units;
 
 use crate::scene::Scene;
+pub use actuator::{Actuator, Electrics, GearFriction, JointDrive};
 
 /// Hardware Error Status bit for an overload.
 pub const HW_ERROR_OVERLOAD: u8 = 0x20;
@@ -75,6 +84,8 @@ pub struct Xh430Params {
     pub kt: f64,
     pub overload_fraction: f64,
     pub overload_time_s: f64,
+    /// Motor and gear: armature, friction, electrics.
+    pub actuator: Actuator,
 }
 
 impl Xh430Params {
@@ -89,6 +100,7 @@ impl Xh430Params {
             kt: s.torque_constant_nm_per_a,
             overload_fraction: s.overload_fraction,
             overload_time_s: s.overload_time_s,
+            actuator: s.actuator(),
         }
     }
 
@@ -99,6 +111,13 @@ impl Xh430Params {
         self.kp_position_mode *= gain_factor;
         self.kd_position_mode *= gain_factor;
         self.kt *= kt_factor;
+        self
+    }
+
+    /// The same servo with its armature and gear friction scaled (unit-to-unit spread).
+    pub fn actuator_spread(mut self, armature_factor: f64, friction_factor: f64) -> Self {
+        self.actuator.armature_kgm2 *= armature_factor;
+        self.actuator.friction = self.actuator.friction.scaled(friction_factor);
         self
     }
 }
@@ -135,6 +154,9 @@ pub struct Xh430 {
     hardware_error: u8,
     overload_timer_s: f64,
     torque_nm: f64,
+    load_torque_nm: f64,
+    drive: JointDrive,
+    saturation: f64,
 }
 
 impl Xh430 {
@@ -151,6 +173,9 @@ impl Xh430 {
             hardware_error: 0,
             overload_timer_s: 0.0,
             torque_nm: 0.0,
+            load_torque_nm: 0.0,
+            drive: JointDrive::FREE,
+            saturation: 0.0,
         }
     }
 
@@ -226,11 +251,12 @@ impl Xh430 {
         let target_rad = units::pulses_to_rad(self.goal.position);
         let p = &self.params;
         Some(match self.mode {
+            // The duty limit bounds the drive torque (back-EMF comes on top, see `update`).
             OperatingMode::Position => ServoLaw {
                 target_rad,
                 kp: p.kp_position_mode,
                 kd: p.kd_position_mode,
-                max_torque_nm: p.tau_max,
+                max_torque_nm: p.actuator.electrics.pwm_torque_nm(p.kt),
             },
             OperatingMode::CurrentBasedPosition => ServoLaw {
                 target_rad,
@@ -242,26 +268,105 @@ impl Xh430 {
         })
     }
 
-    /// Advances the servo by `dt` seconds at joint state (θ, ω): computes the torque it
-    /// applies and runs the overload detector. Returns the torque, N·m.
+    /// The torque the load exerts on the output shaft, N·m, as the physics last measured it
+    /// (for load-dependent gear friction).
+    pub fn set_load_torque(&mut self, torque_nm: f64) {
+        self.load_torque_nm = torque_nm;
+    }
+
+    /// Advances the servo by `dt` seconds at joint state (θ, ω): works out the motor torque
+    /// and what the joint must do this step ([`Xh430::drive`]: the PD law as PWM or current,
+    /// back-EMF, voltage and current limits, armature, gear friction), and runs the overload
+    /// detector. Returns the motor torque, N·m.
     pub fn update(&mut self, theta: f64, omega: f64, dt: f64) -> f64 {
-        let torque = self.law().map_or(0.0, |law| law.torque(theta, omega));
-        if self.law().is_some()
-            && torque.abs() >= self.params.overload_fraction * self.params.tau_max
-        {
+        let a = self.params.actuator;
+        let kt = self.params.kt;
+        let b_emf = a.electrics.back_emf_damping(kt);
+        let tau_pwm = a.electrics.pwm_torque_nm(kt);
+        let base = JointDrive {
+            armature_kgm2: a.armature_kgm2,
+            velocity_before: omega,
+            ..JointDrive::FREE
+        };
+        // The PD law as a spring–damper (with extra damping), or a saturated constant torque.
+        let spring = |law: &ServoLaw, extra_damping: f64| JointDrive {
+            stiffness: law.kp,
+            target_rad: law.target_rad,
+            damping: law.kd + extra_damping,
+            ..base
+        };
+        let constant = |t: f64, damping: f64| JointDrive {
+            constant_torque: t,
+            damping,
+            ..base
+        };
+        let law = self.law();
+        let (mut drive, torque, saturation) = match (law, self.mode) {
+            (None, _) => (base, 0.0, 0.0),
+            (Some(law), OperatingMode::Position) => {
+                // PWM duty from the PD law; the drive torque saturates with the duty, and
+                // back-EMF damps the joint either way.
+                let demand = law.demand(theta, omega);
+                if demand.abs() < tau_pwm {
+                    (
+                        spring(&law, b_emf),
+                        demand - b_emf * omega,
+                        demand.abs() / tau_pwm,
+                    )
+                } else {
+                    let t = tau_pwm.copysign(demand);
+                    (constant(t, b_emf), t - b_emf * omega, 1.0)
+                }
+            }
+            (Some(law), OperatingMode::CurrentBasedPosition) => {
+                // A current command from the PD law, clamped to |Goal Current|; the voltage
+                // it needs, i·R + k_e·ω, must stay within the PWM limit of the supply.
+                let demand = law.demand(theta, omega);
+                let command = demand.clamp(-law.max_torque_nm, law.max_torque_nm);
+                let e = &a.electrics;
+                let volts = command / kt * e.resistance_ohm + e.back_emf_v_s_per_rad * omega;
+                let v_max = e.supply_voltage_v * e.pwm_limit;
+                let share = (command.abs() / self.params.tau_max).max(volts.abs() / v_max);
+                if volts.abs() > v_max {
+                    // Voltage-saturated: the motor runs at full duty, as in mode 3.
+                    let t = tau_pwm.copysign(volts);
+                    (constant(t, b_emf), t - b_emf * omega, 1.0)
+                } else if demand.abs() < law.max_torque_nm {
+                    (spring(&law, 0.0), demand, share)
+                } else {
+                    (constant(command, 0.0), command, share)
+                }
+            }
+        };
+        drive.friction_budget_nm = a.friction.budget(torque, self.load_torque_nm, omega);
+        self.saturation = saturation;
+        if law.is_some() && saturation >= self.params.overload_fraction {
             self.overload_timer_s += dt;
             if self.overload_timer_s > self.params.overload_time_s {
                 self.hardware_error |= HW_ERROR_OVERLOAD;
                 self.torque_enabled = false;
                 self.overload_timer_s = 0.0;
-                self.torque_nm = 0.0;
-                return 0.0;
+                // The output is off from this step on.
+                return self.update(theta, omega, dt);
             }
         } else {
             self.overload_timer_s = 0.0;
         }
         self.torque_nm = torque;
+        self.drive = drive;
         torque
+    }
+
+    /// What the joint must do in the coming physics step (from the last
+    /// [`Xh430::update`]).
+    pub fn drive(&self) -> JointDrive {
+        self.drive
+    }
+
+    /// How close the output is to its maximum, 0–1 (PWM duty over its limit, or current
+    /// over the Current Limit, whichever is higher), at the last update.
+    pub fn saturation(&self) -> f64 {
+        self.saturation
     }
 
     /// The torque computed by the last [`Xh430::update`], N·m.

@@ -18,7 +18,9 @@
 //! ECS synchronisation costs more than the whole physics budget of a 25× real-time trial
 //! (README, "Physics choices").
 
+pub mod bench;
 pub mod bus;
+pub mod servo_joint;
 pub mod trial;
 pub mod world;
 
@@ -43,6 +45,9 @@ pub struct Servos {
     pub present: Vec<Present>,
     /// The joint states sensed this step (the servo's own encoder, before quantization).
     pub state: Vec<(f64, f64)>,
+    /// The motor torque the physics delivered in the last step, read back from the drive
+    /// rows' impulses less the armature's share, N·m (a fidelity diagnostic).
+    pub delivered_nm: Vec<f64>,
 }
 
 /// The core controller with its gait, as it would run on the robot's computer.
@@ -238,8 +243,8 @@ pub struct TrialState {
     load_sum: f64,
     load_sq_sum: f64,
     load_n: u64,
-    /// Sums over control cycles of the motors' mean |τ| by the servo law and as rapier's
-    /// motor impulses report it (a fidelity diagnostic, `pipesnake bench`).
+    /// Sums over control cycles of the motors' mean |τ| by the servo model and as rapier's
+    /// motor rows delivered it (a fidelity diagnostic, `pipesnake bench`).
     pub law_torque_sum: f64,
     pub impulse_torque_sum: f64,
     pub max_penetration_m: f64,
@@ -342,12 +347,32 @@ pub fn running(state: Res<TrialState>) -> bool {
     state.end.is_none() && !state.paused
 }
 
-/// 1. Physics state → servo reports.
+/// 1. Physics state → servo reports; and, from the step just taken, the torque the load
+///    exerts on each output shaft (for load-dependent gear friction):
+///    τ_load = I_a·q̈ − τ_m − τ_fric (the rotor's balance, I_a·q̈ = τ_m + τ_fric + τ_load).
 pub fn sense(physics: Res<Physics>, mut servos: ResMut<Servos>, mut noise: ResMut<SensorNoise>) {
     let servos = &mut *servos;
+    let w = &physics.0;
+    let dt = w.dt();
+    let stepped = w.steps() > 0;
     for j in 0..servos.units.len() {
-        let (theta, omega) = physics.0.joint_state(j);
+        let (theta, omega) = w.joint_state(j);
+        let (_, omega_before) = servos.state[j];
+        if stepped {
+            let unit = &mut servos.units[j];
+            let armature = unit.params.actuator.armature_kgm2;
+            let accel = (omega - omega_before) / dt;
+            let friction = w.friction_torque(j);
+            unit.set_load_torque(armature * accel - unit.torque_nm() - friction);
+            // The drive rows carry the motor torque and the armature's −I_a·q̈.
+            servos.delivered_nm[j] = w.drive_torque(j) + armature * accel;
+        }
         servos.state[j] = (theta, omega);
+        if j == 4 && std::env::var("PS_DEBUG").is_ok() && w.steps() > 500 && w.steps() < 560 {
+            let u = &servos.units[j];
+            let d = u.drive();
+            eprintln!("{} th {:.4} w {:.3} tm {:.3} sat {:.2} k {:.1} d {:.2} c {:.2} del {:.3} fr {:.4}", w.steps(), theta, omega, u.torque_nm(), u.saturation(), d.stiffness, d.damping, d.constant_torque, servos.delivered_nm[j], w.friction_torque(j));
+        }
         let (pn, tn) = noise.draw();
         servos.present[j] = servos.units[j].present(theta, omega, pn, tn);
     }
@@ -374,15 +399,15 @@ pub fn control(mut brain: ResMut<Brain>, mut servos: ResMut<Servos>) {
     }
 }
 
-/// 3. The servo models: torque and overload, and their laws to the joint motors.
+/// 3. The servo models: motor torque and overload, and each joint's drive for the step.
 pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
     let dt = physics.0.dt();
     let servos = &mut *servos;
     for (unit, &(theta, omega)) in servos.units.iter_mut().zip(&servos.state) {
         unit.update(theta, omega, dt);
     }
-    let laws: Vec<_> = servos.units.iter().map(|u| u.law()).collect();
-    physics.0.set_laws(&laws);
+    let drives: Vec<_> = servos.units.iter().map(|u| u.drive()).collect();
+    physics.0.set_drives(&drives);
 }
 
 /// 4. One physics step.
@@ -433,10 +458,8 @@ pub fn monitor(
                 .map(|u| u.torque_nm().abs())
                 .sum::<f64>()
                 / n;
-            state.impulse_torque_sum += (0..servos.units.len())
-                .map(|j| w.motor_torque_from_impulse(j).abs())
-                .sum::<f64>()
-                / n;
+            state.impulse_torque_sum +=
+                servos.delivered_nm.iter().map(|t| t.abs()).sum::<f64>() / n;
             state.load_sum += mean;
             state.load_sq_sum += mean * mean;
             state.load_n += 1;

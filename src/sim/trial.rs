@@ -177,6 +177,15 @@ pub fn build(spec: &TrialSpec) -> Parts {
             )
         })
         .collect();
+    // Drawn after everything else, so the draws above are those of earlier versions.
+    let actuator_spreads: Vec<(f64, f64)> = (0..joints)
+        .map(|_| {
+            (
+                1.0 + symmetric(&mut rng, rz.actuator_spread),
+                1.0 + symmetric(&mut rng, rz.actuator_spread),
+            )
+        })
+        .collect();
 
     let mut gait = Gait::new(scene, spec.direction, placement, phase);
     // Placed by hand in the real (perturbed) rack: clear of every pipe by 1 mm.
@@ -201,9 +210,10 @@ pub fn build(spec: &TrialSpec) -> Parts {
     let start = gait.start_angles().clone();
     let units_: Vec<Xh430> = spreads
         .iter()
+        .zip(&actuator_spreads)
         .enumerate()
-        .map(|(j, &(g, k))| {
-            let mut s = Xh430::new(base.spread(g, k));
+        .map(|(j, (&(g, k), &(a, f)))| {
+            let mut s = Xh430::new(base.spread(g, k).actuator_spread(a, f));
             if spec.external {
                 return s;
             }
@@ -231,6 +241,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             units: units_,
             present: vec![Present::default(); joints],
             state,
+            delivered_nm: vec![0.0; joints],
         },
         brain: Brain {
             controller,

@@ -6,17 +6,18 @@
 //! run joint to joint (adjacent capsules overlap at the joints, as the rings do); they
 //! collide with the pipes only.
 //!
-//! Joints are rapier impulse joints with the servo's PD law as an implicit joint motor
-//! (`MotorModel::ForceBased`, so kp and kd are N·m/rad and N·m·s/rad). That is the XH430
-//! law τ = clamp(kp(θ_goal − θ) − kd ω, ±limit), solved implicitly: an explicit torque with
-//! kd = 0.3 N·m·s/rad on a 0.12 kg link is unstable at 1 kHz. The servo model evaluates the
-//! same law on the sensed state to report its current and to detect overloads.
-//! Why impulse joints, not multibody: see the README (measured costs and stretch).
+//! Joints are rapier impulse joints, each driven by its geared servo ([`ServoJoint`]: the
+//! PD law, armature, back-EMF, voltage and current limits and gear friction as implicit
+//! motor rows, `MotorModel::ForceBased`, so gains are N·m/rad and N·m·s/rad). Implicit,
+//! because an explicit torque with kd = 0.3 N·m·s/rad on a 0.12 kg link is unstable at
+//! 1 kHz. The servo model works out each step's rows from the sensed state and reports the
+//! same motor torque as its current. Why impulse joints, not multibody: see the README.
 
 use crate::gait::woven::P2;
 use crate::scene::Scene;
-use crate::servo::ServoLaw;
-use bevy_rapier3d::rapier::math::{Rotation, Vector};
+use super::servo_joint::ServoJoint;
+use crate::servo::JointDrive;
+use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
 
 const SNAKE_GROUP: Group = Group::GROUP_1;
@@ -78,12 +79,11 @@ struct Link {
 }
 
 struct Joint {
-    handle: ImpulseJointHandle,
+    servo: ServoJoint,
     parent: usize,
     child: usize,
     /// Rotation axis in both links' local frames.
     axis: Vector,
-    law: Option<ServoLaw>,
 }
 
 /// Where a pipe is (its axis in the y–z plane) and its radius.
@@ -242,17 +242,20 @@ impl SimWorld {
                 .local_anchor1(Vector::Y * links[p].half_len as f32)
                 .local_anchor2(Vector::Y * -(links[c].half_len as f32))
                 .limits([-theta_max, theta_max])
-                .motor_model(MotorModel::ForceBased)
-                .contacts_enabled(false);
-            let handle = world
-                .impulse_joints
-                .insert(links[p].body, links[c].body, joint, true);
+                .contacts_enabled(false)
+                .build();
+            let servo = ServoJoint::insert(
+                &mut world.impulse_joints,
+                links[p].body,
+                links[c].body,
+                joint.data,
+                scene.sim.joint_row_passes,
+            );
             joints.push(Joint {
-                handle,
+                servo,
                 parent: p,
                 child: c,
                 axis,
-                law: None,
             });
         }
 
@@ -292,49 +295,34 @@ impl SimWorld {
     /// Joint j's angle (child relative to parent about the joint axis) and rate, rad, rad/s.
     pub fn joint_state(&self, j: usize) -> (f64, f64) {
         let jt = &self.joints[j];
-        let p = &self.world.bodies[self.links[jt.parent].body];
-        let c = &self.world.bodies[self.links[jt.child].body];
-        let rel: Rotation = p.rotation().inverse() * *c.rotation();
-        let s = rel.x * jt.axis.x + rel.y * jt.axis.y + rel.z * jt.axis.z;
-        let angle = 2.0 * (s as f64).atan2(rel.w as f64);
-        let angle = crate::gait::woven::wrap(angle);
-        let axis_world = *p.rotation() * jt.axis;
-        let rate = (c.angvel() - p.angvel()).dot(axis_world) as f64;
-        (angle, rate)
+        super::servo_joint::joint_angle_rate(
+            &self.world.bodies[self.links[jt.parent].body],
+            &self.world.bodies[self.links[jt.child].body],
+            jt.axis,
+        )
     }
 
-    /// Hands each joint its servo's law for the coming steps (`None`: torque off, the joint
-    /// is free). Joints whose law is unchanged are not touched.
-    pub fn set_laws(&mut self, laws: &[Option<ServoLaw>]) {
-        for (jt, law) in self.joints.iter_mut().zip(laws) {
-            if jt.law == *law {
-                continue;
-            }
-            jt.law = *law;
-            if let Some(joint) = self.world.impulse_joints.get_mut(jt.handle, false) {
-                let (target, kp, kd, max) = match law {
-                    Some(l) => (l.target_rad, l.kp, l.kd, l.max_torque_nm),
-                    None => (0.0, 0.0, 0.0, 0.0),
-                };
-                joint
-                    .data
-                    .set_motor_position(JointAxis::AngX, target as f32, kp as f32, kd as f32);
-                joint.data.set_motor_max_force(JointAxis::AngX, max as f32);
-            }
+    /// Hands each joint its servo's drive for the coming step (every step: see
+    /// [`ServoJoint`]).
+    pub fn set_drives(&mut self, drives: &[JointDrive]) {
+        for (jt, d) in self.joints.iter().zip(drives) {
+            jt.servo.apply(&mut self.world.impulse_joints, d, self.dt);
         }
     }
 
-    /// The torque joint j's motor applied in the last step, read back from rapier's motor
-    /// impulse (that of the last solver iteration: τ = −impulse × iterations / dt). Only a
-    /// diagnostic of how well the implicit motor realises the servo law.
-    pub fn motor_torque_from_impulse(&self, j: usize) -> f64 {
-        let iters = self.world.integration_parameters.num_solver_iterations as f64;
-        self.world
-            .impulse_joints
-            .get(self.joints[j].handle)
-            .map_or(0.0, |jt| {
-                -(jt.data.motors[JointAxis::AngX as usize].impulse as f64) * iters / self.dt
-            })
+    /// The torque joint j's drive rows applied in the last step (motor, back-EMF and
+    /// armature together), read back from rapier's motor impulses, N·m.
+    pub fn drive_torque(&self, j: usize) -> f64 {
+        self.joints[j]
+            .servo
+            .drive_torque(&self.world.impulse_joints, self.dt)
+    }
+
+    /// The gear friction torque joint j's friction row applied in the last step, N·m.
+    pub fn friction_torque(&self, j: usize) -> f64 {
+        self.joints[j]
+            .servo
+            .friction_torque(&self.world.impulse_joints, self.dt)
     }
 
     /// One physics step.

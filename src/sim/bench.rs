@@ -1,0 +1,226 @@
+//! `pipesnake servo-bench`: one servo of the simulator's own joint code on BAM's pendulum
+//! testbench (Duclusaud & Passault, "Better Actuator Models"; `bam/testbench.py`).
+//!
+//! A point mass m at the tip of a uniform arm of mass m_arm and length l on the output shaft
+//! (inertia m·l² + m_arm·l²/3 about the shaft; gravity torque −(m + m_arm/2)·g·l·sin q,
+//! q = 0 hanging down), in a rapier world with the same [`ServoJoint`] rows, the same
+//! [`Xh430`] model and the same sensing as the snake's joints. The trajectories are BAM's
+//! (`bam/trajectory.py`, 6 s each).
+
+use super::servo_joint::{ServoJoint, joint_angle_rate};
+use crate::scene::Scene;
+use crate::servo::{Goal, OperatingMode, Xh430, Xh430Params, units};
+use bevy_rapier3d::rapier::math::Vector;
+use bevy_rapier3d::rapier::prelude::*;
+
+/// BAM's trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trajectory {
+    /// Cubic from 0 to −π/2 in 2 s, then torque off: the arm falls through the gear.
+    LiftAndDrop,
+    /// sin(t²).
+    SinTimeSquare,
+    /// Cubic 0 → π/2 at 3 s → 0.8·π/2 at 6 s.
+    UpAndDown,
+}
+
+/// BAM's `cubic_interpolate` between keyframes (t, x) with zero slope at each.
+fn cubic(keys: &[(f64, f64)], t: f64) -> f64 {
+    if t <= keys[0].0 {
+        return keys[0].1;
+    }
+    for w in keys.windows(2) {
+        let ((t0, x0), (t1, x1)) = (w[0], w[1]);
+        if t <= t1 {
+            let s = (t - t0) / (t1 - t0);
+            return x0 + (x1 - x0) * s * s * (3.0 - 2.0 * s);
+        }
+    }
+    keys[keys.len() - 1].1
+}
+
+impl Trajectory {
+    /// The duration, s.
+    pub const DURATION_S: f64 = 6.0;
+
+    /// Goal angle (rad) and torque enable at time t.
+    pub fn at(self, t: f64) -> (f64, bool) {
+        use std::f64::consts::FRAC_PI_2;
+        match self {
+            Trajectory::LiftAndDrop => (cubic(&[(0.0, 0.0), (2.0, -FRAC_PI_2)], t), t < 2.0),
+            Trajectory::SinTimeSquare => ((t * t).sin(), true),
+            Trajectory::UpAndDown => (
+                cubic(&[(0.0, 0.0), (3.0, FRAC_PI_2), (6.0, 0.8 * FRAC_PI_2)], t),
+                true,
+            ),
+        }
+    }
+}
+
+/// The pendulum and how to drive it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchSpec {
+    /// The tip mass, kg.
+    pub mass_kg: f64,
+    /// The arm's mass, kg.
+    pub arm_mass_kg: f64,
+    /// The arm's length, m.
+    pub length_m: f64,
+    pub trajectory: Trajectory,
+    pub mode: OperatingMode,
+    /// The servo (`servo` section, physics rate, gravity).
+    pub scene: Scene,
+}
+
+impl BenchSpec {
+    /// The pendulum's inertia about the shaft, kg·m².
+    pub fn inertia_kgm2(&self) -> f64 {
+        (self.mass_kg + self.arm_mass_kg / 3.0) * self.length_m.powi(2)
+    }
+    /// The gravity torque at angle q, N·m.
+    pub fn gravity_torque_nm(&self, q: f64) -> f64 {
+        -(self.mass_kg + self.arm_mass_kg / 2.0)
+            * self.scene.sim.gravity_mps2
+            * self.length_m
+            * q.sin()
+    }
+}
+
+/// One row of `servo.csv`, at the physics rate.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BenchRow {
+    pub t: f64,
+    pub goal_rad: f64,
+    pub q_rad: f64,
+    pub dq_rad_s: f64,
+    pub motor_torque_nm: f64,
+    pub friction_torque_nm: f64,
+    pub torque_enable: bool,
+}
+
+/// The CSV header of `servo.csv`.
+pub const CSV_HEADER: &str =
+    "t,goal_rad,q_rad,dq_rad_s,motor_torque_nm,friction_torque_nm,torque_enable";
+
+impl BenchRow {
+    pub fn csv(&self) -> String {
+        format!(
+            "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{}",
+            self.t,
+            self.goal_rad,
+            self.q_rad,
+            self.dq_rad_s,
+            self.motor_torque_nm,
+            self.friction_torque_nm,
+            u8::from(self.torque_enable)
+        )
+    }
+}
+
+/// The pendulum world: a fixed base and the arm, joined by one servo joint about x.
+struct Pendulum {
+    world: PhysicsWorld,
+    base: RigidBodyHandle,
+    arm: RigidBodyHandle,
+    joint: ServoJoint,
+}
+
+impl Pendulum {
+    fn new(spec: &BenchSpec) -> Self {
+        let sim = &spec.scene.sim;
+        let mut world = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -(sim.gravity_mps2 as f32)),
+            ..PhysicsWorld::default()
+        };
+        let ip = &mut world.integration_parameters;
+        ip.dt = (1.0 / sim.physics_hz) as f32;
+        ip.num_solver_iterations = sim.solver_iterations;
+        ip.num_internal_pgs_iterations = sim.pgs_iterations;
+        let base = world.bodies.insert(RigidBodyBuilder::fixed());
+        // The arm hangs along −z from the shaft at the origin; its centre of mass and
+        // inertia about it give m·l² + m_arm·l²/3 about the shaft.
+        let total = spec.mass_kg + spec.arm_mass_kg;
+        let com = (spec.mass_kg + spec.arm_mass_kg / 2.0) * spec.length_m / total;
+        let i_com = spec.inertia_kgm2() - total * com * com;
+        let props = MassProperties::new(
+            Vector::new(0.0, 0.0, -(com as f32)),
+            total as f32,
+            Vector::new(i_com as f32, i_com as f32, i_com as f32),
+        );
+        let arm = world.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .additional_mass_properties(props)
+                .can_sleep(false),
+        );
+        let revolute = RevoluteJointBuilder::new(Vector::X)
+            .contacts_enabled(false)
+            .build();
+        let joint = ServoJoint::insert(
+            &mut world.impulse_joints,
+            base,
+            arm,
+            revolute.data,
+            sim.joint_row_passes,
+        );
+        Self {
+            world,
+            base,
+            arm,
+            joint,
+        }
+    }
+
+    fn state(&self) -> (f64, f64) {
+        joint_angle_rate(
+            &self.world.bodies[self.base],
+            &self.world.bodies[self.arm],
+            Vector::X,
+        )
+    }
+}
+
+/// Runs the bench over the trajectory's 6 s; one row per physics step.
+pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
+    let mut p = Pendulum::new(spec);
+    let params = Xh430Params::from_scene(&spec.scene);
+    let mut servo = Xh430::new(params);
+    // A fresh servo has torque off: the mode change cannot fail.
+    let _ = servo.set_mode(spec.mode);
+    let dt = 1.0 / spec.scene.sim.physics_hz;
+    let steps = (Trajectory::DURATION_S / dt).round() as usize;
+    let armature = params.actuator.armature_kgm2;
+    let mut rows = Vec::with_capacity(steps);
+    let mut omega_before = 0.0;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let (q, dq) = p.state();
+        if k > 0 {
+            // As in the snake (`sim::sense`): the load on the shaft from the last step.
+            let friction = p.joint.friction_torque(&p.world.impulse_joints, dt);
+            servo.set_load_torque(
+                armature * (dq - omega_before) / dt - servo.torque_nm() - friction,
+            );
+        }
+        omega_before = dq;
+        let (goal, enable) = spec.trajectory.at(t);
+        servo.set_torque_enabled(enable);
+        servo.set_goal(Goal {
+            position: units::rad_to_pulses(goal),
+            current: servo.current_limit_units(),
+        });
+        let motor = servo.update(q, dq, dt);
+        p.joint.apply(&mut p.world.impulse_joints, &servo.drive(), dt);
+        p.world.step();
+        rows.push(BenchRow {
+            t,
+            goal_rad: goal,
+            q_rad: q,
+            dq_rad_s: dq,
+            motor_torque_nm: motor,
+            friction_torque_nm: p.joint.friction_torque(&p.world.impulse_joints, dt),
+            torque_enable: servo.torque_enabled(),
+        });
+    }
+    rows
+}
