@@ -24,5 +24,21 @@ if ! python3 -c "import dynamixel_sdk" >/dev/null 2>&1; then
         || echo "note: could not install dynamixel-sdk; its test will say it skipped"
 fi
 
+# BAM (Rhoban's "Better Actuator Models", PyPI better-actuator-models 1.0.2) for the servo
+# bench's check against BAM's own simulator. It declares Python 3.12 but runs on 3.11: numpy
+# and colorama first, then BAM without its dependency resolution.
+bam_venv=.venv-bam
+if ! "$bam_venv/bin/python" -c "import bam.simulate" >/dev/null 2>&1; then
+    if python3 -m venv "$bam_venv" >/dev/null 2>&1 \
+        && "$bam_venv/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
+        && "$bam_venv/bin/pip" install --quiet --disable-pip-version-check --no-deps \
+            --ignore-requires-python better-actuator-models==1.0.2; then
+        echo "installed BAM into $bam_venv"
+    else
+        echo "note: could not install BAM; its test fails under CI and says it skipped otherwise"
+    fi
+fi
+export PIPESNAKE_BAM_PYTHON="$PWD/$bam_venv/bin/python"
+
 cargo test --locked
 cargo test --locked --features render --test render

@@ -628,6 +628,10 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         Some(p) => Scene::load(p)?,
         None => Scene::paper(),
     };
+    // The bench is for the geared servo, on a multibody joint (its armature in the joint-space
+    // mass matrix); `--set servo.model=Ideal` or `--set sim.joints=Impulse` compare.
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    scene.sim.joints = crate::scene::JointKind::Multibody;
     if let Some(p) = &a.params {
         scene.apply_bam_params(p, "--params")?;
     }

@@ -418,6 +418,9 @@ mod tests {
             velocity_mean_mps: Some(0.05),
             velocity_std_mps: Some(0.01),
             overloads,
+            chatter_sign_changes_per_s: 0.0,
+            chatter_rms_nm: 0.0,
+            velocity_jitter_radps: 0.0,
             end_reasons,
         }
     }

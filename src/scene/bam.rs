@@ -115,7 +115,9 @@ pub fn apply(text: &str, servo: &mut Servo) -> Result<(), (String, String)> {
         let known = ["model", "actuator", "kt", "R", "armature"].contains(&key.as_str())
             || fields.contains(&key.as_str());
         if !known {
-            let why = if model_fields("m6").is_some_and(|f| f.contains(&key.as_str()))
+            let why = if key == "q_offset" {
+                "BAM's testbench angle offset from the identification, not a parameter of the actuator (remove it to use the file)".to_string()
+            } else if model_fields("m6").is_some_and(|f| f.contains(&key.as_str()))
                 || key == "load_friction_base"
                 || key == "load_friction_stribeck"
             {

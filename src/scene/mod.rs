@@ -364,6 +364,20 @@ pub struct Servo {
     /// (BAM's k_e = k_t) and `pwm_limit` (the actuator's firmware duty limit); fields set
     /// after it (`--set`) override them again.
     pub bam_params: Option<String>,
+    /// Which servo the snake's joints get: `Geared` (the motor and gear above: armature,
+    /// friction, electrics) or `Ideal` (the massless, frictionless torque source of earlier
+    /// versions: the PD law clamped to τ_max, or to |Goal Current| in mode 5). The default is
+    /// `Ideal` for now: the geared joint is validated on BAM's pendulum
+    /// (`pipesnake servo-bench`), but in the snake it does not yet give physics we trust
+    /// (README, "The geared servo: where it stands").
+    pub model: ServoModel,
+}
+
+/// See [`Servo::model`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ServoModel {
+    Geared,
+    Ideal,
 }
 
 impl Default for Servo {
@@ -385,6 +399,7 @@ impl Default for Servo {
             back_emf_v_s_per_rad: 3.819718634205488,
             pwm_limit: 1.0,
             bam_params: None,
+            model: ServoModel::Ideal,
         }
     }
 }
@@ -405,6 +420,16 @@ impl Servo {
     }
 }
 
+/// How the simulator builds the servo joints (README, "Physics choices").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum JointKind {
+    /// rapier impulse joints (maximal coordinates): the armature is a motor row.
+    Impulse,
+    /// rapier multibody joints (reduced coordinates): the armature is in the joint-space
+    /// mass matrix.
+    Multibody,
+}
+
 /// Simulator settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -415,6 +440,8 @@ pub struct Sim {
     pub solver_iterations: usize,
     /// Rapier PGS iterations inside each substep (rapier's default is 1).
     pub pgs_iterations: usize,
+    /// Impulse or multibody joints.
+    pub joints: JointKind,
     /// Passes over each servo joint's own rows per PGS iteration (the vendored rapier's
     /// `num_joint_row_passes`; 1 = plain rapier). The armature makes the drive row stiff,
     /// and a stiff row converges slowly against the joint's locked rows (README).
@@ -440,7 +467,8 @@ impl Default for Sim {
             physics_hz: 1000.0,
             solver_iterations: 1,
             pgs_iterations: 4,
-            joint_row_passes: 4,
+            joints: JointKind::Impulse,
+            joint_row_passes: 1,
             friction: 0.5,
             contact_hz: 240.0,
             time_limit_s: 40.0,

@@ -197,6 +197,11 @@ pub struct JointDrive {
     pub friction_budget_nm: f64,
     /// The joint's rate before the step, rad/s (where the armature's backward Euler starts).
     pub velocity_before: f64,
+    /// The motor torque the servo reports for the state before the step, N·m.
+    pub motor_torque_nm: f64,
+    /// The ideal servo's limit on the spring–damper row's torque, N·m (the row clamps it
+    /// implicitly); unbounded for the geared servo, which saturates by `constant_torque`.
+    pub max_torque_nm: f64,
 }
 
 impl JointDrive {
@@ -209,6 +214,8 @@ impl JointDrive {
         armature_kgm2: 0.0,
         friction_budget_nm: 0.0,
         velocity_before: 0.0,
+        motor_torque_nm: 0.0,
+        max_torque_nm: f64::INFINITY,
     };
 }
 

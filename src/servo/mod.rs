@@ -86,6 +86,9 @@ pub struct Xh430Params {
     pub overload_time_s: f64,
     /// Motor and gear: armature, friction, electrics.
     pub actuator: Actuator,
+    /// The ideal servo instead (see `scene::Servo::model`): a PD law clamped to its limit,
+    /// no armature, friction or electrics.
+    pub ideal: bool,
 }
 
 impl Xh430Params {
@@ -101,6 +104,7 @@ impl Xh430Params {
             overload_fraction: s.overload_fraction,
             overload_time_s: s.overload_time_s,
             actuator: s.actuator(),
+            ideal: s.model == crate::scene::ServoModel::Ideal,
         }
     }
 
@@ -256,7 +260,11 @@ impl Xh430 {
                 target_rad,
                 kp: p.kp_position_mode,
                 kd: p.kd_position_mode,
-                max_torque_nm: p.actuator.electrics.pwm_torque_nm(p.kt),
+                max_torque_nm: if p.ideal {
+                    p.tau_max
+                } else {
+                    p.actuator.electrics.pwm_torque_nm(p.kt)
+                },
             },
             OperatingMode::CurrentBasedPosition => ServoLaw {
                 target_rad,
@@ -272,6 +280,11 @@ impl Xh430 {
     /// (for load-dependent gear friction).
     pub fn set_load_torque(&mut self, torque_nm: f64) {
         self.load_torque_nm = torque_nm;
+    }
+
+    /// The load torque last set, N·m.
+    pub fn load_torque_nm(&self) -> f64 {
+        self.load_torque_nm
     }
 
     /// Advances the servo by `dt` seconds at joint state (θ, ω): works out the motor torque
@@ -301,6 +314,9 @@ impl Xh430 {
             ..base
         };
         let law = self.law();
+        if self.params.ideal {
+            return self.update_ideal(law, theta, omega, dt);
+        }
         let (mut drive, torque, saturation) = match (law, self.mode) {
             (None, _) => (base, 0.0, 0.0),
             (Some(law), OperatingMode::Position) => {
@@ -339,6 +355,7 @@ impl Xh430 {
             }
         };
         drive.friction_budget_nm = a.friction.budget(torque, self.load_torque_nm, omega);
+        drive.motor_torque_nm = torque;
         self.saturation = saturation;
         if law.is_some() && saturation >= self.params.overload_fraction {
             self.overload_timer_s += dt;
@@ -354,6 +371,40 @@ impl Xh430 {
         }
         self.torque_nm = torque;
         self.drive = drive;
+        torque
+    }
+
+    /// The ideal servo: τ = clamp(kp·(θ_goal − θ) − kd·ω, ±limit) as one implicitly clamped
+    /// spring–damper row; overload at ≥ `overload_fraction`·τ_max for `overload_time_s`.
+    fn update_ideal(&mut self, law: Option<ServoLaw>, theta: f64, omega: f64, dt: f64) -> f64 {
+        let torque = law.map_or(0.0, |l| l.torque(theta, omega));
+        self.saturation = torque.abs() / self.params.tau_max;
+        if law.is_some() && self.saturation >= self.params.overload_fraction {
+            self.overload_timer_s += dt;
+            if self.overload_timer_s > self.params.overload_time_s {
+                self.hardware_error |= HW_ERROR_OVERLOAD;
+                self.torque_enabled = false;
+                self.overload_timer_s = 0.0;
+                self.torque_nm = 0.0;
+                self.drive = JointDrive::FREE;
+                return 0.0;
+            }
+        } else {
+            self.overload_timer_s = 0.0;
+        }
+        self.drive = match law {
+            Some(l) => JointDrive {
+                stiffness: l.kp,
+                target_rad: l.target_rad,
+                damping: l.kd,
+                max_torque_nm: l.max_torque_nm,
+                velocity_before: omega,
+                motor_torque_nm: torque,
+                ..JointDrive::FREE
+            },
+            None => JointDrive::FREE,
+        };
+        self.torque_nm = torque;
         torque
     }
 
@@ -399,6 +450,10 @@ impl Xh430 {
 mod tests {
     use super::*;
 
+    const KT: f64 = 4.8 / (648.0 * 0.00269);
+    const R: f64 = 14.8 / 1.5;
+    const KE: f64 = 3.8197;
+
     fn params() -> Xh430Params {
         Xh430Params {
             kp: 1.8,
@@ -406,10 +461,31 @@ mod tests {
             kp_position_mode: 25.0,
             kd_position_mode: 0.3,
             tau_max: 4.8,
-            kt: 4.8 / (648.0 * 0.00269),
+            kt: KT,
             overload_fraction: 0.95,
             overload_time_s: 1.0,
+            actuator: Actuator {
+                armature_kgm2: 0.007,
+                friction: GearFriction::coulomb_viscous(0.006, 0.012),
+                electrics: Electrics {
+                    supply_voltage_v: 15.0,
+                    resistance_ohm: R,
+                    back_emf_v_s_per_rad: KE,
+                    pwm_limit: 1.0,
+                },
+            },
+            ideal: false,
         }
+    }
+
+    /// Full PWM at stall at 15 V, k_t·V/R, N·m.
+    fn tau_pwm() -> f64 {
+        KT * 15.0 / R
+    }
+
+    /// Back-EMF damping k_t·k_e/R, N·m·s/rad.
+    fn b_emf() -> f64 {
+        KT * KE / R
     }
 
     fn enabled(mode: OperatingMode) -> Xh430 {
@@ -431,22 +507,64 @@ mod tests {
     }
 
     #[test]
-    fn position_mode_pd_limited_by_tau_max() {
+    fn position_mode_pd_drives_pwm_with_back_emf() {
         let mut s = enabled(OperatingMode::Position);
-        // 0.1 rad error: 25 × 0.1 = 2.5 N·m; minus kd·ω = 0.3 × 1 = 0.3 → 2.2 N·m.
+        // 0.1 rad error: 25 × 0.1 = 2.5 N·m; minus kd·ω = 0.3 × 1 = 0.3 → 2.2 N·m of drive,
+        // minus back-EMF k_t·k_e/R × 1 rad/s = 1.066 N·m.
         s.set_goal(Goal {
             position: units::rad_to_pulses(0.1),
             current: 0,
         });
         let target = units::pulses_to_rad(s.goal().position);
         let t = s.update(0.0, 1.0, 0.001);
-        assert!((t - (25.0 * target - 0.3)).abs() < 1e-9);
-        // The goal current does not limit position mode: a 1 rad error saturates at 4.8.
+        assert!((t - (25.0 * target - 0.3 - b_emf())).abs() < 1e-9);
+        assert!((b_emf() - 1.0660).abs() < 1e-3);
+        // The drive the physics gets: the spring, D gain plus back-EMF as damping, armature.
+        let d = s.drive();
+        assert_eq!((d.stiffness, d.damping), (25.0, 0.3 + b_emf()));
+        assert_eq!((d.armature_kgm2, d.velocity_before, d.constant_torque), (0.007, 1.0, 0.0));
+        // The goal current does not limit position mode: a 1 rad error saturates the duty,
+        // at k_t·V/R = 4.19 N·m (15 V, 9.87 Ω), not at τ_max.
         s.set_goal(Goal {
             position: units::rad_to_pulses(1.0),
             current: 10,
         });
-        assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
+        let t = s.update(0.0, 0.0, 0.001);
+        assert!((t - tau_pwm()).abs() < 1e-12 && (tau_pwm() - 4.1863).abs() < 1e-3);
+        assert_eq!(s.drive().constant_torque, tau_pwm());
+        assert_eq!(s.drive().stiffness, 0.0);
+        assert_eq!(s.saturation(), 1.0);
+    }
+
+    #[test]
+    fn current_based_mode_saturates_in_voltage_at_speed() {
+        let mut s = enabled(OperatingMode::CurrentBasedPosition);
+        // A 4 N·m command (goal current at the limit, PD demand above it) needs
+        // 4/k_t × R = 14.33 V at rest: held. At 1 rad/s back-EMF adds 3.82 V: beyond 15 V,
+        // so the motor runs at full duty: τ = k_t·15/R − k_t·k_e/R × 1 = 3.12 N·m.
+        s.set_goal(Goal {
+            position: units::rad_to_pulses(3.0),
+            current: units::torque_to_current_units(4.0, KT),
+        });
+        let limit = units::current_units_to_torque(s.goal().current, KT);
+        let at_rest = s.update(0.0, 0.0, 0.001);
+        assert!((at_rest - limit).abs() < 1e-12, "{at_rest} vs {limit}");
+        assert_eq!(s.drive().constant_torque, limit);
+        let moving = s.update(0.0, 1.0, 0.001);
+        assert!((moving - (tau_pwm() - b_emf())).abs() < 1e-12, "{moving}");
+        assert_eq!(s.saturation(), 1.0);
+    }
+
+    #[test]
+    fn torque_off_leaves_armature_and_friction() {
+        let mut s = Xh430::new(params());
+        s.set_load_torque(-0.5);
+        assert_eq!(s.update(0.3, 2.0, 0.001), 0.0);
+        let d = s.drive();
+        assert_eq!((d.stiffness, d.damping, d.constant_torque), (0.0, 0.0, 0.0));
+        assert_eq!(d.armature_kgm2, 0.007);
+        // Coulomb 0.006 + viscous 0.012 × 2 rad/s: back-drivable through 0.03 N·m.
+        assert!((d.friction_budget_nm - 0.030).abs() < 1e-12);
     }
 
     #[test]
@@ -482,13 +600,13 @@ mod tests {
             position: units::rad_to_pulses(1.5),
             current: 0,
         });
-        // Saturated at 4.8 N·m for 1.0 s: still on (the limit is "longer than").
+        // At full duty for 1.0 s: still on (the limit is "longer than").
         for _ in 0..999 {
-            assert_eq!(s.update(0.0, 0.0, 0.001), 4.8);
+            assert_eq!(s.update(0.0, 0.0, 0.001), tau_pwm());
         }
         assert_eq!(s.hardware_error(), 0);
         // Just past it: off, bit 0x20, Alert.
-        let mut t = 4.8;
+        let mut t = tau_pwm();
         for _ in 0..3 {
             t = s.update(0.0, 0.0, 0.001);
         }

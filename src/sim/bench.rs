@@ -7,7 +7,7 @@
 //! [`Xh430`] model and the same sensing as the snake's joints. The trajectories are BAM's
 //! (`bam/trajectory.py`, 6 s each).
 
-use super::servo_joint::{ServoJoint, joint_angle_rate};
+use super::servo_joint::{JointSets, ServoJoint, clear_friction_torques};
 use crate::scene::Scene;
 use crate::servo::{Goal, OperatingMode, Xh430, Xh430Params, units};
 use bevy_rapier3d::rapier::math::Vector;
@@ -121,8 +121,6 @@ impl BenchRow {
 /// The pendulum world: a fixed base and the arm, joined by one servo joint about x.
 struct Pendulum {
     world: PhysicsWorld,
-    base: RigidBodyHandle,
-    arm: RigidBodyHandle,
     joint: ServoJoint,
 }
 
@@ -156,27 +154,33 @@ impl Pendulum {
         let revolute = RevoluteJointBuilder::new(Vector::X)
             .contacts_enabled(false)
             .build();
-        let joint = ServoJoint::insert(
-            &mut world.impulse_joints,
-            base,
-            arm,
-            revolute.data,
-            sim.joint_row_passes,
-        );
-        Self {
-            world,
-            base,
-            arm,
-            joint,
-        }
+        let mut sets = JointSets {
+            bodies: &mut world.bodies,
+            impulse: &mut world.impulse_joints,
+            multibody: &mut world.multibody_joints,
+        };
+        let joint = match sim.joints {
+            crate::scene::JointKind::Impulse => ServoJoint::insert(
+                &mut sets,
+                base,
+                arm,
+                revolute.data,
+                Vector::X,
+                sim.joint_row_passes,
+                spec.scene.servo.model == crate::scene::ServoModel::Geared,
+            ),
+            // Two bodies: the multibody cannot refuse.
+            crate::scene::JointKind::Multibody => {
+                ServoJoint::insert_multibody(&mut sets, base, arm, revolute.data, Vector::X)
+                    .expect("one joint has no loop")
+            }
+        };
+        super::servo_joint::place_multibody(&mut sets, &[joint], &[0.0]);
+        Self { world, joint }
     }
 
     fn state(&self) -> (f64, f64) {
-        joint_angle_rate(
-            &self.world.bodies[self.base],
-            &self.world.bodies[self.arm],
-            Vector::X,
-        )
+        self.joint.state(&self.world.bodies)
     }
 }
 
@@ -189,7 +193,6 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
     let _ = servo.set_mode(spec.mode);
     let dt = 1.0 / spec.scene.sim.physics_hz;
     let steps = (Trajectory::DURATION_S / dt).round() as usize;
-    let armature = params.actuator.armature_kgm2;
     let mut rows = Vec::with_capacity(steps);
     let mut omega_before = 0.0;
     for k in 0..steps {
@@ -199,7 +202,7 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
             // As in the snake (`sim::sense`): the load on the shaft from the last step.
             let friction = p.joint.friction_torque(&p.world.impulse_joints, dt);
             servo.set_load_torque(
-                armature * (dq - omega_before) / dt - servo.torque_nm() - friction,
+                p.joint.inertia_kgm2() * (dq - omega_before) / dt - servo.torque_nm() - friction,
             );
         }
         omega_before = dq;
@@ -210,7 +213,18 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
             current: servo.current_limit_units(),
         });
         let motor = servo.update(q, dq, dt);
-        p.joint.apply(&mut p.world.impulse_joints, &servo.drive(), dt);
+        clear_friction_torques(&mut p.world.bodies, &[p.joint]);
+        let load = servo.load_torque_nm();
+        p.joint.apply(
+            &mut JointSets {
+                bodies: &mut p.world.bodies,
+                impulse: &mut p.world.impulse_joints,
+                multibody: &mut p.world.multibody_joints,
+            },
+            &servo.drive(),
+            load,
+            dt,
+        );
         p.world.step();
         rows.push(BenchRow {
             t,
@@ -223,4 +237,86 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
         });
     }
     rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same pendulum and servo as a 1-DoF ODE, written out here by hand: position mode,
+    /// τ_m = clamp(kp·e − kd·q̇, ±k_t·V/R) − (k_t·k_e/R)·q̇ (torque off: 0), gravity, and
+    /// Coulomb–viscous friction as the torque that stops the joint within the step clipped
+    /// to F_c + b·|q̇| (BAM's scheme), integrated with semi-implicit Euler at the same step.
+    fn ode(spec: &BenchSpec) -> Vec<f64> {
+        let sv = &spec.scene.servo;
+        let kt = sv.torque_constant_nm_per_a;
+        let tau_pwm = kt * sv.supply_voltage_v * sv.pwm_limit / sv.resistance_ohm;
+        let b_emf = kt * sv.back_emf_v_s_per_rad / sv.resistance_ohm;
+        let (kp, kd) = (sv.position_mode_kp_nm_per_rad, sv.position_mode_kd_nms_per_rad);
+        let inertia = spec.inertia_kgm2() + sv.armature_kgm2;
+        let dt = 1.0 / spec.scene.sim.physics_hz;
+        let steps = (Trajectory::DURATION_S / dt).round() as usize;
+        let (mut q, mut dq) = (0.0_f64, 0.0_f64);
+        let mut out = Vec::with_capacity(steps);
+        for k in 0..steps {
+            out.push(q);
+            let (goal, enable) = spec.trajectory.at(k as f64 * dt);
+            // The servo's goal register holds whole pulses.
+            let goal = units::pulses_to_rad(units::rad_to_pulses(goal));
+            let motor = if enable {
+                (kp * (goal - q) - kd * dq).clamp(-tau_pwm, tau_pwm) - b_emf * dq
+            } else {
+                0.0
+            };
+            let net = motor + spec.gravity_torque_nm(q);
+            let stop = inertia / dt * dq + net;
+            let budget = sv.friction.coulomb_nm + sv.friction.viscous_nms_per_rad * dq.abs();
+            let friction = -stop.signum() * stop.abs().min(budget);
+            let acc = (net + friction) / inertia;
+            dq += acc * dt;
+            q += dq * dt;
+        }
+        out
+    }
+
+    fn spec(trajectory: Trajectory, friction_nm: f64) -> BenchSpec {
+        let mut scene = Scene::paper();
+        scene.servo.model = crate::scene::ServoModel::Geared;
+        scene.sim.joints = crate::scene::JointKind::Multibody;
+        scene.servo.friction.coulomb_nm = friction_nm;
+        BenchSpec {
+            mass_kg: 0.5,
+            arm_mass_kg: 0.1,
+            length_m: 0.15,
+            trajectory,
+            mode: OperatingMode::Position,
+            scene,
+        }
+    }
+
+    fn rms(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len().min(b.len()).max(1);
+        (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n as f64).sqrt()
+    }
+
+    #[test]
+    fn the_rapier_servo_joint_follows_the_1dof_ode() {
+        // The paper's actuator (armature 0.007, T_f0 0.006, G 0.012, datasheet electrics),
+        // and a gear with 20× the paper's Coulomb friction so stick–slip shows.
+        for friction in [0.006, 0.12] {
+            for trajectory in [
+                Trajectory::LiftAndDrop,
+                Trajectory::SinTimeSquare,
+                Trajectory::UpAndDown,
+            ] {
+                let s = spec(trajectory, friction);
+                let rows = run(&s);
+                let q: Vec<f64> = rows.iter().map(|r| r.q_rad).collect();
+                let want = ode(&s);
+                let e = rms(&q, &want);
+                assert!(e < 0.01, "{trajectory:?}, F_c {friction}: rms {e} rad");
+                assert_eq!(rows.len(), 6000);
+            }
+        }
+    }
 }

@@ -348,8 +348,8 @@ pub fn running(state: Res<TrialState>) -> bool {
 }
 
 /// 1. Physics state → servo reports; and, from the step just taken, the torque the load
-///    exerts on each output shaft (for load-dependent gear friction):
-///    τ_load = I_a·q̈ − τ_m − τ_fric (the rotor's balance, I_a·q̈ = τ_m + τ_fric + τ_load).
+///    exerts on each output shaft (for gear friction): τ_load = I·q̈ − τ_m − τ_fric, the
+///    joint's balance I·q̈ = τ_m + τ_fric + τ_load with I its joint-space inertia.
 pub fn sense(physics: Res<Physics>, mut servos: ResMut<Servos>, mut noise: ResMut<SensorNoise>) {
     let servos = &mut *servos;
     let w = &physics.0;
@@ -360,19 +360,12 @@ pub fn sense(physics: Res<Physics>, mut servos: ResMut<Servos>, mut noise: ResMu
         let (_, omega_before) = servos.state[j];
         if stepped {
             let unit = &mut servos.units[j];
-            let armature = unit.params.actuator.armature_kgm2;
             let accel = (omega - omega_before) / dt;
             let friction = w.friction_torque(j);
-            unit.set_load_torque(armature * accel - unit.torque_nm() - friction);
-            // The drive rows carry the motor torque and the armature's −I_a·q̈.
-            servos.delivered_nm[j] = w.drive_torque(j) + armature * accel;
+            unit.set_load_torque(w.joint_inertia(j) * accel - unit.torque_nm() - friction);
+            servos.delivered_nm[j] = w.delivered_torque(j, &unit.drive());
         }
         servos.state[j] = (theta, omega);
-        if j == 4 && std::env::var("PS_DEBUG").is_ok() && w.steps() > 500 && w.steps() < 560 {
-            let u = &servos.units[j];
-            let d = u.drive();
-            eprintln!("{} th {:.4} w {:.3} tm {:.3} sat {:.2} k {:.1} d {:.2} c {:.2} del {:.3} fr {:.4}", w.steps(), theta, omega, u.torque_nm(), u.saturation(), d.stiffness, d.damping, d.constant_torque, servos.delivered_nm[j], w.friction_torque(j));
-        }
         let (pn, tn) = noise.draw();
         servos.present[j] = servos.units[j].present(theta, omega, pn, tn);
     }
@@ -407,7 +400,8 @@ pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
         unit.update(theta, omega, dt);
     }
     let drives: Vec<_> = servos.units.iter().map(|u| u.drive()).collect();
-    physics.0.set_drives(&drives);
+    let loads: Vec<_> = servos.units.iter().map(|u| u.load_torque_nm()).collect();
+    physics.0.set_drives(&drives, &loads);
 }
 
 /// 4. One physics step.

@@ -1,29 +1,32 @@
 //! One servo joint in rapier: the revolute joint and the geared actuator that drives it.
 //!
-//! A servo's [`JointDrive`] (from the servo model, `servo::Xh430::update`) becomes three
-//! motor rows on the joint's axis, each solved implicitly with the bodies every step:
+//! A servo's [`JointDrive`] (from the servo model, `servo::Xh430::update`) is applied every
+//! physics step, in one of two ways (`sim.joints`, README "Physics choices"):
 //!
-//! 1. the **drive row**, the revolute joint's own motor: the servo's PD law when it is not
-//!    saturated, the armature (damping I_a/dt towards the velocity before the step, i.e.
-//!    backward Euler on the rotor) and back-EMF damping, as one spring–damper row
-//!    (`MotorModel::ForceBased`, unbounded). Putting them in one row matters: a heavy
-//!    armature row and a servo row on the same axis converge slowly under 4 PGS iterations;
-//! 2. the **torque row**, the motor of a second joint between the same two bodies with no
-//!    locked axis: the constant torque of a saturated servo (PWM or current limit), a
-//!    velocity row driven far past its bound so that it always delivers exactly ±τ;
-//! 3. the **friction row**, the motor of a third such joint: target velocity 0, rigid,
-//!    bounded by ± the friction budget — true stick–slip, BAM's "stopping torque clipped to
-//!    the budget" solved with the whole body at once (rapier's MJCF importer maps MuJoCo's
-//!    `frictionloss` the same way).
+//! * **Multibody** (the default): the joint is a rapier multibody joint (reduced
+//!   coordinates). The armature is the DoF's `armature` and the servo's D gain and back-EMF
+//!   its `damping`, both in the joint-space mass matrix (exact, implicit); the PD law's
+//!   spring, or a saturated servo's constant torque, is the joint's motor. Gear friction is
+//!   BAM's own scheme (`bam/simulate.py`): the torque that would stop the joint within the
+//!   step, clipped to the friction budget, computed from the joint-space inertia
+//!   (1 / (M⁻¹)_jj of the multibody's mass matrix) and applied as a torque pair on the two
+//!   links. On a one-joint pendulum that *is* BAM's simulator; in the chain it treats the
+//!   joint as if the rest of the body moved with it during the step.
+//! * **Impulse**: the joint is a rapier impulse joint (maximal coordinates), and the
+//!   actuator is three motor rows on its axis: a drive row (the PD spring, D gain, back-EMF
+//!   and the armature as damping I_a/dt towards the velocity before the step, i.e. backward
+//!   Euler on the rotor), a torque row (a saturated servo's constant torque) and a rigid
+//!   friction row bounded by the friction budget. Measured: an armature row is stiff, and
+//!   against the pipe contacts rapier's PGS iterations deliver only a fraction of the servo's
+//!   torque (README); kept for comparison.
 //!
-//! The rows change every physics step (the armature's target is the velocity before the
-//! step, the friction budget depends on speed and load), which rapier's `get_mut` would
-//! pay for with a full re-stage of the joint assembly each step; the vendored rapier's
-//! `ImpulseJointSet::motors_mut` changes motor parameters without one
-//! (`vendor/rapier3d/PIPESNAKE-PATCH.md`).
+//! The rows change every physics step, which rapier's `ImpulseJointSet::get_mut` would pay
+//! for with a full re-stage of the joint assembly; the vendored rapier's `motors_mut`
+//! changes motor parameters without one (`vendor/rapier3d/PIPESNAKE-PATCH.md`).
 
 use crate::servo::JointDrive;
-use bevy_rapier3d::rapier::math::{Rotation, Vector};
+use bevy_rapier3d::rapier::math::{Real, Rotation, Vector};
+use bevy_rapier3d::rapier::na::DVector;
 use bevy_rapier3d::rapier::prelude::*;
 
 /// A velocity far beyond any joint's: a row aimed at it always sits at its bound.
@@ -31,13 +34,45 @@ const FAR_VELOCITY: f32 = 1.0e4;
 /// "Unbounded" for a motor row, N·m.
 const UNBOUNDED: f32 = 1.0e9;
 
-/// The three joints of one servo joint.
+/// The rapier sets a servo joint touches.
+pub struct JointSets<'a> {
+    pub bodies: &'a mut RigidBodySet,
+    pub impulse: &'a mut ImpulseJointSet,
+    pub multibody: &'a mut MultibodyJointSet,
+}
+
+/// How the revolute joint itself is made.
+#[derive(Debug, Clone, Copy)]
+enum Main {
+    /// An impulse joint with its torque and friction rows.
+    Impulse {
+        main: ImpulseJointHandle,
+        torque: ImpulseJointHandle,
+        friction: ImpulseJointHandle,
+    },
+    /// A multibody joint (the child link's handle).
+    Multibody(MultibodyJointHandle),
+}
+
+/// One servo joint.
 #[derive(Debug, Clone, Copy)]
 pub struct ServoJoint {
-    /// The revolute joint (its angle is the servo's), with the drive row.
-    pub main: ImpulseJointHandle,
-    torque: ImpulseJointHandle,
-    friction: ImpulseJointHandle,
+    main: Main,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    /// The joint axis in the parent's frame.
+    axis: Vector,
+    /// The gear friction torque applied in the last step (multibody), N·m.
+    friction_nm: f64,
+    /// The joint-space inertia of the last step, kg·m² (multibody: 1/(M⁻¹)_jj; impulse:
+    /// the armature, the links' inertia being the bodies').
+    inertia_kgm2: f64,
+}
+
+fn idle_motor(joint: &mut GenericJoint) {
+    joint.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+    joint.set_motor(JointAxis::AngX, 0.0, 0.0, 0.0, 0.0);
+    joint.set_motor_max_force(JointAxis::AngX, 0.0);
 }
 
 fn free_motor_joint(revolute: &GenericJoint) -> GenericJoint {
@@ -47,72 +82,189 @@ fn free_motor_joint(revolute: &GenericJoint) -> GenericJoint {
     j.limit_axes = JointAxesMask::empty();
     j.coupled_axes = JointAxesMask::empty();
     j.contacts_enabled = false;
-    j.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
-    j.set_motor(JointAxis::AngX, 0.0, 0.0, 0.0, 0.0);
-    j.set_motor_max_force(JointAxis::AngX, 0.0);
+    idle_motor(&mut j);
     j
 }
 
+/// The PD spring or the saturated constant torque as a motor (no damping: that is the
+/// DoF's own damping on a multibody joint, or added by the caller on an impulse joint).
+fn set_motor(m: &mut JointMotor, d: &JointDrive, damping: f64, target_velocity: f64) {
+    if d.constant_torque != 0.0 && d.stiffness == 0.0 && damping == 0.0 {
+        m.stiffness = 0.0;
+        m.damping = 1.0;
+        m.target_pos = 0.0;
+        m.target_vel = FAR_VELOCITY.copysign(d.constant_torque as f32);
+        m.max_force = d.constant_torque.abs() as f32;
+        return;
+    }
+    m.stiffness = d.stiffness as f32;
+    m.damping = damping as f32;
+    m.target_pos = d.target_rad as f32;
+    m.target_vel = target_velocity as f32;
+    // Stiffness and damping 0 would make a rigid row: off instead.
+    m.max_force = if d.stiffness > 0.0 || damping > 0.0 {
+        UNBOUNDED.min(d.max_torque_nm as f32)
+    } else {
+        0.0
+    };
+}
+
 impl ServoJoint {
-    /// Inserts the servo joint `revolute` (a revolute joint about its local AngX axis)
-    /// between `parent` and `child`, with its actuator rows, all idle. The revolute joint's
-    /// rows (locked axes, limits, drive row) are solved `row_passes` times in each PGS
-    /// iteration (`sim.joint_row_passes`).
+    /// Inserts the servo joint `revolute` (a revolute joint about its local AngX axis,
+    /// `axis` in the parent's frame) between `parent` and `child` as an impulse joint with
+    /// its torque and friction rows, all idle. The revolute joint's rows are solved
+    /// `row_passes` times in each PGS iteration (`sim.joint_row_passes`). Without `geared`
+    /// (the ideal servo) the torque and friction rows are left out.
     pub fn insert(
-        joints: &mut ImpulseJointSet,
+        sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
         child: RigidBodyHandle,
         revolute: GenericJoint,
+        axis: Vector,
         row_passes: usize,
+        geared: bool,
     ) -> Self {
         let mut main = revolute;
+        idle_motor(&mut main);
         main.row_passes = row_passes.clamp(1, u8::MAX as usize) as u8;
-        main.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
-        main.set_motor(JointAxis::AngX, 0.0, 0.0, 0.0, 0.0);
-        main.set_motor_max_force(JointAxis::AngX, 0.0);
         let torque = free_motor_joint(&main);
         let friction = free_motor_joint(&main);
+        let main = sets.impulse.insert(parent, child, main, true);
+        // The ideal servo needs neither row (each costs solver time even when idle).
+        let (torque, friction) = if geared {
+            (
+                sets.impulse.insert(parent, child, torque, true),
+                sets.impulse.insert(parent, child, friction, true),
+            )
+        } else {
+            (ImpulseJointHandle::invalid(), ImpulseJointHandle::invalid())
+        };
         Self {
-            main: joints.insert(parent, child, main, true),
-            torque: joints.insert(parent, child, torque, true),
-            friction: joints.insert(parent, child, friction, true),
+            main: Main::Impulse {
+                main,
+                torque,
+                friction,
+            },
+            parent,
+            child,
+            axis,
+            friction_nm: 0.0,
+            inertia_kgm2: 0.0,
         }
     }
 
-    /// Sets the rows for the coming step from the servo's drive (no re-stage). The armature
-    /// joins the drive row as damping I_a/dt towards the velocity before the step.
-    pub fn apply(&self, joints: &mut ImpulseJointSet, d: &JointDrive, dt: f64) {
+    /// The same as a multibody joint (`child` becomes a link of `parent`'s multibody).
+    /// `None` when rapier refuses the joint (it would close a loop).
+    pub fn insert_multibody(
+        sets: &mut JointSets<'_>,
+        parent: RigidBodyHandle,
+        child: RigidBodyHandle,
+        revolute: GenericJoint,
+        axis: Vector,
+    ) -> Option<Self> {
+        let mut main = revolute;
+        idle_motor(&mut main);
+        let handle = sets.multibody.insert(parent, child, main, true)?;
+        Some(Self {
+            main: Main::Multibody(handle),
+            parent,
+            child,
+            axis,
+            friction_nm: 0.0,
+            inertia_kgm2: 0.0,
+        })
+    }
+
+    /// A multibody joint's handle (None for an impulse joint).
+    pub fn multibody_handle(&self) -> Option<MultibodyJointHandle> {
+        match self.main {
+            Main::Multibody(h) => Some(h),
+            Main::Impulse { .. } => None,
+        }
+    }
+
+    /// Sets the joint up for the coming step from the servo's drive (no re-stage).
+    /// `load_nm` is the load on the output shaft the servo last estimated (for the
+    /// stopping torque of the multibody friction).
+    pub fn apply(&mut self, sets: &mut JointSets<'_>, d: &JointDrive, load_nm: f64, dt: f64) {
         let ax = JointAxis::AngX as usize;
-        let arm = d.armature_kgm2 / dt;
-        let damping = d.damping + arm;
-        let target_velocity = if damping > 0.0 {
-            arm * d.velocity_before / damping
-        } else {
-            0.0
-        };
-        if let Some(m) = joints.motors_mut(self.main) {
-            let m = &mut m[ax];
-            m.stiffness = d.stiffness as f32;
-            m.damping = damping as f32;
-            m.target_pos = d.target_rad as f32;
-            m.target_vel = target_velocity as f32;
-            // Stiffness and damping 0 would make a rigid row: off instead.
-            m.max_force = if d.stiffness > 0.0 || damping > 0.0 {
-                UNBOUNDED
-            } else {
-                0.0
-            };
-        }
-        if let Some(m) = joints.motors_mut(self.torque) {
-            let m = &mut m[ax];
-            m.damping = 1.0;
-            m.target_vel = FAR_VELOCITY.copysign(d.constant_torque as f32);
-            m.max_force = d.constant_torque.abs() as f32;
-        }
-        if let Some(m) = joints.motors_mut(self.friction) {
-            let m = &mut m[ax];
-            m.target_vel = 0.0;
-            m.max_force = d.friction_budget_nm.max(0.0) as f32;
+        match self.main {
+            Main::Impulse {
+                main,
+                torque,
+                friction,
+            } => {
+                self.inertia_kgm2 = d.armature_kgm2;
+                let arm = d.armature_kgm2 / dt;
+                let damping = d.damping + arm;
+                let target_velocity = if damping > 0.0 {
+                    arm * d.velocity_before / damping
+                } else {
+                    0.0
+                };
+                let spring = JointDrive {
+                    constant_torque: 0.0,
+                    ..*d
+                };
+                if let Some(m) = sets.impulse.motors_mut(main) {
+                    set_motor(&mut m[ax], &spring, damping, target_velocity);
+                }
+                if let Some(m) = sets.impulse.motors_mut(torque) {
+                    let m = &mut m[ax];
+                    m.damping = 1.0;
+                    m.target_vel = FAR_VELOCITY.copysign(d.constant_torque as f32);
+                    m.max_force = d.constant_torque.abs() as f32;
+                }
+                if let Some(m) = sets.impulse.motors_mut(friction) {
+                    let m = &mut m[ax];
+                    m.target_vel = 0.0;
+                    m.max_force = d.friction_budget_nm.max(0.0) as f32;
+                }
+            }
+            Main::Multibody(h) => {
+                let Some((mb, link)) = sets.multibody.get_mut_internal(h) else {
+                    return;
+                };
+                let Some(dof) = mb.link(link).map(|l| l.assembly_id()) else {
+                    return;
+                };
+                if let Some(l) = mb.link_mut(link) {
+                    set_motor(&mut l.joint.data.motors[ax], d, 0.0, 0.0);
+                }
+                if let Some(a) = mb.armature_mut().get_mut(dof) {
+                    *a = d.armature_kgm2 as Real;
+                }
+                if let Some(b) = mb.damping_mut().get_mut(dof) {
+                    *b = d.damping as Real;
+                }
+                // The joint-space inertia of this DoF in the last mass matrix (armature and
+                // damping·dt included): 1 / (M⁻¹)_jj.
+                let n = mb.ndofs();
+                let mut e = DVector::<Real>::zeros(n);
+                e[dof] = 1.0;
+                // Before the first step rapier has no factorization yet (its LU is 0 × 0).
+                let lu = mb.inv_augmented_mass();
+                let ready = lu.p().len() == n || lu.l().nrows() == n;
+                let inertia = if ready && lu.solve_mut(&mut e) && e[dof] > 0.0 {
+                    1.0 / e[dof] as f64 - d.damping * dt
+                } else {
+                    d.armature_kgm2
+                };
+                // BAM's friction: the torque that stops the joint within the step, clipped
+                // to the budget. The motor torque here is the explicit one the servo reports.
+                self.inertia_kgm2 = inertia;
+                let stop = inertia / dt * d.velocity_before + d.motor_torque_nm + load_nm;
+                let friction = -stop.signum() * stop.abs().min(d.friction_budget_nm.max(0.0));
+                self.friction_nm = if friction.is_finite() { friction } else { 0.0 };
+                let axis_world = sets.bodies[self.parent].rotation() * self.axis;
+                let t = axis_world * self.friction_nm as Real;
+                if let Some(b) = sets.bodies.get_mut(self.child) {
+                    b.add_torque(t, false);
+                }
+                if let Some(b) = sets.bodies.get_mut(self.parent) {
+                    b.add_torque(-t, false);
+                }
+            }
         }
     }
 
@@ -124,15 +276,89 @@ impl ServoJoint {
         })
     }
 
-    /// The torque the drive and torque rows applied in the last step, N·m: motor torque,
-    /// back-EMF and armature together.
-    pub fn drive_torque(&self, joints: &ImpulseJointSet, dt: f64) -> f64 {
-        Self::row_torque(joints, self.main, dt) + Self::row_torque(joints, self.torque, dt)
+    /// The motor torque (with back-EMF) delivered in the last step under `drive`, N·m; the
+    /// joint's state `after` it. On an impulse joint, from the rows' impulses (less the
+    /// armature's −I_a·(ω' − ω)/dt that the drive row also carries). A multibody joint's
+    /// motor does not report its impulse (rapier 0.35), so there the law the motor and
+    /// damping solve is evaluated at the state after the step.
+    pub fn delivered_torque(
+        &self,
+        joints: &ImpulseJointSet,
+        dt: f64,
+        drive: &JointDrive,
+        after: (f64, f64),
+    ) -> f64 {
+        match self.main {
+            Main::Impulse { main, torque, .. } => {
+                let accel = (after.1 - drive.velocity_before) / dt;
+                Self::row_torque(joints, main, dt)
+                    + Self::row_torque(joints, torque, dt)
+                    + drive.armature_kgm2 * accel
+            }
+            Main::Multibody(_) => {
+                let spring = if drive.stiffness > 0.0 {
+                    drive.stiffness * crate::gait::woven::wrap(drive.target_rad - after.0)
+                } else {
+                    0.0
+                };
+                (spring - drive.damping * after.1)
+                    .clamp(-drive.max_torque_nm, drive.max_torque_nm)
+                    + drive.constant_torque
+            }
+        }
     }
 
     /// The gear friction torque applied in the last step, N·m.
     pub fn friction_torque(&self, joints: &ImpulseJointSet, dt: f64) -> f64 {
-        Self::row_torque(joints, self.friction, dt)
+        match self.main {
+            Main::Impulse { friction, .. } => Self::row_torque(joints, friction, dt),
+            Main::Multibody(_) => self.friction_nm,
+        }
+    }
+
+    /// The joint-space inertia the last step used, kg·m² (see the field).
+    pub fn inertia_kgm2(&self) -> f64 {
+        self.inertia_kgm2
+    }
+
+    /// The joint's angle and rate: what the servo's encoder sees.
+    pub fn state(&self, bodies: &RigidBodySet) -> (f64, f64) {
+        joint_angle_rate(&bodies[self.parent], &bodies[self.child], self.axis)
+    }
+}
+
+/// Clears the torques [`ServoJoint::apply`] put on the bodies in the last step (multibody
+/// friction); call before applying the drives of a new step.
+pub fn clear_friction_torques(bodies: &mut RigidBodySet, joints: &[ServoJoint]) {
+    for j in joints.iter().filter(|j| j.multibody_handle().is_some()) {
+        for h in [j.parent, j.child] {
+            if let Some(b) = bodies.get_mut(h) {
+                b.reset_torques(false);
+            }
+        }
+    }
+}
+
+/// Puts a multibody built from bodies at rest in the pose it was built in: rapier starts
+/// every multibody joint at coordinate 0, so each joint is displaced to `angles[j]` (the
+/// angle its bodies had), the default damping rapier gives angular DoFs (0.1 N·m·s/rad,
+/// not part of any servo) is removed, and the bodies are placed by forward kinematics.
+pub fn place_multibody(sets: &mut JointSets<'_>, joints: &[ServoJoint], angles: &[f64]) {
+    let Some(first) = joints.iter().find_map(|j| j.multibody_handle()) else {
+        return;
+    };
+    for (j, angle) in joints.iter().zip(angles) {
+        if let Some(h) = j.multibody_handle()
+            && let Some((mb, link)) = sets.multibody.get_mut_internal(h)
+            && let Some(l) = mb.link_mut(link)
+        {
+            l.joint.apply_displacement(&[*angle as Real]);
+        }
+    }
+    if let Some((mb, _)) = sets.multibody.get_mut_internal(first) {
+        mb.damping_mut().fill(0.0);
+        mb.forward_kinematics(sets.bodies, true);
+        mb.update_rigid_bodies(sets.bodies, false);
     }
 }
 

@@ -15,7 +15,7 @@
 
 use crate::gait::woven::P2;
 use crate::scene::Scene;
-use super::servo_joint::ServoJoint;
+use super::servo_joint::{JointSets, ServoJoint};
 use crate::servo::JointDrive;
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
@@ -230,7 +230,8 @@ impl SimWorld {
         }
 
         let theta_max = robot.theta_max_rad as f32;
-        let mut joints = Vec::with_capacity(robot.joints());
+        let mut joints: Vec<Joint> = Vec::with_capacity(robot.joints());
+        let mut start_angles = Vec::with_capacity(robot.joints());
         for j in 0..robot.joints() {
             let axis = if crate::scene::Robot::is_pitch(j) {
                 Vector::X
@@ -238,19 +239,42 @@ impl SimWorld {
                 Vector::Z
             };
             let (p, c) = (j, j + 1);
+            start_angles.push(
+                super::servo_joint::joint_angle_rate(
+                    &world.bodies[links[p].body],
+                    &world.bodies[links[c].body],
+                    axis,
+                )
+                .0,
+            );
             let joint = RevoluteJointBuilder::new(axis)
                 .local_anchor1(Vector::Y * links[p].half_len as f32)
                 .local_anchor2(Vector::Y * -(links[c].half_len as f32))
                 .limits([-theta_max, theta_max])
                 .contacts_enabled(false)
                 .build();
-            let servo = ServoJoint::insert(
-                &mut world.impulse_joints,
-                links[p].body,
-                links[c].body,
-                joint.data,
-                scene.sim.joint_row_passes,
-            );
+            let mut sets = JointSets {
+                bodies: &mut world.bodies,
+                impulse: &mut world.impulse_joints,
+                multibody: &mut world.multibody_joints,
+            };
+            let (pb, cb) = (links[p].body, links[c].body);
+            let servo = match scene.sim.joints {
+                crate::scene::JointKind::Impulse => ServoJoint::insert(
+                    &mut sets,
+                    pb,
+                    cb,
+                    joint.data,
+                    axis,
+                    scene.sim.joint_row_passes,
+                    scene.servo.model == crate::scene::ServoModel::Geared,
+                ),
+                // The links form a chain from the head: the multibody cannot refuse.
+                crate::scene::JointKind::Multibody => {
+                    ServoJoint::insert_multibody(&mut sets, pb, cb, joint.data, axis)
+                        .expect("a chain of links has no loop")
+                }
+            };
             joints.push(Joint {
                 servo,
                 parent: p,
@@ -258,6 +282,17 @@ impl SimWorld {
                 axis,
             });
         }
+
+        let servos: Vec<ServoJoint> = joints.iter().map(|j| j.servo).collect();
+        super::servo_joint::place_multibody(
+            &mut JointSets {
+                bodies: &mut world.bodies,
+                impulse: &mut world.impulse_joints,
+                multibody: &mut world.multibody_joints,
+            },
+            &servos,
+            &start_angles,
+        );
 
         Self {
             world,
@@ -303,19 +338,34 @@ impl SimWorld {
     }
 
     /// Hands each joint its servo's drive for the coming step (every step: see
-    /// [`ServoJoint`]).
-    pub fn set_drives(&mut self, drives: &[JointDrive]) {
-        for (jt, d) in self.joints.iter().zip(drives) {
-            jt.servo.apply(&mut self.world.impulse_joints, d, self.dt);
+    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m.
+    pub fn set_drives(&mut self, drives: &[JointDrive], loads: &[f64]) {
+        let servos: Vec<ServoJoint> = self.joints.iter().map(|j| j.servo).collect();
+        super::servo_joint::clear_friction_torques(&mut self.world.bodies, &servos);
+        let mut sets = JointSets {
+            bodies: &mut self.world.bodies,
+            impulse: &mut self.world.impulse_joints,
+            multibody: &mut self.world.multibody_joints,
+        };
+        for ((jt, d), load) in self.joints.iter_mut().zip(drives).zip(loads) {
+            jt.servo.apply(&mut sets, d, *load, self.dt);
         }
     }
 
-    /// The torque joint j's drive rows applied in the last step (motor, back-EMF and
-    /// armature together), read back from rapier's motor impulses, N·m.
-    pub fn drive_torque(&self, j: usize) -> f64 {
-        self.joints[j]
-            .servo
-            .drive_torque(&self.world.impulse_joints, self.dt)
+    /// The joint-space inertia joint j's last step used, kg·m².
+    pub fn joint_inertia(&self, j: usize) -> f64 {
+        self.joints[j].servo.inertia_kgm2()
+    }
+
+    /// The motor torque (with back-EMF) joint j's rows delivered in the last step under
+    /// `drive`, N·m ([`ServoJoint::delivered_torque`]).
+    pub fn delivered_torque(&self, j: usize, drive: &JointDrive) -> f64 {
+        self.joints[j].servo.delivered_torque(
+            &self.world.impulse_joints,
+            self.dt,
+            drive,
+            self.joint_state(j),
+        )
     }
 
     /// The gear friction torque joint j's friction row applied in the last step, N·m.

@@ -1,0 +1,224 @@
+//! `pipesnake servo-bench` and the actuator's parameters, as a user runs them; and the
+//! check against BAM's own simulator (`scripts/bam_check.py`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pipesnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .output()
+        .expect("run pipesnake")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pipesnake-sb-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const BAM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam");
+
+#[test]
+fn servo_bench_runs_every_trajectory_in_both_modes_and_writes_its_files() {
+    for trajectory in ["lift-and-drop", "sin-time-square", "up-and-down"] {
+        for mode in ["position", "current-based"] {
+            let dir = scratch(&format!("{trajectory}-{mode}"));
+            let o = pipesnake(&[
+                "servo-bench",
+                "--trajectory",
+                trajectory,
+                "--mode",
+                mode,
+                "--json",
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{trajectory} {mode}: {}", stderr(&o));
+            let v: serde_json::Value =
+                serde_json::from_slice(&o.stdout).expect("one JSON object");
+            assert_eq!(v["steps"], 6000);
+            let csv = std::fs::read_to_string(dir.join("servo.csv")).unwrap();
+            let mut lines = csv.lines();
+            assert_eq!(
+                lines.next(),
+                Some("t,goal_rad,q_rad,dq_rad_s,motor_torque_nm,friction_torque_nm,torque_enable")
+            );
+            assert_eq!(lines.count(), 6000);
+            let png = std::fs::read(dir.join("servo.png")).unwrap();
+            assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+            let rms = v["tracking_rms_rad"].as_f64().unwrap();
+            if trajectory == "sin-time-square" {
+                // sin(t²) asks for up to 12 rad/s by 6 s; back-EMF holds the motor below its
+                // no-load speed V/k_e = 15 V / 3.82 V·s/rad = 3.93 rad/s (plus what gravity
+                // adds), so it falls behind: tracked for the first 1.5 s (≤ 3 rad/s asked),
+                // never faster than 4.5 rad/s.
+                let rows: Vec<Vec<f64>> = csv
+                    .lines()
+                    .skip(1)
+                    .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+                    .collect();
+                let early: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r[0] < 1.5)
+                    .map(|r| (r[2] - r[1]).powi(2))
+                    .collect();
+                let early_rms = (early.iter().sum::<f64>() / early.len() as f64).sqrt();
+                assert!(early_rms < 0.1, "{mode}: first 1.5 s rms {early_rms}");
+                let fastest = rows.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
+                assert!(fastest < 4.5, "{mode}: {fastest} rad/s");
+                assert!(rms > 0.2, "{mode}: a 4 rad/s servo cannot follow 12 rad/s: {rms}");
+            } else {
+                // The slow trajectories are followed to within a tenth of a radian (rms).
+                assert!(rms < 0.1, "{trajectory} {mode}: tracking rms {rms}");
+            }
+        }
+    }
+}
+
+#[test]
+fn torque_off_drops_the_arm_through_the_gear() {
+    // Lift-and-drop: once torque is off at 2 s the arm falls from −π/2 and swings about the
+    // bottom, damped only by the gear: it must end well away from −π/2.
+    let dir = scratch("drop");
+    let o = pipesnake(&["servo-bench", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.join("servo.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let at = |t: f64| rows.iter().find(|r| r[0] >= t).unwrap();
+    assert!(at(1.99)[2] < -1.3, "lifted: {}", at(1.99)[2]);
+    assert_eq!(at(2.5)[6], 0.0, "torque off after 2 s");
+    assert_eq!(at(2.5)[4], 0.0, "no motor torque with torque off");
+    let swing = rows
+        .iter()
+        .filter(|r| r[0] > 2.0)
+        .map(|r| r[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(swing > 0.5, "the arm swings through the bottom: max {swing}");
+}
+
+fn fails_with_exit_2_naming(args: &[&str], needle: &str) {
+    let o = pipesnake(args);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
+    assert!(e.contains(needle), "{args:?}: {e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn bad_actuator_parameters_are_one_line_naming_the_field_exit_2() {
+    fails_with_exit_2_naming(
+        &["run", "--set", "servo.armature_kgm2=-0.01"],
+        "servo.armature_kgm2",
+    );
+    fails_with_exit_2_naming(
+        &["servo-bench", "--set", "servo.friction.coulomb_nm=-1"],
+        "servo.friction.coulomb_nm",
+    );
+    // NaN cannot be written on the command line; a scene file can.
+    let dir = scratch("nan");
+    let scene = dir.join("nan.ron");
+    std::fs::write(&scene, "(servo: (friction: (coulomb_nm: NaN)))").unwrap();
+    fails_with_exit_2_naming(
+        &["scene", "check", scene.to_str().unwrap()],
+        "servo.friction.coulomb_nm: must be a finite number",
+    );
+    fails_with_exit_2_naming(
+        &["run", "--set", "servo.pwm_limit=1.5"],
+        "servo.pwm_limit",
+    );
+}
+
+fn bam_file(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn bad_bam_files_are_one_line_naming_the_field_exit_2() {
+    let dir = scratch("bam");
+    let good = std::fs::read_to_string(format!("{BAM}/mx106-m1.json")).unwrap();
+    let unknown = bam_file(&dir, "unknown.json", &good.replace("\"model\"", "\"gear\": 2, \"model\""));
+    fails_with_exit_2_naming(&["servo-bench", "--params", &unknown], "gear: unknown field");
+    let foreign = bam_file(
+        &dir,
+        "foreign.json",
+        &good.replace("\"model\"", "\"alpha\": 1.2, \"model\""),
+    );
+    fails_with_exit_2_naming(
+        &["servo-bench", "--params", &foreign],
+        "alpha: is not a parameter of BAM model m1",
+    );
+    let erob = bam_file(&dir, "erob.json", &good.replace("mx106", "erob80_100"));
+    fails_with_exit_2_naming(&["servo-bench", "--params", &erob], "actuator: BAM's erob80_100");
+    let model = bam_file(&dir, "m9.json", &good.replace("\"m1\"", "\"m9\""));
+    fails_with_exit_2_naming(&["servo-bench", "--params", &model], "unknown BAM model `m9`");
+    let neg = bam_file(&dir, "neg.json", &good.replace("0.026609234235148084", "-0.5"));
+    fails_with_exit_2_naming(&["run", "--set", &format!("servo.bam_params={neg}")], "armature");
+    fails_with_exit_2_naming(
+        &["servo-bench", "--params", "/nonexistent/m1.json"],
+        "cannot read /nonexistent/m1.json",
+    );
+}
+
+#[test]
+fn a_scene_takes_its_actuator_from_a_bam_file() {
+    // scenes/mx106.ron names ../assets/bam/mx106-m1.json relative to itself.
+    let o = pipesnake(&[
+        "scene",
+        "show",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/mx106.ron"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("armature_kgm2: 0.026609234235148084"), "{s}");
+    assert!(s.contains("pwm_limit: 0.9625"), "{s}");
+}
+
+/// The Python interpreter that has BAM (`scripts/test.sh` makes a venv with it).
+fn bam_python() -> Option<String> {
+    let py = std::env::var("PIPESNAKE_BAM_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&py)
+        .args(["-c", "import bam.simulate"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then_some(py)
+}
+
+#[test]
+fn the_torque_off_drop_follows_bams_own_rollout() {
+    let Some(py) = bam_python() else {
+        assert!(
+            std::env::var("CI").is_err(),
+            "BAM (better-actuator-models) is not installed in CI: scripts/test.sh installs it"
+        );
+        eprintln!("SKIPPED: BAM is not installed; run scripts/test.sh (it makes the venv)");
+        return;
+    };
+    for params in ["mx106-m1.json", "mx64-m6.json"] {
+        let o = Command::new(&py)
+            .args([
+                concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/bam_check.py"),
+                env!("CARGO_BIN_EXE_pipesnake"),
+                &format!("{BAM}/{params}"),
+            ])
+            .output()
+            .expect("run bam_check.py");
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{params}: {out} {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let rms = v["rms_torque_off_rad"].as_f64().unwrap();
+        assert!(rms < 0.03, "{params}: {rms} rad");
+    }
+}
