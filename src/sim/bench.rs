@@ -200,10 +200,11 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
         let (q, dq) = p.state();
         if k > 0 {
             // As in the snake (`sim::sense`): the load on the shaft from the last step.
-            let friction = p.joint.friction_torque(&p.world.impulse_joints, dt);
-            servo.set_load_torque(
-                p.joint.inertia_kgm2() * (dq - omega_before) / dt - servo.torque_nm() - friction,
-            );
+            let motor = servo.torque_nm();
+            let load =
+                p.joint
+                    .estimate_load(&p.world.impulse_joints, dt, omega_before, dq, motor);
+            servo.set_load_torque(load);
         }
         omega_before = dq;
         let (goal, enable) = spec.trajectory.at(t);

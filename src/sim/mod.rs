@@ -350,19 +350,21 @@ pub fn running(state: Res<TrialState>) -> bool {
 /// 1. Physics state → servo reports; and, from the step just taken, the torque the load
 ///    exerts on each output shaft (for gear friction): τ_load = I·q̈ − τ_m − τ_fric, the
 ///    joint's balance I·q̈ = τ_m + τ_fric + τ_load with I its joint-space inertia.
-pub fn sense(physics: Res<Physics>, mut servos: ResMut<Servos>, mut noise: ResMut<SensorNoise>) {
+pub fn sense(
+    mut physics: ResMut<Physics>,
+    mut servos: ResMut<Servos>,
+    mut noise: ResMut<SensorNoise>,
+) {
     let servos = &mut *servos;
-    let w = &physics.0;
-    let dt = w.dt();
+    let w = &mut physics.0;
     let stepped = w.steps() > 0;
     for j in 0..servos.units.len() {
         let (theta, omega) = w.joint_state(j);
         let (_, omega_before) = servos.state[j];
         if stepped {
             let unit = &mut servos.units[j];
-            let accel = (omega - omega_before) / dt;
-            let friction = w.friction_torque(j);
-            unit.set_load_torque(w.joint_inertia(j) * accel - unit.torque_nm() - friction);
+            let load = w.estimate_load(j, omega_before, unit.torque_nm());
+            unit.set_load_torque(load);
             servos.delivered_nm[j] = w.delivered_torque(j, &unit.drive());
         }
         servos.state[j] = (theta, omega);

@@ -67,6 +67,8 @@ pub struct ServoJoint {
     /// The joint-space inertia of the last step, kg·m² (multibody: 1/(M⁻¹)_jj; impulse:
     /// the armature, the links' inertia being the bodies').
     inertia_kgm2: f64,
+    /// The last raw estimate of the load on the shaft, N·m.
+    last_load_nm: f64,
 }
 
 fn idle_motor(joint: &mut GenericJoint) {
@@ -150,6 +152,7 @@ impl ServoJoint {
             axis,
             friction_nm: 0.0,
             inertia_kgm2: 0.0,
+            last_load_nm: 0.0,
         }
     }
 
@@ -172,6 +175,7 @@ impl ServoJoint {
             axis,
             friction_nm: 0.0,
             inertia_kgm2: 0.0,
+            last_load_nm: 0.0,
         })
     }
 
@@ -314,6 +318,27 @@ impl ServoJoint {
             Main::Impulse { friction, .. } => Self::row_torque(joints, friction, dt),
             Main::Multibody(_) => self.friction_nm,
         }
+    }
+
+    /// The torque the load exerted on the output shaft over the step just taken, N·m, from
+    /// the joint's balance I·q̈ = τ_m + τ_fric + τ_load (I the joint-space inertia, q̈ from
+    /// the rates before and after the step, τ_m the servo's motor torque). The estimate
+    /// feeds the next step's friction, so it lags by a step; averaged over the last two
+    /// steps, which removes the period-2 ripple that lag otherwise sustains in a stuck gear.
+    pub fn estimate_load(
+        &mut self,
+        joints: &ImpulseJointSet,
+        dt: f64,
+        rate_before: f64,
+        rate_after: f64,
+        motor_nm: f64,
+    ) -> f64 {
+        let raw = self.inertia_kgm2 * (rate_after - rate_before) / dt
+            - motor_nm
+            - self.friction_torque(joints, dt);
+        let load = 0.5 * (raw + self.last_load_nm);
+        self.last_load_nm = raw;
+        load
     }
 
     /// The joint-space inertia the last step used, kg·m² (see the field).

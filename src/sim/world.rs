@@ -352,9 +352,13 @@ impl SimWorld {
         }
     }
 
-    /// The joint-space inertia joint j's last step used, kg·m².
-    pub fn joint_inertia(&self, j: usize) -> f64 {
-        self.joints[j].servo.inertia_kgm2()
+    /// The load on joint j's shaft over the step just taken ([`ServoJoint::estimate_load`]).
+    pub fn estimate_load(&mut self, j: usize, rate_before: f64, motor_nm: f64) -> f64 {
+        let rate_after = self.joint_state(j).1;
+        let (joints, dt) = (&self.world.impulse_joints, self.dt);
+        self.joints[j]
+            .servo
+            .estimate_load(joints, dt, rate_before, rate_after, motor_nm)
     }
 
     /// The motor torque (with back-EMF) joint j's rows delivered in the last step under
