@@ -349,6 +349,36 @@ mod tests {
     }
 
     #[test]
+    fn eq6_reads_no_external_torque_on_a_free_accelerating_joint() {
+        // A joint with nothing on it, accelerating at 5 rad/s² from 0.5 rad/s: its motor
+        // supplies exactly Eq. 7's torque, I·P̈ + G·Ṗ + T_f0 (the paper's I, G, T_f0), and the
+        // admittance (r = 0, no torque deadband) must read T_e = 0: P_d stays on P₀. With
+        // T_e = T_s − T_f it would read −2·T_f ≈ −0.1 N·m and P_d would drift off by
+        // T_e/K_d ≈ 0.02 rad.
+        let mut scene = Scene::paper();
+        scene.controller.torque_deadband_nm = 0.0;
+        let kt = scene.servo.torque_constant_nm_per_a;
+        let (i, g, f0) = (0.007, 0.012, 0.006);
+        let mut c = HybridController::new(&scene, Mode::Admittance);
+        let dt = c.dt();
+        let (acc, mut w, mut p) = (5.0, 0.5, 0.0);
+        let mut worst: f64 = 0.0;
+        for k in 0..150 {
+            let motor = i * acc + g * w + f0;
+            let fb = vec![feedback(p, w, motor, kt)];
+            let g = c.step(&fb, &DVector::from_vec(vec![0.0]), &DVector::from_vec(vec![0.0]));
+            if k > 50 {
+                // After the acceleration filter (10 Hz) has settled.
+                worst = worst.max(units::pulses_to_rad(g[0].position).abs());
+            }
+            p += w * dt;
+            w += acc * dt;
+        }
+        // Quantization of current (0.0074 N·m per unit) and velocity leaves a trace.
+        assert!(worst < 0.004, "P_d moved {worst} rad off P₀");
+    }
+
+    #[test]
     fn eq9_limits_and_midpoint() {
         // r = 0: pure admittance — angle from P_d, torque nominal.
         assert_eq!(blend(0.5, 0.7, 2.0, 3.0, 0.0), (0.7, 2.0));
