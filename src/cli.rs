@@ -1373,6 +1373,12 @@ struct BenchResult {
     law_torque_nm: f64,
     /// Mean |τ| as rapier's motor impulses report it, N·m.
     impulse_torque_nm: f64,
+    /// impulse_torque_nm / law_torque_nm: how much of the servo law's torque the physics
+    /// delivered.
+    fidelity_ratio: f64,
+    /// `servo.model` and `sim.joints` of the run.
+    servo_model: String,
+    joints: String,
 }
 
 fn bench(a: BenchArgs) -> Result<(), CliError> {
@@ -1403,6 +1409,13 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
         end_reason: r.end_reason,
         law_torque_nm: law_torque,
         impulse_torque_nm: impulse_torque,
+        fidelity_ratio: if law_torque > 0.0 {
+            impulse_torque / law_torque
+        } else {
+            0.0
+        },
+        servo_model: format!("{:?}", scene.servo.model).to_lowercase(),
+        joints: format!("{:?}", scene.sim.joints).to_lowercase(),
     };
     if a.json {
         println!(
@@ -1423,8 +1436,12 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
             out.end_reason
         );
         println!(
-            "motor fidelity: mean |τ| {:.3} N·m by the servo law, {:.3} N·m by rapier's motor impulses",
-            out.law_torque_nm, out.impulse_torque_nm
+            "motor fidelity ({} servo, {} joints): mean |τ| {:.3} N·m by the servo law, {:.3} N·m delivered by rapier's motor rows: ratio {:.2}",
+            out.servo_model,
+            out.joints,
+            out.law_torque_nm,
+            out.impulse_torque_nm,
+            out.fidelity_ratio
         );
         if matches!(scene.gait.shape, Shape::Woven) && cfg!(debug_assertions) {
             println!(

@@ -48,11 +48,11 @@ fn experiment_writes_results_summary_figures_and_report() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(
         lines[0],
-        "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds"
+        "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds,chatter_sign_changes_per_s,chatter_rms_nm,velocity_jitter_radps"
     );
     assert_eq!(lines.len(), 1 + 4 * 2);
     for l in &lines[1..] {
-        assert_eq!(l.split(',').count(), 13, "{l}");
+        assert_eq!(l.split(',').count(), 16, "{l}");
         assert!(l.contains(",3,"), "seed 3: {l}");
     }
 
@@ -68,10 +68,21 @@ fn experiment_writes_results_summary_figures_and_report() {
             "load_mean_nm",
             "load_std_nm",
             "overloads",
+            "chatter_sign_changes_per_s",
+            "chatter_rms_nm",
+            "velocity_jitter_radps",
         ] {
             assert!(g.get(k).is_some(), "{k} missing");
         }
+        // Position control sends Goal Current = τ_max every cycle: its goal torque never
+        // changes sign; every controller's joints move, so the velocity jitter is positive.
+        if g["controller"] == "position" {
+            assert_eq!(g["chatter_sign_changes_per_s"].as_f64(), Some(0.0));
+        }
+        assert!(g["velocity_jitter_radps"].as_f64().unwrap() > 0.0, "{g}");
     }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Torque chatter and velocity jitter"), "{report}");
 
     for fig in [
         "fig5_up",
@@ -172,7 +183,7 @@ fn interrupted_experiment_keeps_finished_rows() {
     assert!(lines.len() >= 3 && lines.len() < 81, "{}", lines.len());
     assert!(lines[0].starts_with("controller,direction,seed"));
     for l in &lines[1..] {
-        assert_eq!(l.split(',').count(), 13, "partial row: {l}");
+        assert_eq!(l.split(',').count(), 16, "partial row: {l}");
     }
     assert!(!out.join("summary.json").exists());
 }
