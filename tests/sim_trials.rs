@@ -244,3 +244,28 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
         );
     }
 }
+
+#[test]
+fn the_geared_servo_keeps_the_physics_valid_and_deterministic() {
+    // The geared servo on multibody joints (and on impulse joints, its rows), every
+    // controller, 6 s of wave: the physics stays valid (no link in a pipe, no joint torn, all
+    // finite), and the same seed gives the same trial to the bit.
+    use pipesnake::scene::{JointKind, ServoModel};
+    for joints in [JointKind::Multibody, JointKind::Impulse] {
+        let mut scene = Scene::paper();
+        scene.servo.model = ServoModel::Geared;
+        scene.sim.joints = joints;
+        for mode in Mode::ALL {
+            let mut spec = TrialSpec::new(scene.clone(), mode, Direction::Up, 2);
+            spec.seconds = Some(6.0);
+            let a = trial::run(&spec).0;
+            assert_valid(&a);
+            let b = trial::run(&spec).0;
+            assert_eq!(
+                (a.travel_m, a.mean_load_nm, a.end_reason.clone(), a.physics_steps),
+                (b.travel_m, b.mean_load_nm, b.end_reason.clone(), b.physics_steps),
+                "{joints:?} {mode:?}"
+            );
+        }
+    }
+}

@@ -154,27 +154,9 @@ impl Pendulum {
         let revolute = RevoluteJointBuilder::new(Vector::X)
             .contacts_enabled(false)
             .build();
-        let mut sets = JointSets {
-            bodies: &mut world.bodies,
-            impulse: &mut world.impulse_joints,
-            multibody: &mut world.multibody_joints,
-        };
-        let joint = match sim.joints {
-            crate::scene::JointKind::Impulse => ServoJoint::insert(
-                &mut sets,
-                base,
-                arm,
-                revolute.data,
-                Vector::X,
-                sim.joint_row_passes,
-                spec.scene.servo.model == crate::scene::ServoModel::Geared,
-            ),
-            // Two bodies: the multibody cannot refuse.
-            crate::scene::JointKind::Multibody => {
-                ServoJoint::insert_multibody(&mut sets, base, arm, revolute.data, Vector::X)
-                    .expect("one joint has no loop")
-            }
-        };
+        let mut sets = JointSets::of(&mut world);
+        let joint =
+            ServoJoint::insert_for(&mut sets, &spec.scene, base, arm, revolute.data, Vector::X);
         super::servo_joint::place_multibody(&mut sets, &[joint], &[0.0]);
         Self { world, joint }
     }
@@ -216,16 +198,8 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
         let motor = servo.update(q, dq, dt);
         clear_friction_torques(&mut p.world.bodies, &[p.joint]);
         let load = servo.load_torque_nm();
-        p.joint.apply(
-            &mut JointSets {
-                bodies: &mut p.world.bodies,
-                impulse: &mut p.world.impulse_joints,
-                multibody: &mut p.world.multibody_joints,
-            },
-            &servo.drive(),
-            load,
-            dt,
-        );
+        p.joint
+            .apply(&mut JointSets::of(&mut p.world), &servo.drive(), load, dt);
         p.world.step();
         rows.push(BenchRow {
             t,

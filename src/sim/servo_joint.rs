@@ -41,6 +41,17 @@ pub struct JointSets<'a> {
     pub multibody: &'a mut MultibodyJointSet,
 }
 
+impl<'a> JointSets<'a> {
+    /// The sets of a rapier world.
+    pub fn of(world: &'a mut PhysicsWorld) -> Self {
+        Self {
+            bodies: &mut world.bodies,
+            impulse: &mut world.impulse_joints,
+            multibody: &mut world.multibody_joints,
+        }
+    }
+}
+
 /// How the revolute joint itself is made.
 #[derive(Debug, Clone, Copy)]
 enum Main {
@@ -177,6 +188,28 @@ impl ServoJoint {
             inertia_kgm2: 0.0,
             last_load_nm: 0.0,
         })
+    }
+
+    /// Inserts a servo joint as the scene asks: a multibody or an impulse joint
+    /// (`sim.joints`, with `sim.joint_row_passes`), with the geared servo's rows or not
+    /// (`servo.model`). Where rapier refuses a multibody joint (the bodies would close a
+    /// loop) it becomes an impulse joint.
+    pub fn insert_for(
+        sets: &mut JointSets<'_>,
+        scene: &crate::scene::Scene,
+        parent: RigidBodyHandle,
+        child: RigidBodyHandle,
+        revolute: GenericJoint,
+        axis: Vector,
+    ) -> Self {
+        let geared = scene.servo.model == crate::scene::ServoModel::Geared;
+        let passes = scene.sim.joint_row_passes;
+        if scene.sim.joints == crate::scene::JointKind::Multibody
+            && let Some(j) = Self::insert_multibody(sets, parent, child, revolute, axis)
+        {
+            return j;
+        }
+        Self::insert(sets, parent, child, revolute, axis, passes, geared)
     }
 
     /// A multibody joint's handle (None for an impulse joint).

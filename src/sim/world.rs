@@ -253,28 +253,14 @@ impl SimWorld {
                 .limits([-theta_max, theta_max])
                 .contacts_enabled(false)
                 .build();
-            let mut sets = JointSets {
-                bodies: &mut world.bodies,
-                impulse: &mut world.impulse_joints,
-                multibody: &mut world.multibody_joints,
-            };
-            let (pb, cb) = (links[p].body, links[c].body);
-            let servo = match scene.sim.joints {
-                crate::scene::JointKind::Impulse => ServoJoint::insert(
-                    &mut sets,
-                    pb,
-                    cb,
-                    joint.data,
-                    axis,
-                    scene.sim.joint_row_passes,
-                    scene.servo.model == crate::scene::ServoModel::Geared,
-                ),
-                // The links form a chain from the head: the multibody cannot refuse.
-                crate::scene::JointKind::Multibody => {
-                    ServoJoint::insert_multibody(&mut sets, pb, cb, joint.data, axis)
-                        .expect("a chain of links has no loop")
-                }
-            };
+            let servo = ServoJoint::insert_for(
+                &mut JointSets::of(&mut world),
+                scene,
+                links[p].body,
+                links[c].body,
+                joint.data,
+                axis,
+            );
             joints.push(Joint {
                 servo,
                 parent: p,
@@ -284,15 +270,7 @@ impl SimWorld {
         }
 
         let servos: Vec<ServoJoint> = joints.iter().map(|j| j.servo).collect();
-        super::servo_joint::place_multibody(
-            &mut JointSets {
-                bodies: &mut world.bodies,
-                impulse: &mut world.impulse_joints,
-                multibody: &mut world.multibody_joints,
-            },
-            &servos,
-            &start_angles,
-        );
+        super::servo_joint::place_multibody(&mut JointSets::of(&mut world), &servos, &start_angles);
 
         Self {
             world,
@@ -342,11 +320,7 @@ impl SimWorld {
     pub fn set_drives(&mut self, drives: &[JointDrive], loads: &[f64]) {
         let servos: Vec<ServoJoint> = self.joints.iter().map(|j| j.servo).collect();
         super::servo_joint::clear_friction_torques(&mut self.world.bodies, &servos);
-        let mut sets = JointSets {
-            bodies: &mut self.world.bodies,
-            impulse: &mut self.world.impulse_joints,
-            multibody: &mut self.world.multibody_joints,
-        };
+        let mut sets = JointSets::of(&mut self.world);
         for ((jt, d), load) in self.joints.iter_mut().zip(drives).zip(loads) {
             jt.servo.apply(&mut sets, d, *load, self.dt);
         }
