@@ -450,13 +450,19 @@ pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliErro
         Some(p) => Scene::load(p)?,
         None => Scene::paper(),
     };
+    apply_sets(&mut scene, sets)?;
+    Ok(scene)
+}
+
+/// Applies `--set FIELD=VALUE` overrides in order.
+fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
     for s in sets {
         let (field, value) = s
             .split_once('=')
             .ok_or_else(|| CliError::BadInput(format!("--set {s}: expected FIELD=VALUE")))?;
         scene.set_field(field.trim(), value, "--set")?;
     }
-    Ok(scene)
+    Ok(())
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
@@ -635,16 +641,7 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     if let Some(p) = &a.params {
         scene.apply_bam_params(p, "--params")?;
     }
-    let scene = {
-        let mut s = scene;
-        for set in &a.set {
-            let (field, value) = set.split_once('=').ok_or_else(|| {
-                CliError::BadInput(format!("--set {set}: expected FIELD=VALUE"))
-            })?;
-            s.set_field(field.trim(), value, "--set")?;
-        }
-        s
-    };
+    apply_sets(&mut scene, &a.set)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| CliError::Output(format!("--out {}: {e}", dir.display())))?;
@@ -715,9 +712,10 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
             spec.scene.sim.physics_hz,
             rms_err,
             last.map_or(0.0, |r| r.q_rad),
-            a.out
-                .as_ref()
-                .map_or(String::new(), |d| format!("; wrote {}/servo.csv and servo.png", d.display()))
+            a.out.as_ref().map_or(String::new(), |d| format!(
+                "; wrote {}/servo.csv and servo.png",
+                d.display()
+            ))
         );
     }
     Ok(())

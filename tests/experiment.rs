@@ -82,7 +82,10 @@ fn experiment_writes_results_summary_figures_and_report() {
         assert!(g["velocity_jitter_radps"].as_f64().unwrap() > 0.0, "{g}");
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("## Torque chatter and velocity jitter"), "{report}");
+    assert!(
+        report.contains("## Torque chatter and velocity jitter"),
+        "{report}"
+    );
 
     for fig in [
         "fig5_up",

@@ -40,8 +40,7 @@ fn servo_bench_runs_every_trajectory_in_both_modes_and_writes_its_files() {
                 dir.to_str().unwrap(),
             ]);
             assert!(o.status.success(), "{trajectory} {mode}: {}", stderr(&o));
-            let v: serde_json::Value =
-                serde_json::from_slice(&o.stdout).expect("one JSON object");
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
             assert_eq!(v["steps"], 6000);
             let csv = std::fs::read_to_string(dir.join("servo.csv")).unwrap();
             let mut lines = csv.lines();
@@ -72,7 +71,10 @@ fn servo_bench_runs_every_trajectory_in_both_modes_and_writes_its_files() {
                 assert!(early_rms < 0.1, "{mode}: first 1.5 s rms {early_rms}");
                 let fastest = rows.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
                 assert!(fastest < 4.5, "{mode}: {fastest} rad/s");
-                assert!(rms > 0.2, "{mode}: a 4 rad/s servo cannot follow 12 rad/s: {rms}");
+                assert!(
+                    rms > 0.2,
+                    "{mode}: a 4 rad/s servo cannot follow 12 rad/s: {rms}"
+                );
             } else {
                 // The slow trajectories are followed to within a tenth of a radian (rms).
                 assert!(rms < 0.1, "{trajectory} {mode}: tracking rms {rms}");
@@ -103,7 +105,10 @@ fn torque_off_drops_the_arm_through_the_gear() {
         .filter(|r| r[0] > 2.0)
         .map(|r| r[2])
         .fold(f64::NEG_INFINITY, f64::max);
-    assert!(swing > 0.5, "the arm swings through the bottom: max {swing}");
+    assert!(
+        swing > 0.5,
+        "the arm swings through the bottom: max {swing}"
+    );
 }
 
 fn fails_with_exit_2_naming(args: &[&str], needle: &str) {
@@ -133,10 +138,7 @@ fn bad_actuator_parameters_are_one_line_naming_the_field_exit_2() {
         &["scene", "check", scene.to_str().unwrap()],
         "servo.friction.coulomb_nm: must be a finite number",
     );
-    fails_with_exit_2_naming(
-        &["run", "--set", "servo.pwm_limit=1.5"],
-        "servo.pwm_limit",
-    );
+    fails_with_exit_2_naming(&["run", "--set", "servo.pwm_limit=1.5"], "servo.pwm_limit");
 }
 
 fn bam_file(dir: &Path, name: &str, text: &str) -> String {
@@ -149,8 +151,15 @@ fn bam_file(dir: &Path, name: &str, text: &str) -> String {
 fn bad_bam_files_are_one_line_naming_the_field_exit_2() {
     let dir = scratch("bam");
     let good = std::fs::read_to_string(format!("{BAM}/mx106-m1.json")).unwrap();
-    let unknown = bam_file(&dir, "unknown.json", &good.replace("\"model\"", "\"gear\": 2, \"model\""));
-    fails_with_exit_2_naming(&["servo-bench", "--params", &unknown], "gear: unknown field");
+    let unknown = bam_file(
+        &dir,
+        "unknown.json",
+        &good.replace("\"model\"", "\"gear\": 2, \"model\""),
+    );
+    fails_with_exit_2_naming(
+        &["servo-bench", "--params", &unknown],
+        "gear: unknown field",
+    );
     let foreign = bam_file(
         &dir,
         "foreign.json",
@@ -161,11 +170,24 @@ fn bad_bam_files_are_one_line_naming_the_field_exit_2() {
         "alpha: is not a parameter of BAM model m1",
     );
     let erob = bam_file(&dir, "erob.json", &good.replace("mx106", "erob80_100"));
-    fails_with_exit_2_naming(&["servo-bench", "--params", &erob], "actuator: BAM's erob80_100");
+    fails_with_exit_2_naming(
+        &["servo-bench", "--params", &erob],
+        "actuator: BAM's erob80_100",
+    );
     let model = bam_file(&dir, "m9.json", &good.replace("\"m1\"", "\"m9\""));
-    fails_with_exit_2_naming(&["servo-bench", "--params", &model], "unknown BAM model `m9`");
-    let neg = bam_file(&dir, "neg.json", &good.replace("0.026609234235148084", "-0.5"));
-    fails_with_exit_2_naming(&["run", "--set", &format!("servo.bam_params={neg}")], "armature");
+    fails_with_exit_2_naming(
+        &["servo-bench", "--params", &model],
+        "unknown BAM model `m9`",
+    );
+    let neg = bam_file(
+        &dir,
+        "neg.json",
+        &good.replace("0.026609234235148084", "-0.5"),
+    );
+    fails_with_exit_2_naming(
+        &["run", "--set", &format!("servo.bam_params={neg}")],
+        "armature",
+    );
     fails_with_exit_2_naming(
         &["servo-bench", "--params", "/nonexistent/m1.json"],
         "cannot read /nonexistent/m1.json",

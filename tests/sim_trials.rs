@@ -262,8 +262,18 @@ fn the_geared_servo_keeps_the_physics_valid_and_deterministic() {
             assert_valid(&a);
             let b = trial::run(&spec).0;
             assert_eq!(
-                (a.travel_m, a.mean_load_nm, a.end_reason.clone(), a.physics_steps),
-                (b.travel_m, b.mean_load_nm, b.end_reason.clone(), b.physics_steps),
+                (
+                    a.travel_m,
+                    a.mean_load_nm,
+                    a.end_reason.clone(),
+                    a.physics_steps
+                ),
+                (
+                    b.travel_m,
+                    b.mean_load_nm,
+                    b.end_reason.clone(),
+                    b.physics_steps
+                ),
                 "{joints:?} {mode:?}"
             );
         }

@@ -366,7 +366,11 @@ mod tests {
         for k in 0..150 {
             let motor = i * acc + g * w + f0;
             let fb = vec![feedback(p, w, motor, kt)];
-            let g = c.step(&fb, &DVector::from_vec(vec![0.0]), &DVector::from_vec(vec![0.0]));
+            let g = c.step(
+                &fb,
+                &DVector::from_vec(vec![0.0]),
+                &DVector::from_vec(vec![0.0]),
+            );
             if k > 50 {
                 // After the acceleration filter (10 Hz) has settled.
                 worst = worst.max(units::pulses_to_rad(g[0].position).abs());

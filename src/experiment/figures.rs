@@ -191,12 +191,7 @@ impl Figure for BoxFigure {
 }
 
 /// One panel of time series with a legend (Figures 7–10, the servo bench).
-fn panel<DB: DrawingBackend>(
-    area: Draw<'_, DB>,
-    t_end: f64,
-    y: &str,
-    lines: &[Line<'_>],
-) -> Res {
+fn panel<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, y: &str, lines: &[Line<'_>]) -> Res {
     let vals = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1));
     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
@@ -217,10 +212,9 @@ fn panel<DB: DrawingBackend>(
         let c = *color;
         t!(chart
             .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
-            .map(|s| s.label(*name).legend(move |(x, y)| PathElement::new(
-                [(x, y), (x + 18, y)],
-                c.stroke_width(2)
-            ))));
+            .map(|s| s
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)))));
     }
     t!(chart
         .configure_series_labels()
@@ -609,7 +603,11 @@ impl Figure for ServoBenchFigure {
             self.rows.iter().map(|r| (r.t, f(r))).collect()
         };
         let angles = [
-            ("goal angle", series(&|r| r.goal_rad), RGBColor(44, 123, 182)),
+            (
+                "goal angle",
+                series(&|r| r.goal_rad),
+                RGBColor(44, 123, 182),
+            ),
             ("angle q", series(&|r| r.q_rad), RGBColor(214, 96, 39)),
             (
                 "torque enable (0/1)",
@@ -618,7 +616,11 @@ impl Figure for ServoBenchFigure {
             ),
         ];
         let torques = [
-            ("motor torque", series(&|r| r.motor_torque_nm), RGBColor(26, 150, 65)),
+            (
+                "motor torque",
+                series(&|r| r.motor_torque_nm),
+                RGBColor(26, 150, 65),
+            ),
             (
                 "gear friction torque",
                 series(&|r| r.friction_torque_nm),

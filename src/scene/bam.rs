@@ -143,7 +143,11 @@ pub fn apply(text: &str, servo: &mut Servo) -> Result<(), (String, String)> {
     let armature = num("armature", false)?;
     let has = |f: &str| fields.contains(&f);
     let opt = |name: &str, positive: bool| -> Result<f64, (String, String)> {
-        if has(name) { num(name, positive) } else { Ok(0.0) }
+        if has(name) {
+            num(name, positive)
+        } else {
+            Ok(0.0)
+        }
     };
     let mut f = GearFriction::coulomb_viscous(
         num("friction_base", false)?,
@@ -215,7 +219,10 @@ mod tests {
             "friction_viscous": 0.02, "load_friction_base": 0.3, "model": "m3", "actuator": "mx64"}"#;
         let mut s = Servo::default();
         apply(text, &mut s).unwrap();
-        assert_eq!((s.friction.load_motor, s.friction.load_external), (0.3, 0.3));
+        assert_eq!(
+            (s.friction.load_motor, s.friction.load_external),
+            (0.3, 0.3)
+        );
         // |τ_e − τ_m|·0.3 with τ_m = 1, τ_e = −0.5: 0.45, plus 0.05 at rest.
         assert!((s.friction.budget(1.0, -0.5, 0.0) - 0.5).abs() < 1e-12);
     }

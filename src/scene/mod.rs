@@ -13,8 +13,8 @@
 pub mod bam;
 mod validate;
 
-use crate::servo::actuator::{Actuator, Electrics};
 pub use crate::servo::actuator::GearFriction;
+use crate::servo::actuator::{Actuator, Electrics};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -24,18 +24,28 @@ fn defaults_are_the_paper_tables() {
     // conversions: R = 14.8 V / 1.5 A, k_e = 14.8 V / 37 rpm, and the position-mode gain is
     // register 900 at full PWM's stall torque k_t·15 V/R.
     assert!((s.servo.resistance_ohm - 14.8 / 1.5).abs() < 1e-12);
-    assert!((s.servo.back_emf_v_s_per_rad - 14.8 / (37.0 * std::f64::consts::PI / 30.0)).abs() < 1e-12);
+    assert!(
+        (s.servo.back_emf_v_s_per_rad - 14.8 / (37.0 * std::f64::consts::PI / 30.0)).abs() < 1e-12
+    );
     let stall = s.servo.torque_constant_nm_per_a * 15.0 / s.servo.resistance_ohm;
     assert!(
         (s.servo.position_mode_kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, stall))
             .abs()
             < 1e-9
     );
-    assert!((s.servo.kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8)).abs() < 1e-3);
+    assert!(
+        (s.servo.kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8)).abs() < 1e-3
+    );
     // The actuator is the paper's own identification (Table 3, Eq. 7).
     assert_eq!(s.servo.armature_kgm2, s.controller.friction.inertia);
-    assert_eq!(s.servo.friction.coulomb_nm, s.controller.friction.coulomb_nm);
-    assert_eq!(s.servo.friction.viscous_nms_per_rad, s.controller.friction.damping);
+    assert_eq!(
+        s.servo.friction.coulomb_nm,
+        s.controller.friction.coulomb_nm
+    );
+    assert_eq!(
+        s.servo.friction.viscous_nms_per_rad,
+        s.controller.friction.damping
+    );
     assert!((s.servo.torque_constant_nm_per_a - 4.8 / (648.0 * 0.00269)).abs() < 1e-3);
 }
 

@@ -240,7 +240,10 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
         ("load_motor_stribeck", f.load_motor_stribeck),
         ("load_external_stribeck", f.load_external_stribeck),
         ("load_motor_quadratic_per_nm", f.load_motor_quadratic_per_nm),
-        ("load_external_quadratic_per_nm", f.load_external_quadratic_per_nm),
+        (
+            "load_external_quadratic_per_nm",
+            f.load_external_quadratic_per_nm,
+        ),
     ] {
         c.non_negative(&format!("servo.friction.{name}"), v)?;
     }

@@ -291,7 +291,10 @@ mod tests {
         ];
         for (tm, te, dq, want) in cases {
             let got = f.budget(tm, te, dq);
-            assert!((got - want).abs() < 1e-8, "({tm}, {te}, {dq}): {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-8,
+                "({tm}, {te}, {dq}): {got} vs {want}"
+            );
         }
     }
 

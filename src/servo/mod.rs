@@ -522,7 +522,10 @@ mod tests {
         // The drive the physics gets: the spring, D gain plus back-EMF as damping, armature.
         let d = s.drive();
         assert_eq!((d.stiffness, d.damping), (25.0, 0.3 + b_emf()));
-        assert_eq!((d.armature_kgm2, d.velocity_before, d.constant_torque), (0.007, 1.0, 0.0));
+        assert_eq!(
+            (d.armature_kgm2, d.velocity_before, d.constant_torque),
+            (0.007, 1.0, 0.0)
+        );
         // The goal current does not limit position mode: a 1 rad error saturates the duty,
         // at k_t·V/R = 4.19 N·m (15 V, 9.87 Ω), not at τ_max.
         s.set_goal(Goal {

@@ -183,9 +183,9 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
         if k > 0 {
             // As in the snake (`sim::sense`): the load on the shaft from the last step.
             let motor = servo.torque_nm();
-            let load =
-                p.joint
-                    .estimate_load(&p.world.impulse_joints, dt, omega_before, dq, motor);
+            let load = p
+                .joint
+                .estimate_load(&p.world.impulse_joints, dt, omega_before, dq, motor);
             servo.set_load_torque(load);
         }
         omega_before = dq;
@@ -227,7 +227,10 @@ mod tests {
         let kt = sv.torque_constant_nm_per_a;
         let tau_pwm = kt * sv.supply_voltage_v * sv.pwm_limit / sv.resistance_ohm;
         let b_emf = kt * sv.back_emf_v_s_per_rad / sv.resistance_ohm;
-        let (kp, kd) = (sv.position_mode_kp_nm_per_rad, sv.position_mode_kd_nms_per_rad);
+        let (kp, kd) = (
+            sv.position_mode_kp_nm_per_rad,
+            sv.position_mode_kd_nms_per_rad,
+        );
         let inertia = spec.inertia_kgm2() + sv.armature_kgm2;
         let dt = 1.0 / spec.scene.sim.physics_hz;
         let steps = (Trajectory::DURATION_S / dt).round() as usize;

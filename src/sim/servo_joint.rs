@@ -338,8 +338,7 @@ impl ServoJoint {
                 } else {
                     0.0
                 };
-                (spring - drive.damping * after.1)
-                    .clamp(-drive.max_torque_nm, drive.max_torque_nm)
+                (spring - drive.damping * after.1).clamp(-drive.max_torque_nm, drive.max_torque_nm)
                     + drive.constant_torque
             }
         }

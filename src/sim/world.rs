@@ -13,9 +13,9 @@
 //! 1 kHz. The servo model works out each step's rows from the sensed state and reports the
 //! same motor torque as its current. Why impulse joints, not multibody: see the README.
 
+use super::servo_joint::{JointSets, ServoJoint};
 use crate::gait::woven::P2;
 use crate::scene::Scene;
-use super::servo_joint::{JointSets, ServoJoint};
 use crate::servo::JointDrive;
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
