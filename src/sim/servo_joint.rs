@@ -152,12 +152,21 @@ impl ServoJoint {
         } else {
             (ImpulseJointHandle::invalid(), ImpulseJointHandle::invalid())
         };
-        Self {
-            main: Main::Impulse {
+        Self::with(
+            Main::Impulse {
                 main,
                 torque,
                 friction,
             },
+            parent,
+            child,
+            axis,
+        )
+    }
+
+    fn with(main: Main, parent: RigidBodyHandle, child: RigidBodyHandle, axis: Vector) -> Self {
+        Self {
+            main,
             parent,
             child,
             axis,
@@ -179,15 +188,7 @@ impl ServoJoint {
         let mut main = revolute;
         idle_motor(&mut main);
         let handle = sets.multibody.insert(parent, child, main, true)?;
-        Some(Self {
-            main: Main::Multibody(handle),
-            parent,
-            child,
-            axis,
-            friction_nm: 0.0,
-            inertia_kgm2: 0.0,
-            last_load_nm: 0.0,
-        })
+        Some(Self::with(Main::Multibody(handle), parent, child, axis))
     }
 
     /// Inserts a servo joint as the scene asks: a multibody or an impulse joint
