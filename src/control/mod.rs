@@ -98,14 +98,7 @@ pub fn impedance(t0: f64, e: f64, e_dot: f64, e_ddot: f64, k: f64, b: f64, m: f6
 
 /// Eq. 7, the motor's friction torque: T_f = I P̈ + G Ṗ + T_f0·sgn(Ṗ).
 pub fn friction_torque(p_dot: f64, p_ddot: f64, inertia: f64, damping: f64, coulomb: f64) -> f64 {
-    let sgn = if p_dot > 0.0 {
-        1.0
-    } else if p_dot < 0.0 {
-        -1.0
-    } else {
-        0.0
-    };
-    inertia * p_ddot + damping * p_dot + coulomb * sgn
+    inertia * p_ddot + damping * p_dot + coulomb * crate::servo::actuator::sign(p_dot)
 }
 
 /// Eq. 6, the external torque, with the load sign: T_e = T_s + T_f, where T_s = −T_m is the

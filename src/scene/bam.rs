@@ -12,60 +12,39 @@
 use super::{GearFriction, Servo};
 use serde_json::Value;
 
-/// The fields of each BAM model (`bam/model.py`, `Model.set_actuator`), besides `model`,
-/// `actuator`, and the actuator's `kt`, `R`, `armature`.
-fn model_fields(model: &str) -> Option<&'static [&'static str]> {
-    const M1: &[&str] = &["friction_base", "friction_viscous"];
-    const M2: &[&str] = &[
-        "friction_base",
-        "friction_viscous",
-        "friction_stribeck",
-        "dtheta_stribeck",
-        "alpha",
-    ];
-    const M3: &[&str] = &["friction_base", "friction_viscous", "load_friction_base"];
-    const M4: &[&str] = &[
-        "friction_base",
-        "friction_viscous",
-        "friction_stribeck",
-        "dtheta_stribeck",
-        "alpha",
-        "load_friction_base",
-        "load_friction_stribeck",
-    ];
-    const M5: &[&str] = &[
-        "friction_base",
-        "friction_viscous",
-        "friction_stribeck",
-        "dtheta_stribeck",
-        "alpha",
-        "load_friction_motor",
-        "load_friction_external",
-        "load_friction_motor_stribeck",
-        "load_friction_external_stribeck",
-    ];
-    const M6: &[&str] = &[
-        "friction_base",
-        "friction_viscous",
-        "friction_stribeck",
-        "dtheta_stribeck",
-        "alpha",
-        "load_friction_motor",
-        "load_friction_external",
-        "load_friction_motor_stribeck",
-        "load_friction_external_stribeck",
-        "load_friction_motor_quad",
-        "load_friction_external_quad",
-    ];
-    Some(match model {
-        "m1" => M1,
-        "m2" => M2,
-        "m3" => M3,
-        "m4" => M4,
-        "m5" => M5,
-        "m6" => M6,
+/// The fields of each BAM model besides `model`, `actuator`, and the actuator's `kt`, `R`,
+/// `armature`: as `bam/model.py` builds them from the model's flags (`models` and
+/// `Model.set_actuator`): m2 adds Stribeck, m3 load dependence, m4 both, m5 makes the load
+/// terms directional, m6 adds their quadratic coupling.
+fn model_fields(model: &str) -> Option<Vec<&'static str>> {
+    let (stribeck, load, directional, quadratic) = match model {
+        "m1" => (false, false, false, false),
+        "m2" => (true, false, false, false),
+        "m3" => (false, true, false, false),
+        "m4" => (true, true, false, false),
+        "m5" => (true, true, true, false),
+        "m6" => (true, true, true, true),
         _ => return None,
-    })
+    };
+    let mut f = vec!["friction_base", "friction_viscous"];
+    if stribeck {
+        f.extend(["friction_stribeck", "dtheta_stribeck", "alpha"]);
+    }
+    match (load, directional, stribeck) {
+        (false, ..) => {}
+        (true, false, false) => f.push("load_friction_base"),
+        (true, false, true) => f.extend(["load_friction_base", "load_friction_stribeck"]),
+        (true, true, _) => f.extend([
+            "load_friction_motor",
+            "load_friction_external",
+            "load_friction_motor_stribeck",
+            "load_friction_external_stribeck",
+        ]),
+    }
+    if quadratic {
+        f.extend(["load_friction_motor_quad", "load_friction_external_quad"]);
+    }
+    Some(f)
 }
 
 /// The firmware duty limit of the BAM actuators pipesnake can run (`bam/dynamixel/actuator.py`),

@@ -98,7 +98,7 @@ impl GearFriction {
         // BAM m6's quadratic coupling, as `bam/model.py` writes it (note that its
         // "motor" term uses the external quadratic coefficient and vice versa), only when
         // the two torques have opposite signs.
-        let quad = if signum0(te) != signum0(tm) {
+        let quad = if sign(te) != sign(tm) {
             let motor_side = if te.abs() < tm.abs() {
                 self.load_external_quadratic_per_nm * te * te
             } else {
@@ -135,8 +135,8 @@ impl GearFriction {
     }
 }
 
-/// numpy's `sign`: 0 for 0.
-fn signum0(x: f64) -> f64 {
+/// The sign of `x` as numpy's `sign` has it: −1, 0 or +1 (`f64::signum` gives ±1 for ±0).
+pub fn sign(x: f64) -> f64 {
     if x > 0.0 {
         1.0
     } else if x < 0.0 {

@@ -180,13 +180,7 @@ impl Chatter {
     /// One control cycle: the watched joint's goal and nominal torque, N·m, and every
     /// joint's present velocity, rad/s.
     pub fn record(&mut self, goal_torque: f64, nominal_torque: f64, velocities: &[f64]) {
-        let sign = if goal_torque > 0.0 {
-            1.0
-        } else if goal_torque < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
+        let sign = crate::servo::actuator::sign(goal_torque);
         if sign != 0.0 {
             if self.last_sign != 0.0 && sign != self.last_sign {
                 self.sign_changes += 1;
@@ -401,9 +395,9 @@ pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
     for (unit, &(theta, omega)) in servos.units.iter_mut().zip(&servos.state) {
         unit.update(theta, omega, dt);
     }
-    let drives: Vec<_> = servos.units.iter().map(|u| u.drive()).collect();
-    let loads: Vec<_> = servos.units.iter().map(|u| u.load_torque_nm()).collect();
-    physics.0.set_drives(&drives, &loads);
+    physics
+        .0
+        .set_drives(servos.units.iter().map(|u| (u.drive(), u.load_torque_nm())));
 }
 
 /// 4. One physics step.

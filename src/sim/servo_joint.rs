@@ -387,8 +387,14 @@ impl ServoJoint {
 
 /// Clears the torques [`ServoJoint::apply`] put on the bodies in the last step (multibody
 /// friction); call before applying the drives of a new step.
-pub fn clear_friction_torques(bodies: &mut RigidBodySet, joints: &[ServoJoint]) {
-    for j in joints.iter().filter(|j| j.multibody_handle().is_some()) {
+pub fn clear_friction_torques<'a>(
+    bodies: &mut RigidBodySet,
+    joints: impl IntoIterator<Item = &'a ServoJoint>,
+) {
+    for j in joints
+        .into_iter()
+        .filter(|j| j.multibody_handle().is_some())
+    {
         for h in [j.parent, j.child] {
             if let Some(b) = bodies.get_mut(h) {
                 b.reset_torques(false);

@@ -316,13 +316,14 @@ impl SimWorld {
     }
 
     /// Hands each joint its servo's drive for the coming step (every step: see
-    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m.
-    pub fn set_drives(&mut self, drives: &[JointDrive], loads: &[f64]) {
-        let servos: Vec<ServoJoint> = self.joints.iter().map(|j| j.servo).collect();
-        super::servo_joint::clear_friction_torques(&mut self.world.bodies, &servos);
+    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m; one per
+    /// joint, in order.
+    pub fn set_drives(&mut self, drives: impl Iterator<Item = (JointDrive, f64)>) {
+        let bodies = &mut self.world.bodies;
+        super::servo_joint::clear_friction_torques(bodies, self.joints.iter().map(|j| &j.servo));
         let mut sets = JointSets::of(&mut self.world);
-        for ((jt, d), load) in self.joints.iter_mut().zip(drives).zip(loads) {
-            jt.servo.apply(&mut sets, d, *load, self.dt);
+        for (jt, (d, load)) in self.joints.iter_mut().zip(drives) {
+            jt.servo.apply(&mut sets, &d, load, self.dt);
         }
     }
 
