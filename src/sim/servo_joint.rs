@@ -282,7 +282,8 @@ impl ServoJoint {
                 e[dof] = 1.0;
                 // Before the first step rapier has no factorization yet (its LU is 0 × 0).
                 let lu = mb.inv_augmented_mass();
-                let ready = lu.p().len() == n || lu.l().nrows() == n;
+                // (Not `lu.l().nrows()`: that copies the whole factor out on every call.)
+                let ready = mb.inv_augmented_mass_dim() == n;
                 let inertia = if ready && lu.solve_mut(&mut e) && e[dof] > 0.0 {
                     1.0 / e[dof] as f64 - d.damping * dt
                 } else {
