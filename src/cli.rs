@@ -4,8 +4,9 @@
 use crate::control::Mode;
 use crate::gait::{self, Direction, Gait};
 use crate::scene::{PAPER_TRAVEL_M, Scene, SceneError, Shape, TABLE2_LENGTH_M};
-use crate::sim::Sample;
 use crate::sim::trial::{self, TrialSpec};
+use crate::state::Sample;
+use crate::view::{Source as ViewSource, display_available};
 use clap::{Parser, Subcommand};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -787,7 +788,7 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
     })
 }
 
-/// The time series as CSV (see [`crate::sim::Sample::csv_header`]).
+/// The time series as CSV (see [`crate::state::Sample::csv_header`]).
 pub fn timeseries_csv(samples: &[Sample]) -> String {
     let joints = samples.first().map_or(0, |s| s.joints.len());
     let mut out = Sample::csv_header(joints);
@@ -955,16 +956,6 @@ fn view(a: ViewArgs) -> Result<(), CliError> {
     view_impl(ViewSource::Sim(spec), scene, a.paused, &a.window, size)
 }
 
-/// What the viewer shows (`view::Source`; here, so that builds without the viewer know it).
-#[derive(Clone)]
-#[allow(clippy::large_enum_variant)]
-pub enum ViewSource {
-    /// A simulated trial in the viewer's app.
-    Sim(TrialSpec),
-    /// A robot, mirror or virtual bus on another thread.
-    Live(crate::robot::live::LiveRx),
-}
-
 /// Whether to open the viewer for a robot, mirror or virtual bus: `--headless` never;
 /// `--view` or `--screenshot` always (an error where it cannot); else where the build has
 /// the viewer and a display is set.
@@ -995,18 +986,11 @@ fn wants_viewer(d: &DisplayArgs, command: &'static str) -> Result<bool, CliError
     Ok(false)
 }
 
-/// Whether a window can be opened here (an X or Wayland display is set).
-pub fn display_available() -> bool {
-    ["DISPLAY", "WAYLAND_DISPLAY"]
-        .iter()
-        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
-}
-
 /// Runs `work` on its own thread while the viewer shows `rx` on this one; when the viewer
 /// closes, `STOP` ends the work (a driven robot then turns torque off) and its result is
 /// returned. Without a viewer (`show` false) the work runs here.
 fn with_viewer<T: Send + 'static>(
-    show: Option<(crate::robot::live::LiveRx, Scene, &WindowArgs)>,
+    show: Option<(crate::state::LiveRx, Scene, &WindowArgs)>,
     work: impl FnOnce() -> Result<T, CliError> + Send + 'static,
 ) -> Result<T, CliError> {
     let Some((rx, scene, window)) = show else {
@@ -1187,7 +1171,7 @@ fn robot(a: RobotArgs) -> Result<(), CliError> {
         gamepad: !show,
         watchdog_ms: a.watchdog_ms,
     };
-    let (tx, rx) = crate::robot::live::channel(crate::robot::start_snapshot(
+    let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(
         &scene,
         a.control.direction,
         source,
@@ -1225,8 +1209,7 @@ fn mirror(a: MirrorArgs) -> Result<(), CliError> {
         a.bus.port.display(),
         ids.len()
     );
-    let (tx, rx) =
-        crate::robot::live::channel(crate::robot::start_snapshot(&scene, a.direction, source));
+    let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(&scene, a.direction, source));
     let json = a.bus.json;
     let spec = crate::robot::MirrorSpec {
         scene: scene.clone(),
@@ -1268,7 +1251,7 @@ fn virtual_bus(a: VirtualBusArgs) -> Result<(), CliError> {
     catch_ctrl_c();
     // The viewer's first snapshot comes from the sim thread once it is built.
     let source = format!("virtual bus on {path}");
-    let (tx, rx) = crate::robot::live::channel(crate::robot::live::Snapshot::new(
+    let (tx, rx) = crate::state::channel(crate::state::Snapshot::new(
         source.clone(),
         Vec::new(),
         Vec::new(),

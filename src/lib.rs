@@ -14,6 +14,6 @@ pub mod robot;
 pub mod scene;
 pub mod servo;
 pub mod sim;
+pub mod state;
 pub mod teleop;
-#[cfg(feature = "render")]
 pub mod view;

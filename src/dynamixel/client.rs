@@ -429,14 +429,12 @@ mod tests {
     use super::*;
     use crate::dynamixel::device::VirtualChain;
     use crate::scene::Scene;
-    use crate::servo::{Xh430, Xh430Params};
+    use crate::servo::Xh430;
 
     fn bus(n: u8) -> Bus<Loopback> {
         let scene = Scene::paper();
         let ids: Vec<u8> = (1..=n).collect();
-        let units = (0..n)
-            .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
-            .collect();
+        let units = (0..n).map(|_| Xh430::new(scene.xh430_params())).collect();
         Bus::new(
             Loopback::new(VirtualChain::new(&ids, 4.8), units),
             Duration::from_millis(5),

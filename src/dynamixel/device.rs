@@ -381,7 +381,6 @@ impl VirtualChain {
 mod tests {
     use super::*;
     use crate::scene::Scene;
-    use crate::servo::Xh430Params;
     use std::time::Duration;
 
     fn chain(n: usize) -> (VirtualChain, Vec<Xh430>) {
@@ -389,9 +388,7 @@ mod tests {
         let ids: Vec<u8> = (1..=n as u8).collect();
         (
             VirtualChain::new(&ids, 4.8),
-            (0..n)
-                .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
-                .collect(),
+            (0..n).map(|_| Xh430::new(scene.xh430_params())).collect(),
         )
     }
 

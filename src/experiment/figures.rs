@@ -2,7 +2,7 @@
 
 use super::{ExperimentError, ExperimentOutcome, out_err, write_atomic};
 use crate::scene::Scene;
-use crate::sim::Sample;
+use crate::state::Sample;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;

@@ -3,7 +3,6 @@
 //! servo at the end of a drive, whatever ends it: done, Ctrl-C, a lost servo, a timeout
 //! streak, an overload, an error or a panic.
 
-pub mod live;
 pub mod pose;
 
 use crate::control::{HybridController, Mode};
@@ -12,7 +11,7 @@ use crate::dynamixel::table;
 use crate::gait::{Clock, Direction, Drive, Gait};
 use crate::scene::Scene;
 use crate::servo::{Present, units};
-use crate::sim::Sample;
+use crate::state::{Sample, live, rack_pipes};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -985,18 +984,6 @@ fn mirror_loop<P: Port>(
     ))
 }
 
-/// The rack as built (the robot's own rack has no measured pipe errors: the nominal one).
-pub fn rack_pipes(scene: &Scene) -> Vec<crate::sim::world::Pipe> {
-    (0..scene.rack.pipes)
-        .map(|k| crate::sim::world::Pipe {
-            y: 0.0,
-            z: scene.rack.pipe_z_m(k),
-            radius: scene.rack.pipe_radius_m,
-            length: scene.rack.pipe_length_m,
-        })
-        .collect()
-}
-
 /// What the viewer shows before the first reading: the body in the course's start pose.
 pub fn start_snapshot(scene: &Scene, direction: Direction, source: String) -> live::Snapshot {
     let gait = Gait::new(scene, direction, 0.0, 0.0);
@@ -1068,7 +1055,7 @@ mod tests {
     use super::*;
     use crate::dynamixel::client::Loopback;
     use crate::dynamixel::device::VirtualChain;
-    use crate::servo::{Xh430, Xh430Params};
+    use crate::servo::Xh430;
 
     fn bus(n: usize) -> Bus<Loopback> {
         let scene = Scene::paper();
@@ -1076,9 +1063,7 @@ mod tests {
         Bus::new(
             Loopback::new(
                 VirtualChain::new(&ids, 4.8),
-                (0..n)
-                    .map(|_| Xh430::new(Xh430Params::from_scene(&scene)))
-                    .collect(),
+                (0..n).map(|_| Xh430::new(scene.xh430_params())).collect(),
             ),
             Duration::from_millis(5),
         )

@@ -17,7 +17,7 @@
 
 use crate::gait::woven::{self, Backbone};
 use crate::scene::{Robot, Scene};
-use crate::sim::world::LinkPose;
+use crate::state::LinkPose;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Link lengths head to tail: the end links, then one joint spacing between successive

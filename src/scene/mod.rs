@@ -519,6 +519,24 @@ impl Default for Randomize {
 }
 
 impl Scene {
+    /// The servo of this scene in SI: gains, limits and torque constant from `servo` and
+    /// `robot.tau_max_nm`, the actuator (armature, friction, electrics) from `servo`.
+    pub fn xh430_params(&self) -> crate::servo::Xh430Params {
+        let s = &self.servo;
+        crate::servo::Xh430Params {
+            kp: s.kp_nm_per_rad,
+            kd: s.kd_nms_per_rad,
+            kp_position_mode: s.position_mode_kp_nm_per_rad,
+            kd_position_mode: s.position_mode_kd_nms_per_rad,
+            tau_max: self.robot.tau_max_nm,
+            kt: s.torque_constant_nm_per_a,
+            overload_fraction: s.overload_fraction,
+            overload_time_s: s.overload_time_s,
+            actuator: s.actuator(),
+            ideal: s.model == ServoModel::Ideal,
+        }
+    }
+
     /// The paper's scene (Tables 2 and 3 with the simulator defaults).
     pub fn paper() -> Self {
         Self::default()

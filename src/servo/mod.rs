@@ -22,7 +22,6 @@
 pub mod actuator;
 pub mod units;
 
-use crate::scene::Scene;
 pub use actuator::{Actuator, Electrics, GearFriction, JointDrive};
 
 /// Hardware Error Status bit for an overload.
@@ -69,7 +68,7 @@ pub struct Goal {
     pub current: i32,
 }
 
-/// Physical parameters of one servo (SI), from a scene.
+/// Physical parameters of one servo (SI); a scene gives them (`Scene::xh430_params`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Xh430Params {
     /// PD gains in current-based position mode, N·m/rad and N·m·s/rad.
@@ -92,22 +91,6 @@ pub struct Xh430Params {
 }
 
 impl Xh430Params {
-    pub fn from_scene(scene: &Scene) -> Self {
-        let s = &scene.servo;
-        Self {
-            kp: s.kp_nm_per_rad,
-            kd: s.kd_nms_per_rad,
-            kp_position_mode: s.position_mode_kp_nm_per_rad,
-            kd_position_mode: s.position_mode_kd_nms_per_rad,
-            tau_max: scene.robot.tau_max_nm,
-            kt: s.torque_constant_nm_per_a,
-            overload_fraction: s.overload_fraction,
-            overload_time_s: s.overload_time_s,
-            actuator: s.actuator(),
-            ideal: s.model == crate::scene::ServoModel::Ideal,
-        }
-    }
-
     /// The same servo with its gains and torque constant scaled (unit-to-unit spread).
     pub fn spread(mut self, gain_factor: f64, kt_factor: f64) -> Self {
         self.kp *= gain_factor;

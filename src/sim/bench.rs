@@ -9,7 +9,7 @@
 
 use super::servo_joint::{JointSets, ServoJoint, clear_friction_torques};
 use crate::scene::Scene;
-use crate::servo::{Goal, OperatingMode, Xh430, Xh430Params, units};
+use crate::servo::{Goal, OperatingMode, Xh430, units};
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
 
@@ -169,7 +169,7 @@ impl Pendulum {
 /// Runs the bench over the trajectory's 6 s; one row per physics step.
 pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
     let mut p = Pendulum::new(spec);
-    let params = Xh430Params::from_scene(&spec.scene);
+    let params = spec.scene.xh430_params();
     let mut servo = Xh430::new(params);
     // A fresh servo has torque off: the mode change cannot fail.
     let _ = servo.set_mode(spec.mode);

@@ -151,7 +151,7 @@ pub fn run_realtime(
 }
 
 /// The viewer's snapshot of the virtual bus's simulated robot.
-pub fn snapshot(app: &App, source: &str) -> crate::robot::live::Snapshot {
+pub fn snapshot(app: &App, source: &str) -> crate::state::Snapshot {
     let mut s = super::snapshot_of(app.world(), source);
     if let Some(b) = app.world().get_non_send::<VirtualBus>() {
         s.detail = format!(

@@ -27,6 +27,7 @@ pub mod world;
 use crate::control::{HybridController, JointTrace};
 use crate::gait::{Clock, Drive, Gait, Nominal};
 use crate::servo::{Present, Xh430};
+pub use crate::state::Sample;
 use bevy::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -89,63 +90,6 @@ impl SensorNoise {
         let p = self.position.map_or(0.0, |d| d.sample(&mut self.rng));
         let t = self.torque.map_or(0.0, |d| d.sample(&mut self.rng));
         (p, t)
-    }
-}
-
-/// One row of the time series, at the control rate.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
-    pub t: f64,
-    pub head: [f64; 3],
-    pub joints: Vec<JointTrace>,
-}
-
-impl Sample {
-    /// The CSV header of a time series: time, head position, and per joint the nominal, goal
-    /// and actual angle, and the nominal, goal and input torque (`pipesnake run --out`, the
-    /// robot's log).
-    pub fn csv_header(joints: usize) -> String {
-        let mut out = String::from("t_s,head_x_m,head_y_m,head_z_m");
-        for j in 0..joints {
-            let kind = if crate::scene::Robot::is_pitch(j) {
-                "pitch"
-            } else {
-                "yaw"
-            };
-            for col in [
-                "nominal_angle_rad",
-                "goal_angle_rad",
-                "actual_angle_rad",
-                "nominal_torque_nm",
-                "goal_torque_nm",
-                "input_torque_nm",
-            ] {
-                out += &format!(",j{j:02}_{kind}_{col}");
-            }
-        }
-        out.push('\n');
-        out
-    }
-
-    /// One CSV row (a head position that is not known, as on the robot, is written `NaN`).
-    pub fn csv_row(&self) -> String {
-        let mut out = format!(
-            "{:.3},{:.5},{:.5},{:.5}",
-            self.t, self.head[0], self.head[1], self.head[2]
-        );
-        for j in &self.joints {
-            out += &format!(
-                ",{:.5},{:.5},{:.5},{:.4},{:.4},{:.4}",
-                j.nominal_angle,
-                j.goal_angle,
-                j.actual_angle,
-                j.nominal_torque,
-                j.goal_torque,
-                j.input_torque
-            );
-        }
-        out.push('\n');
-        out
     }
 }
 
@@ -517,10 +461,9 @@ pub fn snapshot(
     brain: &Brain,
     servos: &Servos,
     state: &TrialState,
-) -> crate::robot::live::Snapshot {
+) -> crate::state::Snapshot {
     use crate::servo::units;
-    let mut s =
-        crate::robot::live::Snapshot::new(source, physics.pipes().to_vec(), physics.link_poses());
+    let mut s = crate::state::Snapshot::new(source, physics.pipes().to_vec(), physics.link_poses());
     s.t = state.sim_time;
     s.measured = true;
     s.joints = if state.spec.external {
@@ -582,7 +525,7 @@ pub fn snapshot(
 }
 
 /// [`snapshot`] of the trial in `world`.
-pub fn snapshot_of(world: &World, source: &str) -> crate::robot::live::Snapshot {
+pub fn snapshot_of(world: &World, source: &str) -> crate::state::Snapshot {
     snapshot(
         source,
         &world.resource::<Physics>().0,

@@ -6,7 +6,7 @@ use super::{Brain, Physics, Sample, SensorNoise, Servos, SimPlugin, TrialState};
 use crate::control::{HybridController, Mode};
 use crate::gait::{Clock, Direction, Drive, Gait};
 use crate::scene::Scene;
-use crate::servo::{Goal, Present, Xh430, Xh430Params, units};
+use crate::servo::{Goal, Present, Xh430, units};
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use rand::{Rng, SeedableRng};
@@ -167,7 +167,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             })
             .collect(),
     };
-    let base = Xh430Params::from_scene(scene);
+    let base = scene.xh430_params();
     let joints = scene.robot.joints();
     let spreads: Vec<(f64, f64)> = (0..joints)
         .map(|_| {

@@ -17,6 +17,7 @@ use super::servo_joint::{JointSets, ServoJoint};
 use crate::gait::woven::P2;
 use crate::scene::Scene;
 use crate::servo::JointDrive;
+pub use crate::state::{Contact, LinkPose, Pipe};
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
 
@@ -86,15 +87,6 @@ struct Joint {
     axis: Vector,
 }
 
-/// Where a pipe is (its axis in the y–z plane) and its radius.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pipe {
-    pub y: f64,
-    pub z: f64,
-    pub radius: f64,
-    pub length: f64,
-}
-
 /// What [`SimWorld::check`] measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Health {
@@ -104,22 +96,6 @@ pub struct Health {
     pub gap_m: f64,
     /// Why the physics is no longer valid, if it is not.
     pub invalid: Option<Invalid>,
-}
-
-/// One contact point between a link and a pipe.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Contact {
-    pub point: [f64; 3],
-    pub normal: [f64; 3],
-    pub force_n: f64,
-}
-
-/// The pose of one link for rendering and logs: centre, rotation (x, y, z, w), half length.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinkPose {
-    pub center: [f64; 3],
-    pub rotation: [f64; 4],
-    pub half_len: f64,
 }
 
 /// The physics of one trial.

@@ -3,9 +3,9 @@
 //! reads the latest [`Snapshot`] each frame and sends [`Action`]s back, so a slow frame (a
 //! software-rendered 4 fps) never delays a servo reply or a control cycle.
 
+use super::{Contact, LinkPose, Pipe};
 use crate::control::{JointTrace, Mode};
 use crate::gait::Drive;
-use crate::sim::world::{Contact, LinkPose, Pipe};
 use crate::teleop::Action;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};

@@ -1,0 +1,14 @@
+//! The data layer every edge shares: what a run of the simulator, the real robot or the
+//! virtual servo chain produces and what the viewer, the logs and the experiment read.
+//!
+//! It depends only on the core (`scene`, `gait`, `control`, `teleop`): `sim`, `robot`,
+//! `view` and `experiment` all import it, and it imports none of them, so no edge module
+//! has to import another to hand over a pose, a sample or a snapshot.
+
+pub mod body;
+pub mod live;
+pub mod sample;
+
+pub use body::{Contact, LinkPose, Pipe, rack_pipes};
+pub use live::{LiveRx, LiveTx, PoseSource, Snapshot, channel};
+pub use sample::Sample;
