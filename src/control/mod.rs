@@ -18,10 +18,12 @@
 //!   motor reports applying. T_f0 acts with the sign of the velocity.
 
 pub mod admittance;
+pub mod control_loop;
 
 use crate::scene::Scene;
 use crate::servo::{Goal, OperatingMode, Present, units};
 use admittance::AdmittanceModel;
+pub use control_loop::{Applied, ControlLoop};
 use nalgebra::{DVector, Vector2};
 
 /// The four controllers of §4.3.

@@ -5,10 +5,10 @@
 
 pub mod pose;
 
-use crate::control::{HybridController, Mode};
+use crate::control::{Applied, ControlLoop, Mode};
 use crate::dynamixel::client::{Bus, BusError, Port};
 use crate::dynamixel::table;
-use crate::gait::{Clock, Direction, Drive, Gait};
+use crate::gait::{Direction, Gait};
 use crate::scene::Scene;
 use crate::servo::{Present, units};
 use crate::state::{Sample, live, rack_pipes};
@@ -623,19 +623,12 @@ fn drive_loop<P: Port>(
     }
 
     let gait = Gait::new(s, spec.direction, 0.0, 0.0);
-    let new_controller = |mode: Mode| {
-        let mut c = HybridController::new(s, mode);
-        if mode == Mode::Hybrid
-            && let Some(r) = spec.r
-        {
-            c.set_r(r);
-        }
-        c
-    };
-    let mut controller = new_controller(spec.mode);
+    let course_start = gait.course.u_head_start;
+    let start = gait.start_angles().clone();
+    // The control loop of every world (`ControlLoop`): gait, clock, drive, controller.
+    let mut core = ControlLoop::new(s, spec.mode, spec.r, gait, spec.direction);
     let kt = s.servo.torque_constant_nm_per_a;
     let limit = units::torque_to_current_units(s.robot.tau_max_nm, kt);
-    let start = gait.start_angles().clone();
     let pos: Vec<(u8, Vec<u8>)> = spec
         .ids
         .iter()
@@ -652,12 +645,10 @@ fn drive_loop<P: Port>(
     bus.sync_write(table::BUS_WATCHDOG.addr, 1, &same_for_all(&spec.ids, &[wd]))?;
     bus.sync_write(table::TORQUE_ENABLE.addr, 1, &same_for_all(&spec.ids, &[1]))?;
 
-    let dt = controller.dt();
+    let dt = core.dt();
     let period = Duration::from_secs_f64(dt);
-    let mut clock = Clock::default();
-    let mut drive = Drive::new(spec.direction);
     let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
-    let mut est = pose::PoseEstimator::new(s, gait.course.u_head_start);
+    let mut est = pose::PoseEstimator::new(s, course_start);
     let mut head_start_z = None;
     let mut last_pub: Option<Instant> = None;
     let mut note = (String::new(), Instant::now());
@@ -685,36 +676,26 @@ fn drive_loop<P: Port>(
             break "interrupted".to_string();
         }
         for a in actions {
-            use crate::teleop::{Action, adjust_r, adjust_speed};
-            match a {
-                Action::ToggleWave | Action::Pause => drive.running = !drive.running,
-                Action::Up => drive.direction = Direction::Up,
-                Action::Down => drive.direction = Direction::Down,
-                Action::Faster | Action::Slower => {
-                    drive.speed = adjust_speed(drive.speed, a == Action::Faster)
-                }
-                Action::RUp | Action::RDown => {
-                    controller.set_r(adjust_r(controller.r(), a == Action::RUp))
-                }
-                Action::CycleMode => {
-                    let mode = controller.mode().next();
-                    let msg = if mode.operating_mode() != controller.mode().operating_mode() {
-                        let off = switch_operating_mode(bus, &spec.ids, s, mode, &present)?;
-                        format!(
-                            "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
-                            mode.name(),
-                            mode.operating_mode().register(),
-                            off as f64 * 10.0 / 1e3
-                        )
-                    } else {
-                        format!("controller {}", mode.name())
-                    };
-                    // (\r: the terminal may be in raw mode for the keys.)
-                    eprint!("{msg}\r\n");
-                    note = (msg, Instant::now());
-                    controller = new_controller(mode);
-                }
-                _ => {}
+            let applied = match core.apply(a) {
+                // The robot's physics cannot pause: Pause stops (or restarts) the wave.
+                Applied::Pause => core.apply(crate::teleop::Action::ToggleWave),
+                other => other,
+            };
+            if let Applied::Mode { from, to } = applied {
+                let msg = if to.operating_mode() != from.operating_mode() {
+                    let off = switch_operating_mode(bus, &spec.ids, s, to, &present)?;
+                    format!(
+                        "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
+                        to.name(),
+                        to.operating_mode().register(),
+                        off as f64 * 10.0 / 1e3
+                    )
+                } else {
+                    format!("controller {}", to.name())
+                };
+                // (\r: the terminal may be in raw mode for the keys.)
+                eprint!("{msg}\r\n");
+                note = (msg, Instant::now());
             }
         }
         // Sense.
@@ -751,9 +732,7 @@ fn drive_loop<P: Port>(
             };
         }
         // Control.
-        gait.advance(&mut clock, &drive, dt);
-        let nominal = gait.nominal(&clock);
-        let goals = controller.step(&present, &nominal.angle, &nominal.torque);
+        let goals = core.cycle(&present);
         // Act.
         let cur: Vec<(u8, Vec<u8>)> = spec
             .ids
@@ -774,15 +753,16 @@ fn drive_loop<P: Port>(
         let sample = Sample {
             t,
             head: [f64::NAN; 3],
-            joints: controller.trace().to_vec(),
+            joints: core.controller.trace().to_vec(),
         };
         log_row(log, &spec.log, sample)?;
         if let Some(l) = live.filter(|_| last_pub.is_none_or(|p| p.elapsed() >= PUBLISH_PERIOD)) {
             last_pub = Some(Instant::now());
-            let wave_t = (clock.t - gait.settle_s()).max(0.0);
-            let trace = controller.trace().to_vec();
-            let (mode, r) = (controller.mode(), controller.r());
-            let noslip = gait.noslip_velocity_mps() * drive.speed;
+            let wave_t = (core.clock.t - core.gait.settle_s()).max(0.0);
+            let trace = core.controller.trace().to_vec();
+            let (mode, r) = (core.controller.mode(), core.controller.r());
+            let drive = core.drive;
+            let noslip = core.gait.noslip_velocity_mps() * drive.speed;
             let note_text = if note.1.elapsed() < Duration::from_secs(4) {
                 note.0.clone()
             } else {
@@ -798,7 +778,7 @@ fn drive_loop<P: Port>(
                 l,
                 &mut est,
                 &present,
-                Some(gait.nominal_u_head(&clock)),
+                Some(core.gait.nominal_u_head(&core.clock)),
                 kt,
                 t,
                 cycles as f64 / t.max(1e-9),

@@ -24,8 +24,7 @@ pub mod servo_joint;
 pub mod trial;
 pub mod world;
 
-use crate::control::{HybridController, JointTrace};
-use crate::gait::{Clock, Drive, Gait, Nominal};
+use crate::control::{ControlLoop, JointTrace};
 use crate::servo::{Present, Xh430};
 pub use crate::state::Sample;
 use bevy::prelude::*;
@@ -51,14 +50,12 @@ pub struct Servos {
     pub delivered_nm: Vec<f64>,
 }
 
-/// The core controller with its gait, as it would run on the robot's computer.
-#[derive(Resource)]
+/// The control loop of every world ([`ControlLoop`]: gait, clock, drive, controller), as
+/// it would run on the robot's computer, run once every `steps_per_control` physics steps.
+#[derive(Resource, Deref, DerefMut)]
 pub struct Brain {
-    pub controller: HybridController,
-    pub gait: Gait,
-    pub clock: Clock,
-    pub drive: Drive,
-    pub nominal: Nominal,
+    #[deref]
+    pub core: ControlLoop,
     /// Physics steps per control cycle.
     pub steps_per_control: u32,
     counter: u32,
@@ -321,12 +318,7 @@ pub fn control(mut brain: ResMut<Brain>, mut servos: ResMut<Servos>) {
     }
     brain.counter = brain.steps_per_control - 1;
     brain.cycled = true;
-    let dt = brain.controller.dt();
-    brain.gait.advance(&mut brain.clock, &brain.drive, dt);
-    brain.nominal = brain.gait.nominal(&brain.clock);
-    let goals = brain
-        .controller
-        .step(&servos.present, &brain.nominal.angle, &brain.nominal.torque);
+    let goals = brain.core.cycle(&servos.present);
     for (unit, goal) in servos.units.iter_mut().zip(goals) {
         unit.set_goal(goal);
     }

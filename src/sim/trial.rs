@@ -3,8 +3,8 @@
 
 use super::world::{Invalid, SimWorld, WorldVariation};
 use super::{Brain, Physics, Sample, SensorNoise, Servos, SimPlugin, TrialState};
-use crate::control::{HybridController, Mode};
-use crate::gait::{Clock, Direction, Drive, Gait};
+use crate::control::{ControlLoop, Mode};
+use crate::gait::{Direction, Gait};
 use crate::scene::Scene;
 use crate::servo::{Goal, Present, Xh430, units};
 use bevy::prelude::*;
@@ -203,10 +203,6 @@ pub fn build(spec: &TrialSpec) -> Parts {
 
     // Set-up as on the robot: operating mode with torque off, then the start pose as goal
     // and torque on.
-    let mut controller = HybridController::new(scene, spec.mode);
-    if let Some(r) = spec.r {
-        controller.set_r(r);
-    }
     let start = gait.start_angles().clone();
     let units_: Vec<Xh430> = spreads
         .iter()
@@ -228,7 +224,6 @@ pub fn build(spec: &TrialSpec) -> Parts {
         })
         .collect();
     let state: Vec<(f64, f64)> = (0..joints).map(|j| world.joint_state(j)).collect();
-    let nominal = gait.nominal(&Clock::default());
     let steps_per_control = (scene.sim.physics_hz / scene.controller.rate_hz)
         .round()
         .max(1.0) as u32;
@@ -244,11 +239,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             delivered_nm: vec![0.0; joints],
         },
         brain: Brain {
-            controller,
-            gait,
-            clock: Clock::default(),
-            drive: Drive::new(spec.direction),
-            nominal,
+            core: ControlLoop::new(scene, spec.mode, spec.r, gait, spec.direction),
             steps_per_control,
             counter: 0,
             cycled: false,

@@ -1,7 +1,6 @@
 //! The viewer's bevy app (feature `render`).
 
-use crate::control::{HybridController, Mode};
-use crate::gait::Direction;
+use crate::control::Applied;
 use crate::scene::Scene;
 use crate::sim::trial;
 use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
@@ -588,54 +587,44 @@ fn sim_actions(
     mut view: ResMut<ViewState>,
 ) {
     for &a in &pressed.0 {
-        match a {
-            Action::ToggleWave => brain.drive.running = !brain.drive.running,
-            Action::Up => brain.drive.direction = Direction::Up,
-            Action::Down => brain.drive.direction = Direction::Down,
-            Action::Faster | Action::Slower => {
-                brain.drive.speed = teleop::adjust_speed(brain.drive.speed, a == Action::Faster)
-            }
-            Action::RUp | Action::RDown => {
-                let r = teleop::adjust_r(brain.controller.r(), a == Action::RUp);
-                brain.controller.set_r(r);
-            }
-            Action::CycleMode => {
-                let mode = brain.controller.mode().next();
-                let mut c = HybridController::new(&state.spec.scene, mode);
-                if mode == Mode::Hybrid {
-                    c.set_r(state.spec.scene.controller.ratio_r);
-                }
-                brain.controller = c;
-                state.spec.mode = mode;
+        // The control loop's actions mean what they mean on the robot (`ControlLoop::apply`);
+        // the rest are the viewer's own.
+        match brain.core.apply(a) {
+            Applied::Changed => {}
+            Applied::Mode { to, .. } => {
+                state.spec.mode = to;
                 // As on the robot: torque off, new operating mode, torque on.
                 for u in servos.units.iter_mut() {
                     let on = u.torque_enabled();
                     u.set_torque_enabled(false);
-                    let _ = u.set_mode(mode.operating_mode());
+                    let _ = u.set_mode(to.operating_mode());
                     u.set_torque_enabled(on);
                 }
             }
-            Action::Reset => {
-                let parts = trial::build(&state.spec);
-                commands.insert_resource(parts.physics);
-                commands.insert_resource(parts.servos);
-                commands.insert_resource(parts.brain);
-                commands.insert_resource(parts.noise);
-                commands.insert_resource(parts.state);
-            }
-            Action::Pause => {
+            // The simulation's time can stop.
+            Applied::Pause => {
                 if time.is_paused() {
                     time.unpause();
                 } else {
                     time.pause();
                 }
             }
-            Action::Step if time.is_paused() => commands.run_schedule(FixedUpdate),
-            Action::SlowMotion => {
-                view.slow = !view.slow;
-                time.set_relative_speed(if view.slow { 0.25 } else { 1.0 });
-            }
-            _ => {}
+            Applied::NotMine => match a {
+                Action::Reset => {
+                    let parts = trial::build(&state.spec);
+                    commands.insert_resource(parts.physics);
+                    commands.insert_resource(parts.servos);
+                    commands.insert_resource(parts.brain);
+                    commands.insert_resource(parts.noise);
+                    commands.insert_resource(parts.state);
+                }
+                Action::Step if time.is_paused() => commands.run_schedule(FixedUpdate),
+                Action::SlowMotion => {
+                    view.slow = !view.slow;
+                    time.set_relative_speed(if view.slow { 0.25 } else { 1.0 });
+                }
+                _ => {}
+            },
         }
     }
 }
