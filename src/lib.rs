@@ -6,6 +6,7 @@
 //! the simulator ([`sim`]), on the robot and against a virtual servo chain.
 
 pub mod cli;
+pub mod clock;
 pub mod control;
 pub mod dynamixel;
 pub mod experiment;

@@ -3,6 +3,7 @@
 //! missing or duplicated IDs, the Alert bit, a port that vanishes). Errors name the servo.
 
 use super::protocol::{self, BROADCAST, Noise, Packet, Parser, err, inst};
+use super::table::Reg;
 use std::io;
 use std::time::{Duration, Instant};
 
@@ -52,6 +53,38 @@ pub enum BusError {
     Duplicate { id: u8 },
     #[error("the port failed or vanished: {0}")]
     Port(#[from] io::Error),
+    #[error("{reg} (address {addr}): {value} does not fit its {size} bytes")]
+    Value {
+        reg: &'static str,
+        addr: u16,
+        size: u16,
+        value: i64,
+    },
+    #[error("{reg} (address {addr}) is read-only")]
+    ReadOnly { reg: &'static str, addr: u16 },
+}
+
+/// `value` as the little-endian bytes of `reg` (its size from the control table; signed
+/// values in two's complement), or why it does not fit.
+pub fn encode_reg(reg: Reg, value: i64) -> Result<([u8; 4], usize), BusError> {
+    let size = reg.size as usize;
+    let fits = match size {
+        1 => (-128..=255).contains(&value),
+        2 => (-32768..=65535).contains(&value),
+        4 => (i64::from(i32::MIN)..=i64::from(u32::MAX)).contains(&value),
+        _ => false,
+    };
+    if !fits {
+        return Err(BusError::Value {
+            reg: reg.name,
+            addr: reg.addr,
+            size: reg.size,
+            value,
+        });
+    }
+    let mut out = [0u8; 4];
+    out[..size].copy_from_slice(&value.to_le_bytes()[..size]);
+    Ok((out, size))
 }
 
 /// The name of a status error number.
@@ -255,6 +288,41 @@ impl<P: Port> Bus<P> {
         self.expect(id)
     }
 
+    /// WRITE one register, its size from the control table.
+    pub fn write_reg(&mut self, id: u8, reg: Reg, value: i64) -> Result<Reply, BusError> {
+        if !reg.writable {
+            return Err(BusError::ReadOnly {
+                reg: reg.name,
+                addr: reg.addr,
+            });
+        }
+        let (b, n) = encode_reg(reg, value)?;
+        self.write(id, reg.addr, &b[..n])
+    }
+
+    /// SYNC WRITE one register on several servos, `(id, value)`, its size from the control
+    /// table; one packet buffer, nothing allocated per servo.
+    pub fn sync_write_reg(
+        &mut self,
+        reg: Reg,
+        values: impl IntoIterator<Item = (u8, i64)>,
+    ) -> Result<(), BusError> {
+        if !reg.writable {
+            return Err(BusError::ReadOnly {
+                reg: reg.name,
+                addr: reg.addr,
+            });
+        }
+        let mut p = reg.addr.to_le_bytes().to_vec();
+        p.extend_from_slice(&reg.size.to_le_bytes());
+        for (id, v) in values {
+            let (b, n) = encode_reg(reg, v)?;
+            p.push(id);
+            p.extend_from_slice(&b[..n]);
+        }
+        self.send(BROADCAST, inst::SYNC_WRITE, &p)
+    }
+
     /// REBOOT (clears a latched hardware error; torque comes back off).
     pub fn reboot(&mut self, id: u8) -> Result<(), BusError> {
         self.send(id, inst::REBOOT, &[])?;
@@ -439,6 +507,58 @@ mod tests {
             Loopback::new(VirtualChain::new(&ids, 4.8), units),
             Duration::from_millis(5),
         )
+    }
+
+    /// Keeps what is sent; never answers.
+    struct Recorder(Vec<u8>);
+    impl Port for Recorder {
+        fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+            self.0.extend_from_slice(bytes);
+            Ok(())
+        }
+        fn receive(&mut self, _: &mut [u8], _: Instant) -> io::Result<usize> {
+            Ok(0)
+        }
+    }
+
+    #[test]
+    fn typed_register_writes_take_their_size_from_the_table() {
+        use super::super::table;
+        // The e-manual's sync write (xh430-w350.md's test vector): Goal Position, 4 bytes,
+        // ID 1 = 150, ID 2 = 170.
+        let mut b = Bus::new(Recorder(Vec::new()), Duration::from_millis(1));
+        b.sync_write_reg(table::GOAL_POSITION, [(1, 150), (2, 170)])
+            .unwrap();
+        let want = [
+            0xFF, 0xFF, 0xFD, 0x00, 0xFE, 0x11, 0x00, 0x83, 0x74, 0x00, 0x04, 0x00, 0x01, 0x96,
+            0x00, 0x00, 0x00, 0x02, 0xAA, 0x00, 0x00, 0x00, 0x82, 0x87,
+        ];
+        assert_eq!(b.port_ref().0, want);
+        // Sizes and signs by hand: a 2-byte current of -5 is FB FF; 2048 pulses 00 08 00 00.
+        assert_eq!(
+            encode_reg(table::GOAL_CURRENT, -5).unwrap(),
+            ([0xFB, 0xFF, 0, 0], 2)
+        );
+        assert_eq!(
+            encode_reg(table::GOAL_POSITION, 2048).unwrap(),
+            ([0, 8, 0, 0], 4)
+        );
+        assert_eq!(
+            encode_reg(table::TORQUE_ENABLE, 1).unwrap(),
+            ([1, 0, 0, 0], 1)
+        );
+        let e = encode_reg(table::TORQUE_ENABLE, 256)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "Torque Enable (address 64): 256 does not fit its 1 bytes"
+        );
+        let e = b
+            .write_reg(1, table::PRESENT_POSITION, 0)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "Present Position (address 132) is read-only");
     }
 
     #[test]

@@ -3,7 +3,10 @@
 
 use super::protocol::{self, BROADCAST, Packet, err, inst};
 use super::table::{self, Reg, TABLE_SIZE};
+use crate::clock::{RobotClock, WallClock};
 use crate::servo::{Goal, OperatingMode, Present, Xh430, units};
+use std::sync::Arc;
+use std::time::Duration;
 
 /// One virtual servo's control table.
 #[derive(Debug, Clone)]
@@ -54,24 +57,32 @@ pub struct ChainStats {
 pub struct VirtualChain {
     servos: Vec<VirtualServo>,
     pub stats: ChainStats,
-    started: std::time::Instant,
-    /// When the last instruction packet arrived (the Bus Watchdog's clock).
-    last_instruction: std::time::Instant,
+    /// The chain's time (the wall clock, or a test's manual one): Realtime Tick and the Bus
+    /// Watchdog.
+    clock: Arc<dyn RobotClock>,
+    /// When the last instruction packet arrived, on `clock`.
+    last_instruction: Duration,
 }
 
 /// Bus Watchdog (98) after it has expired.
 pub const WATCHDOG_ERROR: i64 = -1;
 
 impl VirtualChain {
+    /// Servos with IDs `ids` and a torque limit `tau_max` (N·m), on the wall clock.
     pub fn new(ids: &[u8], tau_max: f64) -> Self {
+        Self::with_clock(ids, tau_max, Arc::new(WallClock::new()))
+    }
+
+    /// The same on `clock` (a test's [`crate::clock::ManualClock`]).
+    pub fn with_clock(ids: &[u8], tau_max: f64, clock: Arc<dyn RobotClock>) -> Self {
         Self {
             servos: ids
                 .iter()
                 .map(|&id| VirtualServo::new(id, tau_max))
                 .collect(),
             stats: ChainStats::default(),
-            started: std::time::Instant::now(),
-            last_instruction: std::time::Instant::now(),
+            last_instruction: clock.now(),
+            clock,
         }
     }
 
@@ -81,7 +92,7 @@ impl VirtualChain {
 
     /// Copies what the servos report into their present registers.
     pub fn refresh(&mut self, units_: &[Xh430], present: &[Present]) {
-        let tick = (self.started.elapsed().as_millis() % 32768) as i64;
+        let tick = (self.clock.now().as_millis() % 32768) as i64;
         for (i, s) in self.servos.iter_mut().enumerate() {
             let (u, p) = (&units_[i], &present[i]);
             s.set(table::PRESENT_POSITION, p.position as i64);
@@ -101,7 +112,7 @@ impl VirtualChain {
     /// on, as on the XH430 (e-manual, "Bus Watchdog"). Checked at every refresh and before
     /// every packet.
     pub fn watchdog(&mut self, units_: &mut [Xh430]) {
-        let gap_ms = self.last_instruction.elapsed().as_secs_f64() * 1e3;
+        let gap_ms = (self.clock.now().saturating_sub(self.last_instruction)).as_secs_f64() * 1e3;
         for (i, s) in self.servos.iter_mut().enumerate() {
             let wd = s.get(table::BUS_WATCHDOG);
             if wd > 0 && units_[i].torque_enabled() && gap_ms > 20.0 * wd as f64 {
@@ -239,7 +250,7 @@ impl VirtualChain {
             return Vec::new();
         }
         self.watchdog(units_);
-        self.last_instruction = std::time::Instant::now();
+        self.last_instruction = self.clock.now();
         let broadcast = pkt.id == BROADCAST;
         let targets: Vec<usize> = if broadcast {
             (0..self.servos.len()).collect()
@@ -500,7 +511,9 @@ mod tests {
 
     #[test]
     fn the_bus_watchdog_stops_a_servo_whose_controller_went_quiet() {
-        let (mut c, mut u) = chain(1);
+        let (_, mut u) = chain(1);
+        let clock = crate::clock::ManualClock::new();
+        let mut c = VirtualChain::with_clock(&[1], 4.8, Arc::new(clock.clone()));
         let present = vec![Present {
             position: 3000,
             ..Present::default()
@@ -512,19 +525,22 @@ mod tests {
         assert_eq!(write(&mut c, &mut u, &[116, 0, 0x00, 0x08, 0, 0]), 0); // goal 2048
         assert_eq!(write(&mut c, &mut u, &[98, 0, 5]), 0); // 100 ms
         // Torque off: the watchdog does not watch.
-        std::thread::sleep(Duration::from_millis(150));
+        clock.advance(Duration::from_millis(150));
         c.watchdog(&mut u);
         assert_eq!(c.watchdog_errors(), 0);
         assert_eq!(write(&mut c, &mut u, &[64, 0, 1]), 0);
-        // Packets every 10 ms keep it quiet...
+        // Packets every 10 ms keep it quiet, and so does a gap of exactly 100 ms...
         for _ in 0..6 {
-            std::thread::sleep(Duration::from_millis(10));
+            clock.advance(Duration::from_millis(10));
             c.watchdog(&mut u);
             ask(&mut c, &mut u, protocol::instruction(1, inst::PING, &[]));
         }
+        clock.advance(Duration::from_millis(100));
+        c.watchdog(&mut u);
         assert_eq!(c.watchdog_errors(), 0);
-        // ...silence stops it: it holds where it is, torque on, goals read-only, 98 reads −1.
-        std::thread::sleep(Duration::from_millis(150));
+        // ...a millisecond more of silence stops it: it holds where it is, torque on, goals
+        // read-only, 98 reads −1.
+        clock.advance(Duration::from_millis(1));
         c.watchdog(&mut u);
         assert_eq!(c.watchdog_errors(), 1);
         assert_eq!(c.stats.watchdog_trips, 1);

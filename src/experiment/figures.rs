@@ -22,11 +22,23 @@ fn register_font() {
 type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
 /// A named, coloured time series.
 type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
-type Res = Result<(), String>;
+type Res = Result<(), DrawError>;
+
+/// A plotters drawing error, in words (plotters' error types are generic over the backend
+/// and not `'static`, so the message is what can be kept).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(pub String);
+
+impl DrawError {
+    fn of(e: impl std::fmt::Display) -> Self {
+        Self(e.to_string())
+    }
+}
 
 macro_rules! t {
     ($e:expr) => {
-        $e.map_err(|e| e.to_string())?
+        $e.map_err(DrawError::of)?
     };
 }
 
@@ -46,9 +58,9 @@ pub fn save<F: Figure>(dir: &Path, name: &str, fig: &F) -> Result<(), Experiment
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
         let res = root
             .fill(&WHITE)
-            .map_err(|e| e.to_string())
+            .map_err(DrawError::of)
             .and_then(|_| fig.draw(&root))
-            .and_then(|_| root.present().map_err(|e| e.to_string()));
+            .and_then(|_| root.present().map_err(DrawError::of));
         if let Err(e) = res {
             let _ = std::fs::remove_file(&tmp);
             return Err(out_err(&png, e));

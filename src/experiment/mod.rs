@@ -54,17 +54,7 @@ pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
 
 /// Writes a file through a temporary beside it: whole or not at all.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp~",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    let res = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
-        .and_then(|_| std::fs::rename(&tmp, path));
-    res.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        out_err(path, e)
-    })
+    crate::state::write_atomic(path, bytes).map_err(|e| out_err(path, e))
 }
 
 /// What to run.

@@ -5,7 +5,10 @@
 //! to the head is a pitch joint), odd joints are yaw joints, so the paper's
 //! P₀ = [θᵖ, θʸ] is stored interleaved in body order.
 
+pub mod summary;
 pub mod woven;
+
+pub use summary::SceneSummary;
 
 use crate::scene::{Robot, Scene, Shape};
 use nalgebra::DVector;

@@ -19,15 +19,28 @@ pub struct VirtualBus {
     parser: Parser,
     pub bytes_in: u64,
     pub bytes_out: u64,
-    pub io_error: Option<String>,
+    pub io_error: Option<std::io::Error>,
+}
+
+/// Why the virtual bus could not open or stopped serving.
+#[derive(Debug, thiserror::Error)]
+pub enum VirtualBusError {
+    /// No pseudo-terminal pair.
+    #[error("cannot open a pseudo-terminal: {0}")]
+    Pty(#[source] serialport::Error),
+    /// The pseudo-terminal has no path for clients.
+    #[error("the pseudo-terminal has no name")]
+    NoName,
+    /// Reading or writing the pseudo-terminal failed.
+    #[error("virtual bus: {0}")]
+    Io(#[source] std::io::Error),
 }
 
 impl VirtualBus {
     /// Opens a pty pair; clients open `path`.
-    pub fn open(ids: &[u8], tau_max: f64) -> Result<Self, String> {
-        let (master, slave) = serialport::TTYPort::pair()
-            .map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
-        let path = slave.name().ok_or("the pseudo-terminal has no name")?;
+    pub fn open(ids: &[u8], tau_max: f64) -> Result<Self, VirtualBusError> {
+        let (master, slave) = serialport::TTYPort::pair().map_err(VirtualBusError::Pty)?;
+        let path = slave.name().ok_or(VirtualBusError::NoName)?;
         Ok(Self {
             port: master,
             _slave: slave,
@@ -49,7 +62,7 @@ impl VirtualBus {
             let avail = match self.port.bytes_to_read() {
                 Ok(n) => n as usize,
                 Err(e) => {
-                    self.io_error = Some(e.to_string());
+                    self.io_error = Some(e.into());
                     return;
                 }
             };
@@ -61,7 +74,7 @@ impl VirtualBus {
                 Ok(n) => n,
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
                 Err(e) => {
-                    self.io_error = Some(e.to_string());
+                    self.io_error = Some(e);
                     return;
                 }
             };
@@ -75,7 +88,7 @@ impl VirtualBus {
             let reply = self.chain.handle(&pkt, &mut servos.units);
             if !reply.is_empty() {
                 if let Err(e) = self.port.write_all(&reply).and_then(|_| self.port.flush()) {
-                    self.io_error = Some(e.to_string());
+                    self.io_error = Some(e);
                 }
                 self.bytes_out += reply.len() as u64;
             }
@@ -109,7 +122,7 @@ pub fn run_realtime(
     seconds: f64,
     stop: &std::sync::atomic::AtomicBool,
     mut each: impl FnMut(&App),
-) -> Result<(), String> {
+) -> Result<(), VirtualBusError> {
     let dt = Duration::from_secs_f64(
         1.0 / app
             .world()
@@ -126,11 +139,11 @@ pub fn run_realtime(
         app.update();
         each(app);
         if let Some(e) = app
-            .world()
-            .get_non_send::<VirtualBus>()
-            .and_then(|b| b.io_error.clone())
+            .world_mut()
+            .get_non_send_mut::<VirtualBus>()
+            .and_then(|mut b| b.io_error.take())
         {
-            return Err(format!("virtual bus: {e}"));
+            return Err(VirtualBusError::Io(e));
         }
         if !app.world().resource::<TrialState>().held {
             t += dt.as_secs_f64();
@@ -160,4 +173,78 @@ pub fn snapshot(app: &App, source: &str) -> crate::state::Snapshot {
         );
     }
     s
+}
+
+/// What `pipesnake virtual-bus` reports at its end: the simulated robot's trial, its
+/// servos' torque and watchdog state, and the bus traffic.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    /// The simulated robot's trial.
+    pub result: trial::TrialResult,
+    /// Servos with torque still on.
+    pub torque_on: usize,
+    /// Servos stopped by their Bus Watchdog.
+    pub watchdog: usize,
+    /// Bytes received from clients.
+    pub bytes_in: u64,
+    /// Bytes sent to clients.
+    pub bytes_out: u64,
+    /// Instruction packets handled.
+    pub packets: u64,
+}
+
+impl Summary {
+    /// The summary of the virtual bus's app now.
+    pub fn of(app: &App) -> Self {
+        let result = trial::result(app, 0.0);
+        let servos = app.world().resource::<Servos>();
+        let torque_on = servos.units.iter().filter(|u| u.torque_enabled()).count();
+        let vb = app.world().get_non_send::<VirtualBus>();
+        let (bytes_in, bytes_out, packets, watchdog) = vb.map_or((0, 0, 0, 0), |b| {
+            (
+                b.bytes_in,
+                b.bytes_out,
+                b.chain.stats.packets,
+                b.chain.watchdog_errors(),
+            )
+        });
+        Self {
+            result,
+            torque_on,
+            watchdog,
+            bytes_in,
+            bytes_out,
+            packets,
+        }
+    }
+
+    /// The trial's result JSON with the bus's fields added.
+    pub fn json(&self) -> Result<serde_json::Value, serde_json::Error> {
+        let mut v = serde_json::to_value(&self.result)?;
+        v["servos_with_torque_on"] = self.torque_on.into();
+        v["bus_bytes_in"] = self.bytes_in.into();
+        v["bus_bytes_out"] = self.bytes_out.into();
+        v["bus_packets"] = self.packets.into();
+        v["servos_stopped_by_watchdog"] = self.watchdog.into();
+        Ok(v)
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = &self.result;
+        write!(
+            f,
+            "simulated robot: {} after {:.1} s, head travel {:.3} / {:.3} m; {} servos with torque on, {} stopped by their bus watchdog; bus: {} packets, {} bytes in, {} out",
+            r.end_detail,
+            r.sim_seconds,
+            r.travel_m,
+            r.course_travel_m,
+            self.torque_on,
+            self.watchdog,
+            self.packets,
+            self.bytes_in,
+            self.bytes_out
+        )
+    }
 }

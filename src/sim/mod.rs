@@ -21,6 +21,7 @@
 pub mod bench;
 pub mod bus;
 pub mod servo_joint;
+pub mod speed;
 pub mod trial;
 pub mod world;
 

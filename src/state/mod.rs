@@ -6,9 +6,11 @@
 //! has to import another to hand over a pose, a sample or a snapshot.
 
 pub mod body;
+pub mod files;
 pub mod live;
 pub mod sample;
 
 pub use body::{Contact, LinkPose, Pipe, rack_pipes};
+pub use files::write_atomic;
 pub use live::{LiveRx, LiveTx, PoseSource, Snapshot, channel};
 pub use sample::Sample;

@@ -33,16 +33,25 @@ fn button(b: gilrs::Button) -> Option<Button> {
     })
 }
 
+/// Why there are no gamepads.
+#[derive(Debug, thiserror::Error)]
+pub enum GamepadError {
+    /// gilrs has no backend for this platform.
+    #[error("gamepads are not supported on this platform")]
+    NotSupported,
+    /// The backend failed to start (no udev, no permission, …).
+    #[error("gamepads unavailable: {0}")]
+    Unavailable(#[source] gilrs::Error),
+}
+
 impl Pads {
     /// Opens the gamepad subsystem; the error says why there is none (no udev, no platform
     /// support).
-    pub fn new() -> Result<Self, String> {
+    pub fn new() -> Result<Self, GamepadError> {
         match gilrs::Gilrs::new() {
             Ok(gilrs) => Ok(Self { gilrs }),
-            Err(gilrs::Error::NotImplemented(_)) => {
-                Err("gamepads are not supported on this platform".into())
-            }
-            Err(e) => Err(format!("gamepads unavailable: {e}")),
+            Err(gilrs::Error::NotImplemented(_)) => Err(GamepadError::NotSupported),
+            Err(e) => Err(GamepadError::Unavailable(e)),
         }
     }
 

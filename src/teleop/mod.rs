@@ -5,6 +5,7 @@
 
 #[cfg(feature = "gamepad")]
 pub mod gamepad;
+pub mod terminal;
 
 /// What an operator can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -36,6 +36,33 @@ pub fn display_available() -> bool {
         .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()))
 }
 
+/// Why the viewer could not open or failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ViewError {
+    /// No X or Wayland display is set.
+    #[error("{}", no_display_help(*screenshot))]
+    NoDisplay {
+        /// A screenshot was asked for (the help names Xvfb).
+        screenshot: bool,
+    },
+    /// The robot's, mirror's or virtual bus's thread stopped before the viewer opened.
+    #[error("the robot's thread stopped before the viewer opened")]
+    SourceGone,
+    /// The app exited with an error code.
+    #[error("the viewer failed (code {0})")]
+    Failed(u8),
+}
+
+fn no_display_help(screenshot: bool) -> &'static str {
+    if screenshot {
+        "pipesnake view --screenshot needs an X server: run it under Xvfb, e.g. \
+         xvfb-run -a -s \"-screen 0 1920x1080x24\" pipesnake view --screenshot shot.png (Debian: apt-get install xvfb mesa-vulkan-drivers)"
+    } else {
+        "pipesnake view needs a display (no DISPLAY or WAYLAND_DISPLAY is set). Without a screen, render to a file under Xvfb: \
+         xvfb-run -a pipesnake view --screenshot shot.png (or run trials headless: pipesnake run, pipesnake experiment)"
+    }
+}
+
 #[cfg(feature = "render")]
 mod render;
 #[cfg(feature = "render")]

@@ -11,7 +11,7 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 use std::path::PathBuf;
 
-use super::{Source, display_available};
+use super::{Source, ViewError, display_available};
 
 /// How to open the viewer.
 #[derive(Clone)]
@@ -25,7 +25,7 @@ pub struct ViewOptions {
     pub frames: u32,
     pub size: (u32, u32),
     /// The viewer closes when this is set (Ctrl-C, or the operator stopped the drive).
-    pub close_when: Option<&'static std::sync::atomic::AtomicBool>,
+    pub close_when: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Sim (x along the pipes, y across, z up) to bevy (y up): x_b = y, y_b = z, z_b = x.
@@ -94,15 +94,10 @@ struct ViewState {
 }
 
 /// Opens the viewer (blocks until it is closed or the screenshot is written).
-pub fn run(opts: ViewOptions) -> Result<(), String> {
+pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
     if !display_available() {
-        return Err(match &opts.screenshot {
-            None => "pipesnake view needs a display (no DISPLAY or WAYLAND_DISPLAY is set). Without a screen, render to a file under Xvfb: \
-                     xvfb-run -a pipesnake view --screenshot shot.png (or run trials headless: pipesnake run, pipesnake experiment)"
-                .into(),
-            Some(_) => "pipesnake view --screenshot needs an X server: run it under Xvfb, e.g. \
-                        xvfb-run -a -s \"-screen 0 1920x1080x24\" pipesnake view --screenshot shot.png (Debian: apt-get install xvfb mesa-vulkan-drivers)"
-                .into(),
+        return Err(ViewError::NoDisplay {
+            screenshot: opts.screenshot.is_some(),
         });
     }
     let (w, h) = opts.size;
@@ -159,9 +154,7 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
             app.insert_resource(Frame(frame));
         }
         Source::Live(rx) => {
-            let first = rx
-                .latest()
-                .ok_or_else(|| "the robot's thread stopped before the viewer opened".to_string())?;
+            let first = rx.latest().ok_or(ViewError::SourceGone)?;
             app.insert_resource(Frame(first))
                 .insert_resource(Live(rx.clone()));
         }
@@ -171,7 +164,7 @@ pub fn run(opts: ViewOptions) -> Result<(), String> {
     }
     match app.run() {
         AppExit::Success => Ok(()),
-        AppExit::Error(code) => Err(format!("the viewer failed (code {code})")),
+        AppExit::Error(code) => Err(ViewError::Failed(code.get())),
     }
 }
 
@@ -895,6 +888,7 @@ fn screenshot_mode(
     if view
         .opts
         .close_when
+        .as_ref()
         .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
     {
         exit.write(AppExit::Success);

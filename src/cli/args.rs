@@ -1,0 +1,405 @@
+//! The command line's types (clap): commands, their arguments and flags.
+
+use super::{CliError, load_scene, parse_size};
+use crate::control::Mode;
+use crate::gait::Direction;
+use crate::scene::Scene;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "pipesnake",
+    version,
+    about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver"
+)]
+pub struct Cli {
+    /// What to do (default: `view`).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// 3D viewer with HUD and keyboard/gamepad teleoperation (the default command).
+    View(ViewArgs),
+    /// Run one headless trial and report it.
+    Run(RunArgs),
+    /// Reproduce the paper's experiment (§4.3): Figures 5-11, results, summary, report.
+    Experiment(ExperimentArgs),
+    /// Sweep any grid of scene fields beyond the paper (shardable), or merge shards.
+    Sweep(SweepArgs),
+    /// Measure simulation speed headless, one thread.
+    Bench(BenchArgs),
+    /// One servo of the simulator's joint code on BAM's pendulum testbench.
+    ServoBench(ServoBenchArgs),
+    /// Drive the real robot over a Dynamixel Protocol 2.0 bus with the sim's controller.
+    Robot(RobotArgs),
+    /// Read the real robot's state live without commanding it (torque untouched).
+    Mirror(MirrorArgs),
+    /// Expose the simulated robot's servos as a Dynamixel chain on a pseudo-terminal.
+    VirtualBus(VirtualBusArgs),
+    /// Check or show scene files.
+    #[command(subcommand)]
+    Scene(SceneCommand),
+}
+
+/// The scene and controller of a trial, a drive or the viewer.
+#[derive(clap::Args, Debug)]
+pub struct ControlArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Controller.
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Impedance/admittance ratio r for the hybrid controller (default: the scene's).
+    #[arg(long)]
+    pub r: Option<f64>,
+    /// Direction of travel.
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    /// Override a scene field, e.g. `--set rack.gap_m=0.15` (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ControlArgs {
+    /// The scene with its overrides, after checking `--r`.
+    pub fn scene(&self) -> Result<Scene, CliError> {
+        if let Some(r) = self.r
+            && (!(0.0..=1.0).contains(&r) || self.controller != Mode::Hybrid)
+        {
+            return Err(CliError::BadInput(format!(
+                "--r {r}: must be in [0, 1], with --controller hybrid"
+            )));
+        }
+        load_scene(self.scene.as_deref(), &self.set)
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Random seed of the trial's variations and sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Start paused (P resumes, N steps).
+    #[arg(long)]
+    pub paused: bool,
+    #[command(flatten)]
+    pub window: WindowArgs,
+}
+
+/// The viewer's window.
+#[derive(clap::Args, Debug, Clone)]
+pub struct WindowArgs {
+    /// Render --frames frames, save the last as this PNG and close the viewer (needs an X
+    /// server; use xvfb-run on a machine without a screen).
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Frames to render before the screenshot.
+    #[arg(long, default_value_t = 90)]
+    pub frames: u32,
+    /// Window size, WxH.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+}
+
+impl WindowArgs {
+    /// Checks the flags; returns the window size.
+    pub fn check(&self) -> Result<(u32, u32), CliError> {
+        let size = parse_size(&self.size)?;
+        if self.frames == 0 {
+            return Err(CliError::BadInput("--frames must be at least 1".into()));
+        }
+        if let Some(p) = &self.screenshot {
+            let ok = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+            if !ok {
+                return Err(CliError::BadInput(format!(
+                    "--screenshot {}: must be a .png file",
+                    p.display()
+                )));
+            }
+            if let Some(dir) = p
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
+            {
+                return Err(CliError::BadInput(format!(
+                    "--screenshot {}: no directory {}",
+                    p.display(),
+                    dir.display()
+                )));
+            }
+        }
+        Ok(size)
+    }
+}
+
+/// Whether a robot, mirror or virtual bus is shown in the viewer.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DisplayArgs {
+    /// Run without the 3D viewer (the default where the build has no viewer or there is no
+    /// display).
+    #[arg(long, conflicts_with_all = ["view", "screenshot"])]
+    pub headless: bool,
+    /// Show it in the 3D viewer (the default where the build has the viewer and a display
+    /// is set); an error where it cannot.
+    #[arg(long)]
+    pub view: bool,
+    #[command(flatten)]
+    pub window: WindowArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SceneCommand {
+    /// Validate a scene file: prints `ok: FILE` (exit 0) or the error (exit 2).
+    Check { file: PathBuf },
+    /// Print the resolved parameters and derived quantities (the paper's scene by default).
+    Show { file: Option<PathBuf> },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Time limit after settling, s (default: the scene's).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Random seed of the trial's variations and sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write DIR/timeseries.csv and DIR/result.json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExperimentArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Trials per controller and direction (the paper: 10).
+    #[arg(long, default_value_t = 10)]
+    pub trials: usize,
+    /// Seed of trial 0; trial i uses seed + i for every controller.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/experiment")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Override a scene field (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub merge: Option<SweepCommand>,
+    #[command(flatten)]
+    pub run: SweepRunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SweepCommand {
+    /// Join the outputs of a sweep's shards.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged sweep.csv and heat maps.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepRunArgs {
+    /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUES")]
+    pub set: Vec<String>,
+    /// Scene file the grid varies (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Controller run at every grid point.
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Trials per direction at every grid point.
+    #[arg(long, default_value_t = 3)]
+    pub trials: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Run only slice I of N of the grid (0 <= I < N), e.g. a job array's task index.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BusArgs {
+    /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty).
+    #[arg(long)]
+    pub port: PathBuf,
+    /// Baud rate.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub baud: u32,
+    /// Servo IDs in body order, head first (e.g. `1-24`).
+    #[arg(long, default_value = "1-24")]
+    pub ids: String,
+    /// Reply timeout, ms.
+    #[arg(long, default_value_t = 20)]
+    pub timeout_ms: u64,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Log every cycle to this CSV file (the columns of `run --out`'s timeseries.csv).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Print the final report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RobotArgs {
+    #[command(flatten)]
+    pub bus: BusArgs,
+    #[command(flatten)]
+    pub control: ControlArgs,
+    #[command(flatten)]
+    pub display: DisplayArgs,
+    /// Reboot this servo (clears an overload; torque comes back off) and exit.
+    #[arg(long, value_name = "ID")]
+    pub reboot: Option<u8>,
+    /// Do not read teleop keys from the terminal.
+    #[arg(long)]
+    pub no_keys: bool,
+    /// Bus Watchdog: the servos stop by themselves (hold their position) when no packet
+    /// arrives for this long, ms — a crashed, killed or unplugged controller. 0: off.
+    #[arg(long, default_value_t = 100)]
+    pub watchdog_ms: u32,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MirrorArgs {
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// Read rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// Scene file: the robot's and the rack's geometry for the 3D pose (default: the
+    /// paper's).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Where the robot was placed, for the 3D pose: at the bottom of the rack (up) or at
+    /// the top (down).
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    #[command(flatten)]
+    pub display: DisplayArgs,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct VirtualBusArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Also make a symlink to the pty here.
+    #[arg(long)]
+    pub link: Option<PathBuf>,
+    /// Baud rate a client may set (a pty has no baud limit; accepted for compatibility).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub baud: u32,
+    /// Exit after this much simulated time after the first torque enable, s (default:
+    /// until Ctrl-C).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Start pose: at the bottom (up) or top (down) of the rack.
+    #[arg(long, value_enum, default_value = "up")]
+    pub direction: Direction,
+    /// Seed of the rack's and servos' variations and sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the final state as JSON.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub display: DisplayArgs,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Simulated seconds to run (after settling).
+    #[arg(long, default_value_t = 20.0)]
+    pub seconds: f64,
+    /// Trial seed (seed 1 climbs the whole 20 s; a trial that falls ends early).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Controller.
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Override a scene field (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ServoBenchArgs {
+    /// Tip mass, kg.
+    #[arg(long, default_value_t = 0.5)]
+    pub mass: f64,
+    /// Arm mass, kg.
+    #[arg(long = "arm-mass", default_value_t = 0.1)]
+    pub arm_mass: f64,
+    /// Arm length, m.
+    #[arg(long, default_value_t = 0.15)]
+    pub length: f64,
+    /// BAM's trajectory (6 s).
+    #[arg(long, value_enum, default_value = "lift-and-drop")]
+    pub trajectory: crate::sim::bench::Trajectory,
+    /// Operating mode: position (3) or current-based position (5, Goal Current = limit).
+    #[arg(long, value_enum, default_value = "position")]
+    pub mode: BenchMode,
+    /// The actuator from a BAM params file (`bam/params/<servo>/m*.json`).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Scene file (its `servo` section and physics rate; default: the paper's scene).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Write DIR/servo.csv (at the physics rate) and DIR/servo.png.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Override a scene field (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// The servo bench's operating modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchMode {
+    Position,
+    CurrentBased,
+}

@@ -1,0 +1,114 @@
+//! Every way a command can fail, each naming what is at fault, and its exit status.
+
+use super::{EXIT_BAD_INPUT, EXIT_NOT_BUILT};
+use crate::scene::SceneError;
+use std::path::PathBuf;
+
+/// A command's failure: what to print and the exit status.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// A scene file or `--set` is bad (the error names the file and field).
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+    /// A bad flag value (the message names it).
+    #[error("{0}")]
+    BadInput(String),
+    /// A bad `--ids` or `--watchdog-ms`.
+    #[error("{0}")]
+    Arg(#[from] crate::robot::ArgError),
+    /// A path given on the command line that cannot be used (`--link`).
+    #[error("{what}: {source}")]
+    Input {
+        /// The flag and its path.
+        what: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The serial port cannot be opened.
+    #[error("{}: cannot open the port: {source}", port.display())]
+    Port {
+        /// The port.
+        port: PathBuf,
+        /// Why.
+        #[source]
+        source: serialport::Error,
+    },
+    /// Writing an output (a file or folder, stdout) failed.
+    #[error("{what}: {source}")]
+    Output {
+        /// The path or flag.
+        what: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A result could not be written as JSON.
+    #[error("JSON output: {0}")]
+    Json(#[from] serde_json::Error),
+    /// The robot, its bus or a servo failed (the error names it).
+    #[error("{0}")]
+    Robot(#[from] crate::robot::RobotError),
+    /// The bus failed (a reboot).
+    #[error("{0}")]
+    Bus(#[from] crate::dynamixel::client::BusError),
+    /// A drive ended on a fault (torque is off).
+    #[error("the drive stopped: {0}")]
+    DriveStopped(crate::robot::DriveEnd),
+    /// The virtual bus could not open or stopped serving.
+    #[error("{0}")]
+    VirtualBus(#[from] crate::sim::bus::VirtualBusError),
+    /// The bus thread could not start.
+    #[error("cannot start the bus thread: {0}")]
+    BusThread(#[source] std::io::Error),
+    /// The bus thread panicked (its guard switched torque off).
+    #[error("the bus thread panicked (torque was switched off)")]
+    BusThreadPanicked,
+    /// The viewer panicked; the bus thread was stopped.
+    #[error("the viewer crashed (see above); the bus thread was stopped")]
+    ViewerCrashed,
+    /// The viewer failed.
+    #[error("{0}")]
+    View(#[from] crate::view::ViewError),
+    /// This build has no viewer.
+    #[error(
+        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (README, \"Viewer\"), or add --headless where the command has it"
+    )]
+    NotBuilt(&'static str),
+    /// No display for the viewer.
+    #[error("{0}")]
+    NoDisplay(String),
+    /// An experiment or sweep failed or was interrupted.
+    #[error("{0}")]
+    Experiment(#[from] crate::experiment::ExperimentError),
+}
+
+impl CliError {
+    /// The process exit status: 2 for bad input, 3 where the build or machine lacks the
+    /// viewer, 130 for an interrupted experiment, 1 for failures while running.
+    pub fn exit_code(&self) -> u8 {
+        use crate::experiment::ExperimentError as E;
+        match self {
+            CliError::NotBuilt(_) | CliError::NoDisplay(_) => EXIT_NOT_BUILT,
+            CliError::View(crate::view::ViewError::NoDisplay { .. }) => EXIT_NOT_BUILT,
+            CliError::Output { .. }
+            | CliError::Json(_)
+            | CliError::Robot(_)
+            | CliError::Bus(_)
+            | CliError::DriveStopped(_)
+            | CliError::VirtualBus(_)
+            | CliError::BusThread(_)
+            | CliError::BusThreadPanicked
+            | CliError::ViewerCrashed
+            | CliError::View(_) => 1,
+            CliError::Experiment(E::Output { .. }) => 1,
+            CliError::Experiment(E::Interrupted { .. }) => 130,
+            CliError::Scene(_)
+            | CliError::BadInput(_)
+            | CliError::Arg(_)
+            | CliError::Input { .. }
+            | CliError::Port { .. }
+            | CliError::Experiment(_) => EXIT_BAD_INPUT,
+        }
+    }
+}

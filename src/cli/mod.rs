@@ -1,0 +1,803 @@
+//! The `pipesnake` command line: parsing and dispatch. Each command's work lives in the
+//! library; this module only turns arguments into calls and results into output.
+
+use crate::control::Mode;
+use crate::gait;
+use crate::scene::{Scene, Shape};
+use crate::sim::trial::{self, TrialSpec};
+use crate::state::Sample;
+use crate::view::{Source as ViewSource, display_available};
+use clap::Parser;
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Exit status for bad input (a scene, a flag, a path).
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit status for a command that is not built yet.
+pub const EXIT_NOT_BUILT: u8 = 3;
+
+mod args;
+mod error;
+pub use args::*;
+pub use error::CliError;
+
+/// Loads the scene (or the paper's) and applies `--set` overrides.
+pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliError> {
+    let mut scene = match path {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    apply_sets(&mut scene, sets)?;
+    Ok(scene)
+}
+
+/// Applies `--set FIELD=VALUE` overrides in order.
+fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
+    for s in sets {
+        let (field, value) = s
+            .split_once('=')
+            .ok_or_else(|| CliError::BadInput(format!("--set {s}: expected FIELD=VALUE")))?;
+        scene.set_field(field.trim(), value, "--set")?;
+    }
+    Ok(())
+}
+
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    let Some(command) = cli.command else {
+        // No command: the viewer, with its defaults.
+        return run(Cli::parse_from(["pipesnake", "view"]));
+    };
+    let stop: Stop = Arc::new(AtomicBool::new(false));
+    match command {
+        Command::Scene(SceneCommand::Check { file }) => {
+            Scene::load(&file)?;
+            println!("ok: {}", file.display());
+            Ok(())
+        }
+        Command::Scene(SceneCommand::Show { file }) => {
+            let scene = load_scene(file.as_deref(), &[])?;
+            print!("{}", gait::SceneSummary::new(&scene, file.as_deref()));
+            Ok(())
+        }
+        Command::Run(a) => run_trial(a),
+        Command::Bench(a) => bench(a),
+        Command::ServoBench(a) => servo_bench(a),
+        Command::View(a) => view(a, &stop),
+        Command::Experiment(a) => experiment(a, &stop),
+        Command::Sweep(a) => sweep(a, &stop),
+        Command::Robot(a) => robot(a, &stop),
+        Command::Mirror(a) => mirror(a, &stop),
+        Command::VirtualBus(a) => virtual_bus(a, &stop),
+    }
+}
+
+fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
+    use crate::sim::bench::{self, BenchSpec};
+    for (flag, v, positive) in [
+        ("--mass", a.mass, false),
+        ("--arm-mass", a.arm_mass, false),
+        ("--length", a.length, true),
+    ] {
+        if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+            return Err(CliError::BadInput(format!(
+                "{flag} {v}: must be a {} number",
+                if positive { "positive" } else { "non-negative" }
+            )));
+        }
+    }
+    if a.mass + a.arm_mass <= 0.0 {
+        return Err(CliError::BadInput(
+            "--mass and --arm-mass: the pendulum needs some mass".into(),
+        ));
+    }
+    let mut scene = match a.scene.as_deref() {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    // The bench is for the geared servo, on a multibody joint (its armature in the joint-space
+    // mass matrix); `--set servo.model=Ideal` or `--set sim.joints=Impulse` compare.
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    scene.sim.joints = crate::scene::JointKind::Multibody;
+    if let Some(p) = &a.params {
+        scene.apply_bam_params(p, "--params")?;
+    }
+    apply_sets(&mut scene, &a.set)?;
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::Output {
+            what: format!("--out {}", dir.display()),
+            source: e,
+        })?;
+    }
+    let spec = BenchSpec {
+        mass_kg: a.mass,
+        arm_mass_kg: a.arm_mass,
+        length_m: a.length,
+        trajectory: a.trajectory,
+        mode: match a.mode {
+            BenchMode::Position => crate::servo::OperatingMode::Position,
+            BenchMode::CurrentBased => crate::servo::OperatingMode::CurrentBasedPosition,
+        },
+        scene,
+    };
+    let started = Instant::now();
+    let rows = bench::run(&spec);
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(dir) = &a.out {
+        let mut csv = String::from(bench::CSV_HEADER) + "\n";
+        for r in &rows {
+            csv += &r.csv();
+            csv.push('\n');
+        }
+        write_atomic(&dir.join("servo.csv"), &csv)?;
+        let fig = crate::experiment::figures::ServoBenchFigure {
+            title: format!(
+                "servo bench: {:?}, {:?} mode, m {} kg, arm {} kg, l {} m{}",
+                spec.trajectory,
+                a.mode,
+                a.mass,
+                a.arm_mass,
+                a.length,
+                a.params
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", {}", p.display()))
+            ),
+            rows: rows.clone(),
+        };
+        crate::experiment::figures::save(dir, "servo", &fig)?;
+    }
+    let last = rows.last().copied();
+    let rms_err = (rows
+        .iter()
+        .filter(|r| r.torque_enable)
+        .map(|r| (r.q_rad - r.goal_rad).powi(2))
+        .sum::<f64>()
+        / rows.iter().filter(|r| r.torque_enable).count().max(1) as f64)
+        .sqrt();
+    let summary = serde_json::json!({
+        "trajectory": spec.trajectory,
+        "mode": format!("{:?}", a.mode).to_lowercase(),
+        "steps": rows.len(),
+        "physics_hz": spec.scene.sim.physics_hz,
+        "final_q_rad": last.map_or(0.0, |r| r.q_rad),
+        "tracking_rms_rad": rms_err,
+        "armature_kgm2": spec.scene.servo.armature_kgm2,
+        "wall_seconds": wall,
+    });
+    if a.json {
+        println!("{summary}");
+    } else {
+        println!(
+            "servo bench: {:?}, {:?} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
+            spec.trajectory,
+            a.mode,
+            rows.len(),
+            spec.scene.sim.physics_hz,
+            rms_err,
+            last.map_or(0.0, |r| r.q_rad),
+            a.out.as_ref().map_or(String::new(), |d| format!(
+                "; wrote {}/servo.csv and servo.png",
+                d.display()
+            ))
+        );
+    }
+    Ok(())
+}
+
+fn run_trial(a: RunArgs) -> Result<(), CliError> {
+    let scene = a.control.scene()?;
+    positive_seconds(a.seconds)?;
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::Output {
+            what: format!("--out {}", dir.display()),
+            source: e,
+        })?;
+    }
+    let mut spec = TrialSpec::new(scene, a.control.controller, a.control.direction, a.seed);
+    spec.r = a.control.r;
+    spec.seconds = a.seconds;
+    spec.record = a.out.is_some();
+    let (result, samples) = trial::run(&spec);
+    if let Some(dir) = &a.out {
+        write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(&samples))?;
+        let json = serde_json::to_string_pretty(&result)?;
+        write_atomic(&dir.join("result.json"), &(json + "\n"))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        println!(
+            "{} {} seed {}: {} after {:.1} s, travel {:.3} / {:.3} m, {:.4} m/s (no-slip {:.4}), load {:.3} ± {:.3} N·m, {:.1}× real time",
+            result.controller,
+            result.direction,
+            result.seed,
+            result.end_detail,
+            result.sim_seconds,
+            result.travel_m,
+            result.course_travel_m,
+            result.mean_velocity_mps,
+            result.noslip_velocity_mps,
+            result.mean_load_nm,
+            result.load_std_nm,
+            result.sim_seconds / result.wall_seconds.max(1e-9)
+        );
+    }
+    Ok(())
+}
+
+/// Checks an optional `--seconds`.
+fn positive_seconds(seconds: Option<f64>) -> Result<(), CliError> {
+    match seconds {
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(CliError::BadInput(format!(
+            "--seconds {s}: must be a positive number"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Writes a file through a temporary beside it, so a failed or interrupted run never leaves
+/// a half-written file.
+fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
+    crate::state::write_atomic(path, text.as_bytes()).map_err(|e| CliError::Output {
+        what: path.display().to_string(),
+        source: e,
+    })
+}
+
+/// The time series as CSV (see [`crate::state::Sample::csv_header`]).
+pub fn timeseries_csv(samples: &[Sample]) -> String {
+    let joints = samples.first().map_or(0, |s| s.joints.len());
+    let mut out = Sample::csv_header(joints);
+    for s in samples {
+        out += &s.csv_row();
+    }
+    out
+}
+
+/// The command's stop flag: set by Ctrl-C (experiments and sweeps start no new trials, a
+/// drive ends with torque off) or by the viewer closing.
+type Stop = Arc<AtomicBool>;
+
+/// Ctrl-C sets `stop` (once per process: the first command's flag).
+fn catch_ctrl_c(stop: &Stop) {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    let stop = stop.clone();
+    ONCE.call_once(move || {
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
+            eprintln!("warning: Ctrl-C will not stop cleanly: {e}");
+        }
+    });
+}
+
+fn jobs(j: Option<usize>) -> Result<usize, CliError> {
+    match j {
+        Some(0) => Err(CliError::BadInput("--jobs must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &a.set)?;
+    if a.trials == 0 {
+        return Err(CliError::BadInput("--trials must be at least 1".into()));
+    }
+    let spec = crate::experiment::ExperimentSpec {
+        scene,
+        trials: a.trials,
+        seed: a.seed,
+        jobs: jobs(a.jobs)?,
+        out: a.out.clone(),
+        modes: Mode::ALL.to_vec(),
+    };
+    catch_ctrl_c(stop);
+    eprintln!(
+        "experiment: {} trials on {} threads -> {}",
+        8 * a.trials,
+        spec.jobs,
+        a.out.display()
+    );
+    let outcome = crate::experiment::run(&spec, stop, true)?;
+    print!(
+        "{}",
+        crate::experiment::report::summary_table(&outcome.summary)
+    );
+    for (claim, ok, detail) in crate::experiment::report::comparisons(&outcome.summary) {
+        println!(
+            "{} {claim} ({detail})",
+            if ok { "agrees:   " } else { "DISAGREES:" }
+        );
+    }
+    println!(
+        "{} trials in {:.1} s; report: {}",
+        outcome.results.len(),
+        outcome.wall_seconds,
+        a.out.join("report.md").display()
+    );
+    Ok(())
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), CliError> {
+    let bad = || CliError::BadInput(format!("--shard {s}: expected I/N with 0 <= I < N"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+fn sweep(a: SweepArgs, stop: &Stop) -> Result<(), CliError> {
+    use crate::experiment::sweep;
+    if let Some(SweepCommand::Merge { dirs, out }) = a.merge {
+        let rows = sweep::merge(&dirs, &out)?;
+        println!(
+            "merged {} grid points from {} shards into {}",
+            rows.len(),
+            dirs.len(),
+            out.display()
+        );
+        return Ok(());
+    }
+    let r = a.run;
+    let base = load_scene(r.scene.as_deref(), &[])?;
+    let axes = r
+        .set
+        .iter()
+        .map(|s| sweep::parse_axis(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if r.trials == 0 {
+        return Err(CliError::BadInput("--trials must be at least 1".into()));
+    }
+    let shard = match &r.shard {
+        Some(s) => parse_shard(s)?,
+        None => (0, 1),
+    };
+    let spec = sweep::SweepSpec {
+        axes,
+        controller: r.controller,
+        trials: r.trials,
+        seed: r.seed,
+        shard,
+    };
+    catch_ctrl_c(stop);
+    let rows = sweep::run(&base, &spec, &r.out, jobs(r.jobs)?, stop, true)?;
+    println!(
+        "{:<8} {:<30} {:>9} {:>14} {:>10}",
+        "point", "values", "success", "velocity m/s", "load N·m"
+    );
+    for p in &rows {
+        println!(
+            "{:<8} {:<30} {:>9} {:>14} {:>10.3}",
+            p.point,
+            p.values.join(", "),
+            format!("{}/{}", p.successes, p.trials),
+            p.velocity_mps.map_or("—".into(), |v| format!("{v:.4}")),
+            p.load_nm
+        );
+    }
+    println!("wrote {}", r.out.join("sweep.csv").display());
+    Ok(())
+}
+
+/// Parses `WxH`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
+    let bad = || {
+        CliError::BadInput(format!(
+            "--size {s}: expected WxH, e.g. 1280x720, each 64 to 8192"
+        ))
+    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(64..=8192).contains(&w) || !(64..=8192).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
+    let scene = a.control.scene()?;
+    let size = a.window.check()?;
+    let mut spec = TrialSpec::new(
+        scene.clone(),
+        a.control.controller,
+        a.control.direction,
+        a.seed,
+    );
+    spec.r = a.control.r;
+    view_impl(
+        ViewSource::Sim(spec),
+        scene,
+        a.paused,
+        &a.window,
+        size,
+        Some(stop.clone()),
+    )
+}
+
+/// Whether to open the viewer for a robot, mirror or virtual bus: `--headless` never;
+/// `--view` or `--screenshot` always (an error where it cannot); else where the build has
+/// the viewer and a display is set.
+fn wants_viewer(d: &DisplayArgs, command: &'static str) -> Result<bool, CliError> {
+    d.window.check()?;
+    if d.headless {
+        return Ok(false);
+    }
+    let asked = d.view || d.window.screenshot.is_some();
+    if !cfg!(feature = "render") {
+        return if asked {
+            Err(CliError::NotBuilt(command))
+        } else {
+            Ok(false)
+        };
+    }
+    if display_available() {
+        return Ok(true);
+    }
+    if asked {
+        return Err(CliError::NoDisplay(format!(
+            "pipesnake {command} --view: no display (DISPLAY or WAYLAND_DISPLAY); run it under xvfb-run with --screenshot, or with --headless"
+        )));
+    }
+    eprintln!(
+        "note: no display: running headless (--headless says so; --view insists on the viewer)"
+    );
+    Ok(false)
+}
+
+/// Runs `work` on its own thread while the viewer shows `rx` on this one; when the viewer
+/// closes, `stop` ends the work (a driven robot then turns torque off) and its result is
+/// returned. Without a viewer (`show` false) the work runs here.
+fn with_viewer<T: Send + 'static>(
+    stop: &Stop,
+    show: Option<(crate::state::LiveRx, Scene, &WindowArgs)>,
+    work: impl FnOnce() -> Result<T, CliError> + Send + 'static,
+) -> Result<T, CliError> {
+    let Some((rx, scene, window)) = show else {
+        return work();
+    };
+    let size = window.check()?;
+    let handle = std::thread::Builder::new()
+        .name("bus".into())
+        .spawn(work)
+        .map_err(CliError::BusThread)?;
+    // The viewer opens on the first measured snapshot (the servos answered the set-up, or
+    // the virtual bus has built its sim); if the work fails first (no servo answers, a wrong
+    // model), its error is the result and no window opens.
+    let began = Instant::now();
+    while rx
+        .latest()
+        .is_none_or(|s| !s.measured || s.links.is_empty())
+    {
+        if handle.is_finished() || began.elapsed().as_secs() > 60 {
+            stop.store(true, Ordering::SeqCst);
+            return handle.join().map_err(|_| CliError::BusThreadPanicked)?;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    // A viewer that panics (no GPU adapter, a driver bug) must not take the bus thread down
+    // with it before that thread has switched torque off: catch it, stop, join.
+    let shown = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        view_impl(
+            ViewSource::Live(rx),
+            scene,
+            false,
+            window,
+            size,
+            Some(stop.clone()),
+        )
+    }))
+    .unwrap_or(Err(CliError::ViewerCrashed));
+    stop.store(true, Ordering::SeqCst);
+    let res = handle.join().map_err(|_| CliError::BusThreadPanicked)?;
+    shown?;
+    res
+}
+
+#[cfg(feature = "render")]
+fn view_impl(
+    source: ViewSource,
+    scene: Scene,
+    paused: bool,
+    window: &WindowArgs,
+    size: (u32, u32),
+    close_when: Option<Stop>,
+) -> Result<(), CliError> {
+    let opts = crate::view::ViewOptions {
+        source,
+        scene,
+        paused,
+        screenshot: window.screenshot.clone(),
+        frames: window.frames,
+        size,
+        close_when,
+    };
+    Ok(crate::view::run(opts)?)
+}
+
+#[cfg(not(feature = "render"))]
+fn view_impl(
+    _: ViewSource,
+    _: Scene,
+    _: bool,
+    _: &WindowArgs,
+    _: (u32, u32),
+    _: Option<Stop>,
+) -> Result<(), CliError> {
+    Err(CliError::NotBuilt("view"))
+}
+
+/// A serial-port bus and the IDs on it.
+type SerialBus = (
+    crate::dynamixel::client::Bus<Box<dyn serialport::SerialPort>>,
+    Vec<u8>,
+);
+
+fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
+    let ids = crate::robot::parse_ids(&a.ids)?;
+    if let Some(w) = crate::robot::latency_warning(&a.port, std::path::Path::new("/sys")) {
+        eprintln!("{w}");
+    }
+    positive_seconds(a.seconds)?;
+    if a.timeout_ms == 0 {
+        return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));
+    }
+    let port = serialport::new(a.port.to_string_lossy(), a.baud)
+        .timeout(std::time::Duration::from_millis(a.timeout_ms))
+        .open()
+        .map_err(|e| CliError::Port {
+            port: a.port.clone(),
+            source: e,
+        })?;
+    Ok((
+        crate::dynamixel::client::Bus::new(port, std::time::Duration::from_millis(a.timeout_ms)),
+        ids,
+    ))
+}
+
+fn print_report(
+    r: &crate::robot::Report,
+    json: bool,
+    bus: &crate::dynamixel::client::BusStats,
+) -> Result<(), CliError> {
+    if json {
+        println!("{}", serde_json::to_string(r)?);
+    } else {
+        println!(
+            "ended: {} after {:.1} s; {} cycles at {:.1} Hz, {} failed; per cycle {:.0} bytes out + {:.0} in (minimum {:.0}): {:.2} ms of wire time at 1 Mbit/s, {:.2} ms at 4 Mbit/s; bus: {} timeouts, {} CRC errors, {} garbage bytes, {} echoes",
+            r.end,
+            r.seconds,
+            r.cycles,
+            r.rate_hz,
+            r.failed_cycles,
+            r.bytes_out_per_cycle,
+            r.bytes_in_per_cycle,
+            r.min_bytes_per_cycle,
+            r.wire_ms_1mbps,
+            r.wire_ms_4mbps,
+            bus.timeouts,
+            bus.crc_errors,
+            bus.garbage_bytes,
+            bus.echoes
+        );
+        for e in &r.hardware_errors {
+            println!("servo {}: hardware error {}", e.id, e.what);
+        }
+        if let Some(w) = r.rate_warning() {
+            println!("{w}");
+        }
+        if r.torque_off_at_end {
+            println!("torque off on every servo");
+        }
+    }
+    Ok(())
+}
+
+fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
+    let scene = a.control.scene()?;
+    crate::robot::watchdog_units(a.watchdog_ms)?;
+    let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
+    let (mut bus, ids) = open_bus(&a.bus)?;
+    if let Some(id) = a.reboot {
+        bus.reboot(id)?;
+        println!("servo {id} rebooted (torque off)");
+        return Ok(());
+    }
+    catch_ctrl_c(stop);
+    let keyboard = !a.no_keys && std::io::IsTerminal::is_terminal(&std::io::stdin());
+    if keyboard {
+        eprintln!(
+            "keys: Space/P start or stop the wave, Up/Down direction, +/- speed, ]/[ r, M controller, q/Esc/Ctrl-C stop (torque off)"
+        );
+    }
+    let source = format!("robot on {} ({} servos)", a.bus.port.display(), ids.len());
+    let spec = crate::robot::DriveSpec {
+        scene: scene.clone(),
+        mode: a.control.controller,
+        r: a.control.r,
+        direction: a.control.direction,
+        ids,
+        seconds: a.bus.seconds,
+        log: a.bus.log.clone(),
+        keyboard,
+        // With the viewer, its own gamepad backend reads the pads.
+        gamepad: !show,
+        watchdog_ms: a.watchdog_ms,
+    };
+    let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(
+        &scene,
+        a.control.direction,
+        source,
+    ));
+    let json = a.bus.json;
+    // The report is printed by the bus thread, so it is there even if the viewer fails.
+    let flag = stop.clone();
+    let report = with_viewer(
+        stop,
+        show.then_some((rx, scene, &a.display.window)),
+        move || {
+            let report = crate::robot::drive(&mut bus, &spec, &flag, show.then_some(&tx))?;
+            print_report(&report, json, &bus.stats)?;
+            Ok(report)
+        },
+    )?;
+    if !report.end.is_clean() {
+        return Err(CliError::DriveStopped(report.end));
+    }
+    Ok(())
+}
+
+fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
+    if !(a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1000.0) {
+        return Err(CliError::BadInput(format!(
+            "--rate {}: must be in (0, 1000] Hz",
+            a.rate
+        )));
+    }
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    let show = wants_viewer(&a.display, "mirror")?;
+    let (mut bus, ids) = open_bus(&a.bus)?;
+    catch_ctrl_c(stop);
+    let source = format!(
+        "mirror of {} ({} servos, read only)",
+        a.bus.port.display(),
+        ids.len()
+    );
+    let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(&scene, a.direction, source));
+    let json = a.bus.json;
+    let spec = crate::robot::MirrorSpec {
+        scene: scene.clone(),
+        ids,
+        rate_hz: a.rate,
+        start: a.direction,
+        seconds: a.bus.seconds,
+        log: a.bus.log.clone(),
+    };
+    let flag = stop.clone();
+    with_viewer(
+        stop,
+        show.then_some((rx, scene, &a.display.window)),
+        move || {
+            let mut last = Instant::now();
+            let report =
+                crate::robot::mirror(&mut bus, &spec, &flag, show.then_some(&tx), |present| {
+                    if !json && !show && last.elapsed().as_secs_f64() >= 1.0 {
+                        last = Instant::now();
+                        let angles: Vec<String> = present
+                            .iter()
+                            .step_by(2)
+                            .map(|p| {
+                                format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position))
+                            })
+                            .collect();
+                        println!("pitch angles [rad]: {}", angles.join(" "));
+                    }
+                })?;
+            print_report(&report, json, &bus.stats)
+        },
+    )
+}
+
+fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    positive_seconds(a.seconds)?;
+    let show = wants_viewer(&a.display, "virtual-bus")?;
+    let joints = scene.robot.joints();
+    let ids: Vec<u8> = (1..=joints as u8).collect();
+    let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)?;
+    let path = bus.path.clone();
+    let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
+    spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
+    catch_ctrl_c(stop);
+    // The viewer's first snapshot comes from the sim thread once it is built.
+    let source = format!("virtual bus on {path}");
+    let (tx, rx) = crate::state::channel(crate::state::Snapshot::new(
+        source.clone(),
+        Vec::new(),
+        Vec::new(),
+    ));
+    let flag = stop.clone();
+    with_viewer(
+        stop,
+        show.then_some((rx, scene, &a.display.window)),
+        move || {
+            let mut app = crate::sim::bus::app(&spec, bus);
+            if show {
+                tx.publish(crate::sim::bus::snapshot(&app, &source));
+            }
+            // Link only once the sim is built and about to serve, so a client never waits on it.
+            if let Some(link) = &a.link {
+                let _ = std::fs::remove_file(link);
+                std::os::unix::fs::symlink(&path, link).map_err(|e| CliError::Input {
+                    what: format!("--link {}", link.display()),
+                    source: e,
+                })?;
+            }
+            println!(
+                "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
+                a.link
+                    .as_ref()
+                    .map_or(String::new(), |l| format!(" (link {})", l.display()))
+            );
+            let _ = std::io::stdout().flush();
+            let mut last = Instant::now();
+            let res = crate::sim::bus::run_realtime(
+                &mut app,
+                a.seconds.unwrap_or(f64::INFINITY),
+                &flag,
+                |app| {
+                    if show && last.elapsed() >= std::time::Duration::from_millis(33) {
+                        last = Instant::now();
+                        tx.publish(crate::sim::bus::snapshot(app, &source));
+                    }
+                },
+            );
+            if let Some(link) = &a.link {
+                let _ = std::fs::remove_file(link);
+            }
+            if show {
+                let mut s = crate::sim::bus::snapshot(&app, &source);
+                s.ended = true;
+                s.status = format!("virtual bus closed ({})", s.status);
+                tx.publish(s);
+            }
+            res?;
+            virtual_bus_report(&app, a.json)
+        },
+    )
+}
+
+fn virtual_bus_report(app: &bevy::app::App, json: bool) -> Result<(), CliError> {
+    let r = crate::sim::bus::Summary::of(app);
+    if json {
+        println!("{}", r.json()?);
+    } else {
+        println!("{r}");
+    }
+    Ok(())
+}
+
+fn bench(a: BenchArgs) -> Result<(), CliError> {
+    positive_seconds(Some(a.seconds))?;
+    let scene = load_scene(a.scene.as_deref(), &a.set)?;
+    let out = crate::sim::speed::SpeedBench::run(&scene, a.controller, a.seed, a.seconds);
+    if a.json {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        print!("{out}");
+        if matches!(scene.gait.shape, Shape::Woven) && cfg!(debug_assertions) {
+            println!(
+                "note: this is a debug build; run `cargo run --release -- bench` for the real figure"
+            );
+        }
+    }
+    Ok(())
+}

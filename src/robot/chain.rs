@@ -1,0 +1,310 @@
+//! The robot's servos on one bus: the IDs in body order and everything the drive and the
+//! mirror say to them — check, set-up, sense, command, mode switch — with register I/O typed
+//! by the control table, and torque off on every servo when a driving chain is dropped,
+//! however the drive ends (done, Ctrl-C, a lost servo, an error or a panic).
+
+use super::RobotError;
+use super::report::HardwareError;
+use crate::control::Mode;
+use crate::dynamixel::client::{Bus, BusError, Port};
+use crate::dynamixel::table;
+use crate::scene::Scene;
+use crate::servo::{Goal, Present, units};
+
+/// First register of the present-state sync read (current, velocity, position: 126..136).
+pub const READ_ADDR: u16 = table::PRESENT_CURRENT.addr;
+/// Bytes of the present-state sync read.
+pub const READ_LEN: u16 = 10;
+
+fn decode(data: &[u8]) -> (i32, i32, i32) {
+    let c = i16::from_le_bytes([data[0], data[1]]) as i32;
+    let v = i32::from_le_bytes([data[2], data[3], data[4], data[5]]);
+    let p = i32::from_le_bytes([data[6], data[7], data[8], data[9]]);
+    (c, v, p)
+}
+
+/// The fewest bytes of one control cycle for `n` servos: sync write goal current (2 bytes),
+/// sync write goal position (4 bytes), sync read of 10 bytes and its `n` status replies.
+pub fn min_cycle_bytes(n: usize) -> usize {
+    // Header 4, ID 1, LEN 2, instruction 1, address and length 4, CRC 2: 14 bytes.
+    let sync_write = |len: usize| 14 + n * (1 + len);
+    let sync_read = 14 + n;
+    sync_write(2) + sync_write(4) + sync_read + n * status_bytes()
+}
+
+/// The fewest bytes of one read-only cycle (the mirror's): the sync read and its replies.
+pub fn min_read_bytes(n: usize) -> usize {
+    14 + n + n * status_bytes()
+}
+
+/// One status reply of the present-state read: header 4, ID 1, LEN 2, instruction 1,
+/// error 1, data, CRC 2.
+fn status_bytes() -> usize {
+    11 + READ_LEN as usize
+}
+
+/// What one sync read found: the servos that did not answer (and why), and the IDs whose
+/// status carried the Alert bit.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sensed {
+    /// One line per servo that did not answer.
+    pub errors: Vec<String>,
+    /// IDs whose status had the Alert bit (a hardware error to read).
+    pub alerts: Vec<u8>,
+}
+
+/// Position P and D gains for a controller mode as register values (position mode: the
+/// factory gains of mode 3; the others: the scene's servo gains).
+fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
+    let (kp, kd) = match mode {
+        Mode::Position => (
+            s.servo.position_mode_kp_nm_per_rad,
+            s.servo.position_mode_kd_nms_per_rad,
+        ),
+        _ => (s.servo.kp_nm_per_rad, s.servo.kd_nms_per_rad),
+    };
+    (
+        i64::from(units::kp_si_to_register(kp, s.robot.tau_max_nm)),
+        i64::from(units::kd_si_to_register(kd, s.robot.tau_max_nm)),
+    )
+}
+
+/// `value` for every servo of `ids`.
+fn all(ids: &[u8], value: i64) -> impl Iterator<Item = (u8, i64)> + '_ {
+    ids.iter().map(move |&id| (id, value))
+}
+
+/// The servos of one robot on `bus`, IDs in body order (joint 0, the pitch joint next to the
+/// head, first).
+pub struct ServoChain<'a, P: Port> {
+    bus: &'a mut Bus<P>,
+    ids: Vec<u8>,
+    /// Switch torque off on drop (a drive); a mirror leaves torque as it found it.
+    drives: bool,
+    off: bool,
+}
+
+impl<'a, P: Port> ServoChain<'a, P> {
+    /// Pings every ID (a servo just powered may miss the first ping: three tries) and checks
+    /// the model; the chain only reads until [`ServoChain::set_up`].
+    pub fn check(bus: &'a mut Bus<P>, ids: &[u8]) -> Result<Self, RobotError> {
+        for &id in ids {
+            let mut info = bus.ping(id);
+            for _ in 0..2 {
+                if info.is_ok() {
+                    break;
+                }
+                info = bus.ping(id);
+            }
+            let info = info?;
+            if info.model != table::MODEL_XH430_W350 {
+                return Err(BusError::Model {
+                    id,
+                    model: info.model,
+                    expected: table::MODEL_XH430_W350,
+                }
+                .into());
+            }
+        }
+        Ok(Self {
+            bus,
+            ids: ids.to_vec(),
+            drives: false,
+            off: false,
+        })
+    }
+
+    /// The bus (its traffic counters).
+    pub fn bus(&self) -> &Bus<P> {
+        self.bus
+    }
+
+    /// The IDs, in body order.
+    pub fn ids(&self) -> &[u8] {
+        &self.ids
+    }
+
+    /// Set-up for a drive, from here on torque goes off when the chain is dropped: with
+    /// torque off, no return delay, the operating mode and gains of `mode`; then the goal
+    /// current at the torque limit, the start pose as goal position, the Bus Watchdog
+    /// (`watchdog` in 20 ms units, 0 off) and torque on.
+    pub fn set_up(
+        &mut self,
+        s: &Scene,
+        mode: Mode,
+        start_rad: &[f64],
+        watchdog: u8,
+    ) -> Result<(), RobotError> {
+        self.drives = true;
+        self.bus
+            .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 0))?;
+        let (kp, kd) = gain_registers(s, mode);
+        for &id in &self.ids {
+            self.bus.write_reg(id, table::RETURN_DELAY_TIME, 0)?;
+            self.bus.write_reg(
+                id,
+                table::OPERATING_MODE,
+                i64::from(mode.operating_mode().register()),
+            )?;
+            self.bus.write_reg(id, table::POSITION_P_GAIN, kp)?;
+            self.bus.write_reg(id, table::POSITION_D_GAIN, kd)?;
+        }
+        let kt = s.servo.torque_constant_nm_per_a;
+        let limit = units::torque_to_current_units(s.robot.tau_max_nm, kt);
+        self.bus
+            .sync_write_reg(table::GOAL_CURRENT, all(&self.ids, i64::from(limit as i16)))?;
+        let pos = self
+            .ids
+            .iter()
+            .zip(start_rad)
+            .map(|(&id, &a)| (id, i64::from(units::rad_to_pulses(a))));
+        self.bus.sync_write_reg(table::GOAL_POSITION, pos)?;
+        self.bus
+            .sync_write_reg(table::BUS_WATCHDOG, all(&self.ids, i64::from(watchdog)))?;
+        self.bus
+            .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 1))?;
+        Ok(())
+    }
+
+    /// One sync read of present current, velocity and position into `present` (a servo that
+    /// did not answer keeps its last values).
+    pub fn sense(&mut self, present: &mut [Present]) -> Result<Sensed, BusError> {
+        let mut out = Sensed::default();
+        for (j, r) in self
+            .bus
+            .sync_read(READ_ADDR, READ_LEN, &self.ids)?
+            .into_iter()
+            .enumerate()
+        {
+            match r {
+                Ok(rep) => {
+                    let (c, v, p) = decode(&rep.data);
+                    present[j] = Present {
+                        position: p,
+                        velocity: v,
+                        current: c,
+                        hardware_error: if rep.alert { 0x80 } else { 0 },
+                    };
+                    if rep.alert {
+                        out.alerts.push(self.ids[j]);
+                    }
+                }
+                Err(e) => out.errors.push(e.to_string()),
+            }
+        }
+        Ok(out)
+    }
+
+    /// This cycle's goals: sync writes of goal current, then goal position.
+    pub fn command(&mut self, goals: &[Goal]) -> Result<(), BusError> {
+        let ids = &self.ids;
+        self.bus.sync_write_reg(
+            table::GOAL_CURRENT,
+            ids.iter()
+                .zip(goals)
+                .map(|(&id, g)| (id, i64::from(g.current as i16))),
+        )?;
+        self.bus.sync_write_reg(
+            table::GOAL_POSITION,
+            ids.iter()
+                .zip(goals)
+                .map(|(&id, g)| (id, i64::from(g.position))),
+        )
+    }
+
+    /// Reads Hardware Error Status of the servos whose status carried the Alert bit.
+    pub fn hardware_errors(&mut self, alerts: &[u8]) -> Vec<HardwareError> {
+        alerts
+            .iter()
+            .filter_map(|&id| {
+                let status = self
+                    .bus
+                    .read(id, table::HARDWARE_ERROR_STATUS.addr, 1)
+                    .map(|r| r.data[0])
+                    .ok()?;
+                (status != 0).then(|| HardwareError {
+                    id,
+                    status,
+                    what: table::describe_hardware_error(status),
+                })
+            })
+            .collect()
+    }
+
+    /// Changes the servos' operating mode mid-drive, as the XH430 allows it only with torque
+    /// off: torque off, mode and gains, goal position = present position, torque on, then a
+    /// sync read confirms the mode. Sync writes only, so torque is off only for the bytes
+    /// between the torque-off and torque-on packets (for 24 servos 430 bytes: 4.3 ms at
+    /// 1 Mbit/s, in which the body sags about 0.1 mm). Returns those bytes.
+    pub fn switch_mode(
+        &mut self,
+        s: &Scene,
+        mode: Mode,
+        present: &[Present],
+    ) -> Result<u64, RobotError> {
+        let (kp, kd) = gain_registers(s, mode);
+        let register = mode.operating_mode().register();
+        self.bus
+            .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 0))?;
+        let off_from = self.bus.stats.bytes_out;
+        self.bus
+            .sync_write_reg(table::OPERATING_MODE, all(&self.ids, i64::from(register)))?;
+        self.bus
+            .sync_write_reg(table::POSITION_P_GAIN, all(&self.ids, kp))?;
+        self.bus
+            .sync_write_reg(table::POSITION_D_GAIN, all(&self.ids, kd))?;
+        let hold = self
+            .ids
+            .iter()
+            .zip(present)
+            .map(|(&id, p)| (id, i64::from(p.position)));
+        self.bus.sync_write_reg(table::GOAL_POSITION, hold)?;
+        self.bus
+            .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 1))?;
+        let off = self.bus.stats.bytes_out - off_from;
+        for (j, r) in self
+            .bus
+            .sync_read(table::OPERATING_MODE.addr, 1, &self.ids)?
+            .into_iter()
+            .enumerate()
+        {
+            let got = r.map_err(RobotError::Bus)?.data[0];
+            if got != register {
+                return Err(RobotError::ModeNotTaken {
+                    id: self.ids[j],
+                    got,
+                    mode: mode.name(),
+                    expected: register,
+                });
+            }
+        }
+        Ok(off)
+    }
+
+    /// Torque off on every servo and the Bus Watchdog off (it only watches with torque on; 0
+    /// also clears its error), each servo's torque confirmed one by one (a sync write has no
+    /// reply). True when every servo confirmed.
+    pub fn torque_off(&mut self) -> bool {
+        let sync = self
+            .bus
+            .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 0))
+            .is_ok();
+        let _ = self
+            .bus
+            .sync_write_reg(table::BUS_WATCHDOG, all(&self.ids, 0));
+        let mut all = sync;
+        for &id in &self.ids {
+            all &= self.bus.write_reg(id, table::TORQUE_ENABLE, 0).is_ok();
+        }
+        self.off = true;
+        all
+    }
+}
+
+impl<P: Port> Drop for ServoChain<'_, P> {
+    fn drop(&mut self) {
+        if self.drives && !self.off {
+            self.torque_off();
+        }
+    }
+}

@@ -1,0 +1,184 @@
+use super::*;
+use crate::clock::ManualClock;
+use crate::dynamixel::client::Loopback;
+use crate::dynamixel::device::VirtualChain;
+use crate::servo::Xh430;
+
+fn bus(n: usize) -> Bus<Loopback> {
+    let scene = Scene::paper();
+    let ids: Vec<u8> = (1..=n as u8).collect();
+    Bus::new(
+        Loopback::new(
+            VirtualChain::new(&ids, 4.8),
+            (0..n).map(|_| Xh430::new(scene.xh430_params())).collect(),
+        ),
+        Duration::from_millis(5),
+    )
+}
+
+#[test]
+fn the_usb_latency_timer_is_checked() {
+    let dir = std::env::temp_dir().join(format!("pipesnake-sys-{}", std::process::id()));
+    let dev = dir.join("dev");
+    let sysfs = dir.join("sys");
+    let timer = sysfs.join("bus/usb-serial/devices/ttyUSB7");
+    std::fs::create_dir_all(&dev).unwrap();
+    std::fs::create_dir_all(&timer).unwrap();
+    let port = dev.join("ttyUSB7");
+    std::fs::write(&port, "").unwrap();
+    std::fs::write(timer.join("latency_timer"), "16\n").unwrap();
+    // Through a by-id style link, too.
+    let link = dev.join("usb-FTDI_USB2Dynamixel");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&port, &link).unwrap();
+    let w = latency_warning(&link, &sysfs).unwrap();
+    assert!(w.contains("16 ms") && w.contains("echo 1"), "{w}");
+    std::fs::write(timer.join("latency_timer"), "1\n").unwrap();
+    assert_eq!(latency_warning(&link, &sysfs), None);
+    // Not a USB serial port (a pty, a missing path): nothing to say.
+    assert_eq!(latency_warning(&dir.join("nope"), &sysfs), None);
+    assert_eq!(latency_warning(&dev, &sysfs), None);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The paper's robot, hybrid, upwards, on IDs 1..=n for `seconds`.
+fn spec(n: u8, seconds: f64) -> DriveSpec {
+    DriveSpec {
+        scene: Scene::paper(),
+        mode: Mode::Hybrid,
+        r: None,
+        direction: Direction::Up,
+        ids: (1..=n).collect(),
+        seconds: Some(seconds),
+        log: None,
+        keyboard: false,
+        gamepad: false,
+        watchdog_ms: 100,
+    }
+}
+
+#[test]
+fn drive_sets_up_runs_and_ends_with_torque_off() {
+    let mut b = bus(24);
+    let spec = spec(24, 0.2);
+    let stop = AtomicBool::new(false);
+    // On a manual clock: exactly 0.2 s at the scene's 100 Hz, no sleeping.
+    let rep = drive_on(&mut b, &spec, &stop, None, &ManualClock::new()).unwrap();
+    assert_eq!(rep.end, DriveEnd::Time);
+    assert_eq!(rep.cycles, 20, "{rep:?}");
+    assert!((rep.seconds - 0.2).abs() < 1e-9 && (rep.rate_hz - 100.0).abs() < 1e-6);
+    assert!(rep.torque_off_at_end);
+    for u in &b.port_ref().units {
+        assert!(!u.torque_enabled());
+        assert_eq!(u.mode(), crate::servo::OperatingMode::CurrentBasedPosition);
+    }
+    assert_eq!(rep.failed_cycles, 0);
+    // At the asked rate: no warning; a loop 20 % slow over a long run gets one.
+    assert_eq!(rep.target_hz, 100.0);
+    assert_eq!(rep.rate_warning(), None, "{rep:?}");
+    let slow = Report {
+        seconds: 10.0,
+        rate_hz: 80.0,
+        ..rep.clone()
+    };
+    let w = slow.rate_warning().unwrap();
+    assert!(w.contains("80.0 Hz") && w.contains("4 Mbit/s"), "{w}");
+    // What we sent per cycle is the minimum for these instructions (nothing stuffed):
+    // 24 servos, by hand: 2 sync writes 14 + 24·3 and 14 + 24·5, the sync read 14 + 24 and
+    // 24 replies of 21 bytes = 86 + 134 + 38 + 504 = 762.
+    assert_eq!(min_cycle_bytes(24), 762);
+    assert!(
+        (rep.bytes_out_per_cycle + rep.bytes_in_per_cycle - rep.min_bytes_per_cycle).abs() <= 8.0,
+        "{rep:?}"
+    );
+}
+
+#[test]
+fn the_viewer_sees_the_drive_and_its_mode_change_reaches_the_servos() {
+    let mut b = bus(24);
+    let scene = Scene::paper();
+    let spec = spec(24, 0.8);
+    let (tx, rx) = crate::state::channel(start_snapshot(&scene, Direction::Up, "test".into()));
+    // The operator's action waits in the channel; the drive takes it in its first cycle.
+    // Hybrid → position: operating mode 5 → 3, torque back on.
+    rx.send(Action::CycleMode);
+    let rep = drive_on(
+        &mut b,
+        &spec,
+        &AtomicBool::new(false),
+        Some(&tx),
+        &ManualClock::new(),
+    )
+    .unwrap();
+    assert_eq!(rep.end, DriveEnd::Time);
+    assert_eq!(rep.cycles, 80);
+    assert!(rep.torque_off_at_end && rep.failed_cycles == 0);
+    for u in &b.port_ref().units {
+        assert_eq!(u.mode(), crate::servo::OperatingMode::Position);
+        assert!(!u.torque_enabled());
+    }
+    let last = rx.latest().unwrap();
+    assert_eq!(last.controller.map(|c| c.0), Some(Mode::Position));
+    assert!(last.note.contains("operating mode 3"), "{}", last.note);
+    assert_eq!(last.links.len(), scene.robot.links());
+    // (The loopback servos do not move: a straight body, fitted as well as it can be.)
+    assert!(matches!(last.pose, PoseSource::Estimated { rms_m } if rms_m.is_finite()));
+    // Published about every 33 ms of the drive's clock, the last one near its end (t is
+    // read after the cycle: 77 cycles at t = 0.76 s read as 101 Hz).
+    assert!(
+        last.t > 0.7 && (last.rate_hz - 100.0).abs() < 3.0,
+        "{last:?}"
+    );
+    assert!(
+        last.ended && last.status.contains("torque off on every servo"),
+        "{}",
+        last.status
+    );
+}
+
+#[test]
+fn wrong_model_or_missing_servo_refuses_to_start() {
+    let mut b = bus(23);
+    let spec = spec(24, 0.1);
+    let clock = ManualClock::new();
+    let e = drive_on(&mut b, &spec, &AtomicBool::new(false), None, &clock).unwrap_err();
+    assert!(e.to_string().starts_with("servo 24:"), "{e}");
+    let spec = DriveSpec {
+        ids: (1..=23).collect(),
+        ..spec
+    };
+    let e = drive_on(&mut b, &spec, &AtomicBool::new(false), None, &clock).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RobotError::IdCount {
+                ids: 23,
+                joints: 24,
+                n: 12
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "23 servo IDs for a robot of 24 joints (scene robot.n = 12)"
+    );
+}
+
+#[test]
+fn a_panic_mid_drive_still_turns_torque_off() {
+    let mut b = bus(2);
+    let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut chain = ServoChain::check(&mut b, &[1, 2]).unwrap();
+        chain
+            .set_up(&Scene::paper(), Mode::Hybrid, &[0.0, 0.0], 5)
+            .unwrap();
+        panic!("controller bug");
+    }));
+    assert!(res.is_err());
+    assert!(b.port_ref().units.iter().all(|u| !u.torque_enabled()));
+    // A chain that only reads (a mirror) leaves torque as it found it.
+    b.write(1, 64, &[1]).unwrap();
+    drop(ServoChain::check(&mut b, &[1, 2]).unwrap());
+    assert!(b.port_ref().units[0].torque_enabled());
+}
