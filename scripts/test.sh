@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# All tests: the lean build's `cargo test`, then the viewer's render test (feature `render`)
-# under Xvfb with Mesa's software Vulkan. Installs what the tests need when it can (root on
-# Debian): xvfb and mesa-vulkan-drivers from Debian, the ROBOTIS DynamixelSDK from PyPI.
+# All tests and gates: `cargo fmt --check`; clippy with warnings denied in the lean, `gamepad`
+# and `render` builds; the lean build's `cargo test`; `cargo doc` with warnings denied; then
+# the viewer's render test (feature `render`) under Xvfb with Mesa's software Vulkan.
+# Installs what the tests need when it can (root on Debian): xvfb, mesa-vulkan-drivers and
+# libudev-dev (gilrs) from Debian, the ROBOTIS DynamixelSDK and BAM from PyPI.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -9,6 +11,7 @@ need_apt=()
 command -v xvfb-run >/dev/null 2>&1 || need_apt+=(xvfb xauth)
 [ -e /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] || [ -e /usr/share/vulkan/icd.d/lvp_icd.aarch64.json ] || need_apt+=(mesa-vulkan-drivers)
 ldconfig -p 2>/dev/null | grep -q libvulkan.so.1 || need_apt+=(libvulkan1)
+pkg-config --exists libudev 2>/dev/null || need_apt+=(libudev-dev pkg-config)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
         echo "installing ${need_apt[*]} (and the X libraries winit loads)"
@@ -40,5 +43,13 @@ if ! "$bam_venv/bin/python" -c "import bam.simulate" >/dev/null 2>&1; then
 fi
 export PIPESNAKE_BAM_PYTHON="$PWD/$bam_venv/bin/python"
 
-cargo test --locked
-cargo test --locked --features render --test render
+step() { echo "== $*"; "$@"; }
+step cargo fmt --check
+# Clippy and doc share one check build of the dependencies per feature set.
+step cargo clippy --locked --all-targets -- -D warnings
+step cargo test --locked
+step cargo clippy --locked --all-targets --features render -- -D warnings
+# (gamepad = render + gilrs.)
+step cargo clippy --locked --all-targets --features gamepad -- -D warnings
+RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,gamepad
+step cargo test --locked --features render --test render

@@ -5,6 +5,8 @@
 //! rapier. The controller sees only what a real servo reports, so the same code runs in
 //! the simulator ([`sim`]), on the robot and against a virtual servo chain.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod clock;
 pub mod control;

@@ -13,6 +13,7 @@ use std::path::PathBuf;
     version,
     about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver"
 )]
+/// The command line.
 pub struct Cli {
     /// What to do (default: `view`).
     #[command(subcommand)]
@@ -20,6 +21,7 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+/// The commands.
 pub enum Command {
     /// 3D viewer with HUD and keyboard/gamepad teleoperation (the default command).
     View(ViewArgs),
@@ -79,8 +81,10 @@ impl ControlArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake view`.
 pub struct ViewArgs {
     #[command(flatten)]
+    /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
     /// Random seed of the trial's variations and sensor noise.
     #[arg(long, default_value_t = 0)]
@@ -89,6 +93,7 @@ pub struct ViewArgs {
     #[arg(long)]
     pub paused: bool,
     #[command(flatten)]
+    /// Window size and screenshot.
     pub window: WindowArgs,
 }
 
@@ -149,20 +154,30 @@ pub struct DisplayArgs {
     #[arg(long)]
     pub view: bool,
     #[command(flatten)]
+    /// Window size and screenshot.
     pub window: WindowArgs,
 }
 
 #[derive(Subcommand, Debug)]
+/// `pipesnake scene …`.
 pub enum SceneCommand {
     /// Validate a scene file: prints `ok: FILE` (exit 0) or the error (exit 2).
-    Check { file: PathBuf },
+    Check {
+        /// The scene file.
+        file: PathBuf,
+    },
     /// Print the resolved parameters and derived quantities (the paper's scene by default).
-    Show { file: Option<PathBuf> },
+    Show {
+        /// The scene file (default: the paper's scene).
+        file: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake run`.
 pub struct RunArgs {
     #[command(flatten)]
+    /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
     /// Time limit after settling, s (default: the scene's).
     #[arg(long)]
@@ -179,6 +194,7 @@ pub struct RunArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake experiment`.
 pub struct ExperimentArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
@@ -202,14 +218,18 @@ pub struct ExperimentArgs {
 
 #[derive(clap::Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
+/// `pipesnake sweep` (or `sweep merge`).
 pub struct SweepArgs {
     #[command(subcommand)]
+    /// `sweep merge DIR… --out DIR`.
     pub merge: Option<SweepCommand>,
     #[command(flatten)]
+    /// The sweep itself.
     pub run: SweepRunArgs,
 }
 
 #[derive(Subcommand, Debug)]
+/// `pipesnake sweep`'s subcommand.
 pub enum SweepCommand {
     /// Join the outputs of a sweep's shards.
     Merge {
@@ -223,6 +243,7 @@ pub enum SweepCommand {
 }
 
 #[derive(clap::Args, Debug)]
+/// The grid, trials and output of a sweep.
 pub struct SweepRunArgs {
     /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUES")]
@@ -237,6 +258,7 @@ pub struct SweepRunArgs {
     #[arg(long, default_value_t = 3)]
     pub trials: usize,
     #[arg(long, default_value_t = 0)]
+    /// Seed of the first trial.
     pub seed: u64,
     /// Output directory.
     #[arg(long, default_value = "out/sweep")]
@@ -250,6 +272,7 @@ pub struct SweepRunArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// The serial bus: port, baud, IDs, timing, log.
 pub struct BusArgs {
     /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty).
     #[arg(long)]
@@ -275,12 +298,16 @@ pub struct BusArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake robot`.
 pub struct RobotArgs {
     #[command(flatten)]
+    /// The serial bus.
     pub bus: BusArgs,
     #[command(flatten)]
+    /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
     #[command(flatten)]
+    /// Viewer or headless.
     pub display: DisplayArgs,
     /// Reboot this servo (clears an overload; torque comes back off) and exit.
     #[arg(long, value_name = "ID")]
@@ -295,8 +322,10 @@ pub struct RobotArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake mirror`.
 pub struct MirrorArgs {
     #[command(flatten)]
+    /// The serial bus.
     pub bus: BusArgs,
     /// Read rate, Hz.
     #[arg(long, default_value_t = 50.0)]
@@ -310,10 +339,12 @@ pub struct MirrorArgs {
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
     #[command(flatten)]
+    /// Viewer or headless.
     pub display: DisplayArgs,
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake virtual-bus`.
 pub struct VirtualBusArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
@@ -338,10 +369,12 @@ pub struct VirtualBusArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
+    /// Viewer or headless.
     pub display: DisplayArgs,
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake bench`.
 pub struct BenchArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long)]
@@ -364,6 +397,7 @@ pub struct BenchArgs {
 }
 
 #[derive(clap::Args, Debug)]
+/// `pipesnake servo-bench`.
 pub struct ServoBenchArgs {
     /// Tip mass, kg.
     #[arg(long, default_value_t = 0.5)]
@@ -400,6 +434,8 @@ pub struct ServoBenchArgs {
 /// The servo bench's operating modes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum BenchMode {
+    /// Position control mode (3): PWM-driven, back-EMF damps it.
     Position,
+    /// Current-based position control mode (5): current held to |Goal Current|.
     CurrentBased,
 }

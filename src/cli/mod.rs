@@ -45,6 +45,7 @@ fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Runs one parsed command line (no command: the viewer).
 pub fn run(cli: Cli) -> Result<(), CliError> {
     let Some(command) = cli.command else {
         // No command: the viewer, with its defaults.

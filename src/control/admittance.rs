@@ -12,6 +12,7 @@ pub struct AdmittanceModel {
 }
 
 impl AdmittanceModel {
+    /// Eq. 8's M_d·ë + B_d·ė + K_d·e = T_e, discretized exactly (zero-order hold) at step `dt`.
     pub fn new(inertia: f64, damping: f64, stiffness: f64, dt: f64) -> Self {
         // exp of the augmented matrix [[A, B], [0, 0]]·dt gives Φ and Γ together.
         let a = Matrix3::new(

@@ -43,6 +43,7 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Every mode, in the order of Figures 5–6.
     pub const ALL: [Mode; 4] = [
         Mode::Position,
         Mode::Admittance,
@@ -50,6 +51,7 @@ impl Mode {
         Mode::Hybrid,
     ];
 
+    /// The mode's name (`--controller`, reports).
     pub fn name(self) -> &'static str {
         match self {
             Mode::Position => "position",
@@ -207,6 +209,7 @@ impl HybridController {
         }
     }
 
+    /// The controller's mode.
     pub fn mode(&self) -> Mode {
         self.mode
     }

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 /// A byte pipe with read deadlines: a serial port, a pty, or an in-memory loopback.
 pub trait Port: Send {
+    /// Writes all of `bytes`.
     fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
     /// Reads what is available, waiting at most until `deadline`; Ok(0) on timeout.
     fn receive(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize>;
@@ -42,26 +43,70 @@ impl Port for Box<dyn serialport::SerialPort> {
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     #[error("servo {id}: no reply within {timeout_ms} ms")]
-    Timeout { id: u8, timeout_ms: u64 },
+    /// No reply in time.
+    Timeout {
+        /// The servo.
+        id: u8,
+        /// How long it was waited for, ms.
+        timeout_ms: u64,
+    },
     #[error("servo {id}: status error {code} ({})", error_name(*code))]
-    Status { id: u8, code: u8 },
+    /// The servo answered with an error.
+    Status {
+        /// The servo.
+        id: u8,
+        /// Its status's error number.
+        code: u8,
+    },
     #[error("servo {id}: reply of {got} bytes where {want} were asked")]
-    Length { id: u8, got: usize, want: usize },
+    /// A reply of the wrong length.
+    Length {
+        /// The servo.
+        id: u8,
+        /// Bytes it sent.
+        got: usize,
+        /// Bytes asked for.
+        want: usize,
+    },
     #[error("servo {id}: model number {model}, expected {expected}")]
-    Model { id: u8, model: u16, expected: u16 },
+    /// A servo of another model.
+    Model {
+        /// The servo.
+        id: u8,
+        /// Its model number.
+        model: u16,
+        /// The model expected.
+        expected: u16,
+    },
     #[error("servo {id}: answered twice (duplicated ID on the bus?)")]
-    Duplicate { id: u8 },
+    /// Two replies with one ID.
+    Duplicate {
+        /// The ID that answered twice.
+        id: u8,
+    },
     #[error("the port failed or vanished: {0}")]
+    /// The port failed or vanished.
     Port(#[from] io::Error),
     #[error("{reg} (address {addr}): {value} does not fit its {size} bytes")]
+    /// A value that does not fit its register.
     Value {
+        /// The register's name.
         reg: &'static str,
+        /// Its address.
         addr: u16,
+        /// Its size, bytes.
         size: u16,
+        /// The value.
         value: i64,
     },
     #[error("{reg} (address {addr}) is read-only")]
-    ReadOnly { reg: &'static str, addr: u16 },
+    /// A write to a read-only register.
+    ReadOnly {
+        /// The register's name.
+        reg: &'static str,
+        /// Its address.
+        addr: u16,
+    },
 }
 
 /// `value` as the little-endian bytes of `reg` (its size from the control table; signed
@@ -104,30 +149,45 @@ pub fn error_name(code: u8) -> &'static str {
 /// Traffic counters.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct BusStats {
+    /// Bytes sent.
     pub bytes_out: u64,
+    /// Bytes received.
     pub bytes_in: u64,
+    /// Instruction packets sent.
     pub packets_out: u64,
+    /// Status packets received.
     pub packets_in: u64,
+    /// Our own packets read back (a half-duplex adapter's echo), skipped.
     pub echoes: u64,
+    /// Packets with a bad CRC, dropped.
     pub crc_errors: u64,
+    /// Bytes that were no packet, skipped.
     pub garbage_bytes: u64,
+    /// Replies that did not come in time.
     pub timeouts: u64,
 }
 
 /// A status reply: the servo's ID, its error byte's Alert bit and the data.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Reply {
+    /// The servo that answered.
     pub id: u8,
+    /// Its status had the Alert bit (a hardware error to read).
     pub alert: bool,
+    /// The data read (empty for a write's acknowledgement).
     pub data: Vec<u8>,
 }
 
 /// What a ping reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PingInfo {
+    /// The servo's ID.
     pub id: u8,
+    /// Its model number (1000: XH430-W350).
     pub model: u16,
+    /// Its firmware version.
     pub firmware: u8,
+    /// Its status had the Alert bit.
     pub alert: bool,
 }
 
@@ -135,11 +195,14 @@ pub struct PingInfo {
 pub struct Bus<P: Port> {
     port: P,
     parser: Parser,
+    /// How long to wait for each reply.
     pub timeout: Duration,
+    /// Traffic counters.
     pub stats: BusStats,
 }
 
 impl<P: Port> Bus<P> {
+    /// A bus on `port`, waiting `timeout` for each reply.
     pub fn new(port: P, timeout: Duration) -> Self {
         Self {
             port,
@@ -445,7 +508,9 @@ impl<P: Port> Bus<P> {
 /// An in-memory bus: the client's bytes go to a [`super::device::VirtualChain`] and its
 /// replies come back (for tests and the bench), with optional echo and noise.
 pub struct Loopback {
+    /// The servos' control tables.
     pub chain: super::device::VirtualChain,
+    /// The servo models behind them.
     pub units: Vec<crate::servo::Xh430>,
     parser: Parser,
     inbox: std::collections::VecDeque<u8>,
@@ -456,6 +521,7 @@ pub struct Loopback {
 }
 
 impl Loopback {
+    /// The chain `chain` backed by `units` (one per ID).
     pub fn new(chain: super::device::VirtualChain, units: Vec<crate::servo::Xh430>) -> Self {
         Self {
             chain,

@@ -28,6 +28,7 @@ impl VirtualServo {
         s
     }
 
+    /// The value of register `r`.
     pub fn get(&self, r: Reg) -> i64 {
         protocol::le_value(&self.mem[r.addr as usize..(r.addr + r.size) as usize])
     }
@@ -37,6 +38,7 @@ impl VirtualServo {
         self.mem[r.addr as usize..(r.addr + r.size) as usize].copy_from_slice(&b);
     }
 
+    /// The servo's ID.
     pub fn id(&self) -> u8 {
         self.mem[table::ID.addr as usize]
     }
@@ -45,8 +47,11 @@ impl VirtualServo {
 /// What a bus client did to the chain, for logs.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ChainStats {
+    /// Instruction packets handled.
     pub packets: u64,
+    /// Status packets sent.
     pub replies: u64,
+    /// Replies that carried an error.
     pub errors: u64,
     /// Servos stopped by their Bus Watchdog.
     pub watchdog_trips: u64,
@@ -56,6 +61,7 @@ pub struct ChainStats {
 #[derive(Debug, Clone)]
 pub struct VirtualChain {
     servos: Vec<VirtualServo>,
+    /// Traffic and error counters.
     pub stats: ChainStats,
     /// The chain's time (the wall clock, or a test's manual one): Realtime Tick and the Bus
     /// Watchdog.
@@ -86,6 +92,7 @@ impl VirtualChain {
         }
     }
 
+    /// Servo `i` (in ID order as given).
     pub fn servo(&self, i: usize) -> &VirtualServo {
         &self.servos[i]
     }

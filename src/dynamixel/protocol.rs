@@ -10,31 +10,53 @@ pub const BROADCAST: u8 = 0xFE;
 
 /// Instruction bytes.
 pub mod inst {
+    /// PING: is a servo there, and which model.
     pub const PING: u8 = 0x01;
+    /// READ a register range.
     pub const READ: u8 = 0x02;
+    /// WRITE a register range.
     pub const WRITE: u8 = 0x03;
+    /// REG WRITE: a write held until ACTION.
     pub const REG_WRITE: u8 = 0x04;
+    /// ACTION: perform the held REG WRITE.
     pub const ACTION: u8 = 0x05;
+    /// FACTORY RESET.
     pub const FACTORY_RESET: u8 = 0x06;
+    /// REBOOT (clears a hardware error).
     pub const REBOOT: u8 = 0x08;
+    /// CLEAR (multi-turn position or errors).
     pub const CLEAR: u8 = 0x10;
+    /// The instruction byte of a status (reply) packet.
     pub const STATUS: u8 = 0x55;
+    /// SYNC READ: one range from several servos.
     pub const SYNC_READ: u8 = 0x82;
+    /// SYNC WRITE: one range on several servos.
     pub const SYNC_WRITE: u8 = 0x83;
+    /// FAST SYNC READ: one range from several servos, one combined reply.
     pub const FAST_SYNC_READ: u8 = 0x8A;
+    /// BULK READ: a range of its own from each servo.
     pub const BULK_READ: u8 = 0x92;
+    /// BULK WRITE: a range of its own on each servo.
     pub const BULK_WRITE: u8 = 0x93;
 }
 
 /// Status error byte: the Alert bit and the error numbers.
 pub mod err {
+    /// Bit 7 of a status's error byte: the servo has a hardware error (read register 70).
     pub const ALERT: u8 = 0x80;
+    /// Result Fail: the instruction failed.
     pub const RESULT_FAIL: u8 = 1;
+    /// Instruction Error: undefined instruction, or ACTION without REG WRITE.
     pub const INSTRUCTION: u8 = 2;
+    /// CRC Error: the packet's CRC does not match.
     pub const CRC: u8 = 3;
+    /// Data Range Error: the value is out of the register's range.
     pub const DATA_RANGE: u8 = 4;
+    /// Data Length Error: fewer bytes than the register needs.
     pub const DATA_LENGTH: u8 = 5;
+    /// Data Limit Error: the value exceeds a limit register.
     pub const DATA_LIMIT: u8 = 6;
+    /// Access Error: a read-only register, an EEPROM register with torque on, or a locked one.
     pub const ACCESS: u8 = 7;
 }
 
@@ -114,14 +136,18 @@ pub fn status(id: u8, error: u8, params: &[u8]) -> Vec<u8> {
 /// A parsed packet (instruction or status), parameters unstuffed.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Packet {
+    /// The servo's ID (254: broadcast).
     pub id: u8,
+    /// The instruction (or 0x55 for a status packet).
     pub instruction: u8,
     /// The error byte of a status packet (0 for instructions).
     pub error: u8,
+    /// The parameters, unstuffed (a status's error byte is in `error`).
     pub params: Vec<u8>,
 }
 
 impl Packet {
+    /// Whether this is a status (reply) packet.
     pub fn is_status(&self) -> bool {
         self.instruction == inst::STATUS
     }
@@ -141,9 +167,17 @@ pub enum Noise {
     /// Bytes that were not part of any packet.
     Garbage(usize),
     /// A packet whose CRC did not match (ID as read).
-    BadCrc { id: u8 },
+    BadCrc {
+        /// The packet's ID.
+        id: u8,
+    },
     /// A header with an impossible length.
-    BadLength { id: u8, len: u16 },
+    BadLength {
+        /// The packet's ID.
+        id: u8,
+        /// The LEN field.
+        len: u16,
+    },
 }
 
 /// Largest LEN accepted (a sync read of 253 IDs × 4 bytes fits easily).
@@ -157,6 +191,7 @@ pub struct Parser {
 }
 
 impl Parser {
+    /// A parser with nothing buffered.
     pub fn new() -> Self {
         Self::default()
     }

@@ -4,10 +4,15 @@
 /// One register.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Reg {
+    /// Address in the control table.
     pub addr: u16,
+    /// Size, bytes (1, 2 or 4; little-endian, signed registers in two's complement).
     pub size: u16,
+    /// The e-manual's name.
     pub name: &'static str,
+    /// Whether a client may write it.
     pub writable: bool,
+    /// The factory (initial) value.
     pub default: i64,
 }
 
@@ -42,46 +47,87 @@ pub const MODEL_XH430_W350: u16 = 1000;
 /// The virtual servo's firmware version.
 pub const FIRMWARE: u8 = 46;
 
+/// Model Number: address 0, 2 bytes, read-only; initial value MODEL_XH430_W350 (e-manual).
 pub const MODEL_NUMBER: Reg = ro(0, 2, "Model Number", MODEL_XH430_W350 as i64);
+/// Firmware Version: address 6, 1 byte, read-only; initial value FIRMWARE (e-manual).
 pub const FIRMWARE_VERSION: Reg = ro(6, 1, "Firmware Version", FIRMWARE as i64);
+/// ID: address 7, 1 byte, read/write, EEPROM: torque off only; initial value 1 (e-manual).
 pub const ID: Reg = rw(7, 1, "ID", 1);
+/// Baud Rate: address 8, 1 byte, read/write, EEPROM: torque off only; initial value 1 (e-manual).
 pub const BAUD_RATE: Reg = rw(8, 1, "Baud Rate", 1);
+/// Return Delay Time: address 9, 1 byte, read/write, EEPROM: torque off only; initial value 250 (e-manual).
 pub const RETURN_DELAY_TIME: Reg = rw(9, 1, "Return Delay Time", 250);
+/// Drive Mode: address 10, 1 byte, read/write, EEPROM: torque off only; initial value 0 (e-manual).
 pub const DRIVE_MODE: Reg = rw(10, 1, "Drive Mode", 0);
+/// Operating Mode: address 11, 1 byte, read/write, EEPROM: torque off only; initial value 3 (e-manual).
 pub const OPERATING_MODE: Reg = rw(11, 1, "Operating Mode", 3);
+/// Protocol Type: address 13, 1 byte, read/write, EEPROM: torque off only; initial value 2 (e-manual).
 pub const PROTOCOL_TYPE: Reg = rw(13, 1, "Protocol Type", 2);
+/// Homing Offset: address 20, 4 bytes, read/write, EEPROM: torque off only; initial value 0 (e-manual).
 pub const HOMING_OFFSET: Reg = rw(20, 4, "Homing Offset", 0);
+/// Temperature Limit: address 31, 1 byte, read/write, EEPROM: torque off only; initial value 80 (e-manual).
 pub const TEMPERATURE_LIMIT: Reg = rw(31, 1, "Temperature Limit", 80);
+/// PWM Limit: address 36, 2 bytes, read/write, EEPROM: torque off only; initial value 885 (e-manual).
 pub const PWM_LIMIT: Reg = rw(36, 2, "PWM Limit", 885);
+/// Current Limit: address 38, 2 bytes, read/write, EEPROM: torque off only; initial value 648 (e-manual).
 pub const CURRENT_LIMIT: Reg = rw(38, 2, "Current Limit", 648);
+/// Velocity Limit: address 44, 4 bytes, read/write, EEPROM: torque off only; initial value 130 (e-manual).
 pub const VELOCITY_LIMIT: Reg = rw(44, 4, "Velocity Limit", 130);
+/// Max Position Limit: address 48, 4 bytes, read/write, EEPROM: torque off only; initial value 4095 (e-manual).
 pub const MAX_POSITION_LIMIT: Reg = rw(48, 4, "Max Position Limit", 4095);
+/// Min Position Limit: address 52, 4 bytes, read/write, EEPROM: torque off only; initial value 0 (e-manual).
 pub const MIN_POSITION_LIMIT: Reg = rw(52, 4, "Min Position Limit", 0);
+/// Shutdown: address 63, 1 byte, read/write, EEPROM: torque off only; initial value 0x34 (e-manual).
 pub const SHUTDOWN: Reg = rw(63, 1, "Shutdown", 0x34);
+/// Torque Enable: address 64, 1 byte, read/write; initial value 0 (e-manual).
 pub const TORQUE_ENABLE: Reg = rw(64, 1, "Torque Enable", 0);
+/// LED: address 65, 1 byte, read/write; initial value 0 (e-manual).
 pub const LED: Reg = rw(65, 1, "LED", 0);
+/// Status Return Level: address 68, 1 byte, read/write; initial value 2 (e-manual).
 pub const STATUS_RETURN_LEVEL: Reg = rw(68, 1, "Status Return Level", 2);
+/// Hardware Error Status: address 70, 1 byte, read-only; initial value 0 (e-manual).
 pub const HARDWARE_ERROR_STATUS: Reg = ro(70, 1, "Hardware Error Status", 0);
+/// Velocity I Gain: address 76, 2 bytes, read/write; initial value 1920 (e-manual).
 pub const VELOCITY_I_GAIN: Reg = rw(76, 2, "Velocity I Gain", 1920);
+/// Velocity P Gain: address 78, 2 bytes, read/write; initial value 100 (e-manual).
 pub const VELOCITY_P_GAIN: Reg = rw(78, 2, "Velocity P Gain", 100);
+/// Position D Gain: address 80, 2 bytes, read/write; initial value 0 (e-manual).
 pub const POSITION_D_GAIN: Reg = rw(80, 2, "Position D Gain", 0);
+/// Position I Gain: address 82, 2 bytes, read/write; initial value 0 (e-manual).
 pub const POSITION_I_GAIN: Reg = rw(82, 2, "Position I Gain", 0);
+/// Position P Gain: address 84, 2 bytes, read/write; initial value 900 (e-manual).
 pub const POSITION_P_GAIN: Reg = rw(84, 2, "Position P Gain", 900);
+/// Bus Watchdog: address 98, 1 byte, read/write; initial value 0 (e-manual).
 pub const BUS_WATCHDOG: Reg = rw(98, 1, "Bus Watchdog", 0);
+/// Goal PWM: address 100, 2 bytes, read/write; initial value 885 (e-manual).
 pub const GOAL_PWM: Reg = rw(100, 2, "Goal PWM", 885);
+/// Goal Current: address 102, 2 bytes, read/write; initial value 648 (e-manual).
 pub const GOAL_CURRENT: Reg = rw(102, 2, "Goal Current", 648);
+/// Goal Velocity: address 104, 4 bytes, read/write; initial value 0 (e-manual).
 pub const GOAL_VELOCITY: Reg = rw(104, 4, "Goal Velocity", 0);
+/// Profile Acceleration: address 108, 4 bytes, read/write; initial value 0 (e-manual).
 pub const PROFILE_ACCELERATION: Reg = rw(108, 4, "Profile Acceleration", 0);
+/// Profile Velocity: address 112, 4 bytes, read/write; initial value 0 (e-manual).
 pub const PROFILE_VELOCITY: Reg = rw(112, 4, "Profile Velocity", 0);
+/// Goal Position: address 116, 4 bytes, read/write; initial value 2048 (e-manual).
 pub const GOAL_POSITION: Reg = rw(116, 4, "Goal Position", 2048);
+/// Realtime Tick: address 120, 2 bytes, read-only; initial value 0 (e-manual).
 pub const REALTIME_TICK: Reg = ro(120, 2, "Realtime Tick", 0);
+/// Moving: address 122, 1 byte, read-only; initial value 0 (e-manual).
 pub const MOVING: Reg = ro(122, 1, "Moving", 0);
+/// Moving Status: address 123, 1 byte, read-only; initial value 0 (e-manual).
 pub const MOVING_STATUS: Reg = ro(123, 1, "Moving Status", 0);
+/// Present PWM: address 124, 2 bytes, read-only; initial value 0 (e-manual).
 pub const PRESENT_PWM: Reg = ro(124, 2, "Present PWM", 0);
+/// Present Current: address 126, 2 bytes, read-only; initial value 0 (e-manual).
 pub const PRESENT_CURRENT: Reg = ro(126, 2, "Present Current", 0);
+/// Present Velocity: address 128, 4 bytes, read-only; initial value 0 (e-manual).
 pub const PRESENT_VELOCITY: Reg = ro(128, 4, "Present Velocity", 0);
+/// Present Position: address 132, 4 bytes, read-only; initial value 2048 (e-manual).
 pub const PRESENT_POSITION: Reg = ro(132, 4, "Present Position", 2048);
+/// Present Input Voltage: address 144, 2 bytes, read-only; initial value 150 (e-manual).
 pub const PRESENT_INPUT_VOLTAGE: Reg = ro(144, 2, "Present Input Voltage", 150);
+/// Present Temperature: address 146, 1 byte, read-only; initial value 30 (e-manual).
 pub const PRESENT_TEMPERATURE: Reg = ro(146, 1, "Present Temperature", 30);
 
 /// Every register above, by address.

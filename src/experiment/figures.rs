@@ -44,7 +44,9 @@ macro_rules! t {
 
 /// A figure that can draw itself on any plotters backend.
 pub trait Figure {
+    /// Its size in pixels (width, height).
     fn size(&self) -> (u32, u32);
+    /// Draws it on `root`.
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res;
 }
 
@@ -97,9 +99,11 @@ fn controller_color(name: &str) -> RGBColor {
 
 /// Figures 5 and 6: box plots of travel distance and mean motor load per controller.
 pub struct BoxFigure {
+    /// The figure's title.
     pub title: String,
     /// (controller, travel values, load values)
     pub groups: Vec<(String, Vec<f64>, Vec<f64>)>,
+    /// The course's head travel, m (the success line).
     pub course_m: f64,
 }
 
@@ -240,7 +244,9 @@ fn panel<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, y: &str, lines: &[L
 
 /// Figures 7–10: the 3rd pitch joint over one trial.
 pub struct JointFigure {
+    /// The figure's title.
     pub title: String,
+    /// The recorded trial's time series.
     pub samples: Vec<Sample>,
     /// Joint index (4 = the 3rd pitch joint).
     pub joint: usize,
@@ -307,8 +313,11 @@ impl Figure for JointFigure {
 
 /// Figure 11: mean velocity of every hybrid trial, up and down.
 pub struct VelocityFigure {
+    /// (mean velocity m/s, reached the end) of each upward trial.
     pub up: Vec<(f64, bool)>,
+    /// The same for each downward trial.
     pub down: Vec<(f64, bool)>,
+    /// The woven shape's no-slip speed, m/s.
     pub noslip: f64,
 }
 
@@ -389,13 +398,19 @@ impl Figure for VelocityFigure {
 
 /// A heat map of one value over a 2-D (or 1-D) grid of two scene fields.
 pub struct HeatMap {
+    /// The figure's title.
     pub title: String,
+    /// The swept field along x.
     pub x_name: String,
+    /// The swept field along y.
     pub y_name: String,
+    /// Its values along x.
     pub xs: Vec<f64>,
+    /// Its values along y.
     pub ys: Vec<f64>,
-    /// value[yi][xi]; NaN: no data.
+    /// `value[yi][xi]`; NaN: no data.
     pub values: Vec<Vec<f64>>,
+    /// The values' unit.
     pub unit: String,
 }
 
@@ -599,7 +614,9 @@ pub fn experiment_figures(
 /// `pipesnake servo-bench`: the pendulum's goal and angle, and the motor and friction
 /// torques, over the trajectory.
 pub struct ServoBenchFigure {
+    /// The figure's title.
     pub title: String,
+    /// The bench's rows at the physics rate.
     pub rows: Vec<crate::sim::bench::BenchRow>,
 }
 

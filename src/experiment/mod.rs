@@ -22,13 +22,24 @@ use std::sync::atomic::{AtomicBool, Ordering};
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
     #[error("{0}")]
+    /// A bad setting (trials, jobs, an output folder that is a file, …).
     BadInput(String),
     #[error("{path}: {reason}")]
-    Output { path: String, reason: String },
+    /// An output could not be written.
+    Output {
+        /// The file or folder.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
     #[error("interrupted after {done} of {total} trials; their rows are in {csv}")]
+    /// Ctrl-C: the whole rows so far are kept.
     Interrupted {
+        /// Trials finished.
         done: usize,
+        /// Trials asked for.
         total: usize,
+        /// The results file.
         csv: String,
     },
 }
@@ -60,14 +71,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct ExperimentSpec {
+    /// The scene every trial starts from.
     pub scene: Scene,
     /// Trials per controller and direction (the paper: 10).
     pub trials: usize,
     /// Trial i of every controller and direction uses seed + i: the same placements for
     /// every controller, as the paper placed its robot in the same initial position.
     pub seed: u64,
+    /// Worker threads.
     pub jobs: usize,
+    /// The output folder.
     pub out: PathBuf,
+    /// The controllers to run.
     pub modes: Vec<Mode>,
 }
 
@@ -100,27 +115,40 @@ pub fn result_row(r: &TrialResult) -> String {
 /// Everything an experiment produced.
 #[derive(Debug, Clone)]
 pub struct ExperimentOutcome {
+    /// Every trial's result, in order.
     pub results: Vec<TrialResult>,
     /// The recorded trial (first upward trial) of each controller, for Figures 7–10.
     pub traces: BTreeMap<String, Vec<Sample>>,
+    /// Per controller and direction, and per controller.
     pub summary: Vec<GroupSummary>,
+    /// Wall time of the whole experiment, s.
     pub wall_seconds: f64,
 }
 
 /// Statistics of one controller in one direction (or both).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GroupSummary {
+    /// The controller.
     pub controller: String,
+    /// `up`, `down` or `both`.
     pub direction: String,
+    /// Trials in the group.
     pub trials: usize,
+    /// Trials that reached the end of the course.
     pub successes: usize,
+    /// successes / trials.
     pub success_rate: f64,
+    /// Mean head travel, m.
     pub travel_mean_m: f64,
+    /// Its standard deviation, m.
     pub travel_std_m: f64,
+    /// Mean motor load (mean |τ| over joints and time), N·m.
     pub load_mean_nm: f64,
+    /// Its standard deviation, N·m.
     pub load_std_nm: f64,
     /// Over the trials that reached the end (none: null).
     pub velocity_mean_mps: Option<f64>,
+    /// Their standard deviation.
     pub velocity_std_mps: Option<f64>,
     /// Trials that ended in a servo overload.
     pub overloads: usize,

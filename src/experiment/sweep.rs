@@ -12,7 +12,9 @@ use std::sync::atomic::AtomicBool;
 /// One swept field and its values (as text, the way `--set` takes them).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Axis {
+    /// The scene field's path, e.g. `rack.gap_m`.
     pub field: String,
+    /// Its values.
     pub values: Vec<String>,
 }
 
@@ -78,9 +80,13 @@ pub fn parse_axis(arg: &str) -> Result<Axis, ExperimentError> {
 /// A sweep: the base scene, its axes and what to run at each grid point.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SweepSpec {
+    /// The swept fields.
     pub axes: Vec<Axis>,
+    /// The controller at every point.
     pub controller: Mode,
+    /// Trials per point and direction.
     pub trials: usize,
+    /// Seed of each point's first trial.
     pub seed: u64,
     /// (index, count): this run does the grid points p with p % count == index.
     pub shard: (usize, usize),
@@ -115,12 +121,19 @@ pub fn point_scene(base: &Scene, axes: &[Axis], point: &[usize]) -> Result<Scene
 /// One row of `sweep.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointResult {
+    /// The grid point's index.
     pub point: usize,
+    /// Its fields' values.
     pub values: Vec<String>,
+    /// Trials run (both directions).
     pub trials: usize,
+    /// Trials that reached the end.
     pub successes: usize,
+    /// Mean velocity of the successes, m/s (none: no success).
     pub velocity_mps: Option<f64>,
+    /// Mean motor load, N·m.
     pub load_nm: f64,
+    /// Mean head travel, m.
     pub travel_m: f64,
 }
 

@@ -43,17 +43,21 @@ pub fn nominal_torque_pitch(torque_amplitude_nm: f64, psi: f64) -> f64 {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
+    /// Up the rack.
     Up,
+    /// Down the rack.
     Down,
 }
 
 impl Direction {
+    /// +1 up, −1 down.
     pub fn sign(self) -> f64 {
         match self {
             Direction::Up => 1.0,
             Direction::Down => -1.0,
         }
     }
+    /// `up` or `down`.
     pub fn name(self) -> &'static str {
         match self {
             Direction::Up => "up",
@@ -65,13 +69,16 @@ impl Direction {
 /// The operator's inputs to the gait (teleop): direction, a speed scale, start/stop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drive {
+    /// Where the wave carries the body.
     pub direction: Direction,
     /// Multiplies ω_η (1 = the scene's speed).
     pub speed: f64,
+    /// The wave runs (false: the body holds its shape).
     pub running: bool,
 }
 
 impl Drive {
+    /// The scene's speed, running, towards `direction`.
     pub fn new(direction: Direction) -> Self {
         Self {
             direction,
@@ -84,14 +91,18 @@ impl Drive {
 /// Gait time: seconds since the trial began (settling included) and the wave phase ω_η t.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Clock {
+    /// Seconds since the trial began (settling included).
     pub t: f64,
+    /// The wave phase ω_η·t, rad (stops when the wave does).
     pub phase: f64,
 }
 
 /// P₀ and T₀ for all 2n joints.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nominal {
+    /// P₀, the nominal angle of each joint, rad (Eq. 1).
     pub angle: DVector<f64>,
+    /// T₀, the nominal torque of each joint, N·m (Eq. 2–4).
     pub torque: DVector<f64>,
 }
 
@@ -223,6 +234,7 @@ pub struct Gait {
     phase0: f64,
     start_points: Vec<P2>,
     start_angles: DVector<f64>,
+    /// Where the head starts and how far it travels.
     pub course: Course,
 }
 
@@ -287,6 +299,7 @@ impl Gait {
         &self.start_angles
     }
 
+    /// The woven backbone the body follows.
     pub fn backbone(&self) -> &Backbone {
         &self.backbone
     }

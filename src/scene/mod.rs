@@ -31,12 +31,19 @@ pub const TABLE2_LENGTH_M: f64 = 0.165;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scene {
+    /// The snake robot (Table 2).
     pub robot: Robot,
+    /// The pipe rack (§2, Table 2).
     pub rack: Rack,
+    /// The gait (Eq. 1–4, Table 3).
     pub gait: Gait,
+    /// The hybrid controller (Eq. 4–9, Table 3).
     pub controller: Controller,
+    /// The XH430-W350 servo and its actuator.
     pub servo: Servo,
+    /// The simulator's physics.
     pub sim: Sim,
+    /// Per-trial randomization.
     pub randomize: Randomize,
 }
 
@@ -288,8 +295,11 @@ impl Default for Friction {
 pub struct Controller {
     /// r: impedance/admittance ratio factor of Eq. 9 for the `hybrid` mode, in [0, 1]. 0.8.
     pub ratio_r: f64,
+    /// Eq. 5's M, B, K.
     pub impedance: Impedance,
+    /// Eq. 8's M_d, B_d, K_d.
     pub admittance: Admittance,
+    /// Eq. 7's I, G, T_f0.
     pub friction: Friction,
     /// §4.2: admittance input torques below this are filtered out, N·m. 0.5 N·m.
     pub torque_deadband_nm: f64,
@@ -343,7 +353,7 @@ pub struct Servo {
     /// ... held for longer than this switches the torque off (bit 0x20), s.
     pub overload_time_s: f64,
     /// I_a, the armature (the rotor's inertia reflected through the 353.5:1 gear), kg·m².
-    /// The paper's Table 3 I = 0.007 (Eq. 7, its identification of the XH430, ref. [20]).
+    /// The paper's Table 3 I = 0.007 (Eq. 7, its identification of the XH430, ref. \[20\]).
     pub armature_kgm2: f64,
     /// Gear friction (BAM's friction budget; defaults: the paper's T_f0 and G).
     pub friction: GearFriction,
@@ -376,7 +386,9 @@ pub struct Servo {
 /// See [`Servo::model`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ServoModel {
+    /// The geared XH430: armature, gear friction, PWM and back-EMF (`servo.model = Geared`).
     Geared,
+    /// A PD law clamped to τ_max: no armature, friction or electrics.
     Ideal,
 }
 

@@ -7,17 +7,31 @@ use super::{Amplitude, Scene, SpatialFrequency};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
     #[error("{file}: cannot read: {reason}")]
-    Io { file: String, reason: String },
-    #[error("{file}: {}{reason}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
-    Parse {
+    /// The file cannot be read.
+    Io {
+        /// The file.
         file: String,
+        /// Why.
+        reason: String,
+    },
+    #[error("{file}: {}{reason}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
+    /// The file is not valid RON for a scene.
+    Parse {
+        /// The file.
+        file: String,
+        /// The field's path (`rack.gap_m`), empty when the error is not in a field.
         path: String,
+        /// What is wrong.
         reason: String,
     },
     #[error("{file}: {path}: {reason}")]
+    /// A field's value is out of its range.
     Invalid {
+        /// The file (or `--set`).
         file: String,
+        /// The field's path.
         path: String,
+        /// What is wrong.
         reason: String,
     },
 }

@@ -31,7 +31,7 @@ use thiserror::Error;
 /// BAM's non-directional models m3 and m4 are the case l_m = l_e (and l_ms = l_es).
 ///
 /// The defaults are the paper's identification of the XH430-W350 (Table 3, Eq. 7, from its
-/// ref. [20]): Coulomb T_f0 = 0.006 N·m and viscous G = 0.012 N·m·s/rad, nothing else.
+/// ref. \[20\]): Coulomb T_f0 = 0.006 N·m and viscous G = 0.012 N·m·s/rad, nothing else.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GearFriction {
@@ -175,7 +175,9 @@ impl Electrics {
 pub struct Actuator {
     /// I_a, the armature (reflected rotor inertia), kg·m².
     pub armature_kgm2: f64,
+    /// The gear's friction (BAM's model and parameters).
     pub friction: GearFriction,
+    /// The motor's electrics (supply, resistance, back-EMF, torque constant, PWM limit).
     pub electrics: Electrics,
 }
 
@@ -189,11 +191,17 @@ pub struct Actuator {
 /// `armature` is the rotor's reflected inertia, acting on the joint's relative acceleration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointDrive {
+    /// Spring constant of the drive, N·m/rad (the servo's P gain, 0 when saturated or off).
     pub stiffness: f64,
+    /// The spring's target angle, rad.
     pub target_rad: f64,
+    /// Viscous damping, N·m·s/rad (D gain and back-EMF).
     pub damping: f64,
+    /// A torque applied as is, N·m (the saturated drive).
     pub constant_torque: f64,
+    /// I_a, the reflected rotor inertia, kg·m².
     pub armature_kgm2: f64,
+    /// The most gear friction can resist, N·m (≥ 0).
     pub friction_budget_nm: f64,
     /// The joint's rate before the step, rad/s (where the armature's backward Euler starts).
     pub velocity_before: f64,
@@ -223,7 +231,9 @@ impl JointDrive {
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field}: {reason}")]
 pub struct ParamError {
+    /// The field at fault.
     pub field: String,
+    /// Why.
     pub reason: String,
 }
 

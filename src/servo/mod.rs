@@ -73,15 +73,19 @@ pub struct Goal {
 pub struct Xh430Params {
     /// PD gains in current-based position mode, N·m/rad and N·m·s/rad.
     pub kp: f64,
+    /// (the D gain.)
     pub kd: f64,
     /// PD gains in position mode.
     pub kp_position_mode: f64,
+    /// (the D gain.)
     pub kd_position_mode: f64,
     /// Maximum torque, N·m.
     pub tau_max: f64,
     /// Torque constant, N·m/A.
     pub kt: f64,
+    /// Overload: an output of at least this fraction of its maximum …
     pub overload_fraction: f64,
+    /// … held longer than this, s, switches the output off.
     pub overload_time_s: f64,
     /// Motor and gear: armature, friction, electrics.
     pub actuator: Actuator,
@@ -113,9 +117,13 @@ impl Xh430Params {
 /// The sim may hand it to an implicit joint motor; [`ServoLaw::torque`] evaluates it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoLaw {
+    /// The goal angle, rad.
     pub target_rad: f64,
+    /// P gain, N·m/rad.
     pub kp: f64,
+    /// D gain, N·m·s/rad.
     pub kd: f64,
+    /// The torque limit, N·m.
     pub max_torque_nm: f64,
 }
 
@@ -134,6 +142,7 @@ impl ServoLaw {
 /// One XH430-W350R.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Xh430 {
+    /// Its parameters (SI).
     pub params: Xh430Params,
     mode: OperatingMode,
     torque_enabled: bool,
@@ -166,6 +175,7 @@ impl Xh430 {
         }
     }
 
+    /// The Operating Mode (register 11).
     pub fn mode(&self) -> OperatingMode {
         self.mode
     }
@@ -189,6 +199,7 @@ impl Xh430 {
         }
     }
 
+    /// Torque Enable (register 64).
     pub fn torque_enabled(&self) -> bool {
         self.torque_enabled
     }
@@ -202,6 +213,7 @@ impl Xh430 {
         };
     }
 
+    /// The goals set last.
     pub fn goal(&self) -> Goal {
         self.goal
     }

@@ -67,7 +67,9 @@ pub struct BenchSpec {
     pub arm_mass_kg: f64,
     /// The arm's length, m.
     pub length_m: f64,
+    /// What the servo is asked to do.
     pub trajectory: Trajectory,
+    /// The servo's operating mode.
     pub mode: OperatingMode,
     /// The servo (`servo` section, physics rate, gravity).
     pub scene: Scene,
@@ -90,12 +92,19 @@ impl BenchSpec {
 /// One row of `servo.csv`, at the physics rate.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct BenchRow {
+    /// Time, s.
     pub t: f64,
+    /// Goal angle, rad.
     pub goal_rad: f64,
+    /// Angle, rad.
     pub q_rad: f64,
+    /// Angular rate, rad/s.
     pub dq_rad_s: f64,
+    /// The motor's torque, N·m.
     pub motor_torque_nm: f64,
+    /// The gear's friction torque, N·m.
     pub friction_torque_nm: f64,
+    /// Torque enabled.
     pub torque_enable: bool,
 }
 
@@ -104,6 +113,7 @@ pub const CSV_HEADER: &str =
     "t,goal_rad,q_rad,dq_rad_s,motor_torque_nm,friction_torque_nm,torque_enable";
 
 impl BenchRow {
+    /// The row as CSV (the columns of `servo.csv`).
     pub fn csv(&self) -> String {
         format!(
             "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{}",

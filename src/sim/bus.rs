@@ -14,11 +14,16 @@ pub struct VirtualBus {
     port: serialport::TTYPort,
     /// Kept open so the pty stays up while clients come and go.
     _slave: serialport::TTYPort,
+    /// The pty path clients open.
     pub path: String,
+    /// The servos' control tables.
     pub chain: VirtualChain,
     parser: Parser,
+    /// Bytes received.
     pub bytes_in: u64,
+    /// Bytes sent.
     pub bytes_out: u64,
+    /// The pty's error, when it failed (the run then ends).
     pub io_error: Option<std::io::Error>,
 }
 

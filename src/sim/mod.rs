@@ -42,7 +42,9 @@ pub struct Physics(pub SimWorld);
 /// The servo chain and what it last reported.
 #[derive(Resource)]
 pub struct Servos {
+    /// The servo models, one per joint.
     pub units: Vec<Xh430>,
+    /// What each servo reports, as of the last sensing.
     pub present: Vec<Present>,
     /// The joint states sensed this step (the servo's own encoder, before quantization).
     pub state: Vec<(f64, f64)>,
@@ -56,6 +58,7 @@ pub struct Servos {
 #[derive(Resource, Deref, DerefMut)]
 pub struct Brain {
     #[deref]
+    /// The control loop.
     pub core: ControlLoop,
     /// Physics steps per control cycle.
     pub steps_per_control: u32,
@@ -73,6 +76,7 @@ pub struct SensorNoise {
 }
 
 impl SensorNoise {
+    /// Noise drawn from `seed`: normal, σ `position_sd` rad and `torque_sd` N·m (0: none).
     pub fn new(seed: u64, position_sd: f64, torque_sd: f64) -> Self {
         Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -169,12 +173,19 @@ impl Chatter {
 /// Where a trial stands.
 #[derive(Resource)]
 pub struct TrialState {
+    /// What is run.
     pub spec: TrialSpec,
+    /// Simulated time, s.
     pub sim_time: f64,
+    /// The head's height at the start, m.
     pub head_start_z: f64,
+    /// Head travel so far along the direction, m.
     pub travel_m: f64,
+    /// The course's full travel, m.
     pub course_travel_m: f64,
+    /// Why the trial ended, once it has.
     pub end: Option<EndReason>,
+    /// Paused (the viewer).
     pub paused: bool,
     load_sum: f64,
     load_sq_sum: f64,
@@ -182,15 +193,21 @@ pub struct TrialState {
     /// Sums over control cycles of the motors' mean |τ| by the servo model and as rapier's
     /// motor rows delivered it (a fidelity diagnostic, `pipesnake bench`).
     pub law_torque_sum: f64,
+    /// The same sums as rapier's motor rows delivered.
     pub impulse_torque_sum: f64,
+    /// Deepest link-in-pipe penetration, m.
     pub max_penetration_m: f64,
+    /// Largest joint anchor gap, m.
     pub max_joint_gap_m: f64,
+    /// Servo overloads seen.
     pub overloads: u32,
     /// Goal-torque chatter and velocity jitter of the built-in controller.
     pub chatter: Chatter,
+    /// Keep the time series.
     pub record: bool,
     /// The body is held in its start pose (physics not stepped) until a torque is enabled.
     pub held: bool,
+    /// The time series (when `record`).
     pub samples: Vec<Sample>,
     time_limit_s: f64,
     /// Below this the centre of mass has left the rack, m.
@@ -226,15 +243,21 @@ impl TrialState {
 /// The order of the fixed-step systems.
 #[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
 pub enum SimSet {
+    /// Read the physics into the servos' present registers.
     Sense,
+    /// The control loop, every control period.
     Control,
+    /// The servo models: drive and overload.
     Servo,
+    /// One physics step.
     Physics,
+    /// End conditions and statistics.
     Monitor,
 }
 
 /// Builds a trial's world into the app and steps it on `FixedUpdate` at the scene's rate.
 pub struct SimPlugin {
+    /// The trial to build.
     pub spec: TrialSpec,
 }
 

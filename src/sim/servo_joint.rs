@@ -36,8 +36,11 @@ const UNBOUNDED: f32 = 1.0e9;
 
 /// The rapier sets a servo joint touches.
 pub struct JointSets<'a> {
+    /// The rigid bodies.
     pub bodies: &'a mut RigidBodySet,
+    /// The impulse joints.
     pub impulse: &'a mut ImpulseJointSet,
+    /// The multibody joints.
     pub multibody: &'a mut MultibodyJointSet,
 }
 

@@ -20,11 +20,15 @@ pub const CHATTER_JOINT: usize = 4;
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialSpec {
+    /// The scene.
     pub scene: Scene,
+    /// The controller.
     pub mode: Mode,
     /// Overrides the hybrid r (only the hybrid mode has a free r).
     pub r: Option<f64>,
+    /// Up or down.
     pub direction: Direction,
+    /// The trial's seed (randomization, noise).
     pub seed: u64,
     /// Overrides the scene's time limit (after settling), s.
     pub seconds: Option<f64>,
@@ -37,6 +41,7 @@ pub struct TrialSpec {
 }
 
 impl TrialSpec {
+    /// A trial of `mode` in `direction` with `seed` on `scene`, defaults otherwise.
     pub fn new(scene: Scene, mode: Mode, direction: Direction, seed: u64) -> Self {
         Self {
             scene,
@@ -57,7 +62,10 @@ pub enum EndReason {
     /// The head travelled the rack's whole travel distance.
     ReachedEnd,
     /// A servo entered overload (Hardware Error Status 0x20) and switched its torque off.
-    Overload { joint: usize },
+    Overload {
+        /// The joint.
+        joint: usize,
+    },
     /// The physics became invalid.
     Invalid(Invalid),
     /// The body left the rack: it fell below the lowest pipe or slid off the pipes' ends.
@@ -94,13 +102,21 @@ impl std::fmt::Display for EndReason {
 /// The outcome of one trial (`pipesnake run --json`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrialResult {
+    /// The controller.
     pub controller: String,
+    /// `up` or `down`.
     pub direction: String,
+    /// The seed.
     pub seed: u64,
+    /// r in force at the end.
     pub r: f64,
+    /// The gait's shape.
     pub shape: String,
+    /// The head travelled the whole course.
     pub reached_end: bool,
+    /// Why it ended (`reached_end`, `overload`, `fell_out`, …).
     pub end_reason: String,
+    /// The same in words.
     pub end_detail: String,
     /// Vertical head travel in the trial's direction, m.
     pub travel_m: f64,
@@ -127,17 +143,25 @@ pub struct TrialResult {
     pub max_penetration_m: f64,
     /// Largest joint anchor gap seen, m.
     pub max_joint_gap_m: f64,
+    /// Simulated seconds.
     pub sim_seconds: f64,
+    /// Wall seconds.
     pub wall_seconds: f64,
+    /// Physics steps run.
     pub physics_steps: u64,
 }
 
 /// The resources of a trial, built from its spec.
 pub struct Parts {
+    /// The physics.
     pub physics: Physics,
+    /// The servos.
     pub servos: Servos,
+    /// The control loop.
     pub brain: Brain,
+    /// Sensor noise.
     pub noise: SensorNoise,
+    /// The trial's bookkeeping.
     pub state: TrialState,
 }
 

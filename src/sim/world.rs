@@ -36,14 +36,22 @@ pub struct WorldVariation {
 /// Why the physics stopped being trustworthy.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Invalid {
+    /// A body's position or velocity is NaN or infinite.
     NotFinite,
+    /// A link is deeper in a pipe than the limit.
     Penetration {
+        /// The link.
         link: usize,
+        /// The pipe.
         pipe: usize,
+        /// How deep, m.
         depth_m: f64,
     },
+    /// A joint's anchors drifted apart beyond the limit.
     JointGap {
+        /// The joint.
         joint: usize,
+        /// The gap, m.
         gap_m: f64,
     },
 }
@@ -259,14 +267,17 @@ impl SimWorld {
         }
     }
 
+    /// Joints in the chain.
     pub fn joint_count(&self) -> usize {
         self.joints.len()
     }
 
+    /// The rack's pipes as built.
     pub fn pipes(&self) -> &[Pipe] {
         &self.pipes
     }
 
+    /// The robot's radius, m.
     pub fn robot_radius(&self) -> f64 {
         self.robot_radius
     }

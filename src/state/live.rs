@@ -16,7 +16,11 @@ pub enum PoseSource {
     /// The simulator's rigid bodies.
     Simulated,
     /// Joint angles placed on the backbone (`robot::pose`), with the fit's RMS residual, m.
-    Estimated { rms_m: f64 },
+    /// Joint angles placed on the backbone (`robot::pose`).
+    Estimated {
+        /// The fit's RMS residual, m.
+        rms_m: f64,
+    },
 }
 
 /// One moment of a robot, real or simulated, for the viewer's 3D scene and HUD.
@@ -24,8 +28,11 @@ pub enum PoseSource {
 pub struct Snapshot {
     /// What is shown, e.g. "robot on /dev/ttyUSB0 (24 servos)".
     pub source: String,
+    /// The rack's pipes.
     pub pipes: Vec<Pipe>,
+    /// The links' poses.
     pub links: Vec<LinkPose>,
+    /// Where the pose comes from.
     pub pose: PoseSource,
     /// Time since the start, s.
     pub t: f64,
@@ -35,7 +42,9 @@ pub struct Snapshot {
     pub joints: Vec<JointTrace>,
     /// Per joint: the torque the motor applies, N·m, and whether it reports an alert.
     pub torques: Vec<f64>,
+    /// Per joint: whether it reports an alert.
     pub alerts: Vec<bool>,
+    /// Link–pipe contacts (the simulator).
     pub contacts: Vec<Contact>,
     /// The controller and its r, when this side runs one.
     pub controller: Option<(Mode, f64)>,
@@ -43,9 +52,13 @@ pub struct Snapshot {
     pub drive: Option<Drive>,
     /// "running", "wave stopped", "ended: …".
     pub status: String,
+    /// Head travel along the direction, m.
     pub travel_m: f64,
+    /// The course's full travel, m.
     pub course_travel_m: f64,
+    /// Mean velocity since the wave started, m/s.
     pub velocity_mps: f64,
+    /// The woven shape's no-slip speed, m/s.
     pub noslip_mps: f64,
     /// One more HUD line (seed, failed cycles, bus traffic).
     pub detail: String,

@@ -41,7 +41,7 @@ pub enum GamepadError {
     NotSupported,
     /// The backend failed to start (no udev, no permission, …).
     #[error("gamepads unavailable: {0}")]
-    Unavailable(#[source] gilrs::Error),
+    Unavailable(#[source] Box<gilrs::Error>),
 }
 
 impl Pads {
@@ -51,7 +51,7 @@ impl Pads {
         match gilrs::Gilrs::new() {
             Ok(gilrs) => Ok(Self { gilrs }),
             Err(gilrs::Error::NotImplemented(_)) => Err(GamepadError::NotSupported),
-            Err(e) => Err(GamepadError::Unavailable(e)),
+            Err(e) => Err(GamepadError::Unavailable(Box::new(e))),
         }
     }
 

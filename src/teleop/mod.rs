@@ -10,39 +10,62 @@ pub mod terminal;
 /// What an operator can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Action {
+    /// Start or stop the nominal wave (the body holds its shape).
     ToggleWave,
+    /// Climb up the rack.
     Up,
+    /// Climb down the rack.
     Down,
+    /// Wave speed +10 %.
     Faster,
+    /// Wave speed −10 %.
     Slower,
+    /// r + 0.1 (more impedance).
     RUp,
+    /// r − 0.1 (more admittance).
     RDown,
+    /// The next controller: position → admittance → impedance → hybrid → position.
     CycleMode,
+    /// Restart the trial (simulator).
     Reset,
+    /// Pause the simulation (the robot stops its wave).
     Pause,
+    /// One physics step while paused (simulator).
     Step,
+    /// Quarter speed (simulator).
     SlowMotion,
+    /// Contacts, forces, torque heat map, backbone.
     ToggleOverlays,
+    /// Save a PNG of the view.
     Screenshot,
+    /// The help overlay.
     Help,
+    /// The camera follows the head (or the body's middle).
     FollowHead,
+    /// The fixed side view along the pipes.
     SideView,
 }
 
 /// A key, independent of the input library that reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Key {
+    /// The space bar.
     Space,
+    /// ↑.
     ArrowUp,
+    /// ↓.
     ArrowDown,
     /// `=` (the unshifted `+` key) and keypad `+`.
     Plus,
     /// `-` and keypad `-`.
     Minus,
+    /// `]`.
     BracketRight,
+    /// `[`.
     BracketLeft,
     /// A letter key, upper case.
     Letter(char),
+    /// F12.
     F12,
 }
 
@@ -50,12 +73,19 @@ pub enum Key {
 /// on PlayStation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Button {
+    /// Start / Options (Menu on Xbox).
     Start,
+    /// Select / Share (View on Xbox).
     Select,
+    /// The guide button (Xbox, PS).
     Mode,
+    /// D-pad up.
     DPadUp,
+    /// D-pad down.
     DPadDown,
+    /// D-pad left.
     DPadLeft,
+    /// D-pad right.
     DPadRight,
     /// RB / R1.
     RightBumper,
@@ -65,22 +95,34 @@ pub enum Button {
     RightTrigger,
     /// LT / L2.
     LeftTrigger,
+    /// Y / Triangle.
     North,
+    /// A / Cross.
     South,
+    /// B / Circle.
     East,
+    /// X / Square.
     West,
+    /// Right stick pressed.
     RightThumb,
+    /// Left stick pressed.
     LeftThumb,
 }
 
 /// One action's key, gamepad button and what it does.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Binding {
+    /// The action.
     pub action: Action,
+    /// Its key.
     pub key: Key,
+    /// The key as the help shows it.
     pub key_label: &'static str,
+    /// Its gamepad button.
     pub button: Button,
+    /// The button as the help shows it (Xbox / PlayStation).
     pub button_label: &'static str,
+    /// What it does, in words.
     pub what: &'static str,
 }
 

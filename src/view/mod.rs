@@ -3,16 +3,16 @@
 //! gamepad teleop, and a screenshot mode for machines without a screen (Xvfb, Mesa's
 //! software Vulkan).
 //!
-//! It shows one of two sources, through the same [`Snapshot`] each frame:
+//! It shows one of two sources, through the same [`Snapshot`](crate::state::Snapshot) each frame:
 //! - [`Source::Sim`] (`pipesnake view`): the `SimPlugin` of the headless trials in this app.
 //!   The simulation stays on its fixed step (`FixedUpdate`) whatever the frame rate:
 //!   rendering reads the physics state, never writes it, so a seed gives the same physics in
 //!   the viewer as headless (pausing, slow motion and single steps change only when steps
 //!   happen).
 //! - [`Source::Live`] (`pipesnake robot`, `mirror`, `virtual-bus`): a driver on its own
-//!   thread publishes snapshots and takes the robot's teleop actions (`robot::live`), so the
+//!   thread publishes snapshots and takes the robot's teleop actions (`state::live`), so the
 //!   bus never waits for a frame.
-
+//!
 //! The source type and the display check are here in every build, so that builds without
 //! the viewer (and the command line) know them; the app itself is in `render`.
 

@@ -16,13 +16,17 @@ use super::{Source, ViewError, display_available};
 /// How to open the viewer.
 #[derive(Clone)]
 pub struct ViewOptions {
+    /// What to show.
     pub source: Source,
     /// The scene (rack, robot) of the source.
     pub scene: Scene,
+    /// Start paused.
     pub paused: bool,
     /// Render `frames` frames, save the last as this PNG, exit.
     pub screenshot: Option<PathBuf>,
+    /// Frames to render before the screenshot.
     pub frames: u32,
+    /// Window size, pixels.
     pub size: (u32, u32),
     /// The viewer closes when this is set (Ctrl-C, or the operator stopped the drive).
     pub close_when: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
