@@ -8,5 +8,7 @@
 
 pub mod client;
 pub mod device;
+#[cfg(test)]
+pub mod loopback;
 pub mod protocol;
 pub mod table;
