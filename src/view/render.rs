@@ -82,19 +82,158 @@ struct Live(LiveRx);
 #[derive(Resource, Default)]
 struct Pressed(Vec<Action>);
 
+/// The viewer's options, as opened (read by every plugin).
 #[derive(Resource)]
-struct ViewState {
-    opts: ViewOptions,
-    /// A message of the viewer's own (an action not available for this source) and when.
-    note: Option<(String, f64)>,
-    overlays: bool,
+struct ViewConfig(ViewOptions);
+
+/// A message of the viewer's own (an action not available for this source) and when, s.
+#[derive(Resource, Default)]
+struct Note(Option<(String, f64)>);
+
+/// Overlays (contacts, forces, torque heat map, backbone) shown.
+#[derive(Resource, Default)]
+struct OverlaysOn(bool);
+
+/// Frames rendered and their summed time, s (the screenshot mode's count and fps).
+#[derive(Resource, Default)]
+struct FrameStats {
     frames: u32,
-    frame_time_sum: f64,
-    screenshot_taken: bool,
-    shots: u32,
-    plot: std::collections::VecDeque<[f32; 3]>,
-    link_materials: Vec<Handle<StandardMaterial>>,
-    slow: bool,
+    time_sum: f64,
+}
+
+/// Screenshots: the `--screenshot` one taken, and how many F12 has saved.
+#[derive(Resource, Default)]
+struct Shots {
+    taken: bool,
+    saved: u32,
+}
+
+/// The live plot's samples of the 3rd pitch joint: goal angle, angle, torque / τ_max.
+#[derive(Resource, Default)]
+struct Plot(std::collections::VecDeque<[f32; 3]>);
+
+/// The links' materials (the torque heat map recolours them).
+#[derive(Resource, Default)]
+struct LinkMaterials(Vec<Handle<StandardMaterial>>);
+
+/// Slow motion (¼ speed) on.
+#[derive(Resource, Default)]
+struct SlowMotion(bool);
+
+/// The order of the viewer's systems each frame, as `SimSet` orders the simulator's.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+enum ViewSet {
+    /// Keys and pads into this frame's actions.
+    Input,
+    /// The actions applied: to the simulator, the live source's driver, the viewer.
+    Actions,
+    /// The source's state into this frame's snapshot.
+    Frame,
+    /// The 3D scene follows the snapshot.
+    Scene,
+    /// The orbit camera.
+    Camera,
+    /// HUD text, torque bars, the plot.
+    Hud,
+    /// Overlays.
+    Overlays,
+    /// The screenshot mode and closing.
+    Screenshot,
+}
+
+/// Keys and gamepads into [`Pressed`].
+struct InputPlugin;
+impl Plugin for InputPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<Pressed>()
+            .add_systems(Update, collect_input.in_set(ViewSet::Input));
+    }
+}
+
+/// The operator's actions: the simulator's, the live source's, the viewer's own.
+struct ActionsPlugin;
+impl Plugin for ActionsPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<Note>()
+            .init_resource::<SlowMotion>()
+            .add_systems(
+                Update,
+                (
+                    sim_actions.run_if(resource_exists::<Physics>),
+                    live_actions.run_if(resource_exists::<Live>),
+                    view_actions,
+                )
+                    .chain()
+                    .in_set(ViewSet::Actions),
+            );
+    }
+}
+
+/// The source (in-app simulator or live) into [`Frame`] each frame.
+struct FramePlugin;
+impl Plugin for FramePlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(
+            Update,
+            (
+                sim_frame.run_if(resource_exists::<Physics>),
+                live_frame.run_if(resource_exists::<Live>),
+            )
+                .in_set(ViewSet::Frame),
+        );
+    }
+}
+
+/// The rack, the floor, the lights and the links; the links follow the frame.
+struct ScenePlugin;
+impl Plugin for ScenePlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<LinkMaterials>()
+            .add_systems(Startup, setup_scene)
+            .add_systems(Update, sync_links.in_set(ViewSet::Scene));
+    }
+}
+
+/// The orbit camera (mouse), following the body or in the fixed side view.
+struct CameraPlugin;
+impl Plugin for CameraPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Update, camera_control.in_set(ViewSet::Camera));
+    }
+}
+
+/// HUD text, help, torque bars and the live plot.
+struct HudPlugin;
+impl Plugin for HudPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<Plot>()
+            .add_systems(Startup, setup_hud)
+            .add_systems(Update, update_hud.in_set(ViewSet::Hud));
+    }
+}
+
+/// Contacts and forces, the torque heat map, the nominal backbone (O).
+struct OverlayPlugin;
+impl Plugin for OverlayPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<OverlaysOn>()
+            .add_systems(Update, overlays.in_set(ViewSet::Overlays));
+    }
+}
+
+/// `--screenshot`: render, save, exit; and closing when the source asks.
+struct ScreenshotPlugin;
+impl Plugin for ScreenshotPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<FrameStats>()
+            .init_resource::<Shots>()
+            .add_systems(
+                Update,
+                (count_frames, screenshot_mode)
+                    .chain()
+                    .in_set(ViewSet::Screenshot),
+            );
+    }
 }
 
 /// Opens the viewer (blocks until it is closed or the screenshot is written).
@@ -120,37 +259,31 @@ pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
         brightness: 350.0,
         ..default()
     })
-    .insert_resource(ViewState {
-        opts: opts.clone(),
-        overlays: false,
-        frames: 0,
-        frame_time_sum: 0.0,
-        screenshot_taken: false,
-        shots: 0,
-        plot: Default::default(),
-        link_materials: Vec::new(),
-        slow: false,
-        note: None,
-    })
-    .init_resource::<Pressed>()
-    .add_systems(Startup, (setup_scene, setup_hud))
-    .add_systems(
+    .insert_resource(ViewConfig(opts.clone()))
+    .configure_sets(
         Update,
         (
-            collect_input,
-            sim_actions.run_if(resource_exists::<Physics>),
-            live_actions.run_if(resource_exists::<Live>),
-            view_actions,
-            sim_frame.run_if(resource_exists::<Physics>),
-            live_frame.run_if(resource_exists::<Live>),
-            sync_links,
-            camera_control,
-            update_hud,
-            overlays,
-            screenshot_mode,
+            ViewSet::Input,
+            ViewSet::Actions,
+            ViewSet::Frame,
+            ViewSet::Scene,
+            ViewSet::Camera,
+            ViewSet::Hud,
+            ViewSet::Overlays,
+            ViewSet::Screenshot,
         )
             .chain(),
-    );
+    )
+    .add_plugins((
+        InputPlugin,
+        ActionsPlugin,
+        FramePlugin,
+        ScenePlugin,
+        CameraPlugin,
+        HudPlugin,
+        OverlayPlugin,
+        ScreenshotPlugin,
+    ));
     match &opts.source {
         Source::Sim(spec) => {
             app.add_plugins(SimPlugin { spec: spec.clone() });
@@ -177,9 +310,10 @@ fn setup_scene(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     frame: Res<Frame>,
-    mut view: ResMut<ViewState>,
+    config: Res<ViewConfig>,
+    mut link_materials: ResMut<LinkMaterials>,
 ) {
-    let scene = &view.opts.scene.clone();
+    let scene = &config.0.scene;
     let f = &frame.0;
     let metal = materials.add(StandardMaterial {
         base_color: Color::srgb(0.72, 0.74, 0.78),
@@ -247,7 +381,7 @@ fn setup_scene(
             perceptual_roughness: 0.5,
             ..default()
         });
-        view.link_materials.push(mat.clone());
+        link_materials.0.push(mat.clone());
         let hl = pose.half_len as f32;
         commands
             .spawn((
@@ -481,12 +615,12 @@ fn live_actions(
     live: Res<Live>,
     frame: Res<Frame>,
     time: Res<Time<Real>>,
-    mut view: ResMut<ViewState>,
+    mut note: ResMut<Note>,
 ) {
     for &a in &pressed.0 {
         if !teleop::robot_action(a) {
             if matches!(a, Action::Reset | Action::Step | Action::SlowMotion) {
-                view.note = Some((
+                note.0 = Some((
                     "reset, single step and slow motion are for the simulator".into(),
                     time.elapsed_secs_f64(),
                 ));
@@ -494,7 +628,7 @@ fn live_actions(
             continue;
         }
         if frame.0.drive.is_none() {
-            view.note = Some((
+            note.0 = Some((
                 format!(
                     "{}: read only here, not driven by this program",
                     frame.0.source
@@ -511,16 +645,17 @@ fn live_actions(
 fn view_actions(
     mut commands: Commands,
     pressed: Res<Pressed>,
-    mut view: ResMut<ViewState>,
+    mut overlays: ResMut<OverlaysOn>,
+    mut shots: ResMut<Shots>,
     mut help: Query<&mut Visibility, With<HelpText>>,
     mut cams: Query<&mut OrbitCamera>,
 ) {
     for &a in &pressed.0 {
         match a {
-            Action::ToggleOverlays => view.overlays = !view.overlays,
+            Action::ToggleOverlays => overlays.0 = !overlays.0,
             Action::Screenshot => {
-                view.shots += 1;
-                let path = format!("pipesnake-{:03}.png", view.shots);
+                shots.saved += 1;
+                let path = format!("pipesnake-{:03}.png", shots.saved);
                 info!("saving {path}");
                 commands
                     .spawn(Screenshot::primary_window())
@@ -581,7 +716,7 @@ fn sim_actions(
     mut servos: ResMut<Servos>,
     mut state: ResMut<TrialState>,
     mut time: ResMut<Time<Virtual>>,
-    mut view: ResMut<ViewState>,
+    mut slow: ResMut<SlowMotion>,
 ) {
     for &a in &pressed.0 {
         // The control loop's actions mean what they mean on the robot (`ControlLoop::apply`);
@@ -617,8 +752,8 @@ fn sim_actions(
                 }
                 Action::Step if time.is_paused() => commands.run_schedule(FixedUpdate),
                 Action::SlowMotion => {
-                    view.slow = !view.slow;
-                    time.set_relative_speed(if view.slow { 0.25 } else { 1.0 });
+                    slow.0 = !slow.0;
+                    time.set_relative_speed(if slow.0 { 0.25 } else { 1.0 });
                 }
                 _ => {}
             },
@@ -755,16 +890,16 @@ fn update_hud(
     sim: Option<Res<Physics>>,
     time: Res<Time<Real>>,
     virt: Res<Time<Virtual>>,
-    mut view: ResMut<ViewState>,
+    config: Res<ViewConfig>,
+    mut note: ResMut<Note>,
+    mut plot: ResMut<Plot>,
     mut text: Query<&mut Text, With<HudText>>,
     mut bars: Query<(&TorqueBar, &mut Node, &mut BackgroundColor), Without<PlotDot>>,
     mut dots: Query<(&PlotDot, &mut Node), Without<TorqueBar>>,
 ) {
     let f = &frame.0;
     let dt = time.delta_secs_f64();
-    view.frames += 1;
-    view.frame_time_sum += dt;
-    let tau_max = view.opts.scene.robot.tau_max_nm;
+    let tau_max = config.0.scene.robot.tau_max_nm;
     let rtf = sim.is_some().then(|| {
         if dt > 0.0 {
             virt.delta_secs_f64() / dt
@@ -773,10 +908,10 @@ fn update_hud(
         }
     });
     let now = time.elapsed_secs_f64();
-    if view.note.as_ref().is_some_and(|(_, t)| now - t > 4.0) {
-        view.note = None;
+    if note.0.as_ref().is_some_and(|(_, t)| now - t > 4.0) {
+        note.0 = None;
     }
-    let note = view.note.as_ref().map(|(n, _)| n.as_str());
+    let note = note.0.as_ref().map(|(n, _)| n.as_str());
     for mut t in text.iter_mut() {
         *t = Text::new(hud_text(f, rtf, 1000.0 * dt, note));
     }
@@ -796,18 +931,18 @@ fn update_hud(
     }
     // The plot of the 3rd pitch joint.
     if let Some(j) = f.joints.get(4) {
-        view.plot.push_back([
+        plot.0.push_back([
             j.goal_angle as f32,
             j.actual_angle as f32,
             (j.input_torque / tau_max) as f32,
         ]);
-        while view.plot.len() > PLOT_SAMPLES {
-            view.plot.pop_front();
+        while plot.0.len() > PLOT_SAMPLES {
+            plot.0.pop_front();
         }
     }
-    let n = view.plot.len();
+    let n = plot.0.len();
     for (d, mut node) in dots.iter_mut() {
-        let Some(sample) = (d.1 < n).then(|| view.plot[d.1]) else {
+        let Some(sample) = (d.1 < n).then(|| plot.0[d.1]) else {
             node.display = Display::None;
             continue;
         };
@@ -827,17 +962,19 @@ fn update_hud(
 }
 
 fn overlays(
-    view: Res<ViewState>,
+    config: Res<ViewConfig>,
+    on: Res<OverlaysOn>,
+    link_materials: Res<LinkMaterials>,
     frame: Res<Frame>,
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut gizmos: Gizmos,
 ) {
     let f = &frame.0;
-    let tau_max = view.opts.scene.robot.tau_max_nm;
-    for (i, h) in view.link_materials.iter().enumerate() {
+    let tau_max = config.0.scene.robot.tau_max_nm;
+    for (i, h) in link_materials.0.iter().enumerate() {
         if let Some(mut m) = materials.get_mut(h) {
             let shade = if i % 2 == 0 { 0.22 } else { 0.30 };
-            m.base_color = if view.overlays {
+            m.base_color = if on.0 {
                 // Torque heat map: the larger |τ| of the link's joints, blue (0) to red (τ_max).
                 let t = [i.checked_sub(1), Some(i)]
                     .iter()
@@ -852,11 +989,11 @@ fn overlays(
             };
         }
     }
-    if !view.overlays {
+    if !on.0 {
         return;
     }
     // The nominal backbone through the rack.
-    let b = crate::gait::backbone(&view.opts.scene);
+    let b = crate::gait::backbone(&config.0.scene);
     let top = f.pipes.iter().map(|p| p.z).fold(0.0, f64::max) + b.pitch;
     let pts: Vec<Vec3> = (0..2000)
         .map(|k| k as f64 * 0.002)
@@ -883,14 +1020,22 @@ fn overlays(
     }
 }
 
+/// Counts the frames and their time (for the screenshot mode and its fps).
+fn count_frames(time: Res<Time<Real>>, mut stats: ResMut<FrameStats>) {
+    stats.frames += 1;
+    stats.time_sum += time.delta_secs_f64();
+}
+
 fn screenshot_mode(
     mut commands: Commands,
-    mut view: ResMut<ViewState>,
+    config: Res<ViewConfig>,
+    stats: Res<FrameStats>,
+    mut shots: ResMut<Shots>,
     capturing: Query<(), With<Capturing>>,
     mut exit: MessageWriter<AppExit>,
 ) {
-    if view
-        .opts
+    let opts = &config.0;
+    if opts
         .close_when
         .as_ref()
         .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
@@ -898,28 +1043,28 @@ fn screenshot_mode(
         exit.write(AppExit::Success);
         return;
     }
-    let Some(path) = view.opts.screenshot.clone() else {
+    let Some(path) = opts.screenshot.clone() else {
         return;
     };
-    if !view.screenshot_taken && view.frames >= view.opts.frames {
-        view.screenshot_taken = true;
+    if !shots.taken && stats.frames >= opts.frames {
+        shots.taken = true;
         commands
             .spawn(Screenshot::primary_window())
             .observe(save_to_disk(path.clone()));
         return;
     }
-    if view.screenshot_taken && capturing.is_empty() && path.exists() {
-        let mean_ms = 1000.0 * view.frame_time_sum / view.frames.max(1) as f64;
+    if shots.taken && capturing.is_empty() && path.exists() {
+        let mean_ms = 1000.0 * stats.time_sum / stats.frames.max(1) as f64;
         eprintln!(
             "screenshot: {} after {} frames, mean frame time {:.1} ms ({:.1} fps)",
             path.display(),
-            view.frames,
+            stats.frames,
             mean_ms,
             1000.0 / mean_ms.max(1e-9)
         );
         exit.write(AppExit::Success);
     }
-    if view.frames > view.opts.frames + 600 {
+    if stats.frames > opts.frames + 600 {
         eprintln!("screenshot: nothing written after 600 more frames");
         exit.write(AppExit::error());
     }
