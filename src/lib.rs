@@ -15,6 +15,7 @@ pub mod experiment;
 pub mod gait;
 pub mod robot;
 pub mod scene;
+pub mod serial;
 pub mod servo;
 pub mod sim;
 pub mod state;

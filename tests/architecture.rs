@@ -256,6 +256,8 @@ fn the_edges_keep_to_their_layers() {
         ("robot", &["sim", "view", "cli", "experiment"][..]),
         ("view", &["cli", "experiment"][..]),
         ("experiment", &["robot", "view", "cli"][..]),
+        // The serial plugin knows only the live channel.
+        ("serial", &["sim", "robot", "view", "cli", "experiment"][..]),
     ];
     let mut bad = Vec::new();
     for (m, not) in forbidden {

@@ -4,6 +4,7 @@
 use crate::control::Mode;
 use crate::gait;
 use crate::scene::{Scene, Shape};
+use crate::serial::SerialPlugin;
 use crate::sim::trial::{self, TrialSpec};
 use crate::state::Sample;
 use crate::view::{Source as ViewSource, display_available};
@@ -454,53 +455,82 @@ fn wants_viewer(d: &DisplayArgs, command: &'static str) -> Result<bool, CliError
     Ok(false)
 }
 
-/// Runs `work` on its own thread while the viewer shows `rx` on this one; when the viewer
-/// closes, `stop` ends the work (a driven robot then turns torque off) and its result is
-/// returned. Without a viewer (`show` false) the work runs here.
+/// Runs `work` on the bus thread of a [`SerialPlugin`], in the viewer's app when `show`
+/// (the viewer shows `rx`), else in a headless one; when the app ends (the viewer closed,
+/// Ctrl-C) `stop` ends the work (a driven robot then turns torque off) and its result is
+/// returned.
 fn with_viewer<T: Send + 'static>(
     stop: &Stop,
-    show: Option<(crate::state::LiveRx, Scene, &WindowArgs)>,
+    rx: crate::state::LiveRx,
+    show: Option<(Scene, &WindowArgs)>,
     work: impl FnOnce() -> Result<T, CliError> + Send + 'static,
 ) -> Result<T, CliError> {
-    let Some((rx, scene, window)) = show else {
-        return work();
+    let size = show.as_ref().map(|(_, w)| w.check()).transpose()?;
+    let (plugin, outcome) =
+        SerialPlugin::spawn(stop.clone(), rx, work).map_err(CliError::BusThread)?;
+    let (Some((scene, window)), Some(size)) = (show, size) else {
+        return crate::serial::run_headless(plugin, outcome)
+            .map_err(|_| CliError::BusThreadPanicked)?;
     };
-    let size = window.check()?;
-    let handle = std::thread::Builder::new()
-        .name("bus".into())
-        .spawn(work)
-        .map_err(CliError::BusThread)?;
     // The viewer opens on the first measured snapshot (the servos answered the set-up, or
     // the virtual bus has built its sim); if the work fails first (no servo answers, a wrong
     // model), its error is the result and no window opens.
-    let began = Instant::now();
-    while rx
-        .latest()
-        .is_none_or(|s| !s.measured || s.links.is_empty())
-    {
-        if handle.is_finished() || began.elapsed().as_secs() > 60 {
-            stop.store(true, Ordering::SeqCst);
-            return handle.join().map_err(|_| CliError::BusThreadPanicked)?;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
+    if !plugin.wait_measured(std::time::Duration::from_secs(60)) {
+        plugin.stop();
+        return outcome
+            .take()
+            .ok_or(CliError::BusThreadPanicked)?
+            .map_err(|_| CliError::BusThreadPanicked)?;
     }
     // A viewer that panics (no GPU adapter, a driver bug) must not take the bus thread down
-    // with it before that thread has switched torque off: catch it, stop, join.
+    // with it before that thread has switched torque off: the unwinding drops the app, whose
+    // serial plugin stops and joins the thread.
     let shown = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        view_impl(
-            ViewSource::Live(rx),
-            scene,
-            false,
-            window,
-            size,
-            Some(stop.clone()),
-        )
+        show_live(plugin, scene, window, size, stop.clone())
     }))
     .unwrap_or(Err(CliError::ViewerCrashed));
     stop.store(true, Ordering::SeqCst);
-    let res = handle.join().map_err(|_| CliError::BusThreadPanicked)?;
+    let res = outcome
+        .take()
+        .ok_or(CliError::BusThreadPanicked)?
+        .map_err(|_| CliError::BusThreadPanicked)?;
     shown?;
     res
+}
+
+/// The viewer's app with the serial plugin: shows the bus thread's live snapshots.
+#[cfg(feature = "render")]
+fn show_live<T: Send + 'static>(
+    plugin: SerialPlugin<T>,
+    scene: Scene,
+    window: &WindowArgs,
+    size: (u32, u32),
+    stop: Stop,
+) -> Result<(), CliError> {
+    let opts = crate::view::ViewOptions {
+        source: ViewSource::Live(plugin.live.clone()),
+        scene,
+        paused: false,
+        screenshot: window.screenshot.clone(),
+        frames: window.frames,
+        size,
+        close_when: Some(stop),
+    };
+    let mut app = crate::view::app(opts)?;
+    app.add_plugins(plugin);
+    Ok(crate::view::run_app(app)?)
+}
+
+#[cfg(not(feature = "render"))]
+fn show_live<T: Send + 'static>(
+    plugin: SerialPlugin<T>,
+    _: Scene,
+    _: &WindowArgs,
+    _: (u32, u32),
+    _: Stop,
+) -> Result<(), CliError> {
+    plugin.stop();
+    Err(CliError::NotBuilt("view"))
 }
 
 #[cfg(feature = "render")]
@@ -643,7 +673,8 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let flag = stop.clone();
     let report = with_viewer(
         stop,
-        show.then_some((rx, scene, &a.display.window)),
+        rx,
+        show.then_some((scene, &a.display.window)),
         move || {
             let report = crate::robot::drive(&mut bus, &spec, &flag, show.then_some(&tx))?;
             print_report(&report, json, &bus.stats)?;
@@ -685,7 +716,8 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
     let flag = stop.clone();
     with_viewer(
         stop,
-        show.then_some((rx, scene, &a.display.window)),
+        rx,
+        show.then_some((scene, &a.display.window)),
         move || {
             let mut last = Instant::now();
             let report =
@@ -728,7 +760,8 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     let flag = stop.clone();
     with_viewer(
         stop,
-        show.then_some((rx, scene, &a.display.window)),
+        rx,
+        show.then_some((scene, &a.display.window)),
         move || {
             let mut app = crate::sim::bus::app(&spec, bus);
             if show {

@@ -238,6 +238,22 @@ impl Plugin for ScreenshotPlugin {
 
 /// Opens the viewer (blocks until it is closed or the screenshot is written).
 pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
+    run_app(app(opts)?)
+}
+
+/// Runs a viewer's app (from [`app`], with more plugins added, e.g. the serial plugin)
+/// until it is closed or the screenshot is written; the app is dropped before this returns.
+pub fn run_app(mut app: App) -> Result<(), ViewError> {
+    let exit = app.run();
+    drop(app);
+    match exit {
+        AppExit::Success => Ok(()),
+        AppExit::Error(code) => Err(ViewError::Failed(code.get())),
+    }
+}
+
+/// The viewer's app for `opts`: the window, the source and the viewer's plugins.
+pub fn app(opts: ViewOptions) -> Result<App, ViewError> {
     if !display_available() {
         return Err(ViewError::NoDisplay {
             screenshot: opts.screenshot.is_some(),
@@ -299,10 +315,7 @@ pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
     if opts.paused {
         app.add_systems(Startup, |mut t: ResMut<Time<Virtual>>| t.pause());
     }
-    match app.run() {
-        AppExit::Success => Ok(()),
-        AppExit::Error(code) => Err(ViewError::Failed(code.get())),
-    }
+    Ok(app)
 }
 
 fn setup_scene(
