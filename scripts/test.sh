@@ -3,7 +3,7 @@
 # and `render` builds; the lean build's `cargo test`; `cargo doc` with warnings denied; then
 # the viewer's render test (feature `render`) under Xvfb with Mesa's software Vulkan.
 # Installs what the tests need when it can (root on Debian): xvfb, mesa-vulkan-drivers and
-# libudev-dev (gilrs) from Debian, the ROBOTIS DynamixelSDK and BAM from PyPI.
+# libudev-dev (gilrs) from Debian; the ROBOTIS DynamixelSDK and BAM from PyPI into a venv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -22,26 +22,23 @@ if [ ${#need_apt[@]} -gt 0 ]; then
         echo "note: the render test needs: ${need_apt[*]} (not root: not installing)"
     fi
 fi
-if ! python3 -c "import dynamixel_sdk" >/dev/null 2>&1; then
-    python3 -m pip install --quiet --disable-pip-version-check dynamixel-sdk==4.1.0 \
-        || echo "note: could not install dynamixel-sdk; its test will say it skipped"
+# The independent peers the tests check against, in a venv this script makes (.venv-peers):
+# the official ROBOTIS DynamixelSDK (PyPI dynamixel-sdk 4.1.0, with pyserial) for the bus
+# test, and BAM (Rhoban's "Better Actuator Models", PyPI better-actuator-models 1.0.2) for the
+# servo bench's check against BAM's own simulator. BAM declares Python 3.12 but runs on 3.11:
+# numpy and colorama first, then BAM without its dependency resolution. A failed install
+# fails the run (the tests would fail without the peers anyway).
+peers=.venv-peers
+if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk" >/dev/null 2>&1; then
+    python3 -m venv "$peers"
+    "$peers/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
+        dynamixel-sdk==4.1.0
+    "$peers/bin/pip" install --quiet --disable-pip-version-check --no-deps \
+        --ignore-requires-python better-actuator-models==1.0.2
+    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk"
+    echo "installed the DynamixelSDK and BAM into $peers"
 fi
-
-# BAM (Rhoban's "Better Actuator Models", PyPI better-actuator-models 1.0.2) for the servo
-# bench's check against BAM's own simulator. It declares Python 3.12 but runs on 3.11: numpy
-# and colorama first, then BAM without its dependency resolution.
-bam_venv=.venv-bam
-if ! "$bam_venv/bin/python" -c "import bam.simulate" >/dev/null 2>&1; then
-    if python3 -m venv "$bam_venv" >/dev/null 2>&1 \
-        && "$bam_venv/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
-        && "$bam_venv/bin/pip" install --quiet --disable-pip-version-check --no-deps \
-            --ignore-requires-python better-actuator-models==1.0.2; then
-        echo "installed BAM into $bam_venv"
-    else
-        echo "note: could not install BAM; its test fails under CI and says it skipped otherwise"
-    fi
-fi
-export PIPESNAKE_BAM_PYTHON="$PWD/$bam_venv/bin/python"
+export PIPESNAKE_PYTHON="$PWD/$peers/bin/python"
 
 step() { echo "== $*"; "$@"; }
 step cargo fmt --check

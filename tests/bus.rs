@@ -164,6 +164,51 @@ fn a_killed_driver_leaves_the_servos_stopped_by_their_bus_watchdog() {
     }
 }
 
+/// Sends `signal` (e.g. "TERM") to `child` with kill(1).
+fn signal(child: &Child, signal: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{signal} failed");
+}
+
+#[test]
+fn a_stop_signal_is_a_clean_stop() {
+    // SIGTERM (systemd, docker stop, Kubernetes) and SIGHUP (a closed terminal) do what
+    // Ctrl-C does: the drive ends with its report and torque off on every servo, the Bus
+    // Watchdog cleared; the virtual bus prints its summary.
+    let _one = serial();
+    for sig in ["TERM", "HUP"] {
+        let l = link(&format!("sig-{sig}"));
+        let bus = virtual_bus(&l, "60");
+        let robot = Command::new(BIN)
+            .args(["robot", "--headless", "--seconds", "30", "--json"])
+            .arg("--port")
+            .arg(&l)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_secs(3));
+        signal(&robot, sig);
+        let o = robot.wait_with_output().unwrap();
+        assert!(o.status.success(), "SIG{sig}: {o:?}");
+        let r = last_json(&o);
+        assert_eq!(r["end"], "interrupted", "SIG{sig}: {r}");
+        assert_eq!(r["torque_off_at_end"], true, "SIG{sig}: {r}");
+        assert!(r["cycles"].as_u64().unwrap() > 100, "SIG{sig}: {r}");
+        // The virtual bus, stopped the same way, still reports.
+        signal(&bus, sig);
+        let b = bus.wait_with_output().unwrap();
+        assert!(b.status.success(), "virtual bus SIG{sig}: {b:?}");
+        let v = last_json(&b);
+        assert_eq!(v["servos_with_torque_on"], 0, "SIG{sig}: {v}");
+        assert_eq!(v["servos_stopped_by_watchdog"], 0, "SIG{sig}: {v}");
+    }
+}
+
 #[test]
 fn an_overload_stops_the_drive_and_a_reboot_clears_it() {
     // Position control overloads a servo within seconds (as in the sim alone and the paper):
@@ -287,22 +332,26 @@ fn mirror_reads_without_touching_torque() {
 #[test]
 fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
     let _one = serial();
-    let have_sdk = Command::new("python3")
+    // The SDK is a peer the test needs: missing, the test fails (scripts/test.sh installs it
+    // into .venv-peers), unless PIPESNAKE_SKIP_PEERS=1 asks to skip it, which it says.
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let have_sdk = Command::new(&py)
         .args(["-c", "import dynamixel_sdk"])
         .status()
         .is_ok_and(|s| s.success());
     if !have_sdk {
-        // CI installs the SDK (.ci/run); a developer machine may not have it.
         assert!(
-            std::env::var("CI").is_err(),
-            "dynamixel-sdk is not installed in CI"
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "the DynamixelSDK is not installed for {py}: run scripts/test.sh (it makes .venv-peers), \
+             or set PIPESNAKE_PYTHON to a Python that has dynamixel-sdk 4.1.0 \
+             (PIPESNAKE_SKIP_PEERS=1 skips this test)"
         );
-        eprintln!("skipped: pip install dynamixel-sdk to run this test");
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the DynamixelSDK check");
         return;
     }
     let l = link("sdk");
     let mut bus = virtual_bus(&l, "5");
-    let o = Command::new("python3")
+    let o = Command::new(&py)
         .args([
             concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/sdk_check.py"),
             l.to_str().unwrap(),

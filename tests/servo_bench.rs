@@ -208,9 +208,9 @@ fn a_scene_takes_its_actuator_from_a_bam_file() {
     assert!(s.contains("pwm_limit: 0.9625"), "{s}");
 }
 
-/// The Python interpreter that has BAM (`scripts/test.sh` makes a venv with it).
+/// The Python interpreter that has BAM (`scripts/test.sh` makes .venv-peers with it).
 fn bam_python() -> Option<String> {
-    let py = std::env::var("PIPESNAKE_BAM_PYTHON").unwrap_or_else(|_| "python3".into());
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
     let ok = Command::new(&py)
         .args(["-c", "import bam.simulate"])
         .output()
@@ -220,12 +220,16 @@ fn bam_python() -> Option<String> {
 
 #[test]
 fn the_torque_off_drop_follows_bams_own_rollout() {
+    // BAM is a peer the test needs: missing, the test fails, unless PIPESNAKE_SKIP_PEERS=1
+    // asks to skip it, which it says.
     let Some(py) = bam_python() else {
         assert!(
-            std::env::var("CI").is_err(),
-            "BAM (better-actuator-models) is not installed in CI: scripts/test.sh installs it"
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "BAM (better-actuator-models 1.0.2) is not installed: run scripts/test.sh (it makes \
+             .venv-peers), or set PIPESNAKE_PYTHON to a Python that has it \
+             (PIPESNAKE_SKIP_PEERS=1 skips this test)"
         );
-        eprintln!("SKIPPED: BAM is not installed; run scripts/test.sh (it makes the venv)");
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): BAM's rollout check");
         return;
     };
     for params in ["mx106-m1.json", "mx64-m6.json"] {

@@ -262,13 +262,15 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
 /// drive ends with torque off) or by the viewer closing.
 type Stop = Arc<AtomicBool>;
 
-/// Ctrl-C sets `stop` (once per process: the first command's flag).
+/// Ctrl-C, SIGTERM and SIGHUP set `stop` (once per process: the first command's flag), so
+/// a stop signal is a clean stop: a drive ends with its report and torque off, an experiment
+/// keeps its whole rows, the viewer closes.
 fn catch_ctrl_c(stop: &Stop) {
     static ONCE: std::sync::Once = std::sync::Once::new();
     let stop = stop.clone();
     ONCE.call_once(move || {
         if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
-            eprintln!("warning: Ctrl-C will not stop cleanly: {e}");
+            eprintln!("warning: Ctrl-C and SIGTERM will not stop cleanly: {e}");
         }
     });
 }
@@ -415,6 +417,7 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
         a.seed,
     );
     spec.r = a.control.r;
+    catch_ctrl_c(stop);
     view_impl(
         ViewSource::Sim(spec),
         scene,

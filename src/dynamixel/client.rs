@@ -217,6 +217,11 @@ impl<P: Port> Bus<P> {
         &self.port
     }
 
+    /// The port, to change (a test's loopback: its faults).
+    pub fn port_mut(&mut self) -> &mut P {
+        &mut self.port
+    }
+
     fn send(&mut self, id: u8, instruction: u8, params: &[u8]) -> Result<(), BusError> {
         let bytes = protocol::instruction(id, instruction, params);
         // Whatever is left from before belongs to no one now.

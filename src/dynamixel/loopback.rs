@@ -18,6 +18,13 @@ pub struct Loopback {
     pub echo: bool,
     /// Garbage bytes injected before every reply.
     pub garbage: Vec<u8>,
+    /// Readings to drop (replies to sync reads), per servo ID: its next `n` are lost (a servo
+    /// that misses its first readings; `u32::MAX`: it never answers one). Pings, reads and
+    /// writes are answered.
+    pub drop_replies: std::collections::BTreeMap<u8, u32>,
+    /// Per servo ID: it answers this many more sync reads, then none (a servo that stops
+    /// answering mid-run).
+    pub silence_after: std::collections::BTreeMap<u8, u32>,
 }
 
 impl Loopback {
@@ -30,7 +37,36 @@ impl Loopback {
             inbox: Default::default(),
             echo: false,
             garbage: Vec::new(),
+            drop_replies: Default::default(),
+            silence_after: Default::default(),
         }
+    }
+}
+
+impl Loopback {
+    /// `reply` (status packets back to back) without the ones `drop_replies` loses.
+    fn drop_some(&mut self, reply: &[u8]) -> Vec<u8> {
+        let mut p = Parser::new();
+        p.feed(reply);
+        let mut out = Vec::new();
+        while let Some(pkt) = p.next_packet() {
+            if let Some(n) = self.drop_replies.get_mut(&pkt.id)
+                && *n > 0
+            {
+                if *n != u32::MAX {
+                    *n -= 1;
+                }
+                continue;
+            }
+            if let Some(n) = self.silence_after.get_mut(&pkt.id) {
+                if *n == 0 {
+                    continue;
+                }
+                *n -= 1;
+            }
+            out.extend(pkt.to_bytes());
+        }
+        out
     }
 }
 
@@ -41,7 +77,12 @@ impl Port for Loopback {
         }
         self.parser.feed(bytes);
         while let Some(p) = self.parser.next_packet() {
-            let reply = self.chain.handle(&p, &mut self.units);
+            let mut reply = self.chain.handle(&p, &mut self.units);
+            if p.instruction == super::protocol::inst::SYNC_READ
+                && (!self.drop_replies.is_empty() || !self.silence_after.is_empty())
+            {
+                reply = self.drop_some(&reply);
+            }
             if !reply.is_empty() {
                 self.inbox.extend(self.garbage.iter().copied());
                 self.inbox.extend(reply);

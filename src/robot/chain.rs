@@ -49,6 +49,8 @@ fn status_bytes() -> usize {
 pub struct Sensed {
     /// One line per servo that did not answer.
     pub errors: Vec<String>,
+    /// The IDs of the servos that did not answer (their present values are the last ones).
+    pub missing: Vec<u8>,
     /// IDs whose status had the Alert bit (a hardware error to read).
     pub alerts: Vec<u8>,
 }
@@ -189,7 +191,10 @@ impl<'a, P: Port> ServoChain<'a, P> {
                         out.alerts.push(self.ids[j]);
                     }
                 }
-                Err(e) => out.errors.push(e.to_string()),
+                Err(e) => {
+                    out.errors.push(e.to_string());
+                    out.missing.push(self.ids[j]);
+                }
             }
         }
         Ok(out)

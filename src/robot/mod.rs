@@ -16,7 +16,7 @@ pub mod report;
 
 pub use args::{ArgError, parse_ids, watchdog_units};
 pub use chain::{ServoChain, min_cycle_bytes};
-pub use report::{DriveEnd, HardwareError, Report};
+pub use report::{DriveEnd, HardwareError, MissedReadings, Report};
 
 use crate::clock::{RobotClock, WallClock, wait_for};
 use crate::control::{Applied, ControlLoop, JointTrace, Mode};
@@ -62,6 +62,17 @@ pub enum RobotError {
         /// The register value it needs.
         expected: u8,
     },
+    /// Servos that answered the ping but gave no reading: nothing was commanded.
+    #[error(
+        "no reading from servo {} in {tries} sync reads: the drive did not start (torque untouched)",
+        ids.iter().map(u8::to_string).collect::<Vec<_>>().join(", ")
+    )]
+    NoReading {
+        /// The servos.
+        ids: Vec<u8>,
+        /// Sync reads tried.
+        tries: u32,
+    },
     /// A bad argument (IDs, watchdog).
     #[error("{0}")]
     Arg(#[from] ArgError),
@@ -100,6 +111,77 @@ pub struct DriveSpec {
     /// Bus Watchdog, ms (0: off): the servos stop by themselves (hold their position) when
     /// no packet arrives for this long — a crashed, killed or unplugged controller.
     pub watchdog_ms: u32,
+}
+
+/// Per servo: readings missed, and whether one was ever made.
+struct Readings {
+    ids: Vec<u8>,
+    missed: Vec<u64>,
+    seen: Vec<bool>,
+}
+
+impl Readings {
+    fn new(ids: &[u8]) -> Self {
+        Self {
+            ids: ids.to_vec(),
+            missed: vec![0; ids.len()],
+            seen: vec![false; ids.len()],
+        }
+    }
+
+    fn note(&mut self, sensed: &chain::Sensed) {
+        for (j, id) in self.ids.iter().enumerate() {
+            if sensed.missing.contains(id) {
+                self.missed[j] += 1;
+            } else {
+                self.seen[j] = true;
+            }
+        }
+    }
+
+    fn unseen(&self) -> Vec<u8> {
+        self.ids
+            .iter()
+            .zip(&self.seen)
+            .filter(|(_, s)| !**s)
+            .map(|(&id, _)| id)
+            .collect()
+    }
+
+    fn report(&self) -> Vec<MissedReadings> {
+        self.ids
+            .iter()
+            .zip(&self.missed)
+            .filter(|(_, m)| **m > 0)
+            .map(|(&id, &missed)| MissedReadings { id, missed })
+            .collect()
+    }
+}
+
+/// No command from a reading that was never made: sync reads, a period apart, until every
+/// servo has answered one (up to [`TIMEOUT_STREAK`] tries; else the servos that never
+/// answered are the error, and nothing has been commanded).
+fn first_readings<P: Port>(
+    chain: &mut ServoChain<'_, P>,
+    present: &mut [Present],
+    readings: &mut Readings,
+    clock: &dyn RobotClock,
+    period: Duration,
+) -> Result<(), RobotError> {
+    let mut next = clock.now();
+    for tries in 1..=TIMEOUT_STREAK {
+        readings.note(&chain.sense(present)?);
+        if readings.unseen().is_empty() {
+            return Ok(());
+        }
+        if tries < TIMEOUT_STREAK {
+            wait_for(clock, &mut next, period);
+        }
+    }
+    Err(RobotError::NoReading {
+        ids: readings.unseen(),
+        tries: TIMEOUT_STREAK,
+    })
 }
 
 /// The viewer's snapshot is refreshed at most this often.
@@ -285,13 +367,15 @@ fn drive_loop<P: Port>(
     let s = &spec.scene;
     let gait = Gait::new(s, spec.direction, 0.0, 0.0);
     let mut publisher = Publisher::new(s, gait.course.u_head_start, spec.direction.sign());
+    let period = Duration::from_secs_f64(1.0 / s.controller.rate_hz);
+    let mut present = vec![Present::default(); spec.ids.len()];
+    let mut readings = Readings::new(&spec.ids);
+    first_readings(chain, &mut present, &mut readings, clock, period)?;
     chain.set_up(s, spec.mode, gait.start_angles().as_slice(), watchdog)?;
     // The control loop of every world: gait, clock, drive, controller.
     let mut core = ControlLoop::new(s, spec.mode, spec.r, gait, spec.direction);
-    let period = Duration::from_secs_f64(core.dt());
     let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
     let mut note = (String::new(), Duration::ZERO);
-    let mut present = vec![Present::default(); spec.ids.len()];
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
     let mut hw = Vec::new();
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
@@ -335,8 +419,9 @@ fn drive_loop<P: Port>(
                 note = (msg, now);
             }
         }
-        // Sense.
+        // Sense (a servo that does not answer keeps its last reading, counted).
         let sensed = chain.sense(&mut present)?;
+        readings.note(&sensed);
         if sensed.errors.is_empty() {
             streak = 0;
         } else {
@@ -412,7 +497,7 @@ fn drive_loop<P: Port>(
     };
     let stats = &chain.bus().stats;
     let traffic = (stats.bytes_out - from.0, stats.bytes_in - from.1);
-    Ok(Report::new(
+    let mut report = Report::new(
         end,
         cycles,
         (clock.now() - began).as_secs_f64(),
@@ -421,7 +506,9 @@ fn drive_loop<P: Port>(
         hw,
         traffic,
         min_cycle_bytes(spec.ids.len()),
-    ))
+    );
+    report.missed_readings = readings.report();
+    Ok(report)
 }
 
 /// What to mirror.
@@ -505,6 +592,8 @@ fn mirror_loop<P: Port>(
     let mut file = CycleLog::open(log.as_deref(), ids.len())?;
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let mut present = vec![Present::default(); ids.len()];
+    let mut readings = Readings::new(ids);
+    first_readings(&mut chain, &mut present, &mut readings, clock, period)?;
     let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
     let mut publisher = Publisher::new(scene, crate::gait::course(scene, start).u_head_start, 1.0);
     let mut last_alerts = Vec::new();
@@ -519,6 +608,7 @@ fn mirror_loop<P: Port>(
             break DriveEnd::Time;
         }
         let sensed = chain.sense(&mut present)?;
+        readings.note(&sensed);
         last_alerts = sensed.alerts;
         streak = if sensed.errors.is_empty() {
             0
@@ -565,7 +655,7 @@ fn mirror_loop<P: Port>(
     let traffic = (stats.bytes_out - from.0, stats.bytes_in - from.1);
     // What the servos alerting at the end report (read only: nothing is cleared).
     let hw = chain.hardware_errors(&last_alerts);
-    Ok(Report::new(
+    let mut report = Report::new(
         end,
         cycles,
         (clock.now() - began).as_secs_f64(),
@@ -574,7 +664,9 @@ fn mirror_loop<P: Port>(
         hw,
         traffic,
         chain::min_read_bytes(ids.len()),
-    ))
+    );
+    report.missed_readings = readings.report();
+    Ok(report)
 }
 
 /// What the viewer shows before the first reading: the body in the course's start pose.

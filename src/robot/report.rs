@@ -116,6 +116,18 @@ pub struct Report {
     /// Every servo confirmed torque off at the end (a drive; false for a mirror, which
     /// leaves torque alone).
     pub torque_off_at_end: bool,
+    /// Per servo that missed any, the readings it did not answer (each time its last reading
+    /// was held).
+    pub missed_readings: Vec<MissedReadings>,
+}
+
+/// One servo's missed readings.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MissedReadings {
+    /// The servo.
+    pub id: u8,
+    /// Sync reads it did not answer.
+    pub missed: u64,
 }
 
 /// One servo's hardware error.
@@ -170,6 +182,7 @@ impl Report {
             wire_ms_1mbps: (bo + bi) * 10.0 / 1e6 * 1e3,
             wire_ms_4mbps: (bo + bi) * 10.0 / 4e6 * 1e3,
             torque_off_at_end: false,
+            missed_readings: Vec::new(),
         }
     }
 

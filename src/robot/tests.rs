@@ -182,3 +182,90 @@ fn a_panic_mid_drive_still_turns_torque_off() {
     drop(ServoChain::check(&mut b, &[1, 2]).unwrap());
     assert!(b.port_ref().units[0].torque_enabled());
 }
+
+#[test]
+fn no_command_from_a_reading_that_was_never_made() {
+    // Servo 7 misses its first three readings: the drive waits for one from every servo
+    // before its set-up (so nothing is commanded from the default Present, −π rad), then
+    // runs; the misses are counted per servo.
+    let mut b = bus(24);
+    b.port_mut().drop_replies.insert(7, 3);
+    let clock = ManualClock::new();
+    let rep = drive_on(
+        &mut b,
+        &spec(24, 0.2),
+        &AtomicBool::new(false),
+        None,
+        &clock,
+    )
+    .unwrap();
+    assert_eq!(rep.end, DriveEnd::Time);
+    assert_eq!(rep.cycles, 20);
+    assert_eq!(
+        rep.failed_cycles, 0,
+        "the misses were before the drive started"
+    );
+    assert_eq!(
+        rep.missed_readings,
+        vec![MissedReadings { id: 7, missed: 3 }]
+    );
+    // Three misses took three periods of the drive's clock before its set-up.
+    assert!(
+        (clock.now().as_secs_f64() - 0.23).abs() < 1e-6,
+        "{:?}",
+        clock.now()
+    );
+
+    // A servo that answers pings but never a reading: the drive does not start, and no servo
+    // was set up (torque off, operating mode as found).
+    let mut b = bus(24);
+    b.port_mut().drop_replies.insert(9, u32::MAX);
+    let e = drive_on(
+        &mut b,
+        &spec(24, 0.2),
+        &AtomicBool::new(false),
+        None,
+        &ManualClock::new(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, RobotError::NoReading { ids, tries: 5 } if ids == &[9]),
+        "{e}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "no reading from servo 9 in 5 sync reads: the drive did not start (torque untouched)"
+    );
+    for u in &b.port_ref().units {
+        assert!(!u.torque_enabled());
+        assert_eq!(u.mode(), crate::servo::OperatingMode::Position);
+    }
+
+    // Later misses hold the last reading, are counted, and end the drive after the streak
+    // limit: servo 12 answers the first reading and 9 cycles, then falls silent.
+    let mut b = bus(24);
+    b.port_mut().silence_after.insert(12, 10);
+    let rep = drive_on(
+        &mut b,
+        &spec(24, 10.0),
+        &AtomicBool::new(false),
+        None,
+        &ManualClock::new(),
+    )
+    .unwrap();
+    assert!(
+        matches!(&rep.end, DriveEnd::LostServos { errors } if errors.len() == 1 && errors[0].starts_with("servo 12:")),
+        "{}",
+        rep.end
+    );
+    assert_eq!(rep.cycles, 9 + TIMEOUT_STREAK as u64 - 1, "{rep:?}");
+    assert_eq!(rep.failed_cycles, TIMEOUT_STREAK as u64);
+    assert_eq!(
+        rep.missed_readings,
+        vec![MissedReadings {
+            id: 12,
+            missed: TIMEOUT_STREAK as u64
+        }]
+    );
+    assert!(rep.torque_off_at_end);
+}

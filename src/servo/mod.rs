@@ -24,6 +24,12 @@ pub mod units;
 
 pub use actuator::{Actuator, Electrics, GearFriction, JointDrive};
 
+/// The operating mode cannot change with torque on (as on the real servo, whose EEPROM is
+/// locked then).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("operating mode can be changed only with torque off")]
+pub struct TorqueOn;
+
 /// Hardware Error Status bit for an overload.
 pub const HW_ERROR_OVERLOAD: u8 = 0x20;
 
@@ -182,9 +188,9 @@ impl Xh430 {
 
     /// Changing the operating mode (torque must be off, as on the real servo) resets Goal
     /// Current to the Current Limit.
-    pub fn set_mode(&mut self, mode: OperatingMode) -> Result<(), &'static str> {
+    pub fn set_mode(&mut self, mode: OperatingMode) -> Result<(), TorqueOn> {
         if self.torque_enabled {
-            return Err("operating mode can be changed only with torque off");
+            return Err(TorqueOn);
         }
         self.mode = mode;
         self.goal.current = self.current_limit_units();
