@@ -302,6 +302,46 @@ impl Publisher {
     }
 }
 
+impl Publisher {
+    /// The drive's snapshot: the control loop's trace, controller, drive and speeds.
+    #[allow(clippy::too_many_arguments)]
+    fn publish_drive(
+        &mut self,
+        live: &LiveTx,
+        present: &[Present],
+        core: &ControlLoop,
+        t: f64,
+        rate_hz: f64,
+        detail: String,
+        note: String,
+    ) {
+        let wave_t = (core.clock.t - core.gait.settle_s()).max(0.0);
+        let trace = core.controller.trace().to_vec();
+        let (mode, r) = (core.controller.mode(), core.controller.r());
+        let drive = core.drive;
+        let noslip = core.gait.noslip_velocity_mps() * drive.speed;
+        let prior = Some(core.gait.nominal_u_head(&core.clock));
+        self.publish(live, present, prior, t, rate_hz, |snap| {
+            snap.joints = trace;
+            snap.controller = Some((mode, r));
+            snap.drive = Some(drive);
+            snap.status = if drive.running {
+                "running".into()
+            } else {
+                "wave stopped".into()
+            };
+            snap.velocity_mps = if wave_t > 0.0 {
+                snap.travel_m / wave_t
+            } else {
+                0.0
+            };
+            snap.noslip_mps = noslip;
+            snap.detail = detail;
+            snap.note = note;
+        });
+    }
+}
+
 /// Drives the robot on the wall clock: set-up, then the control loop at the scene's control
 /// rate. With `live`, the viewer sees the robot (pose estimated from the joint angles) and
 /// its teleop reaches the drive.
@@ -355,6 +395,37 @@ pub fn drive_on<P: Port>(
     Ok(r)
 }
 
+/// One operator action on the robot, through the control loop of every world; a change of
+/// controller that changes the operating mode switches the servos too. Returns what to tell
+/// the operator.
+fn apply_action<P: Port>(
+    chain: &mut ServoChain<'_, P>,
+    core: &mut ControlLoop,
+    s: &Scene,
+    a: Action,
+    present: &[Present],
+) -> Result<Option<String>, RobotError> {
+    let applied = match core.apply(a) {
+        // The robot's physics cannot pause: Pause stops (or restarts) the wave.
+        Applied::Pause => core.apply(Action::ToggleWave),
+        other => other,
+    };
+    let Applied::Mode { from, to } = applied else {
+        return Ok(None);
+    };
+    Ok(Some(if to.operating_mode() != from.operating_mode() {
+        let off = chain.switch_mode(s, to, present)?;
+        format!(
+            "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
+            to.name(),
+            to.operating_mode().register(),
+            off as f64 * 10.0 / 1e3
+        )
+    } else {
+        format!("controller {}", to.name())
+    }))
+}
+
 fn drive_loop<P: Port>(
     chain: &mut ServoChain<'_, P>,
     spec: &DriveSpec,
@@ -397,23 +468,7 @@ fn drive_loop<P: Port>(
             break DriveEnd::Interrupted;
         }
         for a in actions {
-            let applied = match core.apply(a) {
-                // The robot's physics cannot pause: Pause stops (or restarts) the wave.
-                Applied::Pause => core.apply(Action::ToggleWave),
-                other => other,
-            };
-            if let Applied::Mode { from, to } = applied {
-                let msg = if to.operating_mode() != from.operating_mode() {
-                    let off = chain.switch_mode(s, to, &present)?;
-                    format!(
-                        "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
-                        to.name(),
-                        to.operating_mode().register(),
-                        off as f64 * 10.0 / 1e3
-                    )
-                } else {
-                    format!("controller {}", to.name())
-                };
+            if let Some(msg) = apply_action(chain, &mut core, s, a, &present)? {
                 // (\r: the terminal may be in raw mode for the keys.)
                 eprint!("{msg}\r\n");
                 note = (msg, now);
@@ -449,11 +504,6 @@ fn drive_loop<P: Port>(
             joints: core.controller.trace().to_vec(),
         })?;
         if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
-            let wave_t = (core.clock.t - core.gait.settle_s()).max(0.0);
-            let trace = core.controller.trace().to_vec();
-            let (mode, r) = (core.controller.mode(), core.controller.r());
-            let drive = core.drive;
-            let noslip = core.gait.noslip_velocity_mps() * drive.speed;
             let note_text =
                 if clock.now() - began < note.1 + Duration::from_secs(4) && !note.0.is_empty() {
                     note.0.clone()
@@ -467,31 +517,8 @@ fn drive_loop<P: Port>(
                 failed,
                 (stats.bytes_out - from.0 + stats.bytes_in - from.1) as f64 / cycles as f64
             );
-            publisher.publish(
-                l,
-                &present,
-                Some(core.gait.nominal_u_head(&core.clock)),
-                t,
-                cycles as f64 / t.max(1e-9),
-                |snap| {
-                    snap.joints = trace;
-                    snap.controller = Some((mode, r));
-                    snap.drive = Some(drive);
-                    snap.status = if drive.running {
-                        "running".into()
-                    } else {
-                        "wave stopped".into()
-                    };
-                    snap.velocity_mps = if wave_t > 0.0 {
-                        snap.travel_m / wave_t
-                    } else {
-                        0.0
-                    };
-                    snap.noslip_mps = noslip;
-                    snap.detail = detail;
-                    snap.note = note_text;
-                },
-            );
+            let rate_hz = cycles as f64 / t.max(1e-9);
+            publisher.publish_drive(l, &present, &core, t, rate_hz, detail, note_text);
         }
         wait_for(clock, &mut next, period);
     };
