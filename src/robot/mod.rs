@@ -64,7 +64,7 @@ pub enum RobotError {
     },
     /// Servos that answered the ping but gave no reading: nothing was commanded.
     #[error(
-        "no reading from servo {} in {tries} sync reads: the drive did not start (torque untouched)",
+        "no reading from servo {} in {tries} sync reads: the drive did not start (nothing commanded)",
         ids.iter().map(u8::to_string).collect::<Vec<_>>().join(", ")
     )]
     NoReading {

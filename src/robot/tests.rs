@@ -234,7 +234,7 @@ fn no_command_from_a_reading_that_was_never_made() {
     );
     assert_eq!(
         e.to_string(),
-        "no reading from servo 9 in 5 sync reads: the drive did not start (torque untouched)"
+        "no reading from servo 9 in 5 sync reads: the drive did not start (nothing commanded)"
     );
     for u in &b.port_ref().units {
         assert!(!u.torque_enabled());
