@@ -195,74 +195,33 @@ fn no_module_imports_in_a_circle() {
 #[test]
 fn the_edges_keep_to_their_layers() {
     let g = src_graph();
-    let forbidden = [
-        // The core is plain Rust: it knows no edge.
-        (
-            "scene",
-            &[
-                "sim",
-                "robot",
-                "view",
-                "cli",
-                "experiment",
-                "state",
-                "dynamixel",
-            ][..],
-        ),
-        (
-            "gait",
-            &[
-                "sim",
-                "robot",
-                "view",
-                "cli",
-                "experiment",
-                "state",
-                "dynamixel",
-            ][..],
-        ),
-        (
-            "control",
-            &[
-                "sim",
-                "robot",
-                "view",
-                "cli",
-                "experiment",
-                "state",
-                "dynamixel",
-            ][..],
-        ),
-        (
-            "servo",
-            &[
-                "sim",
-                "robot",
-                "view",
-                "cli",
-                "experiment",
-                "state",
-                "dynamixel",
-                "scene",
-            ][..],
-        ),
+    // The edges: they meet only in the data layer.
+    let edges = ["sim", "robot", "view", "cli", "experiment", "serial"];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        edges.iter().chain(extra).copied().collect()
+    };
+    let forbidden: Vec<(&str, Vec<&str>)> = vec![
+        // The core is plain Rust: it knows no edge, nor the data layer, nor the bus.
+        ("scene", with(&["state", "dynamixel"])),
+        ("gait", with(&["state", "dynamixel"])),
+        ("control", with(&["state", "dynamixel"])),
+        ("servo", with(&["state", "dynamixel", "scene"])),
         // The data layer sits between the core and the edges.
-        (
-            "state",
-            &["sim", "robot", "view", "cli", "experiment", "dynamixel"][..],
-        ),
-        // The edges meet only in the data layer.
-        ("sim", &["robot", "view", "cli", "experiment"][..]),
-        ("robot", &["sim", "view", "cli", "experiment"][..]),
-        ("view", &["cli", "experiment"][..]),
-        ("experiment", &["robot", "view", "cli"][..]),
+        ("state", with(&["dynamixel"])),
+        ("sim", vec!["robot", "view", "cli", "experiment", "serial"]),
+        ("robot", vec!["sim", "view", "cli", "experiment", "serial"]),
+        ("view", vec!["cli", "experiment"]),
+        ("experiment", vec!["robot", "view", "cli", "serial"]),
         // The serial plugin knows only the live channel.
-        ("serial", &["sim", "robot", "view", "cli", "experiment"][..]),
+        (
+            "serial",
+            with(&[]).into_iter().filter(|m| *m != "serial").collect(),
+        ),
     ];
     let mut bad = Vec::new();
     for (m, not) in forbidden {
         for n in not {
-            if g.get(m).is_some_and(|d| d.contains(*n)) {
+            if g.get(m).is_some_and(|d| d.contains(n)) {
                 bad.push(format!("{m} imports {n}"));
             }
         }

@@ -501,6 +501,27 @@ fn with_viewer<T: Send + 'static>(
     res
 }
 
+/// The viewer's options for `source` and the window flags.
+#[cfg(feature = "render")]
+fn view_options(
+    source: ViewSource,
+    scene: Scene,
+    paused: bool,
+    window: &WindowArgs,
+    size: (u32, u32),
+    close_when: Option<Stop>,
+) -> crate::view::ViewOptions {
+    crate::view::ViewOptions {
+        source,
+        scene,
+        paused,
+        screenshot: window.screenshot.clone(),
+        frames: window.frames,
+        size,
+        close_when,
+    }
+}
+
 /// The viewer's app with the serial plugin: shows the bus thread's live snapshots.
 #[cfg(feature = "render")]
 fn show_live<T: Send + 'static>(
@@ -510,15 +531,8 @@ fn show_live<T: Send + 'static>(
     size: (u32, u32),
     stop: Stop,
 ) -> Result<(), CliError> {
-    let opts = crate::view::ViewOptions {
-        source: ViewSource::Live(plugin.live.clone()),
-        scene,
-        paused: false,
-        screenshot: window.screenshot.clone(),
-        frames: window.frames,
-        size,
-        close_when: Some(stop),
-    };
+    let source = ViewSource::Live(plugin.live.clone());
+    let opts = view_options(source, scene, false, window, size, Some(stop));
     let mut app = crate::view::app(opts)?;
     app.add_plugins(plugin);
     Ok(crate::view::run_app(app)?)
@@ -545,15 +559,7 @@ fn view_impl(
     size: (u32, u32),
     close_when: Option<Stop>,
 ) -> Result<(), CliError> {
-    let opts = crate::view::ViewOptions {
-        source,
-        scene,
-        paused,
-        screenshot: window.screenshot.clone(),
-        frames: window.frames,
-        size,
-        close_when,
-    };
+    let opts = view_options(source, scene, paused, window, size, close_when);
     Ok(crate::view::run(opts)?)
 }
 
