@@ -268,7 +268,6 @@ impl Publisher {
         due
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn publish(
         &mut self,
         live: &LiveTx,
@@ -300,9 +299,7 @@ impl Publisher {
             update(s);
         });
     }
-}
 
-impl Publisher {
     /// The drive's snapshot: the control loop's trace, controller, drive and speeds.
     #[allow(clippy::too_many_arguments)]
     fn publish_drive(
