@@ -24,13 +24,14 @@ pub enum ExperimentError {
     #[error("{0}")]
     /// A bad setting (trials, jobs, an output folder that is a file, …).
     BadInput(String),
-    #[error("{path}: {reason}")]
+    #[error("{path}: {source}")]
     /// An output could not be written.
     Output {
         /// The file or folder.
         path: String,
-        /// What failed.
-        reason: String,
+        /// What failed (an I/O, JSON or drawing error).
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     #[error("interrupted after {done} of {total} trials; their rows are in {csv}")]
     /// Ctrl-C: the whole rows so far are kept.
@@ -44,10 +45,13 @@ pub enum ExperimentError {
     },
 }
 
-pub(crate) fn out_err(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
+pub(crate) fn out_err(
+    path: &Path,
+    e: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+) -> ExperimentError {
     ExperimentError::Output {
         path: path.display().to_string(),
-        reason: e.to_string(),
+        source: e.into(),
     }
 }
 
