@@ -184,7 +184,7 @@ pub const BINDINGS: [Binding; 17] = [
         "-",
         Button::DPadLeft,
         "D-pad left",
-        "wave speed −10 %",
+        "wave speed -10 %",
     ),
     b(
         Action::RUp,
@@ -200,7 +200,7 @@ pub const BINDINGS: [Binding; 17] = [
         "[",
         Button::LeftBumper,
         "LB / L1",
-        "ratio r − 0.1 (hybrid)",
+        "ratio r - 0.1 (hybrid)",
     ),
     b(
         Action::CycleMode,
@@ -240,7 +240,7 @@ pub const BINDINGS: [Binding; 17] = [
         "T",
         Button::South,
         "A / Cross",
-        "slow motion (¼ speed) on or off",
+        "slow motion (1/4 speed) on or off",
     ),
     b(
         Action::ToggleOverlays,
@@ -337,6 +337,16 @@ pub fn adjust_r(r: f64, up: bool) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_help_is_ascii() {
+        // The viewer's default font (bevy's FiraMono subset) has no "−" or "¼": they showed
+        // as boxes. The help overlay and the terminal print this text.
+        let help = help_text();
+        let odd: Vec<char> = help.chars().filter(|c| !c.is_ascii()).collect();
+        assert!(odd.is_empty(), "non-ASCII in the help: {odd:?}");
+        assert!(help.contains("wave speed -10 %") && help.contains("(1/4 speed)"));
+    }
 
     #[test]
     fn every_action_once_and_distinct_keys_and_buttons() {

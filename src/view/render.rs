@@ -882,7 +882,7 @@ fn hud_text(f: &Snapshot, rtf: Option<f64>, frame_ms: f64, note: Option<&str>) -
             "pose estimated from the joint angles; shape {:.1} mm rms off the weave{}\n",
             1e3 * rms_m,
             if rms_m > OFF_THE_WEAVE_M {
-                " — straining, slipping or held"
+                ": straining, slipping or held"
             } else {
                 ""
             }
