@@ -1,10 +1,12 @@
-//! Figures 5–11 (and the sweep's heat maps), drawn with plotters as PNG and SVG.
+//! Figures 5–11 and the servo bench's, drawn with plotters as PNG and SVG (the sweep's heat
+//! maps: [`super::heatmap`]).
 
 use super::{ExperimentError, ExperimentOutcome, out_err, write_atomic};
 use crate::scene::Scene;
 use crate::state::Sample;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 use std::sync::Once;
 
@@ -12,17 +14,17 @@ use std::sync::Once;
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         // The bundled font is known good; if it were not, text would be missing, not wrong.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
 }
 
-type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
+pub(crate) type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
 /// A named, coloured time series.
 type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
-type Res = Result<(), DrawError>;
+pub(crate) type Res = Result<(), DrawError>;
 
 /// A plotters drawing error, in words (plotters' error types are generic over the backend
 /// and not `'static`, so the message is what can be kept).
@@ -31,16 +33,18 @@ type Res = Result<(), DrawError>;
 pub struct DrawError(pub String);
 
 impl DrawError {
-    fn of(e: impl std::fmt::Display) -> Self {
+    pub(crate) fn of(e: impl std::fmt::Display) -> Self {
         Self(e.to_string())
     }
 }
 
+/// A plotters call, its error as a [`DrawError`].
 macro_rules! t {
     ($e:expr) => {
-        $e.map_err(DrawError::of)?
+        $e.map_err($crate::experiment::figures::DrawError::of)?
     };
 }
+pub(crate) use t;
 
 /// A figure that can draw itself on any plotters backend.
 pub trait Figure {
@@ -97,17 +101,61 @@ fn controller_color(name: &str) -> RGBColor {
     }
 }
 
-/// Figures 5 and 6: box plots of travel distance and mean motor load per controller.
-pub struct BoxFigure {
-    /// The figure's title.
-    pub title: String,
-    /// (controller, travel values, load values)
-    pub groups: Vec<(String, Vec<f64>, Vec<f64>)>,
-    /// The course's head travel, m (the success line).
-    pub course_m: f64,
+/// `n thing` or `n things`.
+pub fn count(n: usize, thing: &str) -> String {
+    if n == 1 {
+        format!("1 {thing}")
+    } else {
+        format!("{n} {thing}s")
+    }
 }
 
-fn pad_range(lo: f64, hi: f64) -> (f64, f64) {
+/// The width of the legend column beside a panel, px.
+const LEGEND_W: u32 = 250;
+
+/// How a legend entry is drawn.
+#[derive(Clone, Copy)]
+enum Mark {
+    Line,
+    Dashed,
+    Dot,
+    Ring,
+    Triangle,
+}
+
+/// A legend in its own area (beside the plot, so it never covers data).
+fn legend<DB: DrawingBackend>(area: Draw<'_, DB>, entries: &[(String, RGBColor, Mark)]) -> Res {
+    let font = ("sans-serif", 14).into_font();
+    for (k, (name, c, mark)) in entries.iter().enumerate() {
+        let (x, y) = (6, 30 + 22 * k as i32);
+        let c = *c;
+        match mark {
+            Mark::Line => {
+                t!(area.draw(&PathElement::new([(x, y), (x + 22, y)], c.stroke_width(2))))
+            }
+            Mark::Dashed => {
+                for dx in [0, 9, 18] {
+                    t!(area.draw(&PathElement::new(
+                        [(x + dx, y), (x + dx + 5, y)],
+                        c.stroke_width(2)
+                    )));
+                }
+            }
+            Mark::Dot => t!(area.draw(&Circle::new((x + 11, y), 5, c.filled()))),
+            Mark::Ring => t!(area.draw(&Circle::new((x + 11, y), 5, c.stroke_width(2)))),
+            Mark::Triangle => t!(area.draw(&TriangleMarker::new((x + 11, y), 6, c.filled()))),
+        }
+        t!(area.draw(&Text::new(
+            name.clone(),
+            (x + 30, y),
+            TextStyle::from(font.clone()).pos(Pos::new(HPos::Left, VPos::Center))
+        )));
+    }
+    Ok(())
+}
+
+/// `lo..hi` padded by 8 % each side (0..1 when either is not finite).
+pub(crate) fn pad_range(lo: f64, hi: f64) -> (f64, f64) {
     let (lo, hi) = if lo.is_finite() && hi.is_finite() {
         (lo, hi)
     } else {
@@ -117,7 +165,128 @@ fn pad_range(lo: f64, hi: f64) -> (f64, f64) {
     (lo - 0.08 * span, hi + 0.08 * span)
 }
 
+fn finite(v: &[f64]) -> impl Iterator<Item = f64> + '_ {
+    v.iter().copied().filter(|x| x.is_finite())
+}
+
+fn span_of(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    v.fold(None, |acc, x| match acc {
+        None => Some((x, x)),
+        Some((a, b)) => Some((a.min(x), b.max(x))),
+    })
+}
+
+/// The range an axis shows when some values are failures: the successes (`kept`) and the
+/// reference values (`refs`, e.g. 0 and the course's length) in full, plus every failure
+/// (`others`) within one such span beyond them; a failure further out is drawn as a marker at
+/// the axis' edge with its value, so one fallen trial cannot flatten the rest. With no
+/// success at all, the failures inside Tukey's far fences (3 × IQR) take the successes' place.
+/// Padded by 8 % each side.
+pub fn robust_range(kept: &[f64], others: &[f64], refs: &[f64]) -> (f64, f64) {
+    let mut core: Vec<f64> = finite(kept).chain(finite(refs)).collect();
+    if finite(kept).next().is_none() {
+        let all: Vec<f64> = finite(others).collect();
+        if !all.is_empty() {
+            let q = plotters::data::Quartiles::new(&all).values();
+            let (q1, q3) = (f64::from(q[1]), f64::from(q[3]));
+            let iqr = q3 - q1;
+            core.extend(
+                all.iter()
+                    .copied()
+                    .filter(|&x| x >= q1 - 3.0 * iqr && x <= q3 + 3.0 * iqr),
+            );
+        }
+    }
+    let Some((lo, hi)) = span_of(core.into_iter()) else {
+        return pad_range(f64::NAN, f64::NAN);
+    };
+    let span = (hi - lo).max(1e-3);
+    let inside = finite(others).filter(|&x| x >= lo - span && x <= hi + span);
+    let (lo, hi) = span_of(inside).map_or((lo, hi), |(a, b)| (lo.min(a), hi.max(b)));
+    pad_range(lo, hi)
+}
+
+/// Values beyond `lo..hi`: (count below, the lowest), (count above, the highest).
+fn beyond(v: &[f64], lo: f64, hi: f64) -> ((usize, f64), (usize, f64)) {
+    let below: Vec<f64> = finite(v).filter(|&x| x < lo).collect();
+    let above: Vec<f64> = finite(v).filter(|&x| x > hi).collect();
+    (
+        (
+            below.len(),
+            below.iter().copied().fold(f64::INFINITY, f64::min),
+        ),
+        (
+            above.len(),
+            above.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ),
+    )
+}
+
+/// A number as the figures write it: a true minus sign, `digits` decimals.
+pub(crate) fn num(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().any(|c| c != '0' && c != '.') => format!("−{rest}"),
+        Some(rest) => rest.to_string(),
+        None => s,
+    }
+}
+
+/// One controller's trials in Figures 5 and 6.
+pub struct BoxGroup {
+    /// The controller.
+    pub name: String,
+    /// Head travel of each trial, m.
+    pub travel: Vec<f64>,
+    /// Mean motor load of each trial, N·m.
+    pub load: Vec<f64>,
+    /// Whether each trial reached the end.
+    pub reached: Vec<bool>,
+}
+
+impl BoxGroup {
+    fn values(&self, pick: usize) -> &[f64] {
+        if pick == 0 { &self.travel } else { &self.load }
+    }
+    fn split(&self, pick: usize) -> (Vec<f64>, Vec<f64>) {
+        let v = self.values(pick);
+        let ok = |i: usize| self.reached.get(i).copied().unwrap_or(false);
+        (
+            (0..v.len()).filter(|&i| ok(i)).map(|i| v[i]).collect(),
+            (0..v.len()).filter(|&i| !ok(i)).map(|i| v[i]).collect(),
+        )
+    }
+}
+
+/// Figures 5 and 6: box plots of travel distance (left) and mean motor load (right) per
+/// controller, as the paper's two panels; every trial a dot (hollow: did not reach the end).
+pub struct BoxFigure {
+    /// The figure's title.
+    pub title: String,
+    /// One group per controller.
+    pub groups: Vec<BoxGroup>,
+    /// The course's head travel, m (the success line).
+    pub course_m: f64,
+}
+
 impl BoxFigure {
+    /// The shown range of the travel (0) or load (1) panel: [`robust_range`] of the successes,
+    /// with 0 (and, for travel, the course) as references.
+    pub fn range(&self, pick: usize) -> (f64, f64) {
+        let (mut kept, mut others) = (Vec::new(), Vec::new());
+        for g in &self.groups {
+            let (k, o) = g.split(pick);
+            kept.extend(k);
+            others.extend(o);
+        }
+        let refs: &[f64] = if pick == 0 {
+            &[0.0, self.course_m]
+        } else {
+            &[0.0]
+        };
+        robust_range(&kept, &others, refs)
+    }
+
     fn panel<DB: DrawingBackend>(
         &self,
         area: Draw<'_, DB>,
@@ -125,70 +294,136 @@ impl BoxFigure {
         y_label: &str,
         pick: usize,
     ) -> Res {
-        let names: Vec<&str> = self.groups.iter().map(|g| g.0.as_str()).collect();
-        let vals: Vec<&Vec<f64>> = self
-            .groups
-            .iter()
-            .map(|g| if pick == 0 { &g.1 } else { &g.2 })
-            .collect();
-        let all: Vec<f64> = vals
-            .iter()
-            .flat_map(|v| v.iter().copied())
-            .filter(|x| x.is_finite())
-            .collect();
-        let mut lo = all.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if pick == 0 {
-            lo = lo.min(0.0);
-            hi = hi.max(self.course_m);
-        } else {
-            lo = lo.min(0.0);
-        }
-        let (lo, hi) = pad_range(lo, hi);
-        let n = names.len() as i32;
+        let n = self.groups.len().max(1);
+        let (lo, hi) = self.range(pick);
         let mut chart = t!(ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 22))
+            .caption(title, ("sans-serif", 20))
             .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d((0..n).into_segmented(), lo as f32..hi as f32));
+            .margin_top(4)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..n as f64, lo..hi));
         t!(chart
             .configure_mesh()
+            .max_light_lines(2)
             .disable_x_mesh()
+            .x_labels(0)
             .y_desc(y_label)
-            .x_label_formatter(&|v| match v {
-                SegmentValue::CenterOf(i) =>
-                    names.get(*i as usize).copied().unwrap_or("").to_string(),
-                _ => String::new(),
-            })
+            .y_label_formatter(&|v| num(*v, 2))
             .label_style(("sans-serif", 15))
             .draw());
+        let label =
+            TextStyle::from(("sans-serif", 16).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+        let note = ("sans-serif", 12).into_font();
         if pick == 0 {
-            t!(chart.draw_series(LineSeries::new(
-                [
-                    (SegmentValue::Exact(0), self.course_m as f32),
-                    (SegmentValue::Exact(n), self.course_m as f32)
-                ],
-                BLACK.mix(0.4).stroke_width(1),
+            t!(chart.draw_series(DashedLineSeries::new(
+                [(0.0, self.course_m), (n as f64, self.course_m)],
+                6,
+                4,
+                BLACK.mix(0.5).stroke_width(1),
+            )));
+            t!(chart.draw_series(std::iter::once(
+                EmptyElement::at((n as f64, self.course_m))
+                    + Text::new(
+                        "end of the course",
+                        (-4, -4),
+                        TextStyle::from(note.clone()).pos(Pos::new(HPos::Right, VPos::Bottom))
+                    )
             )));
         }
-        for (i, v) in vals.iter().enumerate() {
-            let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        for (i, g) in self.groups.iter().enumerate() {
+            let x = i as f64 + 0.5;
+            let color = controller_color(&g.name);
+            t!(chart.draw_series(std::iter::once(
+                EmptyElement::at((x, lo)) + Text::new(g.name.clone(), (0, 8), label.clone())
+            )));
+            let v: Vec<f64> = finite(g.values(pick)).collect();
             if v.is_empty() {
                 continue;
             }
-            let color = controller_color(names[i]);
-            let q = plotters::data::Quartiles::new(&v);
-            t!(chart.draw_series(std::iter::once(
-                Boxplot::new_vertical(SegmentValue::CenterOf(i as i32), &q)
-                    .width(40)
-                    .style(color.stroke_width(2))
-            )));
-            t!(chart.draw_series(v.iter().map(|&y| Circle::new(
-                (SegmentValue::CenterOf(i as i32), y as f32),
-                3,
-                color.mix(0.6).filled()
-            ))));
+            // The box: quartiles of every trial; whiskers to the furthest trial within
+            // 1.5 × IQR (Tukey), each clipped to the shown range.
+            let q = plotters::data::Quartiles::new(&v).values().map(f64::from);
+            let (q1, med, q3) = (q[1], q[2], q[3]);
+            let iqr = q3 - q1;
+            let w_lo = finite(&v)
+                .filter(|&y| y >= q1 - 1.5 * iqr)
+                .fold(q1, f64::min);
+            let w_hi = finite(&v)
+                .filter(|&y| y <= q3 + 1.5 * iqr)
+                .fold(q3, f64::max);
+            let c = |y: f64| y.clamp(lo, hi);
+            let stroke = color.stroke_width(2);
+            // A box whose middle half lies wholly beyond the axis is only its edge marker.
+            if q3 >= lo && q1 <= hi {
+                t!(chart.draw_series([
+                    PathElement::new([(x, c(w_lo)), (x, c(q1))], stroke),
+                    PathElement::new([(x, c(q3)), (x, c(w_hi))], stroke),
+                    PathElement::new([(x - 0.08, c(w_lo)), (x + 0.08, c(w_lo))], stroke),
+                    PathElement::new([(x - 0.08, c(w_hi)), (x + 0.08, c(w_hi))], stroke),
+                ]));
+                t!(chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x - 0.22, c(q1)), (x + 0.22, c(q3))],
+                    stroke
+                ))));
+                if (lo..=hi).contains(&med) {
+                    t!(chart.draw_series(std::iter::once(PathElement::new(
+                        [(x - 0.22, med), (x + 0.22, med)],
+                        color.stroke_width(3)
+                    ))));
+                }
+            }
+            // Every trial, spread sideways so equal values stay visible.
+            let spread = v.len().max(1) as f64;
+            let on_axis = g
+                .values(pick)
+                .iter()
+                .enumerate()
+                .filter(|(_, y)| y.is_finite() && **y >= lo && **y <= hi);
+            t!(chart.draw_series(on_axis.map(|(k, &y)| {
+                let dx = 0.3 * ((k as f64 + 0.5) / spread - 0.5);
+                let ok = g.reached.get(k).copied().unwrap_or(false);
+                let style = if ok {
+                    color.mix(0.7).filled()
+                } else {
+                    color.stroke_width(1)
+                };
+                Circle::new((x + dx, y), 3, style)
+            })));
+            // Trials beyond the range: a marker at the edge with their count and extreme.
+            let ((nb, min), (na, max)) = beyond(g.values(pick), lo, hi);
+            let unit = if pick == 0 { "m" } else { "N·m" };
+            let centred = TextStyle::from(note.clone()).pos(Pos::new(HPos::Center, VPos::Bottom));
+            if nb > 0 {
+                t!(chart.draw_series(std::iter::once(
+                    EmptyElement::at((x, lo))
+                        + Polygon::new(vec![(-7, -14), (7, -14), (0, -3)], color.filled())
+                        + Text::new(
+                            format!(
+                                "{} below, lowest {} {unit}",
+                                count(nb, "trial"),
+                                num(min, 2)
+                            ),
+                            (0, -18),
+                            centred.clone()
+                        )
+                )));
+            }
+            if na > 0 {
+                t!(chart.draw_series(std::iter::once(
+                    EmptyElement::at((x, hi))
+                        + Polygon::new(vec![(-7, 14), (7, 14), (0, 3)], color.filled())
+                        + Text::new(
+                            format!(
+                                "{} above, highest {} {unit}",
+                                count(na, "trial"),
+                                num(max, 2)
+                            ),
+                            (0, 30),
+                            centred.clone()
+                        )
+                )));
+            }
         }
         Ok(())
     }
@@ -196,50 +431,53 @@ impl BoxFigure {
 
 impl Figure for BoxFigure {
     fn size(&self) -> (u32, u32) {
-        (1200, 520)
+        (1200, 560)
     }
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
-        let root = t!(root.titled(&self.title, ("sans-serif", 26)));
-        let (a, b) = root.split_horizontally(600);
-        self.panel(&a, "travel distance", "head travel [m]", 0)?;
-        self.panel(&b, "motor load (mean over all motors)", "load [N·m]", 1)
+        let root = t!(root.titled(&self.title, ("sans-serif", 24)));
+        let (_, h) = root.dim_in_pixel();
+        let (panels, key) = root.split_vertically(h.saturating_sub(26));
+        let (a, b) = panels.split_horizontally(600);
+        self.panel(&a, "(a) travel distance", "head travel [m]", 0)?;
+        self.panel(&b, "(b) motor load, mean over all motors", "load [N·m]", 1)?;
+        t!(key.draw(&Text::new(
+            "box: quartiles; whiskers: furthest trial within 1.5 × IQR; dots: trials \
+             (hollow: did not reach the end); triangle at an edge: trials beyond the axis",
+            (14, 4),
+            ("sans-serif", 13).into_font()
+        )));
+        Ok(())
     }
 }
 
-/// One panel of time series with a legend (Figures 7–10, the servo bench).
+/// One panel of time series with its legend beside it (Figures 7–10, the servo bench).
 fn panel<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, y: &str, lines: &[Line<'_>]) -> Res {
+    let (w, _) = area.dim_in_pixel();
+    let (plot, key) = area.split_horizontally(w.saturating_sub(LEGEND_W));
     let vals = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1));
-    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
+    let (lo, hi) = span_of(vals.filter(|v| v.is_finite())).unwrap_or((f64::NAN, f64::NAN));
     let (lo, hi) = pad_range(lo, hi);
-    let mut chart = t!(ChartBuilder::on(area)
+    let mut chart = t!(ChartBuilder::on(&plot)
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..t_end, lo..hi));
     t!(chart
         .configure_mesh()
+        .max_light_lines(2)
         .x_desc("time [s]")
         .y_desc(y)
+        .y_label_formatter(&|v| num(*v, 2))
         .label_style(("sans-serif", 14))
         .draw());
-    for (name, pts, color) in lines {
-        let c = *color;
-        t!(chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(1)))
-            .map(|s| s
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2)))));
+    for (_, pts, color) in lines {
+        t!(chart.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(1))));
     }
-    t!(chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 14))
-        .draw());
-    Ok(())
+    let entries: Vec<(String, RGBColor, Mark)> = lines
+        .iter()
+        .map(|(name, _, c)| (name.to_string(), *c, Mark::Line))
+        .collect();
+    legend(&key, &entries)
 }
 
 /// Figures 7–10: the 3rd pitch joint over one trial.
@@ -254,11 +492,12 @@ pub struct JointFigure {
 
 impl Figure for JointFigure {
     fn size(&self) -> (u32, u32) {
-        (1100, 760)
+        (1200, 780)
     }
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
-        let root = t!(root.titled(&self.title, ("sans-serif", 24)));
-        let (top, bottom) = root.split_vertically(370);
+        let root = t!(root.titled(&self.title, ("sans-serif", 22)));
+        let (_, h) = root.dim_in_pixel();
+        let (top, bottom) = root.split_vertically(h / 2);
         let j = self.joint;
         let t_end = self.samples.last().map_or(1.0, |s| s.t).max(1.0);
         let series = |f: &dyn Fn(&crate::control::JointTrace) -> f64| -> Vec<(f64, f64)> {
@@ -284,8 +523,8 @@ impl Figure for JointFigure {
                 RGBColor(214, 96, 39),
             ),
             (
-                "angle error P − P_d^r (×10)",
-                series(&|x| 10.0 * (x.actual_angle - x.goal_angle)),
+                "angle error P − P_d^r",
+                series(&|x| x.actual_angle - x.goal_angle),
                 RGBColor(150, 80, 160),
             ),
         ];
@@ -306,8 +545,8 @@ impl Figure for JointFigure {
                 RGBColor(214, 96, 39),
             ),
         ];
-        panel(&top, t_end, "angle [rad]", &angles)?;
-        panel(&bottom, t_end, "torque [N·m]", &torques)
+        panel(&top, t_end, "(a) angle [rad]", &angles)?;
+        panel(&bottom, t_end, "(b) torque [N·m]", &torques)
     }
 }
 
@@ -321,201 +560,127 @@ pub struct VelocityFigure {
     pub noslip: f64,
 }
 
+/// The paper's mean velocities of the hybrid controller (§4.3), m/s: up, down.
+const PAPER_VELOCITY: [f64; 2] = [0.050, 0.051];
+
+impl VelocityFigure {
+    /// The shown velocity range: [`robust_range`] of the trials that reached the end, with
+    /// the paper's values and the no-slip speed as references (not 0: the successes' spread
+    /// is what this figure compares).
+    pub fn range(&self) -> (f64, f64) {
+        let all = self.up.iter().chain(&self.down);
+        let kept: Vec<f64> = all.clone().filter(|v| v.1).map(|v| v.0).collect();
+        let others: Vec<f64> = all.filter(|v| !v.1).map(|v| v.0).collect();
+        let refs = [PAPER_VELOCITY[0], PAPER_VELOCITY[1], self.noslip];
+        robust_range(&kept, &others, &refs)
+    }
+}
+
 impl Figure for VelocityFigure {
     fn size(&self) -> (u32, u32) {
-        (900, 520)
+        (1100, 540)
     }
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
+        let root = t!(root.titled(
+            "Figure 11: hybrid control, mean velocity of every trial",
+            ("sans-serif", 22)
+        ));
+        let (w, _) = root.dim_in_pixel();
+        let (plot, key) = root.split_horizontally(w.saturating_sub(LEGEND_W + 40));
         let n = self.up.len().max(self.down.len()).max(1);
-        let all = self.up.iter().chain(&self.down).map(|v| v.0);
-        let hi = all.fold(self.noslip, f64::max).max(0.06) * 1.15;
-        let lo = self
-            .up
-            .iter()
-            .chain(&self.down)
-            .map(|v| v.0)
-            .fold(0.0, f64::min);
-        let mut chart = t!(ChartBuilder::on(root)
-            .caption(
-                "Figure 11: hybrid control, mean velocity of every trial",
-                ("sans-serif", 22)
-            )
+        let (lo, hi) = self.range();
+        let mut chart = t!(ChartBuilder::on(&plot)
             .margin(14)
             .x_label_area_size(40)
-            .y_label_area_size(64)
+            .y_label_area_size(70)
             .build_cartesian_2d(0.5..(n as f64 + 0.5), lo..hi));
+        // Integer ticks: the axis counts trials.
         t!(chart
             .configure_mesh()
+            .max_light_lines(2)
             .x_desc("trial")
-            .y_desc("velocity [m/s]")
+            .y_desc("mean velocity [m/s]")
+            .x_labels((n + 1).min(25))
+            .x_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-6 && *v >= 1.0 {
+                    format!("{}", v.round() as i64)
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| num(*v, 3))
             .label_style(("sans-serif", 14))
             .draw());
+        let blue = RGBColor(44, 123, 182);
+        let orange = RGBColor(214, 96, 39);
+        let grey = RGBColor(90, 90, 90);
         let refs = [
-            ("paper, up: 0.050 m/s", 0.050, RGBColor(44, 123, 182)),
-            ("paper, down: 0.051 m/s", 0.051, RGBColor(214, 96, 39)),
             (
-                "no-slip speed of the shape",
+                format!("paper, up: {:.3} m/s", PAPER_VELOCITY[0]),
+                PAPER_VELOCITY[0],
+                blue,
+            ),
+            (
+                format!("paper, down: {:.3} m/s", PAPER_VELOCITY[1]),
+                PAPER_VELOCITY[1],
+                orange,
+            ),
+            (
+                format!("no-slip speed: {:.3} m/s", self.noslip),
                 self.noslip,
-                RGBColor(90, 90, 90),
+                grey,
             ),
         ];
-        for (name, v, c) in refs {
-            t!(chart
-                .draw_series(DashedLineSeries::new(
-                    [(0.5, v), (n as f64 + 0.5, v)],
-                    6,
-                    4,
-                    c.mix(0.7).stroke_width(1)
-                ))
-                .map(|s| s.label(name).legend(move |(x, y)| PathElement::new(
-                    [(x, y), (x + 18, y)],
-                    c.stroke_width(1)
-                ))));
+        for (_, v, c) in &refs {
+            t!(chart.draw_series(DashedLineSeries::new(
+                [(0.5, *v), (n as f64 + 0.5, *v)],
+                6,
+                4,
+                c.mix(0.7).stroke_width(1)
+            )));
         }
-        for (name, pts, c, dx) in [
-            ("upward", &self.up, RGBColor(44, 123, 182), -0.1),
-            ("downward", &self.down, RGBColor(214, 96, 39), 0.1),
-        ] {
-            t!(chart
-                .draw_series(pts.iter().enumerate().map(|(i, &(v, ok))| {
-                    let style = if ok { c.filled() } else { c.stroke_width(2) };
-                    Circle::new((i as f64 + 1.0 + dx, v), 6, style)
-                }))
-                .map(|s| s
-                    .label(format!("{name} (hollow: did not reach the end)"))
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.filled()))));
-        }
-        t!(chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 14))
-            .draw());
-        Ok(())
-    }
-}
-
-/// A heat map of one value over a 2-D (or 1-D) grid of two scene fields.
-pub struct HeatMap {
-    /// The figure's title.
-    pub title: String,
-    /// The swept field along x.
-    pub x_name: String,
-    /// The swept field along y.
-    pub y_name: String,
-    /// Its values along x.
-    pub xs: Vec<f64>,
-    /// Its values along y.
-    pub ys: Vec<f64>,
-    /// `value[yi][xi]`; NaN: no data.
-    pub values: Vec<Vec<f64>>,
-    /// The values' unit.
-    pub unit: String,
-}
-
-fn heat_color(f: f64) -> RGBColor {
-    // Dark blue (0) → yellow (1), a perceptually ordered ramp.
-    let f = f.clamp(0.0, 1.0);
-    let stops = [
-        (0.0, (48, 18, 59)),
-        (0.35, (40, 120, 180)),
-        (0.7, (120, 200, 90)),
-        (1.0, (250, 230, 40)),
-    ];
-    for w in stops.windows(2) {
-        let ((a, ca), (b, cb)) = (w[0], w[1]);
-        if f <= b {
-            let u = (f - a) / (b - a);
-            let mix = |x: u8, y: u8| (x as f64 + u * (y as f64 - x as f64)).round() as u8;
-            return RGBColor(mix(ca.0, cb.0), mix(ca.1, cb.1), mix(ca.2, cb.2));
-        }
-    }
-    RGBColor(250, 230, 40)
-}
-
-impl Figure for HeatMap {
-    fn size(&self) -> (u32, u32) {
-        (900, 640)
-    }
-    fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
-        let nx = self.xs.len().max(1);
-        let ny = self.ys.len().max(1);
-        let finite: Vec<f64> = self
-            .values
-            .iter()
-            .flatten()
-            .copied()
-            .filter(|v| v.is_finite())
-            .collect();
-        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let (lo, hi) = if lo.is_finite() {
-            (lo, if hi > lo { hi } else { lo + 1e-9 })
-        } else {
-            (0.0, 1.0)
-        };
-        let xs = self.xs.clone();
-        let ys = self.ys.clone();
-        let mut chart = t!(ChartBuilder::on(root)
-            .caption(&self.title, ("sans-serif", 22))
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64));
-        t!(chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(&self.x_name)
-            .y_desc(&self.y_name)
-            .x_labels(nx.min(12))
-            .y_labels(ny.min(12))
-            .x_label_formatter(&|v| {
-                let i = v.floor() as usize;
-                if (v - v.floor() - 0.5).abs() < 0.26 {
-                    xs.get(i).map_or(String::new(), |x| format!("{x:.4}"))
-                } else {
-                    String::new()
+        let note = ("sans-serif", 12).into_font();
+        for (pts, c, dx) in [(&self.up, blue, -0.12), (&self.down, orange, 0.12)] {
+            for (i, &(v, ok)) in pts.iter().enumerate() {
+                let x = i as f64 + 1.0 + dx;
+                if !v.is_finite() {
+                    continue;
                 }
-            })
-            .y_label_formatter(&|v| {
-                let i = v.floor() as usize;
-                if (v - v.floor() - 0.5).abs() < 0.26 {
-                    ys.get(i).map_or(String::new(), |y| format!("{y:.4}"))
-                } else {
-                    String::new()
+                if v < lo || v > hi {
+                    // Beyond the axis: a marker at the edge, with the value.
+                    let (y, s, tdy) = if v < lo { (lo, -1, -24) } else { (hi, 1, 24) };
+                    t!(chart.draw_series(std::iter::once(
+                        EmptyElement::at((x, y))
+                            + Polygon::new(vec![(-6, 14 * s), (6, 14 * s), (0, 3 * s)], c.filled())
+                            + Text::new(
+                                num(v, 3),
+                                (0, tdy),
+                                TextStyle::from(note.clone())
+                                    .pos(Pos::new(HPos::Center, VPos::Center))
+                            )
+                    )));
+                    continue;
                 }
-            })
-            .label_style(("sans-serif", 13))
-            .draw());
-        for (yi, row) in self.values.iter().enumerate() {
-            for (xi, &v) in row.iter().enumerate() {
-                let color = if v.is_finite() {
-                    heat_color((v - lo) / (hi - lo))
-                } else {
-                    RGBColor(230, 230, 230)
-                };
-                let (x0, y0) = (xi as f64, yi as f64);
-                t!(chart.draw_series(std::iter::once(Rectangle::new(
-                    [(x0, y0), (x0 + 1.0, y0 + 1.0)],
-                    color.filled()
-                ))));
-                if v.is_finite() && nx * ny <= 400 {
-                    let text_color = if (v - lo) / (hi - lo) > 0.6 {
-                        BLACK
-                    } else {
-                        WHITE
-                    };
-                    t!(chart.draw_series(std::iter::once(Text::new(
-                        format!("{v:.3}"),
-                        (x0 + 0.3, y0 + 0.6),
-                        ("sans-serif", 12).into_font().color(&text_color)
-                    ))));
-                }
+                let style = if ok { c.filled() } else { c.stroke_width(2) };
+                t!(chart.draw_series(std::iter::once(Circle::new((x, v), 6, style))));
             }
         }
-        let _ = &self.unit;
-        Ok(())
+        let mut entries: Vec<(String, RGBColor, Mark)> = refs
+            .iter()
+            .map(|(name, _, c)| (name.clone(), *c, Mark::Dashed))
+            .collect();
+        entries.extend([
+            ("upward, reached the end".to_string(), blue, Mark::Dot),
+            ("upward, did not".to_string(), blue, Mark::Ring),
+            ("downward, reached the end".to_string(), orange, Mark::Dot),
+            ("downward, did not".to_string(), orange, Mark::Ring),
+            (
+                "beyond the axis (value shown)".to_string(),
+                grey,
+                Mark::Triangle,
+            ),
+        ]);
+        legend(&key, &entries)
     }
 }
 
@@ -530,7 +695,7 @@ pub fn experiment_figures(
         ("up", "fig5_up", "Figure 5: upward"),
         ("down", "fig6_down", "Figure 6: downward"),
     ] {
-        let mut groups: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+        let mut groups = Vec::new();
         for mode in crate::control::Mode::ALL {
             let rs: Vec<_> = outcome
                 .results
@@ -540,20 +705,19 @@ pub fn experiment_figures(
             if rs.is_empty() {
                 continue;
             }
-            groups.push((
-                mode.name().to_string(),
-                rs.iter().map(|r| r.travel_m).collect(),
-                rs.iter().map(|r| r.mean_load_nm).collect(),
-            ));
+            groups.push(BoxGroup {
+                name: mode.name().to_string(),
+                travel: rs.iter().map(|r| r.travel_m).collect(),
+                load: rs.iter().map(|r| r.mean_load_nm).collect(),
+                reached: rs.iter().map(|r| r.reached_end).collect(),
+            });
         }
+        let per = groups.first().map_or(0, |g| g.travel.len());
         save(
             dir,
             fig,
             &BoxFigure {
-                title: format!(
-                    "{title}, {} trials per controller",
-                    groups.first().map_or(0, |g| g.1.len())
-                ),
+                title: format!("{title}, {} per controller", count(per, "trial")),
                 groups,
                 course_m: course,
             },
@@ -658,5 +822,166 @@ impl Figure for ServoBenchFigure {
         ];
         panel(&top, t_end, "angle [rad]", &angles)?;
         panel(&bottom, t_end, "torque [N·m]", &torques)
+    }
+}
+
+/// The text elements of an SVG that plotters wrote: (x, y, text), XML entities decoded.
+#[cfg(test)]
+pub(crate) fn svg_texts(svg: &str) -> Vec<(f64, f64, String)> {
+    let attr = |tag: &str, name: &str| -> f64 {
+        tag.split_once(&format!(" {name}=\""))
+            .and_then(|(_, r)| r.split_once('"'))
+            .and_then(|(v, _)| v.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let mut out = Vec::new();
+    for part in svg.split("<text").skip(1) {
+        let Some((tag, rest)) = part.split_once('>') else {
+            continue;
+        };
+        let Some((body, _)) = rest.split_once("</text>") else {
+            continue;
+        };
+        let text = body
+            .trim()
+            .replace("&lt;", "<")
+            .replace("&gt;", ">")
+            .replace("&quot;", "\"")
+            .replace("&apos;", "'")
+            .replace("&amp;", "&");
+        out.push((attr(tag, "x"), attr(tag, "y"), text));
+    }
+    out
+}
+
+/// `fig` drawn as SVG, in memory.
+#[cfg(test)]
+pub(crate) fn svg_of<F: Figure>(fig: &F) -> String {
+    register_font();
+    let (w, h) = fig.size();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&WHITE).expect("fill");
+        fig.draw(&root).expect("draw");
+        root.present().expect("present");
+    }
+    svg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fallen_trial_does_not_flatten_the_others() {
+        // Worked by hand: successes at 0.95–1.00 m, the references 0 and the course (1.0 m):
+        // the core is 0..1; a failure at 0.3 m is inside, one at −1.7 m (fell out) is more
+        // than one span (1 m) below it and goes to the edge. Padded 8 %: −0.08..1.08.
+        let (lo, hi) = robust_range(&[0.95, 0.97, 1.0], &[0.3, -1.7], &[0.0, 1.0]);
+        assert!(
+            (lo + 0.08).abs() < 1e-12 && (hi - 1.08).abs() < 1e-12,
+            "{lo}..{hi}"
+        );
+        // A failure within one span stays on the axis.
+        let (lo, _) = robust_range(&[0.95, 1.0], &[-0.6], &[0.0, 1.0]);
+        assert!((lo - (-0.6 - 0.08 * 1.6)).abs() < 1e-12, "{lo}");
+        // No success at all: Tukey's far fences decide (quartiles 0.1, 0.3; IQR 0.2: the
+        // fences are −0.5 and 0.9, so 5.0 is out).
+        let (lo, hi) = robust_range(&[], &[0.1, 0.1, 0.2, 0.3, 0.3, 5.0], &[]);
+        assert!(lo < 0.1 && hi < 0.5, "{lo}..{hi}");
+    }
+
+    fn group(name: &str, travel: &[f64], reached: &[bool]) -> BoxGroup {
+        BoxGroup {
+            name: name.into(),
+            travel: travel.to_vec(),
+            load: travel.iter().map(|t| 0.5 + 0.1 * t).collect(),
+            reached: reached.to_vec(),
+        }
+    }
+
+    #[test]
+    fn figure_5_with_a_fallen_trial_keeps_the_successes_readable() {
+        let fig = BoxFigure {
+            title: "Figure 5: upward, 5 trials per controller".into(),
+            groups: vec![
+                group("position", &[0.1, 0.2, 0.25, 0.3, 0.12], &[false; 5]),
+                group(
+                    "hybrid",
+                    &[0.99, 0.99, 0.98, -1.70, 0.99],
+                    &[true, true, true, false, true],
+                ),
+            ],
+            course_m: 0.99,
+        };
+        let (lo, hi) = fig.range(0);
+        // The successes (0.98–0.99 m) and the span from 0 to the course fill most of the
+        // axis: more than 80 % of it lies between 0 and the course.
+        assert!(0.99 / (hi - lo) > 0.8, "{lo}..{hi}");
+        assert!(lo > -0.2, "the fallen trial set the range: {lo}");
+        let texts = svg_texts(&svg_of(&fig));
+        assert!(
+            texts.iter().any(|t| t.2 == "1 trial below, lowest −1.70 m"),
+            "no edge marker for the fallen trial: {:?}",
+            texts.iter().map(|t| &t.2).collect::<Vec<_>>()
+        );
+        // The controllers name the boxes, left to right.
+        let x_of = |s: &str| texts.iter().find(|t| t.2 == s).map(|t| t.0);
+        assert!(x_of("position").unwrap() < x_of("hybrid").unwrap());
+    }
+
+    #[test]
+    fn figure_11_shows_the_successes_spread_and_counts_trials_in_integers() {
+        let up: Vec<(f64, bool)> = (0..10)
+            .map(|i| {
+                if i == 3 {
+                    (-0.13, false)
+                } else {
+                    (0.055 + 0.0005 * i as f64, true)
+                }
+            })
+            .collect();
+        let down: Vec<(f64, bool)> = (0..10).map(|i| (0.056 + 0.0004 * i as f64, true)).collect();
+        let fig = VelocityFigure {
+            up,
+            down,
+            noslip: 0.061,
+        };
+        let (lo, hi) = fig.range();
+        // The successes span 0.055–0.0595 m/s; with the references (0.050, 0.051, 0.061)
+        // the axis is 0.050–0.061 padded: the successes fill over a third of it, where a
+        // range down to −0.13 would have left them 2 %.
+        assert!((0.0595 - 0.055) / (hi - lo) > 0.3, "{lo}..{hi}");
+        assert!(lo > 0.04, "the failed trial set the range: {lo}");
+        let texts = svg_texts(&svg_of(&fig));
+        let words: Vec<&str> = texts.iter().map(|t| t.2.as_str()).collect();
+        assert!(words.contains(&"−0.130"), "no marker value: {words:?}");
+        for k in 1..=10 {
+            assert!(
+                words.contains(&k.to_string().as_str()),
+                "no tick {k}: {words:?}"
+            );
+        }
+        assert!(
+            !words
+                .iter()
+                .any(|w| *w == "1.0" || *w == "0.5" || *w == "1.5"),
+            "{words:?}"
+        );
+    }
+
+    #[test]
+    fn plurals_are_right() {
+        assert_eq!(count(1, "trial"), "1 trial");
+        assert_eq!(count(0, "trial"), "0 trials");
+        assert_eq!(count(20, "trial"), "20 trials");
+    }
+
+    #[test]
+    fn minus_signs_are_true_minus_signs() {
+        assert_eq!(num(-1.7, 2), "−1.70");
+        assert_eq!(num(-0.0001, 2), "0.00");
+        assert_eq!(num(0.26, 1), "0.3");
     }
 }

@@ -3,6 +3,7 @@
 //! sweeps over scene fields beyond the paper.
 
 pub mod figures;
+pub mod heatmap;
 pub mod report;
 pub mod sweep;
 

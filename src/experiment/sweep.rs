@@ -1,6 +1,7 @@
 //! `pipesnake sweep`: any grid over scene fields, sharded for job arrays, and merged.
 
-use super::figures::{HeatMap, save};
+use super::figures::save;
+use super::heatmap::{Cell, GridAxis, HeatMap, Scale};
 use super::{ExperimentError, out_err, prepare_out_dir, progress_bar, run_parallel, write_atomic};
 use crate::control::Mode;
 use crate::gait::Direction;
@@ -275,69 +276,155 @@ fn write_outputs(
     heat_maps(out, spec, results)
 }
 
+/// The heat maps' file names and what they show, for a sweep over `axes`: with one or two
+/// fields `sweep` (success rate) and `sweep_speed` (mean velocity of the successes); with more,
+/// one pair of maps per pair of fields (`sweep_A_B`, `sweep_speed_A_B`), pooled over the others.
+pub fn heat_map_names(axes: &[Axis]) -> Vec<(String, usize, Option<usize>)> {
+    let slug = |a: &Axis| a.field.replace('.', "-");
+    match axes.len() {
+        0 => Vec::new(),
+        1 => vec![(String::new(), 0, None)],
+        2 => vec![(String::new(), 0, Some(1))],
+        n => (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .map(|(i, j)| {
+                (
+                    format!("_{}_{}", slug(&axes[i]), slug(&axes[j])),
+                    i,
+                    Some(j),
+                )
+            })
+            .collect(),
+    }
+}
+
+/// The results pooled onto one (x, y) pair of axes: per cell (trials, successes, summed
+/// velocity of the successes).
+fn pooled(
+    axes: &[Axis],
+    results: &[PointResult],
+    xi: usize,
+    yi: Option<usize>,
+) -> Vec<Vec<(usize, usize, f64)>> {
+    let grid_pts = grid(axes);
+    let ny = yi.map_or(1, |y| axes[y].values.len());
+    let mut cells = vec![vec![(0, 0, 0.0); axes[xi].values.len()]; ny];
+    for r in results {
+        let Some(pt) = grid_pts.get(r.point) else {
+            continue;
+        };
+        let c = &mut cells[yi.map_or(0, |y| pt[y])][pt[xi]];
+        c.0 += r.trials;
+        c.1 += r.successes;
+        c.2 += r.velocity_mps.unwrap_or(0.0) * r.successes as f64;
+    }
+    cells
+}
+
 fn heat_maps(out: &Path, spec: &SweepSpec, results: &[PointResult]) -> Result<(), ExperimentError> {
     let axes = &spec.axes;
-    if axes.len() > 2 {
-        return Ok(());
-    }
-    let xa = &axes[0];
-    let ya = axes.get(1);
-    let num = |v: &String, i: usize| v.parse::<f64>().unwrap_or(i as f64);
-    let xs: Vec<f64> = xa
-        .values
-        .iter()
-        .enumerate()
-        .map(|(i, v)| num(v, i))
-        .collect();
-    let ys: Vec<f64> = ya.map_or(vec![0.0], |a| {
-        a.values
+    let per_point = format!(
+        "{} up + {} down per point",
+        super::figures::count(spec.trials, "trial"),
+        spec.trials
+    );
+    for (suffix, xi, yi) in heat_map_names(axes) {
+        let others: Vec<&str> = (0..axes.len())
+            .filter(|&k| k != xi && Some(k) != yi)
+            .map(|k| axes[k].field.as_str())
+            .collect();
+        let pooled_note = if others.is_empty() {
+            String::new()
+        } else {
+            format!(" (pooled over {})", others.join(", "))
+        };
+        let cells = pooled(axes, results, xi, yi);
+        let axis = |k: usize| GridAxis {
+            field: axes[k].field.clone(),
+            values: axes[k].values.clone(),
+        };
+        let rate: Vec<Vec<Cell>> = cells
             .iter()
-            .enumerate()
-            .map(|(i, v)| num(v, i))
-            .collect()
-    });
-    let grid_pts = grid(axes);
-    for (name, title, pick) in [
-        (
-            "sweep",
-            format!("{} success rate (reached the end)", spec.controller.name()),
-            0,
-        ),
-        (
-            "sweep_speed",
-            format!(
-                "{} mean velocity of successful trials [m/s]",
-                spec.controller.name()
+            .map(|row| {
+                row.iter()
+                    .map(|&(n, ok, _)| {
+                        if n == 0 {
+                            Cell::Missing("not run".into())
+                        } else {
+                            let f = ok as f64 / n as f64;
+                            Cell::Value(f, format!("{:.0} %\n{ok} of {n}", 100.0 * f))
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let speeds: Vec<Vec<Cell>> = cells
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|&(n, ok, sum)| {
+                        if ok == 0 {
+                            Cell::Missing(format!("no success\n(0 of {n})"))
+                        } else {
+                            let v = sum / ok as f64;
+                            Cell::Value(v, format!("{v:.4}\n({ok} of {n})"))
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let (vlo, vhi) = speeds
+            .iter()
+            .flatten()
+            .filter_map(|c| match c {
+                Cell::Value(v, _) => Some(*v),
+                Cell::Missing(_) => None,
+            })
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        let (vlo, vhi) = if vlo.is_finite() {
+            (vlo, vhi)
+        } else {
+            (0.0, 0.0)
+        };
+        let name = spec.controller.name();
+        for (file, what, cells, scale) in [
+            (
+                format!("sweep{suffix}"),
+                "success rate (reached the end)",
+                rate,
+                Scale {
+                    label: "success rate".into(),
+                    lo: 0.0,
+                    hi: 1.0,
+                    percent: true,
+                },
             ),
-            1,
-        ),
-    ] {
-        let mut values = vec![vec![f64::NAN; xs.len()]; ys.len()];
-        for r in results {
-            let pt = &grid_pts[r.point];
-            let (xi, yi) = (pt[0], pt.get(1).copied().unwrap_or(0));
-            values[yi][xi] = if pick == 0 {
-                r.successes as f64 / r.trials.max(1) as f64
-            } else {
-                r.velocity_mps.unwrap_or(f64::NAN)
-            };
+            (
+                format!("sweep_speed{suffix}"),
+                "mean velocity of the successful trials",
+                speeds,
+                Scale {
+                    label: "mean velocity [m/s]".into(),
+                    lo: vlo,
+                    hi: vhi,
+                    percent: false,
+                },
+            ),
+        ] {
+            save(
+                out,
+                &file,
+                &HeatMap {
+                    title: format!("{name}: {what}{pooled_note}, {per_point}"),
+                    x: axis(xi),
+                    y: yi.map(axis),
+                    cells,
+                    scale,
+                },
+            )?;
         }
-        save(
-            out,
-            name,
-            &HeatMap {
-                title: format!(
-                    "{title}, {} trials up + {} down per point",
-                    spec.trials, spec.trials
-                ),
-                x_name: xa.field.clone(),
-                y_name: ya.map_or(String::new(), |a| a.field.clone()),
-                xs: xs.clone(),
-                ys: ys.clone(),
-                values,
-                unit: String::new(),
-            },
-        )?;
     }
     Ok(())
 }
@@ -513,5 +600,141 @@ mod tests {
             ..r
         };
         assert_eq!(parse_row(&csv_row(&none), 2).unwrap().velocity_mps, None);
+    }
+
+    fn spec(axes: &[&str], trials: usize) -> SweepSpec {
+        SweepSpec {
+            axes: axes.iter().map(|a| parse_axis(a).unwrap()).collect(),
+            controller: Mode::Hybrid,
+            trials,
+            seed: 0,
+            shard: (0, 1),
+        }
+    }
+
+    /// Made-up results: point p has p % 3 successes of 2 × trials (point 0 none).
+    fn results(spec: &SweepSpec) -> Vec<PointResult> {
+        grid(&spec.axes)
+            .iter()
+            .enumerate()
+            .map(|(p, pt)| {
+                let trials = 2 * spec.trials;
+                let successes = (p % 3).min(trials);
+                PointResult {
+                    point: p,
+                    values: spec
+                        .axes
+                        .iter()
+                        .zip(pt)
+                        .map(|(a, &i)| a.values[i].clone())
+                        .collect(),
+                    trials,
+                    successes,
+                    velocity_mps: (successes > 0).then_some(0.05 + 0.001 * p as f64),
+                    load_nm: 0.7,
+                    travel_m: 0.9,
+                }
+            })
+            .collect()
+    }
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("pipesnake-heat-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn every_heat_map_labels_the_grid_and_has_a_colour_bar() {
+        use super::super::figures::svg_texts;
+        for (name, axes, files) in [
+            (
+                "two",
+                // Given with r decreasing: drawn increasing upward all the same.
+                vec!["rack.gap_m=0.12:0.18:4", "controller.ratio_r=1,0.5,0"],
+                vec!["sweep", "sweep_speed"],
+            ),
+            (
+                "one",
+                vec!["rack.gap_m=0.12,0.15"],
+                vec!["sweep", "sweep_speed"],
+            ),
+            (
+                "three",
+                vec![
+                    "rack.gap_m=0.12,0.15",
+                    "controller.ratio_r=0,1",
+                    "sim.physics_hz=500,1000",
+                ],
+                vec![
+                    "sweep_rack-gap_m_controller-ratio_r",
+                    "sweep_speed_rack-gap_m_controller-ratio_r",
+                    "sweep_rack-gap_m_sim-physics_hz",
+                    "sweep_speed_controller-ratio_r_sim-physics_hz",
+                ],
+            ),
+        ] {
+            let spec = spec(&axes, 1);
+            let dir = temp_dir(name);
+            heat_maps(&dir, &spec, &results(&spec)).unwrap();
+            for file in files {
+                let svg = std::fs::read_to_string(dir.join(format!("{file}.svg")))
+                    .unwrap_or_else(|e| panic!("{name}: {file}.svg: {e}"));
+                assert!(dir.join(format!("{file}.png")).exists(), "{file}.png");
+                let texts = svg_texts(&svg);
+                let has = |s: &str| texts.iter().any(|t| t.2 == s);
+                let words: Vec<&str> = texts.iter().map(|t| t.2.as_str()).collect();
+                // The map's own fields' values are tick labels, the fields titles with units.
+                for a in &spec.axes {
+                    let slug = a.field.replace('.', "-");
+                    if spec.axes.len() > 2 && !file.contains(&slug) {
+                        continue;
+                    }
+                    for v in &a.values {
+                        assert!(has(v), "{name}/{file}: no tick label {v}: {words:?}");
+                    }
+                    let title = match super::super::heatmap::field_unit(&a.field) {
+                        Some(u) => format!("{} [{u}]", a.field),
+                        None => a.field.clone(),
+                    };
+                    assert!(
+                        has(&title),
+                        "{name}/{file}: no axis title {title}: {words:?}"
+                    );
+                }
+                // A colour bar: its label and the ends of its scale.
+                if file.starts_with("sweep_speed") {
+                    assert!(has("mean velocity [m/s]"), "{file}: {words:?}");
+                    if spec.axes.len() <= 2 {
+                        // Point 0 has no success: marked, not coloured as a number.
+                        assert!(has("no success"), "{file}: {words:?}");
+                    }
+                } else {
+                    assert!(
+                        has("success rate") && has("0 %") && has("100 %"),
+                        "{file}: {words:?}"
+                    );
+                    // Each cell says its successes of its trials (pooled maps: of 4).
+                    let n = if spec.axes.len() > 2 { 4 } else { 2 };
+                    assert!(has(&format!("1 of {n}")), "{file}: {words:?}");
+                }
+                assert!(has("no data"), "{file}: {words:?}");
+                // Singular: one trial per direction.
+                assert!(
+                    words
+                        .iter()
+                        .any(|w| w.contains("1 trial up + 1 down per point")),
+                    "{file}: {words:?}"
+                );
+            }
+            if name == "two" {
+                // r increases upward: the label "1" is above (smaller SVG y) the label "0".
+                let texts = svg_texts(&std::fs::read_to_string(dir.join("sweep.svg")).unwrap());
+                let y_of = |s: &str| texts.iter().find(|t| t.2 == s).map(|t| t.1).unwrap();
+                assert!(y_of("1") < y_of("0.5") && y_of("0.5") < y_of("0"));
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
 }

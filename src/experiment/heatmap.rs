@@ -1,0 +1,372 @@
+//! The sweep's heat maps: a value over a grid of one or two scene fields, with the grid's
+//! values as tick labels (and units), the y field increasing upward, a colour bar, and cells
+//! without data marked as such.
+
+use super::figures::{Draw, Figure, Res, num, t};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// One axis of the grid: a scene field and its values as swept (text, as `--set` took them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridAxis {
+    /// The field's path, e.g. `rack.gap_m`.
+    pub field: String,
+    /// Its values.
+    pub values: Vec<String>,
+}
+
+impl GridAxis {
+    /// The axis title: the field and its unit, from the field's suffix (`rack.gap_m [m]`).
+    pub fn title(&self) -> String {
+        match field_unit(&self.field) {
+            Some(u) => format!("{} [{u}]", self.field),
+            None => self.field.clone(),
+        }
+    }
+
+    /// The order its values are drawn in: increasing numerically (left to right, bottom to
+    /// top), values that are not numbers after the numbers in the order given.
+    pub fn order(&self) -> Vec<usize> {
+        let mut idx: Vec<usize> = (0..self.values.len()).collect();
+        let key = |i: &usize| self.values[*i].trim().parse::<f64>().ok();
+        idx.sort_by(|a, b| match (key(a), key(b)) {
+            (Some(x), Some(y)) => x.total_cmp(&y),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => a.cmp(b),
+        });
+        idx
+    }
+}
+
+/// The unit a scene field's name ends in (the scene's SI naming: `_m`, `_nm`, `_hz`, …).
+pub fn field_unit(field: &str) -> Option<&'static str> {
+    const UNITS: [(&str, &str); 17] = [
+        ("_nms_per_rad", "N·m·s/rad"),
+        ("_nm_per_rad", "N·m/rad"),
+        ("_nm_per_a", "N·m/A"),
+        ("_v_s_per_rad", "V·s/rad"),
+        ("_rad_per_s", "rad/s"),
+        ("_kgm2", "kg·m²"),
+        ("_mps2", "m/s²"),
+        ("_mps", "m/s"),
+        ("_ohm", "Ω"),
+        ("_rad", "rad"),
+        ("_deg", "°"),
+        ("_kg", "kg"),
+        ("_nm", "N·m"),
+        ("_hz", "Hz"),
+        ("_m", "m"),
+        ("_s", "s"),
+        ("_v", "V"),
+    ];
+    let last = field.rsplit('.').next().unwrap_or(field);
+    UNITS
+        .iter()
+        .find(|(suffix, _)| last.ends_with(suffix))
+        .map(|(_, u)| *u)
+}
+
+/// One cell of a heat map.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cell {
+    /// A value, coloured by the scale, and the text written in the cell.
+    Value(f64, String),
+    /// No value (e.g. no successful trial for a mean of successes): grey, hatched, and why.
+    Missing(String),
+}
+
+/// The colour bar's scale.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scale {
+    /// What the colour means, with its unit (`success rate [%]`).
+    pub label: String,
+    /// The value of the darkest colour.
+    pub lo: f64,
+    /// The value of the brightest.
+    pub hi: f64,
+    /// Tick labels as percent (the value × 100).
+    pub percent: bool,
+}
+
+/// A heat map of one value over a 1-D or 2-D grid of scene fields.
+pub struct HeatMap {
+    /// The figure's title.
+    pub title: String,
+    /// The field along x.
+    pub x: GridAxis,
+    /// The field along y (none for a 1-D sweep: one row).
+    pub y: Option<GridAxis>,
+    /// `cells[yi][xi]`, indexed as the axes' values are given.
+    pub cells: Vec<Vec<Cell>>,
+    /// The colour scale.
+    pub scale: Scale,
+}
+
+/// Dark blue (0) to yellow (1), a perceptually ordered ramp.
+pub fn heat_color(f: f64) -> RGBColor {
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let stops = [
+        (0.0, (48, 18, 59)),
+        (0.35, (40, 120, 180)),
+        (0.7, (120, 200, 90)),
+        (1.0, (250, 230, 40)),
+    ];
+    for w in stops.windows(2) {
+        let ((a, ca), (b, cb)) = (w[0], w[1]);
+        if f <= b {
+            let u = (f - a) / (b - a);
+            let mix = |x: u8, y: u8| (x as f64 + u * (y as f64 - x as f64)).round() as u8;
+            return RGBColor(mix(ca.0, cb.0), mix(ca.1, cb.1), mix(ca.2, cb.2));
+        }
+    }
+    RGBColor(250, 230, 40)
+}
+
+const MISSING: RGBColor = RGBColor(225, 225, 225);
+
+impl Scale {
+    fn frac(&self, v: f64) -> f64 {
+        if self.hi > self.lo {
+            (v - self.lo) / (self.hi - self.lo)
+        } else {
+            0.5
+        }
+    }
+    fn tick(&self, v: f64) -> String {
+        if self.percent {
+            format!("{} %", num(100.0 * v, 0))
+        } else {
+            let digits = if (self.hi - self.lo).abs() < 0.05 {
+                4
+            } else {
+                3
+            };
+            num(v, digits)
+        }
+    }
+}
+
+impl Figure for HeatMap {
+    fn size(&self) -> (u32, u32) {
+        let nx = self.x.values.len().max(1) as u32;
+        let ny = self.y.as_ref().map_or(1, |y| y.values.len().max(1)) as u32;
+        (
+            (260 + 110 * nx).clamp(760, 1800),
+            (200 + 80 * ny).clamp(420, 1200),
+        )
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
+        let root = t!(root.titled(&self.title, ("sans-serif", 22)));
+        let (w, _) = root.dim_in_pixel();
+        let (main, bar) = root.split_horizontally(w.saturating_sub(170));
+        let xo = self.x.order();
+        let yo = self.y.as_ref().map_or(vec![0], GridAxis::order);
+        let (nx, ny) = (xo.len().max(1), yo.len().max(1));
+        let x_labels: Vec<String> = xo.iter().map(|&i| self.x.values[i].clone()).collect();
+        let y_labels: Vec<String> = match &self.y {
+            Some(y) => yo.iter().map(|&i| y.values[i].clone()).collect(),
+            None => vec![String::new()],
+        };
+        let mut chart = t!(ChartBuilder::on(&main)
+            .margin(14)
+            .x_label_area_size(56)
+            .y_label_area_size(if self.y.is_some() { 96 } else { 20 })
+            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64));
+        t!(chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(0)
+            .y_labels(0)
+            .x_desc(self.x.title())
+            .y_desc(self.y.as_ref().map_or(String::new(), GridAxis::title))
+            .axis_desc_style(("sans-serif", 16))
+            .draw());
+        // The grid's values as tick labels, at the cells' centres.
+        let tick = ("sans-serif", 15).into_font();
+        for (k, l) in x_labels.iter().enumerate() {
+            t!(chart.draw_series(std::iter::once(
+                EmptyElement::at((k as f64 + 0.5, 0.0))
+                    + Text::new(
+                        l.clone(),
+                        (0, 10),
+                        TextStyle::from(tick.clone()).pos(Pos::new(HPos::Center, VPos::Top))
+                    )
+            )));
+        }
+        if self.y.is_some() {
+            for (k, l) in y_labels.iter().enumerate() {
+                t!(chart.draw_series(std::iter::once(
+                    EmptyElement::at((0.0, k as f64 + 0.5))
+                        + Text::new(
+                            l.clone(),
+                            (-8, 0),
+                            TextStyle::from(tick.clone()).pos(Pos::new(HPos::Right, VPos::Center))
+                        )
+                )));
+            }
+        }
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        let cell_h = ph as f64 / ny as f64;
+        let cell_w = pw as f64 / nx as f64;
+        let size = (cell_h * 0.22).min(cell_w * 0.16).clamp(10.0, 20.0);
+        for (py, &yi) in yo.iter().enumerate() {
+            for (px, &xi) in xo.iter().enumerate() {
+                let cell = self.cells.get(yi).and_then(|r| r.get(xi));
+                let (x0, y0) = (px as f64, py as f64);
+                let (fill, text, ink) = match cell {
+                    Some(Cell::Value(v, text)) => {
+                        let f = self.scale.frac(*v);
+                        let ink = if f > 0.6 { BLACK } else { WHITE };
+                        (heat_color(f), text.clone(), ink)
+                    }
+                    Some(Cell::Missing(why)) => (MISSING, why.clone(), RGBColor(60, 60, 60)),
+                    None => (MISSING, "not run".to_string(), RGBColor(60, 60, 60)),
+                };
+                t!(chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y0), (x0 + 1.0, y0 + 1.0)],
+                    fill.filled()
+                ))));
+                t!(chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y0), (x0 + 1.0, y0 + 1.0)],
+                    WHITE.stroke_width(2)
+                ))));
+                if !matches!(cell, Some(Cell::Value(..))) {
+                    // Hatching: this cell has no value, it is not a colour on the scale.
+                    for k in 1..8 {
+                        let u = k as f64 / 8.0;
+                        t!(chart.draw_series(std::iter::once(PathElement::new(
+                            [(x0 + u, y0), (x0, y0 + u)],
+                            RGBColor(190, 190, 190).stroke_width(1)
+                        ))));
+                        t!(chart.draw_series(std::iter::once(PathElement::new(
+                            [(x0 + 1.0, y0 + u), (x0 + u, y0 + 1.0)],
+                            RGBColor(190, 190, 190).stroke_width(1)
+                        ))));
+                    }
+                }
+                for (line, t_line) in text.lines().enumerate() {
+                    let n = text.lines().count() as f64;
+                    let dy = (line as f64 - (n - 1.0) / 2.0) * size * 1.25;
+                    t!(chart.draw_series(std::iter::once(
+                        EmptyElement::at((x0 + 0.5, y0 + 0.5))
+                            + Text::new(
+                                t_line.to_string(),
+                                (0, dy.round() as i32),
+                                ("sans-serif", size)
+                                    .into_font()
+                                    .color(&ink)
+                                    .pos(Pos::new(HPos::Center, VPos::Center))
+                            )
+                    )));
+                }
+            }
+        }
+        self.colour_bar(&bar)
+    }
+}
+
+impl HeatMap {
+    /// The colour bar: the ramp, its scale's ticks and label, and the no-data swatch.
+    fn colour_bar<DB: DrawingBackend>(&self, area: Draw<'_, DB>) -> Res {
+        let (_, h) = area.dim_in_pixel();
+        let (top, key) = area.split_vertically(h.saturating_sub(70));
+        let s = &self.scale;
+        let (lo, hi) = if s.hi > s.lo {
+            (s.lo, s.hi)
+        } else {
+            (s.lo - 0.5, s.lo + 0.5)
+        };
+        let mut chart = t!(ChartBuilder::on(&top)
+            .margin_top(20)
+            .margin_bottom(14)
+            .margin_left(4)
+            .margin_right(8)
+            .x_label_area_size(0)
+            .y_label_area_size(0)
+            .right_y_label_area_size(110)
+            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .map(|c| c.set_secondary_coord(0.0..1.0, lo..hi)));
+        t!(chart.configure_mesh().disable_mesh().disable_axes().draw());
+        t!(chart
+            .configure_secondary_axes()
+            .y_desc(&s.label)
+            .y_labels(6)
+            .y_label_formatter(&|v| s.tick(*v))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .draw());
+        let steps = 64;
+        t!(chart.draw_series((0..steps).map(|k| {
+            let a = lo + (hi - lo) * k as f64 / steps as f64;
+            let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+            Rectangle::new([(0.0, a), (1.0, b)], heat_color(s.frac(a)).filled())
+        })));
+        t!(chart.draw_series(std::iter::once(Rectangle::new(
+            [(0.0, lo), (1.0, hi)],
+            BLACK.stroke_width(1)
+        ))));
+        t!(key.draw(&Rectangle::new([(6, 10), (30, 34)], MISSING.filled())));
+        t!(key.draw(&Rectangle::new([(6, 10), (30, 34)], BLACK.stroke_width(1))));
+        t!(key.draw(&Text::new(
+            "no data",
+            (36, 22),
+            TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center))
+        )));
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn units_come_from_the_field_suffix() {
+        assert_eq!(field_unit("rack.gap_m"), Some("m"));
+        assert_eq!(field_unit("robot.tau_max_nm"), Some("N·m"));
+        assert_eq!(field_unit("sim.physics_hz"), Some("Hz"));
+        assert_eq!(
+            field_unit("servo.kp_nm_per_rad"),
+            Some("N·m/rad"),
+            "the longest suffix wins"
+        );
+        assert_eq!(
+            field_unit("gait.temporal_frequency_rad_per_s"),
+            Some("rad/s")
+        );
+        assert_eq!(field_unit("controller.ratio_r"), None);
+        assert_eq!(field_unit("gait.shape"), None);
+    }
+
+    #[test]
+    fn values_are_drawn_in_increasing_order() {
+        let a = GridAxis {
+            field: "controller.ratio_r".into(),
+            values: vec!["1".into(), "0".into(), "0.5".into()],
+        };
+        assert_eq!(a.order(), vec![1, 2, 0]);
+        let words = GridAxis {
+            field: "gait.shape".into(),
+            values: vec!["woven".into(), "2".into(), "arc".into()],
+        };
+        assert_eq!(words.order(), vec![1, 0, 2]);
+    }
+
+    #[test]
+    fn the_ramp_runs_dark_to_bright() {
+        let lum = |c: RGBColor| 0.3 * c.0 as f64 + 0.59 * c.1 as f64 + 0.11 * c.2 as f64;
+        let mut last = -1.0;
+        for k in 0..=10 {
+            let l = lum(heat_color(k as f64 / 10.0));
+            assert!(l > last, "not brighter at {k}: {l} after {last}");
+            last = l;
+        }
+        assert_eq!(heat_color(f64::NAN), heat_color(0.0));
+    }
+}
