@@ -13,6 +13,7 @@ pub mod control;
 pub mod dynamixel;
 pub mod experiment;
 pub mod gait;
+pub mod plot;
 pub mod robot;
 pub mod scene;
 pub mod serial;

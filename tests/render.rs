@@ -29,9 +29,46 @@ fn on_x(bin: &str, args: &[&str]) -> Command {
     }
 }
 
+/// The live plot's rectangle in a `w` × `h` window: (left, top, width, height). Its size is
+/// the viewer's rule (a third of the width, 300–520 px, half as high, 10 px from the corner).
+fn plot_rect(w: u32, h: u32) -> (u32, u32, u32, u32) {
+    let pw = (w as f32 * 0.34).clamp(300.0, 520.0) as u32;
+    (w - 10 - pw, h - 10 - pw / 2, pw, pw / 2)
+}
+
+/// Whether pixel `i` shows the 3D scene: not under the live plot (bottom right) or the
+/// torque bars and their scale (bottom left), whose colours would count as the robot's.
+fn in_scene(w: u32, h: u32, i: usize) -> bool {
+    let (x, y) = (i as u32 % w, i as u32 / w);
+    let (l, t, _, _) = plot_rect(w, h);
+    let plot = x + 4 >= l && y + 4 >= t;
+    let bars = x < 10 + 12 * 24 + 100 && y + 10 + 100 >= h;
+    !(plot || bars)
+}
+
 fn orange_pixels(px: &[[u8; 3]]) -> usize {
+    // Every picture here is 640 × 360.
     px.iter()
-        .filter(|p| p[0] > 170 && p[1] > 80 && p[1] < 190 && p[2] < 80)
+        .enumerate()
+        .filter(|(i, p)| {
+            in_scene(640, 360, *i) && p[0] > 170 && p[1] > 80 && p[1] < 190 && p[2] < 80
+        })
+        .count()
+}
+
+/// Pixels inside the live plot's chart (below its 38 px title and legend) within `tol` of `rgb`.
+fn plot_pixels(w: u32, h: u32, px: &[[u8; 3]], rgb: [u8; 3], tol: i32) -> usize {
+    let (l, t, pw, ph) = plot_rect(w, h);
+    px.iter()
+        .enumerate()
+        .filter(|(i, p)| {
+            let (x, y) = (*i as u32 % w, *i as u32 / w);
+            x >= l
+                && x < l + pw
+                && y >= t + 40
+                && y < t + ph
+                && (0..3).all(|k| (p[k] as i32 - rgb[k] as i32).abs() <= tol)
+        })
         .count()
 }
 
@@ -98,9 +135,41 @@ fn screenshot_of_the_paper_scene_mid_climb() {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(String::from_utf8_lossy(&o.stderr).contains("mean frame time"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("mean frame time"), "{stderr}");
     let (w, h, px) = decode(&out);
     assert_eq!((w, h), (640, 360));
+    // The live plot has axes with values and units, over a window whose length it says:
+    // the viewer reports the tick labels it drew, e.g.
+    // "live plot (last 10 s): time [s] 0 2 4 6 8 10; angle [rad] …; torque [N·m] …".
+    let line = stderr
+        .lines()
+        .find_map(|l| l.split_once("screenshot: live plot (last 10 s): "))
+        .map(|(_, rest)| rest.to_string())
+        .unwrap_or_else(|| panic!("no live plot report: {stderr}"));
+    let axes: Vec<(&str, usize)> = line
+        .split("; ")
+        .map(|part| {
+            let (name, ticks) = part.split_once("] ").unwrap_or((part, ""));
+            (name, ticks.split_whitespace().count())
+        })
+        .collect();
+    assert_eq!(
+        axes.iter().map(|a| a.0).collect::<Vec<_>>(),
+        ["time [s", "angle [rad", "torque [N·m"],
+        "{line}"
+    );
+    assert!(axes.iter().all(|a| a.1 >= 2), "too few ticks: {line}");
+    // ...and it is drawn: lines of the goal angle (blue) and the input torque (green), and
+    // the dashed ±τ_max limit (red), in the picture's plot area.
+    for (what, rgb) in [
+        ("goal angle", [44, 123, 182]),
+        ("input torque", [26, 150, 65]),
+        ("limit", [200, 30, 30]),
+    ] {
+        let n = plot_pixels(w, h, &px, rgb, 45);
+        assert!(n > 20, "the plot's {what} line: {n} px");
+    }
     // Not blank: many distinct colours.
     let mut distinct: Vec<[u8; 3]> = px
         .iter()
@@ -193,7 +262,13 @@ fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes
 #[test]
 fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
     let _one = serial();
-    let (stdout, _, px) = shown_on_a_bus("mirror", "mirror", &["--frames", "10"]);
+    // 100 ms replies, as the robot's test: while Mesa compiles its shaders on both cores the
+    // bus process can be starved for more than 5 cycles of the default 20 ms.
+    let (stdout, _, px) = shown_on_a_bus(
+        "mirror",
+        "mirror",
+        &["--timeout-ms", "100", "--frames", "30"],
+    );
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     assert!(
         !stdout.contains("torque off"),

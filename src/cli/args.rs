@@ -110,6 +110,9 @@ pub struct WindowArgs {
     /// Window size, WxH.
     #[arg(long, default_value = "1280x720")]
     pub size: String,
+    /// Open in the fixed side view, along the pipes as the paper's photographs (V toggles).
+    #[arg(long)]
+    pub side_view: bool,
 }
 
 impl WindowArgs {

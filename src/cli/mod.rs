@@ -519,6 +519,7 @@ fn view_options(
         frames: window.frames,
         size,
         close_when,
+        side_view: window.side_view,
     }
 }
 

@@ -8,43 +8,14 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
-use std::sync::Once;
 
-/// The font the figures use (DejaVu Sans, `assets/fonts`), so PNGs need no system fonts.
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-static REGISTER: Once = Once::new();
-
-pub(crate) fn register_font() {
-    REGISTER.call_once(|| {
-        // The bundled font is known good; if it were not, text would be missing, not wrong.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
-}
+pub(crate) use crate::plot::t;
+pub use crate::plot::{DrawError, register_font};
 
 pub(crate) type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
 /// A named, coloured time series.
 type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
 pub(crate) type Res = Result<(), DrawError>;
-
-/// A plotters drawing error, in words (plotters' error types are generic over the backend
-/// and not `'static`, so the message is what can be kept).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct DrawError(pub String);
-
-impl DrawError {
-    pub(crate) fn of(e: impl std::fmt::Display) -> Self {
-        Self(e.to_string())
-    }
-}
-
-/// A plotters call, its error as a [`DrawError`].
-macro_rules! t {
-    ($e:expr) => {
-        $e.map_err($crate::experiment::figures::DrawError::of)?
-    };
-}
-pub(crate) use t;
 
 /// A figure that can draw itself on any plotters backend.
 pub trait Figure {

@@ -63,6 +63,8 @@ fn no_display_help(screenshot: bool) -> &'static str {
     }
 }
 
+pub mod live_plot;
+
 #[cfg(feature = "render")]
 mod render;
 #[cfg(feature = "render")]

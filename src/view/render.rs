@@ -6,11 +6,14 @@ use crate::sim::trial;
 use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
 use crate::state::{LiveRx, PoseSource, Snapshot};
 use crate::teleop::{self, Action, Button, Key};
+use bevy::asset::RenderAssetUsages;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 use std::path::PathBuf;
 
+use super::live_plot::{LivePlot, PlotLabels, PlotSample};
 use super::{Source, ViewError, display_available};
 
 /// How to open the viewer.
@@ -30,6 +33,8 @@ pub struct ViewOptions {
     pub size: (u32, u32),
     /// The viewer closes when this is set (Ctrl-C, or the operator stopped the drive).
     pub close_when: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Open in the fixed side view (V toggles it).
+    pub side_view: bool,
 }
 
 /// Sim (x along the pipes, y across, z up) to bevy (y up): x_b = y, y_b = z, z_b = x.
@@ -53,8 +58,13 @@ struct HelpText;
 #[derive(Component)]
 struct TorqueBar(usize);
 
+/// The live plot's image.
 #[derive(Component)]
-struct PlotDot(usize, usize);
+struct PlotImage;
+
+/// A support post of the rack, at this end of the pipes (bevy z sign).
+#[derive(Component)]
+struct Support(f32);
 
 #[derive(Component)]
 struct OrbitCamera {
@@ -66,9 +76,17 @@ struct OrbitCamera {
     side: bool,
 }
 
-const PLOT_SAMPLES: usize = 120;
-const PLOT_W: f32 = 360.0;
-const PLOT_H: f32 = 130.0;
+/// The live plot's time window, s.
+const PLOT_WINDOW_S: f64 = 10.0;
+/// The torque bars' height at τ_max, px.
+const BAR_FULL: f32 = 66.0;
+
+/// The live plot's size for a window of `size` pixels: a third of its width, 300–520 px,
+/// half as high.
+fn plot_size(size: (u32, u32)) -> (u32, u32) {
+    let w = (size.0 as f32 * 0.34).clamp(300.0, 520.0) as u32;
+    (w, w / 2)
+}
 
 /// The source's state this frame.
 #[derive(Resource)]
@@ -108,9 +126,15 @@ struct Shots {
     saved: u32,
 }
 
-/// The live plot's samples of the 3rd pitch joint: goal angle, angle, torque / τ_max.
-#[derive(Resource, Default)]
-struct Plot(std::collections::VecDeque<[f32; 3]>);
+/// The live plot of the 3rd pitch joint ([`LivePlot`]), the image it is drawn into, and the
+/// tick labels of its last drawing (the screenshot mode reports them).
+#[derive(Resource)]
+struct Plot {
+    live: LivePlot,
+    image: Handle<Image>,
+    size: (u32, u32),
+    labels: Option<PlotLabels>,
+}
 
 /// The links' materials (the torque heat map recolours them).
 #[derive(Resource, Default)]
@@ -206,8 +230,7 @@ impl Plugin for CameraPlugin {
 struct HudPlugin;
 impl Plugin for HudPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Plot>()
-            .add_systems(Startup, setup_hud)
+        app.add_systems(Startup, setup_hud)
             .add_systems(Update, update_hud.in_set(ViewSet::Hud));
     }
 }
@@ -375,6 +398,7 @@ fn setup_scene(
             Mesh3d(meshes.add(Cuboid::new(0.05, top, 0.05))),
             MeshMaterial3d(support.clone()),
             Transform::from_xyz(0.0, top / 2.0, side * (len / 2.0 + 0.03)),
+            Support(side),
         ));
     }
     commands.spawn((
@@ -453,7 +477,7 @@ fn setup_scene(
             pitch: 0.15,
             distance: 1.9,
             follow: true,
-            side: false,
+            side: config.0.side_view,
         },
     ));
 }
@@ -462,7 +486,12 @@ fn text_font(size: f32) -> TextFont {
     TextFont::from_font_size(size)
 }
 
-fn setup_hud(mut commands: Commands, frame: Res<Frame>) {
+fn setup_hud(
+    mut commands: Commands,
+    frame: Res<Frame>,
+    config: Res<ViewConfig>,
+    mut images: ResMut<Assets<Image>>,
+) {
     commands.spawn((
         Text::new(""),
         text_font(15.0),
@@ -490,70 +519,122 @@ fn setup_hud(mut commands: Commands, frame: Res<Frame>) {
         Visibility::Hidden,
         HelpText,
     ));
-    // Torque bars, one per joint, along the bottom.
+    // Torque bars, one per joint, along the bottom: |torque| to scale, the limit τ_max
+    // marked by a line across them at full height.
+    let n = frame.0.torques.len();
+    let bars_w = 12.0 * n as f32;
+    let tau_max = config.0.scene.robot.tau_max_nm;
+    let ink = TextColor(Color::srgb(0.1, 0.1, 0.12));
     commands
         .spawn(Node {
             position_type: PositionType::Absolute,
             bottom: px(10),
             left: px(10),
-            height: px(70),
-            align_items: AlignItems::FlexEnd,
-            column_gap: px(3),
+            width: px(bars_w + 40.0),
+            height: px(BAR_FULL + 32.0),
             ..default()
         })
         .with_children(|c| {
-            for j in 0..frame.0.torques.len() {
-                c.spawn((
-                    Node {
-                        width: px(9),
-                        height: px(2),
-                        ..default()
-                    },
-                    BackgroundColor(Color::srgb(0.2, 0.6, 0.3)),
-                    TorqueBar(j),
-                ));
-            }
-        });
-    // The 3rd pitch joint's plot: command angle, actual angle, torque (bottom right).
-    commands
-        .spawn((
-            Node {
+            c.spawn(Node {
                 position_type: PositionType::Absolute,
-                bottom: px(10),
-                right: px(10),
-                width: px(PLOT_W),
-                height: px(PLOT_H),
+                bottom: px(0),
+                left: px(0),
+                height: px(BAR_FULL + 2.0),
+                align_items: AlignItems::FlexEnd,
+                column_gap: px(3),
                 ..default()
-            },
-            BackgroundColor(Color::srgba(1.0, 1.0, 1.0, 0.75)),
-        ))
-        .with_children(|c| {
-            c.spawn((
-                Text::new("3rd pitch joint: goal angle (blue), actual angle (orange), input torque (green)"),
-                text_font(11.0),
-                TextColor(Color::srgb(0.1, 0.1, 0.1)),
-                Node { position_type: PositionType::Absolute, top: px(2), left: px(4), ..default() },
-            ));
-            let colors = [
-                Color::srgb(0.17, 0.48, 0.71),
-                Color::srgb(0.84, 0.38, 0.15),
-                Color::srgb(0.10, 0.59, 0.25),
-            ];
-            for (s, color) in colors.iter().enumerate() {
-                for k in 0..PLOT_SAMPLES {
+            })
+            .with_children(|c| {
+                for j in 0..n {
                     c.spawn((
                         Node {
-                            position_type: PositionType::Absolute,
-                            width: px(3),
-                            height: px(3),
+                            width: px(9),
+                            height: px(2),
                             ..default()
                         },
-                        BackgroundColor(*color),
-                        PlotDot(s, k),
+                        BackgroundColor(Color::srgb(0.2, 0.6, 0.3)),
+                        TorqueBar(j),
                     ));
                 }
+            });
+            // The limit line (at τ_max, its value above it on the left) and the zero line
+            // (its value on the right).
+            for bottom in [BAR_FULL + 2.0, 0.0] {
+                c.spawn((
+                    Node {
+                        position_type: PositionType::Absolute,
+                        bottom: px(bottom),
+                        left: px(0),
+                        width: px(bars_w),
+                        height: px(1),
+                        ..default()
+                    },
+                    BackgroundColor(Color::srgb(0.75, 0.1, 0.1)),
+                ));
+            }
+            for (label, node) in [
+                (
+                    format!("limit {tau_max:.1} Nm"),
+                    Node {
+                        position_type: PositionType::Absolute,
+                        bottom: px(BAR_FULL + 4.0),
+                        left: px(0),
+                        ..default()
+                    },
+                ),
+                (
+                    "0 Nm".to_string(),
+                    Node {
+                        position_type: PositionType::Absolute,
+                        bottom: px(-5.0),
+                        left: px(bars_w + 4.0),
+                        ..default()
+                    },
+                ),
+                (
+                    "|torque| per joint, head to tail".to_string(),
+                    Node {
+                        position_type: PositionType::Absolute,
+                        top: px(0),
+                        left: px(0),
+                        ..default()
+                    },
+                ),
+            ] {
+                c.spawn((Text::new(label), text_font(11.0), ink, node));
             }
         });
+    // The 3rd pitch joint's live plot (bottom right), drawn into an image each frame.
+    let size = plot_size(config.0.size);
+    let image = images.add(Image::new_fill(
+        Extent3d {
+            width: size.0,
+            height: size.1,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        &[255, 255, 255, 200],
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::MAIN_WORLD | RenderAssetUsages::RENDER_WORLD,
+    ));
+    commands.spawn((
+        ImageNode::new(image.clone()),
+        Node {
+            position_type: PositionType::Absolute,
+            bottom: px(10),
+            right: px(10),
+            width: px(size.0 as f32),
+            height: px(size.1 as f32),
+            ..default()
+        },
+        PlotImage,
+    ));
+    commands.insert_resource(Plot {
+        live: LivePlot::new(PLOT_WINDOW_S, tau_max),
+        image,
+        size,
+        labels: None,
+    });
 }
 
 /// The bevy key codes of a teleop key.
@@ -797,6 +878,7 @@ fn camera_control(
     scroll: Res<AccumulatedMouseScroll>,
     frame: Res<Frame>,
     mut cams: Query<(&mut OrbitCamera, &mut Transform)>,
+    mut supports: Query<(&Support, &mut Visibility)>,
 ) {
     for (mut c, mut t) in cams.iter_mut() {
         if buttons.pressed(MouseButton::Left) {
@@ -827,6 +909,17 @@ fn camera_control(
             );
             *t = Transform::from_translation(c.target + dir * c.distance)
                 .looking_at(c.target, Vec3::Y);
+        }
+        // The side view looks along the pipes from beyond their ends: the support post at
+        // the near end would hide the body, so it is hidden there.
+        let near = (t.translation.z - c.target.z).signum();
+        for (s, mut v) in supports.iter_mut() {
+            let hide = c.side && s.0 == near;
+            v.set_if_neq(if hide {
+                Visibility::Hidden
+            } else {
+                Visibility::Inherited
+            });
         }
     }
 }
@@ -906,9 +999,9 @@ fn update_hud(
     config: Res<ViewConfig>,
     mut note: ResMut<Note>,
     mut plot: ResMut<Plot>,
+    mut images: ResMut<Assets<Image>>,
     mut text: Query<&mut Text, With<HudText>>,
-    mut bars: Query<(&TorqueBar, &mut Node, &mut BackgroundColor), Without<PlotDot>>,
-    mut dots: Query<(&PlotDot, &mut Node), Without<TorqueBar>>,
+    mut bars: Query<(&TorqueBar, &mut Node, &mut BackgroundColor)>,
 ) {
     let f = &frame.0;
     let dt = time.delta_secs_f64();
@@ -934,7 +1027,7 @@ fn update_hud(
         };
         let alert = f.alerts.get(b.0).copied().unwrap_or(false);
         let x = (tau.abs() / tau_max).min(1.0) as f32;
-        node.height = px(2.0 + 66.0 * x);
+        node.height = px(2.0 + BAR_FULL * x);
         // Green (no load) to amber (τ_max); red only for a motor in overload.
         *color = BackgroundColor(if alert {
             Color::srgb(0.9, 0.0, 0.0)
@@ -944,33 +1037,28 @@ fn update_hud(
     }
     // The plot of the 3rd pitch joint.
     if let Some(j) = f.joints.get(4) {
-        plot.0.push_back([
-            j.goal_angle as f32,
-            j.actual_angle as f32,
-            (j.input_torque / tau_max) as f32,
-        ]);
-        while plot.0.len() > PLOT_SAMPLES {
-            plot.0.pop_front();
-        }
+        plot.live.push(PlotSample {
+            t: f.t,
+            goal: j.goal_angle,
+            actual: j.actual_angle,
+            torque: j.input_torque,
+        });
     }
-    let n = plot.0.len();
-    for (d, mut node) in dots.iter_mut() {
-        let Some(sample) = (d.1 < n).then(|| plot.0[d.1]) else {
-            node.display = Display::None;
-            continue;
-        };
-        let y = match d.0 {
-            0 | 1 => sample[d.0] / 1.6,
-            _ => sample[2],
-        };
-        // A mirror has no goal: no dot.
-        if !y.is_finite() {
-            node.display = Display::None;
-            continue;
+    let (w, h) = plot.size;
+    match plot.live.draw_rgba(w, h, 215) {
+        Ok((px, labels)) => {
+            if let Some(mut img) = images.get_mut(&plot.image) {
+                img.data = Some(px);
+            }
+            plot.labels = Some(labels);
         }
-        node.display = Display::Flex;
-        node.left = px(PLOT_W * d.1 as f32 / PLOT_SAMPLES as f32);
-        node.top = px(PLOT_H * (0.5 - 0.45 * y.clamp(-1.0, 1.0)));
+        Err(e) => {
+            // A plot that cannot be drawn is said once, not a reason to stop the viewer.
+            if plot.labels.is_some() {
+                warn!("the live plot could not be drawn: {e}");
+            }
+            plot.labels = None;
+        }
     }
 }
 
@@ -1042,6 +1130,7 @@ fn count_frames(time: Res<Time<Real>>, mut stats: ResMut<FrameStats>) {
 fn screenshot_mode(
     mut commands: Commands,
     config: Res<ViewConfig>,
+    plot: Option<Res<Plot>>,
     stats: Res<FrameStats>,
     mut shots: ResMut<Shots>,
     capturing: Query<(), With<Capturing>>,
@@ -1075,6 +1164,9 @@ fn screenshot_mode(
             mean_ms,
             1000.0 / mean_ms.max(1e-9)
         );
+        if let Some(labels) = plot.as_ref().and_then(|p| p.labels.as_ref()) {
+            eprintln!("screenshot: {labels}");
+        }
         exit.write(AppExit::Success);
     }
     if stats.frames > opts.frames + 600 {

@@ -1,0 +1,39 @@
+//! Drawing with plotters, shared by the experiment's figures and the viewer's live plot: the
+//! bundled font and the drawing error. A leaf: it imports nothing from the crate.
+
+use plotters::style::FontStyle;
+use std::sync::Once;
+
+/// The font every drawing uses (DejaVu Sans, `assets/fonts`), so PNGs and the live plot need
+/// no system fonts and have every glyph they write (−, ·, ², τ, subscripts).
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// Registers the bundled font as plotters' `sans-serif` (once per process).
+pub fn register_font() {
+    REGISTER.call_once(|| {
+        // The bundled font is known good; if it were not, text would be missing, not wrong.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// A plotters drawing error, in words (plotters' error types are generic over the backend
+/// and not `'static`, so the message is what can be kept).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(pub String);
+
+impl DrawError {
+    /// The error's message.
+    pub fn of(e: impl std::fmt::Display) -> Self {
+        Self(e.to_string())
+    }
+}
+
+/// A plotters call, its error as a [`DrawError`].
+macro_rules! t {
+    ($e:expr) => {
+        $e.map_err($crate::plot::DrawError::of)?
+    };
+}
+pub(crate) use t;
