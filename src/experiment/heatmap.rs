@@ -289,7 +289,7 @@ impl HeatMap {
             .margin_right(8)
             .x_label_area_size(0)
             .y_label_area_size(0)
-            .right_y_label_area_size(110)
+            .right_y_label_area_size(72)
             .build_cartesian_2d(0.0..1.0, lo..hi)
             .map(|c| c.set_secondary_coord(0.0..1.0, lo..hi)));
         t!(chart.configure_mesh().disable_mesh().disable_axes().draw());
