@@ -22,6 +22,11 @@ fn link(name: &str) -> PathBuf {
 
 /// Starts a virtual bus and waits for its pty link.
 fn virtual_bus(link: &std::path::Path, seconds: &str) -> Child {
+    virtual_bus_with(link, seconds, &[])
+}
+
+/// The same with more arguments (`--faults SPEC`).
+fn virtual_bus_with(link: &std::path::Path, seconds: &str, more: &[&str]) -> Child {
     let child = Command::new(BIN)
         .args([
             "virtual-bus",
@@ -33,6 +38,7 @@ fn virtual_bus(link: &std::path::Path, seconds: &str) -> Child {
             "1",
             "--json",
         ])
+        .args(more)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -422,4 +428,138 @@ fn terminal_keys_steer_the_robot_drive() {
         spread(&early)
     );
     assert!(spread(&late) < 1e-9, "the wave stopped: {}", spread(&late));
+}
+
+/// `pipesnake robot --headless --port LINK ARGS` against a virtual bus with `faults`; the
+/// robot's output, then the bus's final JSON (the bus stopped with SIGINT 0.5 s after the
+/// robot ended, so its Bus Watchdogs have had their 100 ms).
+fn drive_through(name: &str, faults: &str, args: &[&str]) -> (Output, serde_json::Value) {
+    let l = link(name);
+    let bus = virtual_bus_with(&l, "60", &["--faults", faults]);
+    let robot = Command::new(BIN)
+        .args(["robot", "--headless", "--port", l.to_str().unwrap()])
+        .args(args)
+        .output()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&bus, "INT");
+    let b = bus.wait_with_output().unwrap();
+    assert!(b.status.success(), "virtual bus: {b:?}");
+    (robot, last_json(&b))
+}
+
+#[test]
+fn sparse_lost_and_corrupted_replies_are_counted_and_the_loop_keeps_its_rate() {
+    // 0.3 % of the replies lost and 0.3 % corrupted, each 2 ms late. A lost or corrupted
+    // reading is held from the last cycle and counted; with 6 ms to wait for the replies the
+    // cycle still fits its 10 ms.
+    let _one = serial();
+    let (o, b) = drive_through(
+        "sparse",
+        "drop=0.003,corrupt=0.003,delay-ms=2",
+        &["--seconds", "5", "--timeout-ms", "6", "--json"],
+    );
+    assert!(o.status.success(), "{o:?}");
+    let r = last_json(&o);
+    assert_eq!(r["end"], "time", "{r}");
+    assert_eq!(r["torque_off_at_end"], true, "{r}");
+    let lost = b["faults_replies_dropped"].as_u64().unwrap();
+    let bad = b["faults_replies_corrupted"].as_u64().unwrap();
+    assert!(lost > 0 && bad > 0, "{b}");
+    // Each lost or corrupted reading fails its cycle (at most one per reply), and nothing
+    // else fails but a CI machine's odd late reply.
+    let failed = r["failed_cycles"].as_u64().unwrap();
+    assert!(
+        failed >= 1 && failed <= lost + bad + 20,
+        "{failed} failed: {r}\n{b}"
+    );
+    // Counted per servo in the report.
+    let missed: u64 = r["missed_readings"]
+        .as_array()
+        .map_or(0, |a| a.iter().filter_map(|m| m["missed"].as_u64()).sum());
+    assert!(missed >= failed, "{r}");
+    assert!(
+        r["rate_hz"].as_f64().unwrap() > 90.0,
+        "the loop lost its rate: {r}"
+    );
+    assert_eq!(b["servos_with_torque_on"], 0, "{b}");
+}
+
+#[test]
+fn a_servo_that_falls_silent_ends_the_drive_naming_it() {
+    let _one = serial();
+    let (o, b) = drive_through("silent", "silent-id=7@1.5s", &["--seconds", "20"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{out}\n{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        out.contains("ended: lost servos for 5 cycles: servo 7: no reply"),
+        "{out}"
+    );
+    assert!(
+        !out.contains("servo 6:") && !out.contains("servo 8:"),
+        "{out}"
+    );
+    assert!(err.contains("the drive stopped: lost servos"), "{err}");
+    // Servo 7 cannot confirm (its wire is cut) and the drive says so; it still heard the
+    // torque off, as every other servo did.
+    assert!(
+        out.contains("TORQUE OFF NOT CONFIRMED by every servo"),
+        "{out}"
+    );
+    assert_eq!(b["servos_with_torque_on"], 0, "{b}");
+}
+
+#[test]
+fn an_unplugged_port_ends_the_drive_with_a_clear_message_and_no_panic() {
+    let _one = serial();
+    let (o, b) = drive_through("unplug", "unplug@1.5s", &["--seconds", "20"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{out}\n{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.contains("ended: port lost ("), "{out}");
+    assert!(
+        out.contains("TORQUE OFF NOT CONFIRMED by every servo (the port is gone"),
+        "{out}"
+    );
+    assert!(err.contains("the drive stopped: port lost"), "{err}");
+    // (At the first physics step after 1.5 s: a step can lag on a busy machine.)
+    let at = b["faults_unplugged_at_s"].as_f64().unwrap();
+    assert!((1.5..5.0).contains(&at), "{b}");
+    // No servo could be told: their Bus Watchdog (100 ms) stopped every one.
+    assert_eq!(b["servos_stopped_by_watchdog"], 24, "{b}");
+}
+
+#[test]
+fn an_overload_on_demand_stops_the_drive_naming_the_servo() {
+    let _one = serial();
+    let (o, b) = drive_through("overload", "overload=5@1.5s", &["--seconds", "20"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(out.contains("ended: overload (servo 5)"), "{out}");
+    assert!(
+        out.contains("servo 5: hardware error overload (0x20)"),
+        "{out}"
+    );
+    assert!(out.contains("torque off on every servo"), "{out}");
+    assert_eq!(b["servos_with_torque_on"], 0, "{b}");
+}
+
+#[test]
+fn bad_fault_specs_are_refused_before_anything_runs() {
+    for (spec, names) in [
+        ("drop=1.5", "--faults drop=1.5: expected a probability 0-1"),
+        ("silent-id=7", "--faults silent-id=7: expected ID@T"),
+        ("flood=1", "--faults flood=1: unknown fault 'flood'"),
+    ] {
+        let o = Command::new(BIN)
+            .args(["virtual-bus", "--headless", "--faults", spec])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{spec}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(names), "{spec}: {err}");
+    }
 }

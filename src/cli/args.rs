@@ -365,9 +365,13 @@ pub struct VirtualBusArgs {
     /// Start pose: at the bottom (up) or top (down) of the rack.
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
-    /// Seed of the rack's and servos' variations and sensor noise.
+    /// Seed of the rack's and servos' variations and sensor noise (and of the faults).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Inject faults, e.g. `drop=0.01,corrupt=0.001,delay-ms=3,silent-id=7@10s,overload=3@5s,
+    /// unplug@30s` (probabilities per reply; times in s after the client's first instruction).
+    #[arg(long, value_name = "SPEC")]
+    pub faults: Option<String>,
     /// Print the final state as JSON.
     #[arg(long)]
     pub json: bool,

@@ -688,6 +688,25 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
         move || {
             let report = crate::robot::drive(&mut bus, &spec, &flag, show.then_some(&tx))?;
             print_report(&report, json, &bus.stats)?;
+            if !report.torque_off_at_end && !json {
+                println!(
+                    "TORQUE OFF NOT CONFIRMED by every servo{}: check the robot{}",
+                    if matches!(report.end, crate::robot::DriveEnd::PortLost { .. }) {
+                        " (the port is gone, nothing could be sent)"
+                    } else {
+                        ""
+                    },
+                    if spec.watchdog_ms > 0 {
+                        format!(
+                            "; with the Bus Watchdog on, each servo that got no packet for {} ms has stopped by itself, holding its position (torque still on)",
+                            spec.watchdog_ms
+                        )
+                    } else {
+                        "; the Bus Watchdog is off (--watchdog-ms 0): servos hold their last goal"
+                            .to_string()
+                    }
+                );
+            }
             Ok(report)
         },
     )?;
@@ -755,7 +774,13 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     let show = wants_viewer(&a.display, "virtual-bus")?;
     let joints = scene.robot.joints();
     let ids: Vec<u8> = (1..=joints as u8).collect();
-    let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)?;
+    let faults = match &a.faults {
+        Some(spec) => crate::sim::faults::Faults::parse(spec)
+            .map_err(|e| CliError::BadInput(e.to_string()))?,
+        None => Default::default(),
+    };
+    let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)?
+        .with_faults(faults, a.seed);
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));

@@ -92,6 +92,16 @@ impl VirtualChain {
         }
     }
 
+    /// The number of servos.
+    pub fn len(&self) -> usize {
+        self.servos.len()
+    }
+
+    /// Whether the chain has no servo.
+    pub fn is_empty(&self) -> bool {
+        self.servos.is_empty()
+    }
+
     /// Servo `i` (in ID order as given).
     pub fn servo(&self, i: usize) -> &VirtualServo {
         &self.servos[i]

@@ -72,6 +72,19 @@ fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
 }
 
 /// `value` for every servo of `ids`.
+/// A transaction tried up to three times while its reply is lost or corrupted (both read as a
+/// timeout): the set-up's and torque-off's writes (each idempotent) and single reads.
+fn retried<T>(mut f: impl FnMut() -> Result<T, BusError>) -> Result<T, BusError> {
+    let mut r = f();
+    for _ in 0..2 {
+        match r {
+            Err(BusError::Timeout { .. }) => r = f(),
+            _ => break,
+        }
+    }
+    r
+}
+
 fn all(ids: &[u8], value: i64) -> impl Iterator<Item = (u8, i64)> + '_ {
     ids.iter().map(move |&id| (id, value))
 }
@@ -142,14 +155,17 @@ impl<'a, P: Port> ServoChain<'a, P> {
             .sync_write_reg(table::TORQUE_ENABLE, all(&self.ids, 0))?;
         let (kp, kd) = gain_registers(s, mode);
         for &id in &self.ids {
-            self.bus.write_reg(id, table::RETURN_DELAY_TIME, 0)?;
-            self.bus.write_reg(
-                id,
-                table::OPERATING_MODE,
-                i64::from(mode.operating_mode().register()),
-            )?;
-            self.bus.write_reg(id, table::POSITION_P_GAIN, kp)?;
-            self.bus.write_reg(id, table::POSITION_D_GAIN, kd)?;
+            let bus = &mut *self.bus;
+            retried(|| bus.write_reg(id, table::RETURN_DELAY_TIME, 0))?;
+            retried(|| {
+                bus.write_reg(
+                    id,
+                    table::OPERATING_MODE,
+                    i64::from(mode.operating_mode().register()),
+                )
+            })?;
+            retried(|| bus.write_reg(id, table::POSITION_P_GAIN, kp))?;
+            retried(|| bus.write_reg(id, table::POSITION_D_GAIN, kd))?;
         }
         let kt = s.servo.torque_constant_nm_per_a;
         let limit = units::torque_to_current_units(s.robot.tau_max_nm, kt);
@@ -273,10 +289,19 @@ impl<'a, P: Port> ServoChain<'a, P> {
             .into_iter()
             .enumerate()
         {
-            let got = r.map_err(RobotError::Bus)?.data[0];
+            let id = self.ids[j];
+            let r = match r {
+                Ok(r) => r,
+                // A lost or corrupted reply: ask that servo alone.
+                Err(_) => {
+                    let bus = &mut *self.bus;
+                    retried(|| bus.read(id, table::OPERATING_MODE.addr, 1))?
+                }
+            };
+            let got = r.data.first().copied().unwrap_or(u8::MAX);
             if got != register {
                 return Err(RobotError::ModeNotTaken {
-                    id: self.ids[j],
+                    id,
                     got,
                     mode: mode.name(),
                     expected: register,
@@ -299,7 +324,8 @@ impl<'a, P: Port> ServoChain<'a, P> {
             .sync_write_reg(table::BUS_WATCHDOG, all(&self.ids, 0));
         let mut all = sync;
         for &id in &self.ids {
-            all &= self.bus.write_reg(id, table::TORQUE_ENABLE, 0).is_ok();
+            let bus = &mut *self.bus;
+            all &= retried(|| bus.write_reg(id, table::TORQUE_ENABLE, 0)).is_ok();
         }
         self.off = true;
         all

@@ -31,7 +31,8 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Consecutive failed cycles that stop a drive.
+/// Consecutive cycles without a reading from one servo that stop a drive (a servo that
+/// misses a reading now and then, answering in between, is not lost).
 pub const TIMEOUT_STREAK: u32 = 5;
 
 /// Why a drive or mirror could not run, or stopped on an error.
@@ -113,11 +114,12 @@ pub struct DriveSpec {
     pub watchdog_ms: u32,
 }
 
-/// Per servo: readings missed, and whether one was ever made.
+/// Per servo: readings missed, whether one was ever made, and the current run of misses.
 struct Readings {
     ids: Vec<u8>,
     missed: Vec<u64>,
     seen: Vec<bool>,
+    streak: Vec<u32>,
 }
 
 impl Readings {
@@ -126,15 +128,36 @@ impl Readings {
             ids: ids.to_vec(),
             missed: vec![0; ids.len()],
             seen: vec![false; ids.len()],
+            streak: vec![0; ids.len()],
         }
+    }
+
+    /// The errors of this cycle's servos that have now missed [`TIMEOUT_STREAK`] readings in
+    /// a row (none: no servo is lost).
+    fn lost(&self, sensed: &chain::Sensed) -> Option<Vec<String>> {
+        let errors: Vec<String> = sensed
+            .missing
+            .iter()
+            .zip(&sensed.errors)
+            .filter(|(id, _)| {
+                self.ids
+                    .iter()
+                    .position(|i| i == *id)
+                    .is_some_and(|j| self.streak[j] >= TIMEOUT_STREAK)
+            })
+            .map(|(_, e)| e.clone())
+            .collect();
+        (!errors.is_empty()).then_some(errors)
     }
 
     fn note(&mut self, sensed: &chain::Sensed) {
         for (j, id) in self.ids.iter().enumerate() {
             if sensed.missing.contains(id) {
                 self.missed[j] += 1;
+                self.streak[j] += 1;
             } else {
                 self.seen[j] = true;
+                self.streak[j] = 0;
             }
         }
     }
@@ -444,7 +467,7 @@ fn drive_loop<P: Port>(
     let mut core = ControlLoop::new(s, spec.mode, spec.r, gait, spec.direction);
     let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
     let mut note = (String::new(), Duration::ZERO);
-    let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
+    let (mut failed, mut cycles) = (0u64, 0u64);
     let mut hw = Vec::new();
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
     let began = clock.now();
@@ -472,18 +495,19 @@ fn drive_loop<P: Port>(
             }
         }
         // Sense (a servo that does not answer keeps its last reading, counted).
-        let sensed = chain.sense(&mut present)?;
-        readings.note(&sensed);
-        if sensed.errors.is_empty() {
-            streak = 0;
-        } else {
-            streak += 1;
-            failed += 1;
-            if streak >= TIMEOUT_STREAK {
-                break DriveEnd::LostServos {
-                    errors: sensed.errors,
+        let sensed = match chain.sense(&mut present) {
+            Ok(s) => s,
+            Err(BusError::Port(e)) => {
+                break DriveEnd::PortLost {
+                    error: e.to_string(),
                 };
             }
+            Err(e) => return Err(e.into()),
+        };
+        readings.note(&sensed);
+        failed += u64::from(!sensed.errors.is_empty());
+        if let Some(errors) = readings.lost(&sensed) {
+            break DriveEnd::LostServos { errors };
         }
         // A servo with a hardware error has switched its own torque off: stop the drive.
         hw = chain.hardware_errors(&sensed.alerts);
@@ -492,7 +516,15 @@ fn drive_loop<P: Port>(
         }
         // Control and act.
         let goals = core.cycle(&present);
-        chain.command(&goals)?;
+        match chain.command(&goals) {
+            Ok(()) => {}
+            Err(BusError::Port(e)) => {
+                break DriveEnd::PortLost {
+                    error: e.to_string(),
+                };
+            }
+            Err(e) => return Err(e.into()),
+        }
         cycles += 1;
         let t = (clock.now() - began).as_secs_f64();
         log.row(&Sample {
@@ -618,7 +650,7 @@ fn mirror_loop<P: Port>(
     let mut present = vec![Present::default(); ids.len()];
     let mut readings = Readings::new(ids);
     first_readings(&mut chain, &mut present, &mut readings, clock, period)?;
-    let (mut streak, mut failed, mut cycles) = (0, 0u64, 0u64);
+    let (mut failed, mut cycles) = (0u64, 0u64);
     let mut publisher = Publisher::new(scene, crate::gait::course(scene, start).u_head_start, 1.0);
     let mut last_alerts = Vec::new();
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
@@ -633,18 +665,11 @@ fn mirror_loop<P: Port>(
         }
         let sensed = chain.sense(&mut present)?;
         readings.note(&sensed);
-        last_alerts = sensed.alerts;
-        streak = if sensed.errors.is_empty() {
-            0
-        } else {
-            streak + 1
-        };
         failed += u64::from(!sensed.errors.is_empty());
-        if streak >= TIMEOUT_STREAK {
-            break DriveEnd::LostServos {
-                errors: sensed.errors,
-            };
+        if let Some(errors) = readings.lost(&sensed) {
+            break DriveEnd::LostServos { errors };
         }
+        last_alerts = sensed.alerts;
         cycles += 1;
         each(&present);
         let joints: Vec<_> = present

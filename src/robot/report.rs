@@ -24,6 +24,11 @@ pub enum DriveEnd {
         /// Which, in words.
         errors: Vec<HardwareError>,
     },
+    /// The port failed or vanished (an adapter pulled out): no servo can be reached.
+    PortLost {
+        /// The port's error, in words.
+        error: String,
+    },
 }
 
 impl DriveEnd {
@@ -73,6 +78,7 @@ impl std::fmt::Display for DriveEnd {
                     .collect();
                 write!(f, "hardware error ({})", e.join("; "))
             }
+            DriveEnd::PortLost { error } => write!(f, "port lost ({error})"),
         }
     }
 }

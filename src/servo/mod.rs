@@ -239,6 +239,13 @@ impl Xh430 {
         self.hardware_error != 0
     }
 
+    /// Latches hardware error bits (e.g. an overload injected on the virtual bus): torque
+    /// off, the Alert bit set, until a REBOOT, as the firmware does.
+    pub fn trip(&mut self, error: u8) {
+        self.hardware_error |= error;
+        self.set_torque_enabled(false);
+    }
+
     /// REBOOT: clears the error; torque comes back off, as after a power cycle.
     pub fn reboot(&mut self) {
         let params = self.params;

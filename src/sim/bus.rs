@@ -1,6 +1,7 @@
 //! The simulated robot's servos as a Dynamixel Protocol 2.0 chain on a pseudo-terminal
 //! (`pipesnake virtual-bus`): any Dynamixel client moves the simulated robot.
 
+use super::faults::{Faults, Injector};
 use super::{Servos, SimSet, TrialState, trial};
 use crate::dynamixel::device::VirtualChain;
 use crate::dynamixel::protocol::Parser;
@@ -11,9 +12,10 @@ use std::time::{Duration, Instant};
 
 /// The device end of the bus.
 pub struct VirtualBus {
-    port: serialport::TTYPort,
+    /// The pty's master end (none once a fault unplugged it).
+    port: Option<serialport::TTYPort>,
     /// Kept open so the pty stays up while clients come and go.
-    _slave: serialport::TTYPort,
+    _slave: Option<serialport::TTYPort>,
     /// The pty path clients open.
     pub path: String,
     /// The servos' control tables.
@@ -25,6 +27,14 @@ pub struct VirtualBus {
     pub bytes_out: u64,
     /// The pty's error, when it failed (the run then ends).
     pub io_error: Option<std::io::Error>,
+    /// The faults injected (`--faults`) and what they did.
+    pub faults: Injector,
+    /// When the first instruction arrived (the faults' times count from it).
+    first: Option<Instant>,
+    /// Replies waiting for their time (`delay-ms`).
+    pending: std::collections::VecDeque<(Instant, Vec<u8>)>,
+    /// When a fault unplugged the port, s after the first instruction.
+    pub unplugged_at: Option<f64>,
 }
 
 /// Why the virtual bus could not open or stopped serving.
@@ -47,24 +57,92 @@ impl VirtualBus {
         let (master, slave) = serialport::TTYPort::pair().map_err(VirtualBusError::Pty)?;
         let path = slave.name().ok_or(VirtualBusError::NoName)?;
         Ok(Self {
-            port: master,
-            _slave: slave,
+            port: Some(master),
+            _slave: Some(slave),
             path,
             chain: VirtualChain::new(ids, tau_max),
             parser: Parser::new(),
             bytes_in: 0,
             bytes_out: 0,
             io_error: None,
+            faults: Injector::new(Faults::default(), 0),
+            first: None,
+            pending: Default::default(),
+            unplugged_at: None,
         })
     }
 
-    /// Reads what arrived, answers every complete instruction packet.
+    /// The same bus with `faults` injected, their random stream from `seed`.
+    pub fn with_faults(mut self, faults: Faults, seed: u64) -> Self {
+        self.faults = Injector::new(faults, seed);
+        self
+    }
+
+    /// Faults whose time has come: overloads latched, the port unplugged.
+    fn faults_due(&mut self, now: Instant, servos: &mut Servos) {
+        let Some(t) = self.first.map(|f| now - f) else {
+            return;
+        };
+        for id in self.faults.overloads_due(t) {
+            if let Some(i) = (0..self.chain.len()).find(|&i| self.chain.servo(i).id() == id) {
+                servos.units[i].trip(crate::servo::HW_ERROR_OVERLOAD);
+            }
+        }
+        if self.faults.faults.unplug.is_some_and(|u| t >= u) {
+            self.port = None;
+            self._slave = None;
+            self.pending.clear();
+            self.unplugged_at = Some(t.as_secs_f64());
+        }
+    }
+
+    /// `reply` (status packets back to back) through the faults, queued for its time.
+    fn queue(&mut self, reply: Vec<u8>, now: Instant) {
+        if self.faults.faults.is_empty() {
+            self.pending.push_back((now, reply));
+            return;
+        }
+        let t = self.first.map_or(Duration::ZERO, |f| now - f);
+        let due = now + self.faults.faults.delay;
+        let mut p = Parser::new();
+        p.feed(&reply);
+        while let Some(pkt) = p.next_packet() {
+            if let Some(bytes) = self.faults.reply(pkt.id, pkt.to_bytes(), t) {
+                self.pending.push_back((due, bytes));
+            }
+        }
+    }
+
+    /// Writes the replies whose time has come.
+    fn flush(&mut self, now: Instant) {
+        let Some(port) = self.port.as_mut() else {
+            return;
+        };
+        while self.pending.front().is_some_and(|(due, _)| *due <= now) {
+            let Some((_, bytes)) = self.pending.pop_front() else {
+                break;
+            };
+            if let Err(e) = port.write_all(&bytes).and_then(|_| port.flush()) {
+                self.io_error = Some(e);
+                return;
+            }
+            self.bytes_out += bytes.len() as u64;
+        }
+    }
+
+    /// Reads what arrived, answers every complete instruction packet (through the faults).
     pub fn serve(&mut self, servos: &mut Servos) {
+        let now = Instant::now();
+        self.faults_due(now, servos);
         self.chain.refresh(&servos.units, &servos.present);
         self.chain.watchdog(&mut servos.units);
+        let Some(port) = self.port.as_mut() else {
+            // Unplugged: nothing arrives, nothing is sent.
+            return;
+        };
         let mut buf = [0u8; 4096];
         loop {
-            let avail = match self.port.bytes_to_read() {
+            let avail = match port.bytes_to_read() {
                 Ok(n) => n as usize,
                 Err(e) => {
                     self.io_error = Some(e.into());
@@ -75,7 +153,7 @@ impl VirtualBus {
                 break;
             }
             let want = avail.min(buf.len());
-            let n = match self.port.read(&mut buf[..want]) {
+            let n = match port.read(&mut buf[..want]) {
                 Ok(n) => n,
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
                 Err(e) => {
@@ -90,15 +168,14 @@ impl VirtualBus {
             self.parser.feed(&buf[..n]);
         }
         while let Some(pkt) = self.parser.next_packet() {
+            self.first.get_or_insert(now);
             let reply = self.chain.handle(&pkt, &mut servos.units);
             if !reply.is_empty() {
-                if let Err(e) = self.port.write_all(&reply).and_then(|_| self.port.flush()) {
-                    self.io_error = Some(e);
-                }
-                self.bytes_out += reply.len() as u64;
+                self.queue(reply, now);
             }
         }
         let _ = self.parser.take_noise();
+        self.flush(now);
     }
 }
 
@@ -196,6 +273,9 @@ pub struct Summary {
     pub bytes_out: u64,
     /// Instruction packets handled.
     pub packets: u64,
+    /// The faults injected (none: an empty spec), replies lost and corrupted, and when the
+    /// port was unplugged (s after the first instruction).
+    pub faults: Option<(String, u64, u64, Option<f64>)>,
 }
 
 impl Summary {
@@ -213,6 +293,14 @@ impl Summary {
                 b.chain.watchdog_errors(),
             )
         });
+        let faults = vb.filter(|b| !b.faults.faults.is_empty()).map(|b| {
+            (
+                format!("{:?}", b.faults.faults),
+                b.faults.dropped,
+                b.faults.corrupted,
+                b.unplugged_at,
+            )
+        });
         Self {
             result,
             torque_on,
@@ -220,6 +308,7 @@ impl Summary {
             bytes_in,
             bytes_out,
             packets,
+            faults,
         }
     }
 
@@ -231,6 +320,11 @@ impl Summary {
         v["bus_bytes_out"] = self.bytes_out.into();
         v["bus_packets"] = self.packets.into();
         v["servos_stopped_by_watchdog"] = self.watchdog.into();
+        if let Some((_, dropped, corrupted, unplugged)) = &self.faults {
+            v["faults_replies_dropped"] = (*dropped).into();
+            v["faults_replies_corrupted"] = (*corrupted).into();
+            v["faults_unplugged_at_s"] = (*unplugged).into();
+        }
         Ok(v)
     }
 }
@@ -250,6 +344,16 @@ impl std::fmt::Display for Summary {
             self.packets,
             self.bytes_in,
             self.bytes_out
-        )
+        )?;
+        if let Some((_, dropped, corrupted, unplugged)) = &self.faults {
+            write!(
+                f,
+                "; faults injected: {dropped} replies lost, {corrupted} corrupted"
+            )?;
+            if let Some(t) = unplugged {
+                write!(f, ", port unplugged {t:.1} s after the first instruction")?;
+            }
+        }
+        Ok(())
     }
 }

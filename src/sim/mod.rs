@@ -20,6 +20,7 @@
 
 pub mod bench;
 pub mod bus;
+pub mod faults;
 pub mod servo_joint;
 pub mod speed;
 pub mod trial;
