@@ -450,9 +450,8 @@ fn drive_through(name: &str, faults: &str, args: &[&str]) -> (Output, serde_json
 
 #[test]
 fn sparse_lost_and_corrupted_replies_are_counted_and_the_loop_keeps_its_rate() {
-    // 0.3 % of the replies lost and 0.3 % corrupted, each 2 ms late. A lost or corrupted
-    // reading is held from the last cycle and counted; with 6 ms to wait for the replies the
-    // cycle still fits its 10 ms.
+    // 0.3 % of the replies lost and 0.3 % corrupted, each 2 ms late; with 6 ms to wait for
+    // the replies the cycle still fits its 10 ms.
     let _one = serial();
     let (o, b) = drive_through(
         "sparse",
@@ -466,14 +465,14 @@ fn sparse_lost_and_corrupted_replies_are_counted_and_the_loop_keeps_its_rate() {
     let lost = b["faults_replies_dropped"].as_u64().unwrap();
     let bad = b["faults_replies_corrupted"].as_u64().unwrap();
     assert!(lost > 0 && bad > 0, "{b}");
-    // Each lost or corrupted reading fails its cycle (at most one per reply), and nothing
-    // else fails but a CI machine's odd late reply.
+    // A lost or corrupted reading is asked again from that servo alone within the cycle;
+    // the cycle fails only when the re-read is lost too (≈ 24 · 0.006² of the cycles) or a
+    // CI machine delays a reply now and then.
+    let reread = r["reread_readings"].as_u64().unwrap();
+    assert!(reread >= 1 && reread <= lost + bad, "{r}\n{b}");
     let failed = r["failed_cycles"].as_u64().unwrap();
-    assert!(
-        failed >= 1 && failed <= lost + bad + 20,
-        "{failed} failed: {r}\n{b}"
-    );
-    // Counted per servo in the report.
+    assert!(failed <= 20, "{failed} failed: {r}\n{b}");
+    // What stayed missing is counted per servo.
     let missed: u64 = r["missed_readings"]
         .as_array()
         .map_or(0, |a| a.iter().filter_map(|m| m["missed"].as_u64()).sum());

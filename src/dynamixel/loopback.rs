@@ -18,12 +18,12 @@ pub struct Loopback {
     pub echo: bool,
     /// Garbage bytes injected before every reply.
     pub garbage: Vec<u8>,
-    /// Readings to drop (replies to sync reads), per servo ID: its next `n` are lost (a servo
-    /// that misses its first readings; `u32::MAX`: it never answers one). Pings, reads and
-    /// writes are answered.
+    /// Readings to drop (replies to sync reads and reads), per servo ID: its next `n` are
+    /// lost (a servo that misses its first readings; `u32::MAX`: it never answers one). Pings
+    /// and writes are answered.
     pub drop_replies: std::collections::BTreeMap<u8, u32>,
-    /// Per servo ID: it answers this many more sync reads, then none (a servo that stops
-    /// answering mid-run).
+    /// Per servo ID: it answers this many more readings (sync reads and reads), then none (a
+    /// servo that stops answering mid-run).
     pub silence_after: std::collections::BTreeMap<u8, u32>,
 }
 
@@ -78,9 +78,9 @@ impl Port for Loopback {
         self.parser.feed(bytes);
         while let Some(p) = self.parser.next_packet() {
             let mut reply = self.chain.handle(&p, &mut self.units);
-            if p.instruction == super::protocol::inst::SYNC_READ
-                && (!self.drop_replies.is_empty() || !self.silence_after.is_empty())
-            {
+            let reading = p.instruction == super::protocol::inst::SYNC_READ
+                || p.instruction == super::protocol::inst::READ;
+            if reading && (!self.drop_replies.is_empty() || !self.silence_after.is_empty()) {
                 reply = self.drop_some(&reply);
             }
             if !reply.is_empty() {

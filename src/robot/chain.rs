@@ -6,7 +6,7 @@
 use super::RobotError;
 use super::report::HardwareError;
 use crate::control::Mode;
-use crate::dynamixel::client::{Bus, BusError, Port};
+use crate::dynamixel::client::{Bus, BusError, Port, Reply};
 use crate::dynamixel::table;
 use crate::scene::Scene;
 use crate::servo::{Goal, Present, units};
@@ -53,7 +53,13 @@ pub struct Sensed {
     pub missing: Vec<u8>,
     /// IDs whose status had the Alert bit (a hardware error to read).
     pub alerts: Vec<u8>,
+    /// IDs whose reading the sync read lost and a re-read of that servo alone recovered.
+    pub reread: Vec<u8>,
 }
+
+/// The most servos a cycle re-reads one by one when the sync read lost their readings
+/// (more missing at once is not a lost reply but a failing bus: the cycle goes on without).
+pub const MAX_REREADS: usize = 3;
 
 /// Position P and D gains for a controller mode as register values (position mode: the
 /// factory gains of mode 3; the others: the scene's servo gains).
@@ -188,6 +194,7 @@ impl<'a, P: Port> ServoChain<'a, P> {
     /// did not answer keeps its last values).
     pub fn sense(&mut self, present: &mut [Present]) -> Result<Sensed, BusError> {
         let mut out = Sensed::default();
+        let mut lost = Vec::new();
         for (j, r) in self
             .bus
             .sync_read(READ_ADDR, READ_LEN, &self.ids)?
@@ -195,25 +202,51 @@ impl<'a, P: Port> ServoChain<'a, P> {
             .enumerate()
         {
             match r {
-                Ok(rep) => {
-                    let (c, v, p) = decode(&rep.data);
-                    present[j] = Present {
-                        position: p,
-                        velocity: v,
-                        current: c,
-                        hardware_error: if rep.alert { 0x80 } else { 0 },
-                    };
-                    if rep.alert {
-                        out.alerts.push(self.ids[j]);
-                    }
+                Ok(rep) => self.take(j, &rep, present, &mut out),
+                Err(e) => lost.push((j, e)),
+            }
+        }
+        // A reply lost or corrupted on the way: that servo alone is asked again, within the
+        // cycle (a cycle fails only when the re-read is lost too).
+        let reread = lost.len() <= MAX_REREADS;
+        for (j, e) in lost {
+            let id = self.ids[j];
+            let again = if reread {
+                match self.bus.read(id, READ_ADDR, READ_LEN) {
+                    Ok(rep) if rep.data.len() == READ_LEN as usize => Some(rep),
+                    Ok(_) => None,
+                    Err(BusError::Port(e)) => return Err(BusError::Port(e)),
+                    Err(_) => None,
                 }
-                Err(e) => {
+            } else {
+                None
+            };
+            match again {
+                Some(rep) => {
+                    self.take(j, &rep, present, &mut out);
+                    out.reread.push(id);
+                }
+                None => {
                     out.errors.push(e.to_string());
-                    out.missing.push(self.ids[j]);
+                    out.missing.push(id);
                 }
             }
         }
         Ok(out)
+    }
+
+    /// Servo `j`'s reply into `present` and `out`.
+    fn take(&self, j: usize, rep: &Reply, present: &mut [Present], out: &mut Sensed) {
+        let (c, v, p) = decode(&rep.data);
+        present[j] = Present {
+            position: p,
+            velocity: v,
+            current: c,
+            hardware_error: if rep.alert { 0x80 } else { 0 },
+        };
+        if rep.alert {
+            out.alerts.push(self.ids[j]);
+        }
     }
 
     /// This cycle's goals: sync writes of goal current, then goal position.

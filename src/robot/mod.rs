@@ -120,6 +120,8 @@ struct Readings {
     missed: Vec<u64>,
     seen: Vec<bool>,
     streak: Vec<u32>,
+    /// Readings a re-read recovered.
+    reread: u64,
 }
 
 impl Readings {
@@ -129,6 +131,7 @@ impl Readings {
             missed: vec![0; ids.len()],
             seen: vec![false; ids.len()],
             streak: vec![0; ids.len()],
+            reread: 0,
         }
     }
 
@@ -151,6 +154,7 @@ impl Readings {
     }
 
     fn note(&mut self, sensed: &chain::Sensed) {
+        self.reread += sensed.reread.len() as u64;
         for (j, id) in self.ids.iter().enumerate() {
             if sensed.missing.contains(id) {
                 self.missed[j] += 1;
@@ -564,6 +568,7 @@ fn drive_loop<P: Port>(
         min_cycle_bytes(spec.ids.len()),
     );
     report.missed_readings = readings.report();
+    report.reread_readings = readings.reread;
     Ok(report)
 }
 
@@ -715,6 +720,7 @@ fn mirror_loop<P: Port>(
         chain::min_read_bytes(ids.len()),
     );
     report.missed_readings = readings.report();
+    report.reread_readings = readings.reread;
     Ok(report)
 }
 

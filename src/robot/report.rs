@@ -125,6 +125,9 @@ pub struct Report {
     /// Per servo that missed any, the readings it did not answer (each time its last reading
     /// was held).
     pub missed_readings: Vec<MissedReadings>,
+    /// Readings the sync read lost that a re-read of the servo alone recovered (in the same
+    /// cycle, which then did not fail).
+    pub reread_readings: u64,
 }
 
 /// One servo's missed readings.
@@ -189,6 +192,7 @@ impl Report {
             wire_ms_4mbps: (bo + bi) * 10.0 / 4e6 * 1e3,
             torque_off_at_end: false,
             missed_readings: Vec::new(),
+            reread_readings: 0,
         }
     }
 

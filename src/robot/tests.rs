@@ -185,9 +185,10 @@ fn a_panic_mid_drive_still_turns_torque_off() {
 
 #[test]
 fn no_command_from_a_reading_that_was_never_made() {
-    // Servo 7 misses its first three readings: the drive waits for one from every servo
-    // before its set-up (so nothing is commanded from the default Present, −π rad), then
-    // runs; the misses are counted per servo.
+    // Servo 7 loses its first three replies to a reading. The first sense loses two (the
+    // sync read's and its re-read's), the second loses the sync read's and its re-read gets
+    // one: the drive waits for a reading from every servo before its set-up (so nothing is
+    // commanded from the default Present, −π rad), then runs; the miss is counted per servo.
     let mut b = bus(24);
     b.port_mut().drop_replies.insert(7, 3);
     let clock = ManualClock::new();
@@ -207,14 +208,31 @@ fn no_command_from_a_reading_that_was_never_made() {
     );
     assert_eq!(
         rep.missed_readings,
-        vec![MissedReadings { id: 7, missed: 3 }]
+        vec![MissedReadings { id: 7, missed: 1 }]
     );
-    // Three misses took three periods of the drive's clock before its set-up.
+    assert_eq!(rep.reread_readings, 1);
+    // One miss took one period of the drive's clock before its set-up.
     assert!(
-        (clock.now().as_secs_f64() - 0.23).abs() < 1e-6,
+        (clock.now().as_secs_f64() - 0.21).abs() < 1e-6,
         "{:?}",
         clock.now()
     );
+
+    // One lost reply: the sync read misses servo 3, the re-read of servo 3 alone gets it in
+    // the same cycle, and nothing is counted as missed or failed.
+    let mut b = bus(24);
+    b.port_mut().drop_replies.insert(3, 1);
+    let rep = drive_on(
+        &mut b,
+        &spec(24, 0.2),
+        &AtomicBool::new(false),
+        None,
+        &ManualClock::new(),
+    )
+    .unwrap();
+    assert_eq!(rep.reread_readings, 1, "{rep:?}");
+    assert!(rep.missed_readings.is_empty(), "{rep:?}");
+    assert_eq!((rep.cycles, rep.failed_cycles), (20, 0));
 
     // A servo that answers pings but never a reading: the drive does not start, and no servo
     // was set up (torque off, operating mode as found).
