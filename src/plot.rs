@@ -17,6 +17,17 @@ pub fn register_font() {
     });
 }
 
+/// `v` with `digits` decimals as the drawings write it: a true minus sign (−), and no sign
+/// on a value that rounds to zero.
+pub fn num(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().any(|c| c != '0' && c != '.') => format!("−{rest}"),
+        Some(rest) => rest.to_string(),
+        None => s,
+    }
+}
+
 /// A plotters drawing error, in words (plotters' error types are generic over the backend
 /// and not `'static`, so the message is what can be kept).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 pub(crate) use crate::plot::t;
-pub use crate::plot::{DrawError, register_font};
+pub use crate::plot::{DrawError, num, register_font};
 
 pub(crate) type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
 /// A named, coloured time series.
@@ -191,16 +191,6 @@ fn beyond(v: &[f64], lo: f64, hi: f64) -> ((usize, f64), (usize, f64)) {
             above.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         ),
     )
-}
-
-/// A number as the figures write it: a true minus sign, `digits` decimals.
-pub(crate) fn num(v: f64, digits: usize) -> String {
-    let s = format!("{v:.digits$}");
-    match s.strip_prefix('-') {
-        Some(rest) if rest.chars().any(|c| c != '0' && c != '.') => format!("−{rest}"),
-        Some(rest) => rest.to_string(),
-        None => s,
-    }
 }
 
 /// One controller's trials in Figures 5 and 6.

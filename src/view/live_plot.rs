@@ -3,7 +3,7 @@
 //! units and a legend, drawn with plotters into an RGBA image each frame (the viewer shows it
 //! as a UI image). Plain Rust in every build, so that it is tested without a GPU.
 
-use crate::plot::{DrawError, register_font, t};
+use crate::plot::{DrawError, num, register_font, t};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::cell::RefCell;
@@ -62,15 +62,6 @@ const BLUE: RGBColor = RGBColor(44, 123, 182);
 const ORANGE: RGBColor = RGBColor(214, 96, 39);
 const GREEN: RGBColor = RGBColor(26, 150, 65);
 const LIMIT: RGBColor = RGBColor(200, 30, 30);
-
-/// `v` with a true minus sign.
-fn minus(s: String) -> String {
-    match s.strip_prefix('-') {
-        Some(rest) if rest.chars().any(|c| c != '0' && c != '.') => format!("−{rest}"),
-        Some(rest) => rest.to_string(),
-        None => s,
-    }
-}
 
 impl LivePlot {
     /// An empty plot over `window_s` seconds with the limit ±`tau_max`.
@@ -208,8 +199,8 @@ impl LivePlot {
                 .y_labels(5)
                 .x_desc("time [s]")
                 .y_desc("angle [rad]")
-                .x_label_formatter(&|v| keep(&time, minus(format!("{v:.0}"))))
-                .y_label_formatter(&|v| keep(&angle, minus(format!("{v:.1}"))))
+                .x_label_formatter(&|v| keep(&time, num(*v, 0)))
+                .y_label_formatter(&|v| keep(&angle, num(*v, 1)))
                 .label_style(("sans-serif", 11))
                 .axis_desc_style(("sans-serif", 11))
                 .draw());
@@ -217,7 +208,7 @@ impl LivePlot {
                 .configure_secondary_axes()
                 .y_labels(5)
                 .y_desc("torque [N·m]")
-                .y_label_formatter(&|v| keep(&torque, minus(format!("{v:.1}"))))
+                .y_label_formatter(&|v| keep(&torque, num(*v, 1)))
                 .label_style(("sans-serif", 11))
                 .axis_desc_style(("sans-serif", 11))
                 .draw());
