@@ -273,9 +273,19 @@ pub struct Summary {
     pub bytes_out: u64,
     /// Instruction packets handled.
     pub packets: u64,
-    /// The faults injected (none: an empty spec), replies lost and corrupted, and when the
-    /// port was unplugged (s after the first instruction).
-    pub faults: Option<(String, u64, u64, Option<f64>)>,
+    /// What the injected faults did (none: no `--faults`).
+    pub faults: Option<FaultCounts>,
+}
+
+/// What `--faults` did on a virtual bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultCounts {
+    /// Status packets lost (`drop`, silent servos).
+    pub dropped: u64,
+    /// Status packets corrupted.
+    pub corrupted: u64,
+    /// When the port was unplugged, s after the first instruction.
+    pub unplugged_at: Option<f64>,
 }
 
 impl Summary {
@@ -293,14 +303,13 @@ impl Summary {
                 b.chain.watchdog_errors(),
             )
         });
-        let faults = vb.filter(|b| !b.faults.faults.is_empty()).map(|b| {
-            (
-                format!("{:?}", b.faults.faults),
-                b.faults.dropped,
-                b.faults.corrupted,
-                b.unplugged_at,
-            )
-        });
+        let faults = vb
+            .filter(|b| !b.faults.faults.is_empty())
+            .map(|b| FaultCounts {
+                dropped: b.faults.dropped,
+                corrupted: b.faults.corrupted,
+                unplugged_at: b.unplugged_at,
+            });
         Self {
             result,
             torque_on,
@@ -320,10 +329,10 @@ impl Summary {
         v["bus_bytes_out"] = self.bytes_out.into();
         v["bus_packets"] = self.packets.into();
         v["servos_stopped_by_watchdog"] = self.watchdog.into();
-        if let Some((_, dropped, corrupted, unplugged)) = &self.faults {
-            v["faults_replies_dropped"] = (*dropped).into();
-            v["faults_replies_corrupted"] = (*corrupted).into();
-            v["faults_unplugged_at_s"] = (*unplugged).into();
+        if let Some(f) = &self.faults {
+            v["faults_replies_dropped"] = f.dropped.into();
+            v["faults_replies_corrupted"] = f.corrupted.into();
+            v["faults_unplugged_at_s"] = f.unplugged_at.into();
         }
         Ok(v)
     }
@@ -345,12 +354,13 @@ impl std::fmt::Display for Summary {
             self.bytes_in,
             self.bytes_out
         )?;
-        if let Some((_, dropped, corrupted, unplugged)) = &self.faults {
+        if let Some(c) = &self.faults {
             write!(
                 f,
-                "; faults injected: {dropped} replies lost, {corrupted} corrupted"
+                "; faults injected: {} replies lost, {} corrupted",
+                c.dropped, c.corrupted
             )?;
-            if let Some(t) = unplugged {
+            if let Some(t) = c.unplugged_at {
                 write!(f, ", port unplugged {t:.1} s after the first instruction")?;
             }
         }
