@@ -79,7 +79,8 @@ fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
 
 /// `value` for every servo of `ids`.
 /// A transaction tried up to three times while its reply is lost or corrupted (both read as a
-/// timeout): the set-up's and torque-off's writes (each idempotent) and single reads.
+/// timeout): the check's pings, the set-up's and torque-off's writes (each idempotent) and
+/// single reads.
 fn retried<T>(mut f: impl FnMut() -> Result<T, BusError>) -> Result<T, BusError> {
     let mut r = f();
     for _ in 0..2 {
@@ -110,14 +111,7 @@ impl<'a, P: Port> ServoChain<'a, P> {
     /// the model; the chain only reads until [`ServoChain::set_up`].
     pub fn check(bus: &'a mut Bus<P>, ids: &[u8]) -> Result<Self, RobotError> {
         for &id in ids {
-            let mut info = bus.ping(id);
-            for _ in 0..2 {
-                if info.is_ok() {
-                    break;
-                }
-                info = bus.ping(id);
-            }
-            let info = info?;
+            let info = retried(|| bus.ping(id))?;
             if info.model != table::MODEL_XH430_W350 {
                 return Err(BusError::Model {
                     id,
