@@ -280,6 +280,10 @@ pub struct RunArgs {
     /// Also write DIR/timeseries.csv and DIR/result.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Record the trial as MCAP (Foxglove, Lichtblick, Rerun): joint states, the controller,
+    /// the links' frames, the 3D scene, contacts, events; stamped with simulation time.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]

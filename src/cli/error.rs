@@ -84,6 +84,13 @@ pub enum CliError {
     /// A soak could not run, or found invalid physics.
     #[error("{0}")]
     Soak(String),
+    /// An MCAP recording could not be created (bad input, before anything runs) or was lost
+    /// mid-run (a failure while running; the run's other results are written).
+    #[error("{0}")]
+    Record(crate::state::record::RecordError),
+    /// The command was stopped by Ctrl-C or SIGTERM after writing what it had.
+    #[error("{0}: interrupted (Ctrl-C); what it had is written")]
+    Interrupted(String),
 }
 
 impl CliError {
@@ -106,7 +113,12 @@ impl CliError {
             | CliError::Soak(_)
             | CliError::View(_) => 1,
             CliError::Experiment(E::Output { .. }) => 1,
-            CliError::Experiment(E::Interrupted { .. }) => 130,
+            CliError::Experiment(E::Interrupted { .. }) | CliError::Interrupted(_) => 130,
+            CliError::Record(
+                crate::state::record::RecordError::Create { .. }
+                | crate::state::record::RecordError::IsDir { .. },
+            ) => EXIT_BAD_INPUT,
+            CliError::Record(_) => 1,
             CliError::Scene(_)
             | CliError::BadInput(_)
             | CliError::Arg(_)

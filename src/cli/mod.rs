@@ -66,7 +66,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             print!("{}", gait::SceneSummary::new(&scene, file.as_deref()));
             Ok(())
         }
-        Command::Run(a) => run_trial(a),
+        Command::Run(a) => run_trial(a, &stop),
         Command::Urdf(a) => {
             let scene = a.scene.load()?;
             let urdf = scene.urdf(&a.port);
@@ -201,7 +201,7 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn run_trial(a: RunArgs) -> Result<(), CliError> {
+fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
     positive_seconds(a.seconds)?;
     if let Some(dir) = &a.out {
@@ -214,12 +214,22 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
     spec.r = a.control.r;
     spec.seconds = a.seconds;
     spec.record = a.out.is_some();
-    let (result, samples) = trial::run(&spec);
+    let recorder = match &a.mcap {
+        Some(path) => Some(open_recording(path, &spec.scene, trial_info("run", &spec))?),
+        None => None,
+    };
+    if recorder.is_some() {
+        // Ctrl-C ends the trial (and its recording) cleanly.
+        catch_ctrl_c(stop);
+    }
+    let (result, samples, recorder) = trial::run_recorded(&spec, recorder, Some(stop));
+    let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &a.out {
         write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(&samples))?;
-        let json = serde_json::to_string_pretty(&result)?;
-        write_atomic(&dir.join("result.json"), &(json + "\n"))?;
+        write_atomic(&dir.join("result.json"), &(json.clone() + "\n"))?;
     }
+    // The trial's own results are written first: a recording that failed loses nothing else.
+    let recorded = recorder.map(|r| r.finish(Some(&json)));
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -239,7 +249,45 @@ fn run_trial(a: RunArgs) -> Result<(), CliError> {
             result.sim_seconds / result.wall_seconds.max(1e-9)
         );
     }
+    if let Some(r) = recorded {
+        let summary = r.map_err(CliError::Record)?;
+        eprintln!("{}", recorded_line(&summary));
+    }
+    if result.end_reason == "interrupted" {
+        return Err(CliError::Interrupted("run".into()));
+    }
     Ok(())
+}
+
+/// Opens `--mcap FILE` before anything runs (exit 2 when it cannot be created).
+fn open_recording(
+    path: &Path,
+    scene: &Scene,
+    info: crate::state::record::RecordInfo,
+) -> Result<crate::state::record::Recorder, CliError> {
+    crate::state::record::Recorder::create(path, scene, &info).map_err(CliError::Record)
+}
+
+/// The recording's metadata for a trial.
+fn trial_info(command: &str, spec: &TrialSpec) -> crate::state::record::RecordInfo {
+    crate::state::record::RecordInfo {
+        command: command.into(),
+        seed: Some(spec.seed),
+        controller: Some(spec.mode.name().into()),
+        direction: Some(spec.direction.name().into()),
+        clock: crate::state::record::RecordClock::Simulation,
+    }
+}
+
+/// `recorded FILE: N messages, B bytes`.
+fn recorded_line(s: &crate::state::record::RecordSummary) -> String {
+    format!(
+        "recorded {}: {} messages, {} bytes, {:.3} s spent recording",
+        s.path.display(),
+        s.messages,
+        s.bytes,
+        s.seconds
+    )
 }
 
 /// Checks an optional `--seconds`.

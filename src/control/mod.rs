@@ -139,6 +139,11 @@ pub struct JointTrace {
     pub goal_torque: f64,
     /// The torque the motor reports applying (present current), N·m.
     pub input_torque: f64,
+    /// Ṗ, the present velocity reported, rad/s.
+    pub velocity: f64,
+    /// T_e, the external torque of Eq. 6 after the §4.2 torque deadband, N·m (what the
+    /// admittance of Eq. 8 is driven by; computed in every mode, used where r < 1).
+    pub external_torque: f64,
 }
 
 /// The controller for 2n joints, with its per-joint state.
@@ -268,6 +273,10 @@ impl HybridController {
             self.prev_p0[i] = p0[i];
             self.prev_p0_dot[i] = p0_dot;
 
+            // Eq. 6–7 with the §4.2 torque deadband.
+            let t_s = -motor_torque;
+            let t_f = friction_torque(p_dot, p_ddot, self.fi, self.fg, self.f0);
+            let t_e = deadband(external_torque(t_s, t_f), self.torque_db);
             let (goal_angle, goal_torque) = if self.mode == Mode::Position {
                 (p0[i], self.tau_max)
             } else {
@@ -282,10 +291,7 @@ impl HybridController {
                     self.b,
                     self.m,
                 );
-                // Eq. 6–8 with the §4.2 torque deadband.
-                let t_s = -motor_torque;
-                let t_f = friction_torque(p_dot, p_ddot, self.fi, self.fg, self.f0);
-                let t_e = deadband(external_torque(t_s, t_f), self.torque_db);
+                // Eq. 8 on T_e.
                 self.adm[i] = self.model.step(self.adm[i], t_e);
                 let p_d = p0[i] + self.adm[i][0];
                 // Eq. 9, then the robot's limits.
@@ -308,6 +314,8 @@ impl HybridController {
                 nominal_torque: t0[i],
                 goal_torque,
                 input_torque: motor_torque,
+                velocity: p_dot,
+                external_torque: t_e,
             };
         }
         self.started = true;

@@ -717,6 +717,8 @@ fn mirror_loop<P: Port>(
                 goal_angle: f64::NAN,
                 nominal_torque: f64::NAN,
                 goal_torque: f64::NAN,
+                velocity: units::units_to_radps(p.velocity),
+                external_torque: f64::NAN,
             })
             .collect();
         let t = (clock.now() - began).as_secs_f64();

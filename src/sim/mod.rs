@@ -293,7 +293,108 @@ impl Plugin for SimPlugin {
             )
             .add_systems(FixedUpdate, servo.in_set(SimSet::Servo).run_if(running))
             .add_systems(FixedUpdate, physics.in_set(SimSet::Physics).run_if(running))
-            .add_systems(FixedUpdate, monitor.in_set(SimSet::Monitor).run_if(running));
+            .add_systems(FixedUpdate, monitor.in_set(SimSet::Monitor).run_if(running))
+            .add_systems(
+                FixedUpdate,
+                record
+                    .in_set(SimSet::Monitor)
+                    .after(monitor)
+                    .run_if(resource_exists::<Recording>),
+            );
+    }
+}
+
+/// An MCAP recording of the trial ([`crate::state::record`]), when one is made.
+#[derive(Resource)]
+pub struct Recording {
+    /// The recording.
+    pub recorder: crate::state::record::Recorder,
+    started: bool,
+    ended: bool,
+}
+
+impl Recording {
+    /// Records the trial into `recorder`.
+    pub fn new(recorder: crate::state::record::Recorder) -> Self {
+        Self {
+            recorder,
+            started: false,
+            ended: false,
+        }
+    }
+}
+
+/// Whether this step is a sample of the control rate: a control cycle, or every control
+/// period when the servos are driven over a bus.
+fn control_sample(w: &SimWorld, brain: &Brain, state: &TrialState) -> bool {
+    if state.spec.external {
+        !state.held && w.steps().is_multiple_of(brain.steps_per_control as u64)
+    } else {
+        brain.cycled
+    }
+}
+
+/// 6. The recording: the trial's snapshot at every control sample (the rows of the time
+///    series), its start and its end.
+pub fn record(
+    physics: Res<Physics>,
+    servos: Res<Servos>,
+    brain: Res<Brain>,
+    state: Res<TrialState>,
+    mut rec: ResMut<Recording>,
+) {
+    if rec.ended || state.paused {
+        return;
+    }
+    let began = std::time::Instant::now();
+    let t = state.sim_time;
+    if !rec.started {
+        rec.started = true;
+        let text = trial_start_text(&state);
+        rec.recorder.event(t, false, &text);
+    }
+    if control_sample(&physics.0, &brain, &state) {
+        let snap = snapshot("sim", &physics.0, &brain, &servos, &state);
+        rec.recorder.snapshot(&snap);
+    }
+    if let Some(end) = &state.end {
+        rec.ended = true;
+        let text = format!("trial end at {t:.3} s: {end}");
+        rec.recorder.event(t, *end != EndReason::ReachedEnd, &text);
+    }
+    rec.recorder.count_time(began.elapsed());
+}
+
+fn trial_start_text(state: &TrialState) -> String {
+    let s = &state.spec;
+    format!(
+        "trial start: {} {} seed {}{}",
+        s.mode.name(),
+        s.direction.name(),
+        s.seed,
+        if s.external {
+            " (servos driven over the bus)"
+        } else {
+            ""
+        }
+    )
+}
+
+/// Logs the end of a trial that was ended from outside the schedule (an interrupt).
+pub fn record_end(world: &mut World) {
+    let Some(end) = world.resource::<TrialState>().end.clone() else {
+        return;
+    };
+    let t = world.resource::<TrialState>().sim_time;
+    if let Some(mut rec) = world.get_resource_mut::<Recording>()
+        && !rec.ended
+    {
+        rec.ended = true;
+        rec.recorder.event(
+            t,
+            end != EndReason::ReachedEnd,
+            &format!("trial end at {t:.3} s: {end}"),
+        );
     }
 }
 
@@ -388,12 +489,7 @@ pub fn monitor(
 
     // Load is sampled at the control rate: on control cycles, or every control period when
     // the servos are driven over a bus.
-    let sample = if state.spec.external {
-        !state.held && w.steps().is_multiple_of(brain.steps_per_control as u64)
-    } else {
-        brain.cycled
-    };
-    if sample {
+    if control_sample(w, &brain, state) {
         if state.sim_time > settle {
             let kt = brain.controller.torque_constant();
             let mean = servos
@@ -499,6 +595,8 @@ pub fn snapshot(
                     nominal_torque: f64::NAN,
                     goal_torque: units::current_units_to_torque(g.current, kt),
                     input_torque: units::current_units_to_torque(p.current, kt),
+                    velocity: units::units_to_radps(p.velocity),
+                    external_torque: f64::NAN,
                 }
             })
             .collect()

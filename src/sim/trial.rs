@@ -7,10 +7,12 @@ use crate::control::{ControlLoop, Mode};
 use crate::gait::{Direction, Gait};
 use crate::scene::Scene;
 use crate::servo::{Goal, Present, Xh430, units};
+use crate::state::record::Recorder;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// The joint whose goal torque the chatter figures watch: the 3rd pitch joint from the head
@@ -72,6 +74,8 @@ pub enum EndReason {
     FellOut,
     /// The time limit passed.
     TimeLimit,
+    /// Stopped from outside (Ctrl-C, SIGTERM) before any other end.
+    Interrupted,
 }
 
 impl EndReason {
@@ -85,6 +89,7 @@ impl EndReason {
             EndReason::Invalid(Invalid::JointGap { .. }) => "joint_torn".into(),
             EndReason::FellOut => "fell_out".into(),
             EndReason::TimeLimit => "time_limit".into(),
+            EndReason::Interrupted => "interrupted".into(),
         }
     }
 }
@@ -371,4 +376,35 @@ pub fn run(spec: &TrialSpec) -> (TrialResult, Vec<Sample>) {
     let r = result(&app, started.elapsed().as_secs_f64());
     let samples = std::mem::take(&mut app.world_mut().resource_mut::<TrialState>().samples);
     (r, samples)
+}
+
+/// [`run`] with an MCAP recording (written at every control cycle, see
+/// [`crate::state::record`]) and a stop flag: when `stop` is set the trial ends as
+/// [`EndReason::Interrupted`] at the next update. The recorder comes back for the caller to
+/// finish once the trial's own results are written.
+pub fn run_recorded(
+    spec: &TrialSpec,
+    recorder: Option<Recorder>,
+    stop: Option<&AtomicBool>,
+) -> (TrialResult, Vec<Sample>, Option<Recorder>) {
+    let started = Instant::now();
+    let mut app = headless_app(spec, 10);
+    if let Some(r) = recorder {
+        app.insert_resource(super::Recording::new(r));
+    }
+    while app.world().resource::<TrialState>().end.is_none() {
+        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            app.world_mut().resource_mut::<TrialState>().end = Some(EndReason::Interrupted);
+            super::record_end(app.world_mut());
+            break;
+        }
+        app.update();
+    }
+    let r = result(&app, started.elapsed().as_secs_f64());
+    let samples = std::mem::take(&mut app.world_mut().resource_mut::<TrialState>().samples);
+    let recorder = app
+        .world_mut()
+        .remove_resource::<super::Recording>()
+        .map(|r| r.recorder);
+    (r, samples, recorder)
 }

@@ -8,6 +8,7 @@
 pub mod body;
 pub mod files;
 pub mod live;
+pub mod record;
 pub mod sample;
 
 pub use body::{Contact, LinkPose, Pipe, rack_pipes};

@@ -1,0 +1,376 @@
+//! MCAP recordings (`--mcap`), read back with the MCAP library itself (what Foxglove's own
+//! tools use): channels, schemas, message counts and rates, metadata and attachments, and a
+//! joint's logged angles against the same run's `timeseries.csv`.
+
+use foxglove::Decode;
+use foxglove::messages::{FrameTransforms, SceneUpdate};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pipesnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .output()
+        .expect("run pipesnake")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pipesnake-rec-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// One recording, read back.
+pub struct Recording {
+    /// Messages per topic: (log time ns, data).
+    pub topics: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
+    /// Topic → (schema name, schema encoding, message encoding).
+    pub schemas: BTreeMap<String, (String, String, String)>,
+    /// The `pipesnake` metadata record.
+    pub meta: BTreeMap<String, String>,
+    /// Attachments: name → bytes.
+    pub attachments: BTreeMap<String, Vec<u8>>,
+    /// The summary's message count.
+    pub message_count: u64,
+}
+
+pub fn read(path: &Path) -> Recording {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a summary that parses")
+        .expect("a finished recording has a summary");
+    let mut topics: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut schemas = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("messages") {
+        let m = m.expect("a whole message");
+        let s = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        schemas.insert(
+            m.channel.topic.clone(),
+            (
+                s.name.clone(),
+                s.encoding.clone(),
+                m.channel.message_encoding.clone(),
+            ),
+        );
+        topics
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.log_time, m.data.into_owned()));
+    }
+    let mut meta = BTreeMap::new();
+    for idx in &summary.metadata_indexes {
+        let m = mcap::read::metadata(&bytes, idx).expect("metadata");
+        if m.name == "pipesnake" {
+            meta = m.metadata;
+        }
+    }
+    let mut attachments = BTreeMap::new();
+    for idx in &summary.attachment_indexes {
+        let a = mcap::read::attachment(&bytes, idx).expect("attachment");
+        attachments.insert(a.name.clone(), a.data.into_owned());
+    }
+    Recording {
+        topics,
+        schemas,
+        meta,
+        attachments,
+        message_count: summary.stats.map_or(0, |s| s.message_count),
+    }
+}
+
+fn json(data: &[u8]) -> serde_json::Value {
+    serde_json::from_slice(data).expect("a JSON message")
+}
+
+/// The CSV's column `name` (one value per row).
+fn csv_column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let c = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
+    let dir = scratch("run");
+    let file = dir.join("t.mcap");
+    let o = pipesnake(&[
+        "run",
+        "--seed",
+        "1",
+        "--seconds",
+        "4",
+        "--out",
+        dir.to_str().unwrap(),
+        "--mcap",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("recorded"), "{}", stderr(&o));
+    assert!(!dir.join("t.mcap.part").exists());
+    let r = read(&file);
+
+    // Channels and their schemas.
+    for (topic, schema, encoding) in [
+        ("/joint_states", "pipesnake.JointState", "json"),
+        ("/controller", "pipesnake.Controller", "json"),
+        ("/tf", "foxglove.FrameTransforms", "protobuf"),
+        ("/scene", "foxglove.SceneUpdate", "protobuf"),
+        ("/contacts", "pipesnake.Contacts", "json"),
+        ("/motors", "pipesnake.Motors", "json"),
+        ("/events", "foxglove.Log", "protobuf"),
+    ] {
+        let (name, schema_enc, msg_enc) = r
+            .schemas
+            .get(topic)
+            .unwrap_or_else(|| panic!("no {topic}: {:?}", r.schemas.keys()));
+        assert_eq!(name, schema, "{topic}");
+        assert_eq!(msg_enc, encoding, "{topic}");
+        assert_eq!(
+            schema_enc,
+            if encoding == "json" {
+                "jsonschema"
+            } else {
+                "protobuf"
+            }
+        );
+    }
+    let total: usize = r.topics.values().map(Vec::len).sum();
+    assert_eq!(r.message_count, total as u64);
+
+    // One joint state and one controller message per row of the time series, 10 ms apart
+    // (the paper's 100 Hz), stamped with simulation time.
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    let js = &r.topics["/joint_states"];
+    assert_eq!(js.len(), rows);
+    assert_eq!(r.topics["/controller"].len(), rows);
+    assert_eq!(r.topics["/motors"].len(), rows);
+    let t_csv = csv_column(&csv, "t_s");
+    for ((ns, _), t) in js.iter().zip(&t_csv) {
+        assert!((*ns as f64 / 1e9 - t).abs() < 1e-3, "{ns} ns vs {t} s");
+    }
+    for w in js.windows(2) {
+        assert_eq!(w[1].0 - w[0].0, 10_000_000, "100 Hz");
+    }
+    // /tf and /contacts every other cycle, the first included.
+    assert_eq!(r.topics["/tf"].len(), rows.div_ceil(2));
+    assert_eq!(r.topics["/contacts"].len(), rows.div_ceil(2));
+
+    // The 3rd pitch joint's angles and goal torque equal timeseries.csv's (its 5 and 4
+    // decimals).
+    let actual = csv_column(&csv, "j04_pitch_actual_angle_rad");
+    let goal_t = csv_column(&csv, "j04_pitch_goal_torque_nm");
+    for (k, (_, data)) in js.iter().enumerate() {
+        let m = json(data);
+        assert_eq!(m["name"].as_array().unwrap().len(), 24);
+        assert_eq!(m["name"][4], "j04_pitch");
+        let p = m["position"][4].as_f64().unwrap();
+        assert!(
+            (p - actual[k]).abs() <= 0.6e-5,
+            "row {k}: {p} vs {}",
+            actual[k]
+        );
+    }
+    for (k, (_, data)) in r.topics["/controller"].iter().enumerate() {
+        let m = json(data);
+        assert_eq!(m["controller"], "hybrid");
+        assert!((m["r"].as_f64().unwrap() - 0.8).abs() < 1e-12);
+        let g = m["goal_torque"][4].as_f64().unwrap();
+        assert!(
+            (g - goal_t[k]).abs() <= 0.6e-4,
+            "row {k}: {g} vs {}",
+            goal_t[k]
+        );
+        assert_eq!(m["external_torque"].as_array().unwrap().len(), 24);
+    }
+
+    // 25 links' frames from `world`; the scene once, with the rack's 10 pipes and 25 links.
+    let tf = FrameTransforms::decode(&r.topics["/tf"][0].1[..]).unwrap();
+    assert_eq!(tf.transforms.len(), 25);
+    assert!(tf.transforms.iter().all(|t| t.parent_frame_id == "world"));
+    assert_eq!(tf.transforms[0].child_frame_id, "link_00");
+    assert_eq!(tf.transforms[24].child_frame_id, "link_24");
+    let scene = &r.topics["/scene"];
+    assert_eq!(scene.len(), 1);
+    let su = SceneUpdate::decode(&scene[0].1[..]).unwrap();
+    assert_eq!(su.entities.len(), 26);
+    assert_eq!(su.entities[0].cylinders.len(), 10);
+    let (x, r_pipe) = (&su.entities[0].cylinders[0], 0.04455);
+    assert!((x.size.unwrap().x - 2.0 * r_pipe).abs() < 1e-9);
+    // Contacts: the body touches the pipes once it is released (after the 1 s settle).
+    let last = json(&r.topics["/contacts"].last().unwrap().1);
+    assert!(last["count"].as_u64().unwrap() > 0, "{last}");
+    assert!(last["total_force_n"].as_f64().unwrap() > 0.0);
+
+    // Events: the start and the end with its reason.
+    let events = &r.topics["/events"];
+    assert_eq!(events.len(), 2);
+    let end = foxglove::messages::Log::decode(&events[1].1[..]).unwrap();
+    assert!(end.message.contains("time_limit"), "{}", end.message);
+
+    // Metadata and attachments: the program, its version, seed, clock; the scene as run
+    // and the trial's result, equal to result.json.
+    assert_eq!(r.meta["program"], "pipesnake");
+    assert_eq!(r.meta["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(r.meta["seed"], "1");
+    assert_eq!(r.meta["controller"], "hybrid");
+    assert_eq!(r.meta["direction"], "up");
+    assert!(r.meta["clock"].starts_with("simulation"));
+    let scene_ron = String::from_utf8(r.attachments["scene.ron"].clone()).unwrap();
+    assert!(scene_ron.contains("pipe_radius_m"), "{scene_ron}");
+    let result: serde_json::Value = serde_json::from_slice(&r.attachments["result.json"]).unwrap();
+    let on_disk: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result, on_disk);
+}
+
+#[test]
+fn an_unwritable_recording_fails_before_the_run() {
+    let dir = scratch("bad");
+    for (path, says) in [
+        (
+            dir.join("no/such/dir/t.mcap"),
+            "cannot create the recording",
+        ),
+        (dir.clone(), "is a directory"),
+    ] {
+        let o = pipesnake(&[
+            "run",
+            "--seconds",
+            "60",
+            "--out",
+            dir.join("out").to_str().unwrap(),
+            "--mcap",
+            path.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("--mcap") && e.contains(says), "{e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        // Nothing ran: no trial output, and a 60 s trial would not return this soon anyway.
+        assert!(!dir.join("out/result.json").exists());
+    }
+}
+
+#[test]
+fn a_full_disk_at_the_start_fails_before_the_run() {
+    assert!(
+        Path::new("/dev/full").exists(),
+        "this test needs Linux's /dev/full"
+    );
+    let dir = scratch("devfull");
+    let o = pipesnake(&[
+        "run",
+        "--seconds",
+        "60",
+        "--out",
+        dir.to_str().unwrap(),
+        "--mcap",
+        "/dev/full",
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("--mcap /dev/full: cannot create the recording: No space left on device"),
+        "{e}"
+    );
+    assert!(!dir.join("result.json").exists());
+}
+
+#[test]
+fn a_disk_that_fills_mid_run_ends_the_recording_but_keeps_the_trials_results() {
+    let dir = scratch("full");
+    let file = dir.join("f.mcap");
+    // The recorder's fault injection: writes past 300 kB fail as on a full disk (ENOSPC).
+    let o = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "run",
+            "--seed",
+            "2",
+            "--seconds",
+            "4",
+            "--out",
+            dir.to_str().unwrap(),
+            "--mcap",
+            file.to_str().unwrap(),
+        ])
+        .env("PIPESNAKE_MCAP_FULL_AFTER", "300000")
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("the recording stopped at t =") && e.contains("No space left on device"),
+        "{e}"
+    );
+    assert!(e.contains("was not written"), "{e}");
+    // No half-written recording is left behind, under either name.
+    assert!(!file.exists());
+    assert!(!dir.join("f.mcap.part").exists());
+    // The trial ran to its end and its own results are whole.
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["end_reason"], "time_limit");
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 501, "5 s at 100 Hz and the header");
+}
+
+#[test]
+fn ctrl_c_finishes_a_valid_recording() {
+    let dir = scratch("int");
+    let file = dir.join("i.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "run",
+            "--seconds",
+            "300",
+            // A slow wave: the climb would take minutes.
+            "--set",
+            "gait.temporal_frequency_rad_per_s=0.1",
+            "--mcap",
+            file.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let it record a while (the part file grows), then interrupt it as Ctrl-C does.
+    let part = dir.join("i.mcap.part");
+    let started = std::time::Instant::now();
+    while std::fs::metadata(&part).map_or(0, |m| m.len()) < 100_000 {
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "the recording never grew"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{e}");
+    assert!(e.contains("interrupted"), "{e}");
+    let r = read(&file);
+    assert!(r.topics["/joint_states"].len() > 50);
+    let events = &r.topics["/events"];
+    let end = foxglove::messages::Log::decode(&events.last().unwrap().1[..]).unwrap();
+    assert!(end.message.contains("interrupted"), "{}", end.message);
+    let result: serde_json::Value = serde_json::from_slice(&r.attachments["result.json"]).unwrap();
+    assert_eq!(result["end_reason"], "interrupted");
+}
