@@ -428,6 +428,7 @@ pub fn bus(
         watchdog_ms: 100,
         shuttle: true,
         fast_read: false,
+        recorder: None,
     };
     // Memory while the drive runs, 5 s and 60 s into it, from a sampler thread.
     let sampling = Arc::new(AtomicBool::new(true));

@@ -1,6 +1,9 @@
 //! The Dynamixel bus end to end: `pipesnake virtual-bus` and `pipesnake robot` joined by a
 //! pseudo-terminal, and the official ROBOTIS DynamixelSDK against the virtual bus.
 
+mod common;
+
+use foxglove::Decode;
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -630,4 +633,110 @@ fn a_fast_read_drive_gets_one_combined_reply_per_cycle() {
         fallbacks <= 3 && r["failed_cycles"].as_u64().unwrap() <= 3,
         "{r}"
     );
+}
+
+#[test]
+fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
+    let _one = serial();
+    let l = link("mcap");
+    let dir = std::env::temp_dir().join(format!("pipesnake-bus-{}-mcap-out", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rf, vf, log) = (dir.join("r.mcap"), dir.join("v.mcap"), dir.join("r.csv"));
+    let bus = virtual_bus_with(&l, "9", &["--mcap", vf.to_str().unwrap()]);
+    let robot = Command::new(BIN)
+        .args([
+            "robot",
+            "--port",
+            l.to_str().unwrap(),
+            "--seconds",
+            "5",
+            "--headless",
+            "--json",
+            "--log",
+            log.to_str().unwrap(),
+            "--mcap",
+            rf.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&robot.stderr);
+    assert!(robot.status.success(), "{e}");
+    assert!(e.contains("recorded"), "{e}");
+    let report = last_json(&robot);
+    let b = bus.wait_with_output().unwrap();
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+
+    // The robot's recording: every cycle of its log, wall-clock stamps at ~100 Hz, the same
+    // angles as its CSV log, the bus counters, the start and the end with torque off.
+    let r = common::read(&rf);
+    for topic in [
+        "/joint_states",
+        "/controller",
+        "/tf",
+        "/scene",
+        "/motors",
+        "/bus",
+        "/events",
+    ] {
+        assert!(
+            r.topics.contains_key(topic),
+            "{topic}: {:?}",
+            r.topics.keys()
+        );
+    }
+    assert!(
+        !r.topics.contains_key("/contacts"),
+        "the robot has no contact sensing"
+    );
+    let csv = std::fs::read_to_string(&log).unwrap();
+    let rows = csv.lines().count() - 1;
+    let js = &r.topics["/joint_states"];
+    assert_eq!(js.len(), rows);
+    assert_eq!(js.len() as u64, report["cycles"].as_u64().unwrap());
+    let first = js[0].0;
+    assert!(first > 1_700_000_000_000_000_000, "wall time: {first}");
+    let span = (js.last().unwrap().0 - first) as f64 / 1e9;
+    let rate = (js.len() - 1) as f64 / span;
+    assert!((90.0..=101.0).contains(&rate), "{rate} Hz");
+    let actual = common::csv_column(&csv, "j06_pitch_actual_angle_rad");
+    for (k, (_, data)) in js.iter().enumerate() {
+        let p = common::json(data)["position"][6].as_f64().unwrap();
+        assert!(
+            (p - actual[k]).abs() <= 0.6e-5,
+            "row {k}: {p} vs {}",
+            actual[k]
+        );
+    }
+    let last_bus = common::json(&r.topics["/bus"].last().unwrap().1);
+    assert_eq!(last_bus["cycles"].as_u64().unwrap() as usize, rows);
+    assert!(last_bus["bytes_out"].as_u64().unwrap() >= 258 * rows as u64);
+    let ctl = common::json(&r.topics["/controller"].last().unwrap().1);
+    assert_eq!(ctl["controller"], "hybrid");
+    let events = &r.topics["/events"];
+    let end = foxglove::messages::Log::decode(&events.last().unwrap().1[..]).unwrap();
+    assert!(
+        end.message.contains("torque off on every servo"),
+        "{}",
+        end.message
+    );
+    assert!(r.meta["clock"].starts_with("wall"));
+    let attached: serde_json::Value =
+        serde_json::from_slice(&r.attachments["result.json"]).unwrap();
+    assert_eq!(attached["end"], "time");
+    assert_eq!(attached["cycles"], report["cycles"]);
+
+    // The virtual bus's recording of the same drive: the physics' frames and contacts, the
+    // goals the robot wrote.
+    let v = common::read(&vf);
+    assert!(
+        v.topics["/joint_states"].len() > 300,
+        "{}",
+        v.topics["/joint_states"].len()
+    );
+    assert!(v.topics.contains_key("/contacts"));
+    let vc = common::json(&v.topics["/controller"].last().unwrap().1);
+    assert_eq!(vc["controller"], "none");
+    assert!(vc["goal_angle"][0].as_f64().is_some());
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -388,6 +388,10 @@ pub struct BusArgs {
     /// Print the final report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Record every cycle as MCAP (joint states, controller, estimated pose, motors, bus
+    /// statistics, events), stamped with wall time; the report is attached at the end.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -474,6 +478,10 @@ pub struct VirtualBusArgs {
     /// Print the final state as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Record the simulated robot as MCAP (joint states and goals as the client wrote them,
+    /// the physics' frames, contacts, motors, events), stamped with wall time.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,

@@ -749,6 +749,18 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
     crate::robot::watchdog_units(a.watchdog_ms)?;
     let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
+    let recorder = match (&a.bus.mcap, a.reboot) {
+        (Some(path), None) => Some(shared(open_recording(
+            path,
+            &scene,
+            bus_info(
+                "robot",
+                Some(a.control.controller.name()),
+                Some(a.control.direction),
+            ),
+        )?)),
+        _ => None,
+    };
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
         bus.reboot(id)?;
@@ -777,6 +789,7 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
         watchdog_ms: a.watchdog_ms,
         shuttle: a.shuttle,
         fast_read: a.fast_read,
+        recorder: recorder.clone(),
     };
     let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(
         &scene,
@@ -814,10 +827,51 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
             }
             Ok(report)
         },
-    )?;
+    );
+    finish_shared(recorder, report.as_ref().ok())?;
+    let report = report?;
     if !report.end.is_clean() {
         return Err(CliError::DriveStopped(report.end));
     }
+    Ok(())
+}
+
+/// A recording for the bus thread.
+fn shared(r: crate::state::record::Recorder) -> crate::state::record::SharedRecorder {
+    Arc::new(std::sync::Mutex::new(r))
+}
+
+/// The recording's metadata for a robot, mirror or virtual bus (wall time).
+fn bus_info(
+    command: &str,
+    controller: Option<&str>,
+    direction: Option<crate::gait::Direction>,
+) -> crate::state::record::RecordInfo {
+    crate::state::record::RecordInfo {
+        command: command.into(),
+        seed: None,
+        controller: controller.map(Into::into),
+        direction: direction.map(|d| d.name().into()),
+        clock: crate::state::record::RecordClock::Wall,
+    }
+}
+
+/// Finishes the bus thread's recording (it is done with it) with the report attached.
+fn finish_shared(
+    recorder: Option<crate::state::record::SharedRecorder>,
+    report: Option<&crate::robot::Report>,
+) -> Result<(), CliError> {
+    let Some(rec) = recorder else {
+        return Ok(());
+    };
+    let Some(rec) = Arc::into_inner(rec).and_then(|m| m.into_inner().ok()) else {
+        return Err(CliError::BadInput(
+            "--mcap: the recording is still held by the bus thread".into(),
+        ));
+    };
+    let json = report.and_then(|r| serde_json::to_string_pretty(r).ok());
+    let summary = rec.finish(json.as_deref()).map_err(CliError::Record)?;
+    eprintln!("{}", recorded_line(&summary));
     Ok(())
 }
 
@@ -830,6 +884,14 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     let show = wants_viewer(&a.display, "mirror")?;
+    let recorder = match &a.bus.mcap {
+        Some(path) => Some(shared(open_recording(
+            path,
+            &scene,
+            bus_info("mirror", None, Some(a.direction)),
+        )?)),
+        None => None,
+    };
     let (mut bus, ids) = open_bus(&a.bus)?;
     catch_ctrl_c(stop);
     let source = format!(
@@ -846,9 +908,10 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
         start: a.direction,
         seconds: a.bus.seconds,
         log: a.bus.log.clone(),
+        recorder: recorder.clone(),
     };
     let flag = stop.clone();
-    with_viewer(
+    let report = with_viewer(
         stop,
         rx,
         show.then_some((scene, &a.display.window)),
@@ -868,9 +931,12 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
                         println!("pitch angles [rad]: {}", angles.join(" "));
                     }
                 })?;
-            print_report(&report, json, &bus.stats)
+            print_report(&report, json, &bus.stats)?;
+            Ok(report)
         },
-    )
+    );
+    finish_shared(recorder, report.as_ref().ok())?;
+    report.map(|_| ())
 }
 
 fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
@@ -889,6 +955,14 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
+    let recorder = match &a.mcap {
+        Some(file) => {
+            let mut info = bus_info("virtual-bus", None, Some(a.direction));
+            info.seed = Some(a.seed);
+            Some(open_recording(file, &scene, info)?)
+        }
+        None => None,
+    };
     catch_ctrl_c(stop);
     // The viewer's first snapshot comes from the sim thread once it is built.
     let source = format!("virtual bus on {path}");
@@ -904,6 +978,9 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
         show.then_some((scene, &a.display.window)),
         move || {
             let mut app = crate::sim::bus::app(&spec, bus);
+            if let Some(r) = recorder {
+                app.insert_resource(crate::sim::Recording::new(r));
+            }
             if show {
                 tx.publish(crate::sim::bus::snapshot(&app, &source));
             }
@@ -943,14 +1020,24 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
                 s.status = format!("virtual bus closed ({})", s.status);
                 tx.publish(s);
             }
+            let recording = app
+                .world_mut()
+                .remove_resource::<crate::sim::Recording>()
+                .map(|r| r.recorder);
+            let summary = crate::sim::bus::Summary::of(&app);
+            if let Some(r) = recording {
+                let s = r
+                    .finish(summary.json().ok().map(|j| j.to_string()).as_deref())
+                    .map_err(CliError::Record)?;
+                eprintln!("{}", recorded_line(&s));
+            }
             res?;
-            virtual_bus_report(&app, a.json)
+            virtual_bus_report(&summary, a.json)
         },
     )
 }
 
-fn virtual_bus_report(app: &bevy::app::App, json: bool) -> Result<(), CliError> {
-    let r = crate::sim::bus::Summary::of(app);
+fn virtual_bus_report(r: &crate::sim::bus::Summary, json: bool) -> Result<(), CliError> {
     if json {
         println!("{}", r.json()?);
     } else {

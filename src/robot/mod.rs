@@ -24,6 +24,7 @@ use crate::dynamixel::client::{Bus, BusError, Port};
 use crate::gait::{Direction, Gait};
 use crate::scene::Scene;
 use crate::servo::{Present, units};
+use crate::state::record::{BusRecord, Recorder, SharedRecorder};
 use crate::state::{LiveTx, PoseSource, Sample, Snapshot, rack_pipes};
 use crate::teleop::Action;
 use log::CycleLog;
@@ -127,6 +128,8 @@ pub struct DriveSpec {
     /// Read the present state by Fast Sync Read (`--fast-read`; XH430 firmware 45 or later):
     /// one combined reply instead of one per servo.
     pub fast_read: bool,
+    /// An MCAP recording of the drive (`--mcap`): every cycle, stamped with wall time.
+    pub recorder: Option<SharedRecorder>,
 }
 
 /// Per servo: readings missed, whether one was ever made, and the current run of misses.
@@ -314,6 +317,35 @@ impl Publisher {
         due
     }
 
+    /// The measured part of a snapshot: the estimated pose, time, rate, the motors' torques
+    /// and alerts, travel.
+    fn fill(
+        &mut self,
+        s: &mut Snapshot,
+        present: &[Present],
+        prior: Option<f64>,
+        t: f64,
+        rate_hz: f64,
+    ) {
+        let angles: Vec<f64> = present
+            .iter()
+            .map(|p| units::pulses_to_rad(p.position))
+            .collect();
+        let e = self.est.estimate(&angles, prior);
+        let z0 = *self.head_start_z.get_or_insert(e.head[2]);
+        s.measured = true;
+        s.links = e.links;
+        s.pose = PoseSource::Estimated { rms_m: e.rms_m };
+        s.t = t;
+        s.rate_hz = rate_hz;
+        s.torques = present
+            .iter()
+            .map(|p| units::current_units_to_torque(p.current, self.kt))
+            .collect();
+        s.alerts = present.iter().map(|p| p.hardware_error != 0).collect();
+        s.travel_m = (e.head[2] - z0) * self.sign;
+    }
+
     fn publish(
         &mut self,
         live: &LiveTx,
@@ -323,25 +355,8 @@ impl Publisher {
         rate_hz: f64,
         update: impl FnOnce(&mut Snapshot),
     ) {
-        let angles: Vec<f64> = present
-            .iter()
-            .map(|p| units::pulses_to_rad(p.position))
-            .collect();
-        let e = self.est.estimate(&angles, prior);
-        let z0 = *self.head_start_z.get_or_insert(e.head[2]);
-        let (kt, sign) = (self.kt, self.sign);
         live.update(|s| {
-            s.measured = true;
-            s.links = e.links;
-            s.pose = PoseSource::Estimated { rms_m: e.rms_m };
-            s.t = t;
-            s.rate_hz = rate_hz;
-            s.torques = present
-                .iter()
-                .map(|p| units::current_units_to_torque(p.current, kt))
-                .collect();
-            s.alerts = present.iter().map(|p| p.hardware_error != 0).collect();
-            s.travel_m = (e.head[2] - z0) * sign;
+            self.fill(s, present, prior, t, rate_hz);
             update(s);
         });
     }
@@ -358,31 +373,47 @@ impl Publisher {
         detail: String,
         note: String,
     ) {
-        let wave_t = (core.clock.t - core.gait.settle_s()).max(0.0);
-        let trace = core.controller.trace().to_vec();
-        let (mode, r) = (core.controller.mode(), core.controller.r());
-        let drive = core.drive;
-        let noslip = core.gait.noslip_velocity_mps() * drive.speed;
         let prior = Some(core.gait.nominal_u_head(&core.clock));
         self.publish(live, present, prior, t, rate_hz, |snap| {
-            snap.joints = trace;
-            snap.controller = Some((mode, r));
-            snap.drive = Some(drive);
-            snap.status = if drive.running {
-                "running".into()
-            } else {
-                "wave stopped".into()
-            };
-            snap.velocity_mps = if wave_t > 0.0 {
-                snap.travel_m / wave_t
-            } else {
-                0.0
-            };
-            snap.noslip_mps = noslip;
+            drive_fields(snap, core);
             snap.detail = detail;
             snap.note = note;
         });
     }
+
+    /// The drive's snapshot, for a recording.
+    fn drive_snapshot(
+        &mut self,
+        s: &mut Snapshot,
+        present: &[Present],
+        core: &ControlLoop,
+        t: f64,
+        rate_hz: f64,
+    ) {
+        let prior = Some(core.gait.nominal_u_head(&core.clock));
+        self.fill(s, present, prior, t, rate_hz);
+        drive_fields(s, core);
+    }
+}
+
+/// What the control loop adds to a snapshot: its trace, controller, drive and speeds.
+fn drive_fields(snap: &mut Snapshot, core: &ControlLoop) {
+    let wave_t = (core.clock.t - core.gait.settle_s()).max(0.0);
+    let drive = core.drive;
+    snap.joints = core.controller.trace().to_vec();
+    snap.controller = Some((core.controller.mode(), core.controller.r()));
+    snap.drive = Some(drive);
+    snap.status = if drive.running {
+        "running".into()
+    } else {
+        "wave stopped".into()
+    };
+    snap.velocity_mps = if wave_t > 0.0 {
+        snap.travel_m / wave_t
+    } else {
+        0.0
+    };
+    snap.noslip_mps = core.gait.noslip_velocity_mps() * drive.speed;
 }
 
 /// Drives the robot on the wall clock: set-up, then the control loop at the scene's control
@@ -416,6 +447,7 @@ pub fn drive_on<P: Port>(
     let watchdog = watchdog_units(spec.watchdog_ms)?;
     let mut chain = ServoChain::check(bus, &spec.ids)?;
     let mut log = CycleLog::open(spec.log.as_deref(), n)?;
+    let started = clock.now();
     let res = drive_loop(&mut chain, spec, watchdog, stop, live, &mut log, clock);
     let torque_off = chain.torque_off();
     let end = match &res {
@@ -433,9 +465,33 @@ pub fn drive_on<P: Port>(
             }
         ),
     );
+    record(spec.recorder.as_ref(), |r| {
+        let t = (clock.now() - started).as_secs_f64();
+        let clean = res.as_ref().is_ok_and(|r| r.end.is_clean());
+        r.event(
+            t,
+            !clean || !torque_off,
+            &format!(
+                "drive end: {end}; {}",
+                if torque_off {
+                    "torque off on every servo"
+                } else {
+                    "TORQUE OFF NOT CONFIRMED"
+                }
+            ),
+        );
+    });
     let mut r = res?;
     r.torque_off_at_end = torque_off;
     Ok(r)
+}
+
+/// `f` on the recording, when there is one (a poisoned lock: a panic elsewhere already
+/// ended the run; the recording is left as it is).
+fn record(rec: Option<&SharedRecorder>, f: impl FnOnce(&mut Recorder)) {
+    if let Some(mut r) = rec.and_then(|r| r.lock().ok()) {
+        f(&mut r);
+    }
 }
 
 /// One operator action on the robot, through the control loop of every world; a change of
@@ -501,6 +557,20 @@ fn drive_loop<P: Port>(
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
     let began = clock.now();
     let mut next = began;
+    let mut rec_snap = start_snapshot(s, spec.direction, String::new());
+    record(spec.recorder.as_ref(), |r| {
+        r.event(
+            0.0,
+            false,
+            &format!(
+                "drive start: {} {} on {} servos{}",
+                spec.mode.name(),
+                spec.direction.name(),
+                spec.ids.len(),
+                if chain.fast_read() { ", fast read" } else { "" }
+            ),
+        )
+    });
     let end = loop {
         let now = clock.now() - began;
         if stop.load(Ordering::SeqCst) {
@@ -518,6 +588,9 @@ fn drive_loop<P: Port>(
         }
         for a in actions {
             if let Some(msg) = apply_action(chain, &mut core, s, a, &present)? {
+                record(spec.recorder.as_ref(), |r| {
+                    r.event(now.as_secs_f64(), false, &msg)
+                });
                 // (\r: the terminal may be in raw mode for the keys.)
                 eprint!("{msg}\r\n");
                 note = (msg, now);
@@ -561,6 +634,15 @@ fn drive_loop<P: Port>(
             head: [f64::NAN; 3],
             joints: core.controller.trace().to_vec(),
         })?;
+        if let Some(rec) = &spec.recorder {
+            let rate_hz = cycles as f64 / t.max(1e-9);
+            publisher.drive_snapshot(&mut rec_snap, &present, &core, t, rate_hz);
+            let bus = bus_record(chain.bus(), from, cycles, failed, rate_hz);
+            record(Some(rec), |r| {
+                r.snapshot(&rec_snap);
+                r.bus(t, bus);
+            });
+        }
         if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
             let note_text =
                 if clock.now() - began < note.1 + Duration::from_secs(4) && !note.0.is_empty() {
@@ -619,6 +701,8 @@ pub struct MirrorSpec {
     pub seconds: Option<f64>,
     /// Per-read CSV log.
     pub log: Option<PathBuf>,
+    /// An MCAP recording of the readings (`--mcap`), stamped with wall time.
+    pub recorder: Option<SharedRecorder>,
 }
 
 /// Tells a viewer that the driver has stopped, and how.
@@ -677,6 +761,7 @@ fn mirror_loop<P: Port>(
         start,
         seconds,
         log,
+        recorder,
     } = spec;
     let (rate_hz, start, seconds) = (*rate_hz, *start, *seconds);
     let mut chain = ServoChain::check(bus, ids)?;
@@ -692,6 +777,17 @@ fn mirror_loop<P: Port>(
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
     let began = clock.now();
     let mut next = began;
+    let mut rec_snap = start_snapshot(scene, start, String::new());
+    record(recorder.as_ref(), |r| {
+        r.event(
+            0.0,
+            false,
+            &format!(
+                "mirror start: {} servos, read only, {rate_hz} Hz",
+                ids.len()
+            ),
+        )
+    });
     let end = loop {
         if stop.load(Ordering::SeqCst) {
             break DriveEnd::Interrupted;
@@ -722,6 +818,17 @@ fn mirror_loop<P: Port>(
             })
             .collect();
         let t = (clock.now() - began).as_secs_f64();
+        if let Some(rec) = recorder {
+            let rate = cycles as f64 / t.max(1e-9);
+            publisher.fill(&mut rec_snap, &present, None, t, rate);
+            rec_snap.joints = joints.clone();
+            rec_snap.status = "mirroring".into();
+            let bus = bus_record(chain.bus(), from, cycles, failed, rate);
+            record(Some(rec), |r| {
+                r.snapshot(&rec_snap);
+                r.bus(t, bus);
+            });
+        }
         if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
             let trace = joints.clone();
             let detail = format!("{cycles} reads, {failed} failed   torque untouched (read only)");
@@ -754,7 +861,32 @@ fn mirror_loop<P: Port>(
     );
     report.missed_readings = readings.report();
     report.reread_readings = readings.reread;
+    record(recorder.as_ref(), |r| {
+        let t = (clock.now() - began).as_secs_f64();
+        r.event(
+            t,
+            !report.end.is_clean(),
+            &format!("mirror end: {}", report.end),
+        );
+    });
     Ok(report)
+}
+
+/// The bus's counters since `from` (bytes out, in), for a recording.
+fn bus_record<P: Port>(
+    bus: &Bus<P>,
+    from: (u64, u64),
+    cycles: u64,
+    failed: u64,
+    rate_hz: f64,
+) -> BusRecord {
+    BusRecord {
+        cycles,
+        failed_cycles: failed,
+        bytes_out: bus.stats.bytes_out - from.0,
+        bytes_in: bus.stats.bytes_in - from.1,
+        rate_hz,
+    }
 }
 
 /// What the viewer shows before the first reading: the body in the course's start pose.

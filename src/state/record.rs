@@ -24,7 +24,7 @@
 //! the part file and is reported by [`Recorder::finish`]; the run itself goes on, so its own
 //! CSV and JSON results are never lost to it.
 
-use super::{Contact, LinkPose, Pipe, Snapshot};
+use super::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
 use crate::scene::Scene;
 use crate::scene::urdf::joint_name;
 use foxglove::bytes::BufMut;
@@ -434,6 +434,10 @@ impl Seek for Guarded {
 /// `/tf` and `/contacts` are written on every this many control cycles (the first included).
 pub const FRAME_EVERY: u64 = 2;
 
+/// A recording shared with the thread that writes it (the bus thread of `robot`, `mirror`);
+/// the command finishes it once that thread is done.
+pub type SharedRecorder = Arc<Mutex<Recorder>>;
+
 /// An MCAP recording in progress.
 pub struct Recorder {
     ctx: Arc<Context>,
@@ -459,6 +463,16 @@ pub struct Recorder {
     motors: Topic<Json<MotorsMsg>>,
     bus: Topic<Json<BusMsg>>,
     events: Topic<Log>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("messages", &self.messages)
+            .field("recording", &self.handle.is_some())
+            .finish_non_exhaustive()
+    }
 }
 
 /// `FILE.part`: where a recording is written until it is finished.
@@ -738,14 +752,18 @@ impl Recorder {
                     .collect(),
             };
             self.tf.log(&tf, &mut self.buf, ns);
-            let contacts = ContactsMsg {
-                timestamp: self.stamp(t),
-                count: s.contacts.len(),
-                total_force_n: r6(s.contacts.iter().map(|c| c.force_n).sum()),
-                contacts: s.contacts.iter().map(contact_msg).collect(),
-            };
-            self.contacts.log(&Json(contacts), &mut self.buf, ns);
-            self.messages += 2;
+            self.messages += 1;
+            // Contacts are the physics' (a robot senses none).
+            if s.pose == PoseSource::Simulated {
+                let contacts = ContactsMsg {
+                    timestamp: self.stamp(t),
+                    count: s.contacts.len(),
+                    total_force_n: r6(s.contacts.iter().map(|c| c.force_n).sum()),
+                    contacts: s.contacts.iter().map(contact_msg).collect(),
+                };
+                self.contacts.log(&Json(contacts), &mut self.buf, ns);
+                self.messages += 1;
+            }
         }
         self.cycles += 1;
         let motors = MotorsMsg {

@@ -1,0 +1,87 @@
+//! Reading `--mcap` recordings back with the MCAP library (shared by the test files).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One recording, read back (each test file uses part of it).
+#[allow(dead_code)]
+pub struct Recording {
+    /// Messages per topic: (log time ns, data).
+    pub topics: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
+    /// Topic → (schema name, schema encoding, message encoding).
+    pub schemas: BTreeMap<String, (String, String, String)>,
+    /// The `pipesnake` metadata record.
+    pub meta: BTreeMap<String, String>,
+    /// Attachments: name → bytes.
+    pub attachments: BTreeMap<String, Vec<u8>>,
+    /// The summary's message count.
+    pub message_count: u64,
+}
+
+pub fn read(path: &Path) -> Recording {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a summary that parses")
+        .expect("a finished recording has a summary");
+    let mut topics: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let mut schemas = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("messages") {
+        let m = m.expect("a whole message");
+        let s = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        schemas.insert(
+            m.channel.topic.clone(),
+            (
+                s.name.clone(),
+                s.encoding.clone(),
+                m.channel.message_encoding.clone(),
+            ),
+        );
+        topics
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.log_time, m.data.into_owned()));
+    }
+    let mut meta = BTreeMap::new();
+    for idx in &summary.metadata_indexes {
+        let m = mcap::read::metadata(&bytes, idx).expect("metadata");
+        if m.name == "pipesnake" {
+            meta = m.metadata;
+        }
+    }
+    let mut attachments = BTreeMap::new();
+    for idx in &summary.attachment_indexes {
+        let a = mcap::read::attachment(&bytes, idx).expect("attachment");
+        attachments.insert(a.name.clone(), a.data.into_owned());
+    }
+    Recording {
+        topics,
+        schemas,
+        meta,
+        attachments,
+        message_count: summary.stats.map_or(0, |s| s.message_count),
+    }
+}
+
+/// A JSON message.
+#[allow(dead_code)]
+pub fn json(data: &[u8]) -> serde_json::Value {
+    serde_json::from_slice(data).expect("a JSON message")
+}
+
+/// The CSV's column `name` (one value per row).
+#[allow(dead_code)]
+pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let c = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
+        .collect()
+}
