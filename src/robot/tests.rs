@@ -56,6 +56,7 @@ fn spec(n: u8, seconds: f64) -> DriveSpec {
         watchdog_ms: 100,
         shuttle: false,
         fast_read: false,
+        recorder: None,
     }
 }
 
