@@ -300,3 +300,57 @@ fn ctrl_c_finishes_a_valid_recording() {
     let result: serde_json::Value = serde_json::from_slice(&r.attachments["result.json"]).unwrap();
     assert_eq!(result["end_reason"], "interrupted");
 }
+
+#[test]
+fn an_experiment_records_one_file_per_trial() {
+    let dir = scratch("exp");
+    let o = pipesnake(&[
+        "experiment",
+        "--trials",
+        "1",
+        "--seed",
+        "4",
+        "--set",
+        "sim.time_limit_s=1.5",
+        "--out",
+        dir.to_str().unwrap(),
+        "--mcap",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let mut files: Vec<String> = std::fs::read_dir(dir.join("mcap"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        [
+            "admittance-down-seed4.mcap",
+            "admittance-up-seed4.mcap",
+            "hybrid-down-seed4.mcap",
+            "hybrid-up-seed4.mcap",
+            "impedance-down-seed4.mcap",
+            "impedance-up-seed4.mcap",
+            "position-down-seed4.mcap",
+            "position-up-seed4.mcap",
+        ]
+    );
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (controller, direction, seed, end) = (f[0], f[1], f[2], f[4]);
+        let r = read(&dir.join(format!("mcap/{controller}-{direction}-seed{seed}.mcap")));
+        let result: serde_json::Value =
+            serde_json::from_slice(&r.attachments["result.json"]).unwrap();
+        assert_eq!(result["end_reason"], end, "{line}");
+        assert_eq!(r.meta["command"], "experiment");
+        assert_eq!(r.meta["controller"], controller);
+        // One joint state per control cycle of the trial (100 Hz over its simulated time).
+        let sim_s = result["sim_seconds"].as_f64().unwrap();
+        let n = r.topics["/joint_states"].len() as f64;
+        assert!(
+            (n - sim_s * 100.0).abs() <= 2.0,
+            "{line}: {n} for {sim_s} s"
+        );
+    }
+}

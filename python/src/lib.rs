@@ -327,6 +327,7 @@ fn experiment<'py>(
         jobs: jobs_of(jobs)?,
         out: std::path::PathBuf::new(),
         modes,
+        mcap: false,
     };
     let mut specs = exp::trial_specs(&spec);
     for s in &mut specs {

@@ -307,6 +307,9 @@ pub struct ExperimentArgs {
     /// Override a scene field (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
+    /// Also record every trial as MCAP, one file each: OUT/mcap/CONTROLLER-DIRECTION-seedN.mcap.
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 #[derive(clap::Args, Debug)]

@@ -392,6 +392,7 @@ fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
         jobs: jobs(a.jobs)?,
         out: a.out.clone(),
         modes: Mode::ALL.to_vec(),
+        mcap: a.mcap,
     };
     catch_ctrl_c(stop);
     eprintln!(

@@ -89,6 +89,18 @@ pub struct ExperimentSpec {
     pub out: PathBuf,
     /// The controllers to run.
     pub modes: Vec<Mode>,
+    /// Record every trial as MCAP into `out/mcap/` (`experiment --mcap`), one file each.
+    pub mcap: bool,
+}
+
+/// The recording of a trial in an experiment's `mcap/` folder: `hybrid-up-seed3.mcap`.
+pub fn trial_mcap_name(s: &TrialSpec) -> String {
+    format!(
+        "{}-{}-seed{}.mcap",
+        s.mode.name(),
+        s.direction.name(),
+        s.seed
+    )
 }
 
 /// The columns of `results.csv`.
@@ -258,6 +270,19 @@ pub fn run_parallel(
     stop: &AtomicBool,
     done: &(dyn Fn(usize, &TrialResult) + Sync),
 ) -> Result<Vec<(usize, TrialResult, Vec<Sample>)>, ExperimentError> {
+    run_parallel_recorded(specs, jobs, stop, None, done, &|_| {})
+}
+
+/// [`run_parallel`], recording each trial as MCAP into `mcap_dir` ([`trial_mcap_name`]);
+/// a recording that cannot be made or finished goes to `failed` (the trial's result is kept).
+pub fn run_parallel_recorded(
+    specs: &[TrialSpec],
+    jobs: usize,
+    stop: &AtomicBool,
+    mcap_dir: Option<&Path>,
+    done: &(dyn Fn(usize, &TrialResult) + Sync),
+    failed: &(dyn Fn(crate::state::record::RecordError) + Sync),
+) -> Result<Vec<(usize, TrialResult, Vec<Sample>)>, ExperimentError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
@@ -270,7 +295,26 @@ pub fn run_parallel(
             if stop.load(Ordering::SeqCst) {
                 return;
             }
-            let (r, samples) = trial::run(s);
+            let recorder = mcap_dir.and_then(|d| {
+                let info = crate::state::record::RecordInfo {
+                    command: "experiment".into(),
+                    seed: Some(s.seed),
+                    controller: Some(s.mode.name().into()),
+                    direction: Some(s.direction.name().into()),
+                    clock: crate::state::record::RecordClock::Simulation,
+                };
+                crate::state::record::Recorder::create(&d.join(trial_mcap_name(s)), &s.scene, &info)
+                    .map_err(failed)
+                    .ok()
+            });
+            // A trial that has started runs to its end (Ctrl-C only skips the ones not begun).
+            let (r, samples, recorder) = trial::run_recorded(s, recorder, None);
+            if let Some(rec) = recorder {
+                let json = serde_json::to_string_pretty(&r).ok();
+                if let Err(e) = rec.finish(json.as_deref()) {
+                    failed(e);
+                }
+            }
             let mut f = finished.lock().unwrap_or_else(|p| p.into_inner());
             done(i, &r);
             f.push((i, r, samples));
@@ -306,16 +350,35 @@ pub fn run(
     let mut file = std::fs::File::create(&csv_path).map_err(|e| out_err(&csv_path, e))?;
     writeln!(file, "{RESULTS_HEADER}").map_err(|e| out_err(&csv_path, e))?;
     let csv = Mutex::new(file);
+    let mcap_dir = spec.out.join("mcap");
+    if spec.mcap {
+        std::fs::create_dir_all(&mcap_dir).map_err(|e| {
+            ExperimentError::BadInput(format!("--mcap: cannot create {}: {e}", mcap_dir.display()))
+        })?;
+    }
     let bar = progress_bar(specs.len(), progress);
     let write_error = Mutex::new(None);
-    let finished = run_parallel(&specs, spec.jobs, stop, &|_, r| {
-        let line = result_row(r) + "\n";
-        let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
-        if let Err(e) = f.write_all(line.as_bytes()).and_then(|_| f.flush()) {
-            *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
-        }
-        bar.inc(1);
-    })?;
+    let record_error = Mutex::new(None);
+    let finished = run_parallel_recorded(
+        &specs,
+        spec.jobs,
+        stop,
+        spec.mcap.then_some(mcap_dir.as_path()),
+        &|_, r| {
+            let line = result_row(r) + "\n";
+            let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
+            if let Err(e) = f.write_all(line.as_bytes()).and_then(|_| f.flush()) {
+                *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+            }
+            bar.inc(1);
+        },
+        &|e| {
+            let mut first = record_error.lock().unwrap_or_else(|p| p.into_inner());
+            if first.is_none() {
+                *first = Some(e);
+            }
+        },
+    )?;
     bar.finish_and_clear();
     if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(out_err(&csv_path, e));
@@ -358,6 +421,13 @@ pub fn run(
     write_atomic(&spec.out.join("summary.json"), (json + "\n").as_bytes())?;
     figures::experiment_figures(&spec.out, &outcome, &spec.scene)?;
     report::write_report(&spec.out, spec, &outcome)?;
+    // Every other output is written: a recording that failed is reported last.
+    if let Some(e) = record_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(ExperimentError::Output {
+            path: mcap_dir.display().to_string(),
+            source: Box::new(e),
+        });
+    }
     Ok(outcome)
 }
 
@@ -450,6 +520,7 @@ mod tests {
             jobs: 1,
             out: PathBuf::from("/tmp"),
             modes: Mode::ALL.to_vec(),
+            mcap: false,
         };
         let v = trial_specs(&spec);
         assert_eq!(v.len(), 4 * 2 * 3);
