@@ -141,6 +141,32 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     assert!(last["count"].as_u64().unwrap() > 0, "{last}");
     assert!(last["total_force_n"].as_f64().unwrap() > 0.0);
 
+    // The Foxglove layout in assets/ plots only what a recording has: each plot path's
+    // topic is recorded and its field is in the topic's last message.
+    let layout: serde_json::Value = serde_json::from_str(include_str!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/foxglove-layout.json"
+    )))
+    .unwrap();
+    let mut plotted = 0;
+    for (id, panel) in layout["configById"].as_object().unwrap() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            let (topic, field) = path.split_once('.').unwrap();
+            let field = field.split('[').next().unwrap();
+            let last = json(&r.topics[topic].last().unwrap().1);
+            assert!(last.get(field).is_some(), "{id}: {path} not in {last}");
+            plotted += 1;
+        }
+        for key in ["topicToRender", "topicPath"] {
+            if let Some(t) = panel[key].as_str() {
+                assert!(r.topics.contains_key(t), "{id}: {t}");
+            }
+        }
+    }
+    assert_eq!(plotted, 8);
+    assert!(r.topics.contains_key("/scene"));
+
     // Events: the start and the end with its reason.
     let events = &r.topics["/events"];
     assert_eq!(events.len(), 2);

@@ -178,6 +178,9 @@ pub struct ViewArgs {
     /// Start paused (P resumes, N steps).
     #[arg(long)]
     pub paused: bool,
+    /// Record the trial shown as MCAP (as `run --mcap`); written when the viewer closes.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     #[command(flatten)]
     /// Window size and screenshot.
     pub window: WindowArgs,

@@ -515,6 +515,14 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
         a.seed,
     );
     spec.r = a.control.r;
+    let recorder = match &a.mcap {
+        Some(path) => Some(open_recording(
+            path,
+            &spec.scene,
+            trial_info("view", &spec),
+        )?),
+        None => None,
+    };
     catch_ctrl_c(stop);
     view_impl(
         ViewSource::Sim(spec),
@@ -523,6 +531,7 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
         &a.window,
         size,
         Some(stop.clone()),
+        recorder,
     )
 }
 
@@ -657,9 +666,22 @@ fn view_impl(
     window: &WindowArgs,
     size: (u32, u32),
     close_when: Option<Stop>,
+    recorder: Option<crate::state::record::Recorder>,
 ) -> Result<(), CliError> {
     let opts = view_options(source, scene, paused, window, size, close_when);
-    Ok(crate::view::run(opts)?)
+    let mut app = crate::view::app(opts)?;
+    let outcome = crate::sim::RecordOutcome::default();
+    if let Some(r) = recorder {
+        app.insert_resource(crate::sim::Recording::new(r))
+            .insert_resource(outcome.clone())
+            .add_systems(bevy::app::Last, crate::sim::finish_recording_on_exit);
+    }
+    crate::view::run_app(app)?;
+    let finished = outcome.0.lock().ok().and_then(|mut o| o.take());
+    if let Some(r) = finished {
+        eprintln!("{}", recorded_line(&r.map_err(CliError::Record)?));
+    }
+    Ok(())
 }
 
 #[cfg(not(feature = "render"))]
@@ -670,6 +692,7 @@ fn view_impl(
     _: &WindowArgs,
     _: (u32, u32),
     _: Option<Stop>,
+    _: Option<crate::state::record::Recorder>,
 ) -> Result<(), CliError> {
     Err(CliError::NotBuilt("view"))
 }

@@ -311,6 +311,7 @@ pub struct Recording {
     pub recorder: crate::state::record::Recorder,
     started: bool,
     ended: bool,
+    created: std::time::Instant,
 }
 
 impl Recording {
@@ -320,6 +321,7 @@ impl Recording {
             recorder,
             started: false,
             ended: false,
+            created: std::time::Instant::now(),
         }
     }
 }
@@ -378,6 +380,39 @@ fn trial_start_text(state: &TrialState) -> String {
             ""
         }
     )
+}
+
+/// Where [`finish_recording_on_exit`] leaves the recording's outcome for the command that
+/// ran the app (whose `App::run` gives the world away).
+#[derive(Resource, Clone, Default)]
+pub struct RecordOutcome(
+    pub  std::sync::Arc<
+        std::sync::Mutex<
+            Option<Result<crate::state::record::RecordSummary, crate::state::record::RecordError>>,
+        >,
+    >,
+);
+
+/// On the frame the app exits (the viewer closed, Ctrl-C), ends the trial's recording with
+/// its result attached and leaves the outcome in [`RecordOutcome`] (`view --mcap`).
+pub fn finish_recording_on_exit(world: &mut World) {
+    let exiting = world
+        .get_resource::<Messages<AppExit>>()
+        .is_some_and(|m| !m.is_empty());
+    if !exiting {
+        return;
+    }
+    let Some(rec) = world.remove_resource::<Recording>() else {
+        return;
+    };
+    let result = trial::result_of(world, rec.created.elapsed().as_secs_f64());
+    let json = serde_json::to_string_pretty(&result).ok();
+    let out = rec.recorder.finish(json.as_deref());
+    if let Some(slot) = world.get_resource::<RecordOutcome>()
+        && let Ok(mut s) = slot.0.lock()
+    {
+        *s = Some(out);
+    }
 }
 
 /// Logs the end of a trial that was ended from outside the schedule (an interrupt).

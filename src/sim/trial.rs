@@ -322,9 +322,14 @@ pub fn headless_app(spec: &TrialSpec, steps_per_update: u32) -> App {
 
 /// The result of a trial as it stands in `app`.
 pub fn result(app: &App, wall_seconds: f64) -> TrialResult {
-    let state = app.world().resource::<TrialState>();
-    let brain = app.world().resource::<Brain>();
-    let physics = app.world().resource::<Physics>();
+    result_of(app.world(), wall_seconds)
+}
+
+/// The result of the trial in `world`.
+pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
+    let state = world.resource::<TrialState>();
+    let brain = world.resource::<Brain>();
+    let physics = world.resource::<Physics>();
     let settle = brain.gait.settle_s();
     let wave_t = state.wave_time(settle);
     let (mean_load, load_std) = state.load_stats();
