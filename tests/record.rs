@@ -4,28 +4,14 @@
 
 mod common;
 
-use common::{csv_column, json, read};
+use common::{csv_column, json, pipesnake, read, stderr};
 use foxglove::Decode;
 use foxglove::messages::{FrameTransforms, SceneUpdate};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn pipesnake(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args(args)
-        .output()
-        .expect("run pipesnake")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Command;
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-rec-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("rec", name)
 }
 
 #[test]

@@ -1,25 +1,14 @@
 //! `pipesnake servo-bench` and the actuator's parameters, as a user runs them; and the
 //! check against BAM's own simulator (`scripts/bam_check.py`).
 
+mod common;
+
+use common::{pipesnake, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn pipesnake(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args(args)
-        .output()
-        .expect("run pipesnake")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Command;
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-sb-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("sb", name)
 }
 
 const BAM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam");

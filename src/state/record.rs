@@ -440,7 +440,8 @@ pub type SharedRecorder = Arc<Mutex<Recorder>>;
 
 /// An MCAP recording in progress.
 pub struct Recorder {
-    ctx: Arc<Context>,
+    /// Keeps the channels' context (and so their sink) alive while recording.
+    _ctx: Arc<Context>,
     handle: Option<McapWriterHandle<Guarded>>,
     failure: Arc<Mutex<Option<String>>>,
     failed_at: Option<f64>,
@@ -610,7 +611,7 @@ impl Recorder {
             motors: Topic::new(&ctx, "/motors").map_err(mcap_err)?,
             bus: Topic::new(&ctx, "/bus").map_err(mcap_err)?,
             events: Topic::new(&ctx, "/events").map_err(mcap_err)?,
-            ctx,
+            _ctx: ctx,
             handle: Some(handle),
             failure,
             failed_at: None,
@@ -629,25 +630,10 @@ impl Recorder {
         Ok(r)
     }
 
-    /// The recording's path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// The foxglove context the channels log to (a live server can be a second sink).
-    pub fn context(&self) -> &Arc<Context> {
-        &self.ctx
-    }
-
     /// Adds wall time a caller spent for the recording (e.g. building its snapshots) to
     /// [`RecordSummary::seconds`].
     pub fn count_time(&mut self, d: std::time::Duration) {
         self.spent += d;
-    }
-
-    /// Whether the recording is still being written (no write has failed).
-    pub fn recording(&self) -> bool {
-        self.handle.is_some()
     }
 
     fn ns(&self, t: f64) -> u64 {

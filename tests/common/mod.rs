@@ -1,10 +1,11 @@
-//! Reading `--mcap` recordings back with the MCAP library (shared by the test files).
+//! What the test files share: running the binary, scratch folders, and reading `--mcap`
+//! recordings back with the MCAP library. (Each test file uses part of it.)
+#![allow(dead_code)]
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// One recording, read back (each test file uses part of it).
-#[allow(dead_code)]
 pub struct Recording {
     /// Messages per topic: (log time ns, data).
     pub topics: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
@@ -67,13 +68,11 @@ pub fn read(path: &Path) -> Recording {
 }
 
 /// A JSON message.
-#[allow(dead_code)]
 pub fn json(data: &[u8]) -> serde_json::Value {
     serde_json::from_slice(data).expect("a JSON message")
 }
 
 /// The CSV's column `name` (one value per row).
-#[allow(dead_code)]
 pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -84,4 +83,25 @@ pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
     lines
         .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
         .collect()
+}
+
+/// Runs the `pipesnake` binary of this build with `args`.
+pub fn pipesnake(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .output()
+        .expect("run pipesnake")
+}
+
+/// A command's stderr as text.
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh scratch folder `pipesnake-PREFIX-PID-NAME` in the temp dir.
+pub fn scratch(prefix: &str, name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("pipesnake-{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
 }
