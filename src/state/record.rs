@@ -85,7 +85,8 @@ pub enum RecordError {
 pub enum RecordClock {
     /// Simulation time since the start (a trial): log time 0 is the start.
     Simulation,
-    /// Wall time (the robot, the mirror, the virtual bus): nanoseconds since the Unix epoch.
+    /// Wall time (the robot, the mirror, the virtual bus): nanoseconds since the Unix epoch
+    /// when the message is logged.
     Wall,
 }
 
@@ -448,6 +449,7 @@ pub struct Recorder {
     path: PathBuf,
     part: PathBuf,
     epoch_ns: u64,
+    clock: RecordClock,
     names: Vec<String>,
     frames: Vec<String>,
     link_radius: f64,
@@ -550,10 +552,7 @@ impl Recorder {
             .map_err(mcap_err)?;
         let epoch_ns = match info.clock {
             RecordClock::Simulation => 0,
-            RecordClock::Wall => std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as u64)
-                .unwrap_or(0),
+            RecordClock::Wall => unix_ns_now(),
         };
         let mut meta = BTreeMap::new();
         meta.insert("program".into(), "pipesnake".into());
@@ -618,6 +617,7 @@ impl Recorder {
             path: path.to_path_buf(),
             part,
             epoch_ns,
+            clock: info.clock,
             names,
             frames,
             link_radius: scene.robot.radius_m,
@@ -636,8 +636,14 @@ impl Recorder {
         self.spent += d;
     }
 
+    /// A message's log time: simulation time `t` after the start, or, on the wall clock,
+    /// the time it is logged (so two recordings of one drive, the robot's and the virtual
+    /// bus's, line up whatever each one's set-up took).
     fn ns(&self, t: f64) -> u64 {
-        self.epoch_ns + (t.max(0.0) * 1e9).round() as u64
+        match self.clock {
+            RecordClock::Simulation => self.epoch_ns + (t.max(0.0) * 1e9).round() as u64,
+            RecordClock::Wall => unix_ns_now(),
+        }
     }
 
     fn stamp(&self, t: f64) -> Stamp {
@@ -992,6 +998,14 @@ impl Drop for Recorder {
             self.remove_part();
         }
     }
+}
+
+/// Nanoseconds since the Unix epoch, now (0 on a clock set before 1970).
+fn unix_ns_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 fn vec3(v: [f64; 3]) -> Vector3 {
