@@ -11,13 +11,14 @@ bin=target/release/pipesnake
 cargo build --release --locked -q
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+calc() { python3 -c "print($1)"; }
 plain=() rec=() spent=()
 for i in $(seq "$n"); do
   s=$(date +%s.%N); "$bin" run --seed 1 >/dev/null; e=$(date +%s.%N)
-  plain+=("$(echo "$e - $s" | bc -l)")
+  plain+=("$(calc "$e - $s")")
   rm -f "$tmp/t.mcap"
   s=$(date +%s.%N); line=$("$bin" run --seed 1 --json --mcap "$tmp/t.mcap" 2>&1 >"$tmp/r.json"); e=$(date +%s.%N)
-  rec+=("$(echo "$e - $s" | bc -l)")
+  rec+=("$(calc "$e - $s")")
   spent+=("$(echo "$line" | sed -n 's/.* \([0-9.]*\) s spent recording.*/\1/p')")
 done
 stats() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {printf "min %.3f s, median %.3f s", a[1], a[int((NR+1)/2)]}'; }
@@ -27,11 +28,11 @@ echo "run --seed 1 ($sim s simulated), $n runs each:"
 echo "  without --mcap: $(stats "${plain[@]}")"
 echo "  with --mcap:    $(stats "${rec[@]}")"
 echo "  recorder's own time: $(stats "${spent[@]}")"
-echo "  recording: $bytes bytes, $(echo "$bytes / $sim / 1000" | bc -l | xargs printf '%.1f') kB per simulated second"
+echo "  recording: $bytes bytes, $(calc "$bytes / $sim / 1000" | xargs printf '%.1f') kB per simulated second"
 if [ "${EXPERIMENT:-1}" != 0 ]; then
   for flag in "" "--mcap"; do
     s=$(date +%s.%N); "$bin" experiment --out "$tmp/exp" $flag >/dev/null 2>&1; e=$(date +%s.%N)
-    echo "experiment $flag: $(echo "$e - $s" | bc -l | xargs printf '%.1f') s$( [ -n "$flag" ] && echo ", $(du -sb "$tmp/exp/mcap" | cut -f1) bytes in $(ls "$tmp/exp/mcap" | wc -l) files")"
+    echo "experiment $flag: $(calc "$e - $s" | xargs printf '%.1f') s$( [ -n "$flag" ] && echo ", $(du -sb "$tmp/exp/mcap" | cut -f1) bytes in $(ls "$tmp/exp/mcap" | wc -l) files")"
     rm -rf "$tmp/exp"
   done
 fi
