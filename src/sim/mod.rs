@@ -324,6 +324,15 @@ impl Recording {
             created: std::time::Instant::now(),
         }
     }
+
+    /// The trial's end event (once), a warning unless it reached the end.
+    fn end(&mut self, t: f64, end: &EndReason) {
+        if !self.ended {
+            self.ended = true;
+            let text = format!("trial end at {t:.3} s: {end}");
+            self.recorder.event(t, *end != EndReason::ReachedEnd, &text);
+        }
+    }
 }
 
 /// Whether this step is a sample of the control rate: a control cycle, or every control
@@ -360,9 +369,7 @@ pub fn record(
         rec.recorder.snapshot(&snap);
     }
     if let Some(end) = &state.end {
-        rec.ended = true;
-        let text = format!("trial end at {t:.3} s: {end}");
-        rec.recorder.event(t, *end != EndReason::ReachedEnd, &text);
+        rec.end(t, end);
     }
     rec.recorder.count_time(began.elapsed());
 }
@@ -421,15 +428,8 @@ pub fn record_end(world: &mut World) {
         return;
     };
     let t = world.resource::<TrialState>().sim_time;
-    if let Some(mut rec) = world.get_resource_mut::<Recording>()
-        && !rec.ended
-    {
-        rec.ended = true;
-        rec.recorder.event(
-            t,
-            end != EndReason::ReachedEnd,
-            &format!("trial end at {t:.3} s: {end}"),
-        );
+    if let Some(mut rec) = world.get_resource_mut::<Recording>() {
+        rec.end(t, &end);
     }
 }
 
