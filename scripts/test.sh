@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# All tests and gates: `cargo fmt --check`; clippy with warnings denied in the lean, `gamepad`
-# and `render` builds; the lean build's `cargo test`; the Python bindings' pytest suite; the
-# fuzz targets for 20 s each;
+# All tests and gates: `cargo fmt --check`; clippy with warnings denied in the lean,
+# `gamepad,foxglove-live` builds (gamepad = render + gilrs); the lean build's `cargo test`;
+# the Python bindings' pytest suite; the fuzz targets for 20 s each;
 # `cargo doc` with warnings denied; then
-# the viewer's render test (feature `render`) under Xvfb with Mesa's software Vulkan.
+# the viewer's render test (feature `render`) under Xvfb with Mesa's software Vulkan, and the
+# live Foxglove view's WebSocket tests (feature `foxglove-live`), in one build
+# (`render,foxglove-live`).
 # Installs what the tests need when it can (root on Debian): xvfb, mesa-vulkan-drivers and
 # libudev-dev (gilrs) from Debian; the ROBOTIS DynamixelSDK and BAM from PyPI into a venv.
 set -euo pipefail
@@ -60,8 +62,9 @@ step env PIPESNAKE_BIN="$PWD/target/debug/pipesnake" "$peers/bin/python" -m pyte
 # four, then each for 20 s from its seed corpus, so a regression is caught (scripts/fuzz.sh).
 step cargo fmt --check --manifest-path fuzz/Cargo.toml
 step scripts/fuzz.sh smoke 20
-step cargo clippy --locked --all-targets --features render -- -D warnings
-# (gamepad = render + gilrs.)
-step cargo clippy --locked --all-targets --features gamepad -- -D warnings
-RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,gamepad
-step cargo test --locked --features render --test render
+# One clippy build for the desktop features: gamepad = render + gilrs, with the live Foxglove
+# view (render alone, without gilrs, is compiled by the render test's build below; its own
+# check build would be a second build of bevy's renderer).
+step cargo clippy --locked --all-targets --features gamepad,foxglove-live -- -D warnings
+RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,gamepad,foxglove-live
+step cargo test --locked --features render,foxglove-live --test render --test foxglove_live

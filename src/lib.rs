@@ -12,6 +12,8 @@ pub mod clock;
 pub mod control;
 pub mod dynamixel;
 pub mod experiment;
+#[cfg(feature = "foxglove-live")]
+pub mod foxglove_live;
 pub mod gait;
 pub mod plot;
 pub mod robot;

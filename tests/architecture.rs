@@ -204,6 +204,7 @@ fn the_edges_keep_to_their_layers() {
         "experiment",
         "serial",
         "soak",
+        "foxglove_live",
     ];
     let with = |extra: &[&'static str]| -> Vec<&'static str> {
         edges.iter().chain(extra).copied().collect()
@@ -228,6 +229,14 @@ fn the_edges_keep_to_their_layers() {
         ("experiment", vec!["robot", "view", "cli", "serial", "soak"]),
         // The soaks join the simulator and the robot's drive, as the command line does.
         ("soak", vec!["view", "cli", "experiment", "serial"]),
+        // The live Foxglove view knows only the data layer and the core.
+        (
+            "foxglove_live",
+            with(&[])
+                .into_iter()
+                .filter(|m| *m != "foxglove_live")
+                .collect(),
+        ),
         // The serial plugin knows only the live channel.
         (
             "serial",

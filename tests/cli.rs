@@ -240,6 +240,46 @@ fn the_lean_build_says_how_to_get_the_viewer() {
 }
 
 #[test]
+fn the_lean_build_says_how_to_get_the_live_view() {
+    // `--foxglove` is the `foxglove-live` build's; elsewhere one line, exit 3, before a trial
+    // runs or a port is opened (and no --mcap file is left behind).
+    if cfg!(feature = "foxglove-live") {
+        return;
+    }
+    let d = scratch("nolive");
+    let mcap = d.join("t.mcap");
+    for args in [
+        vec!["run", "--foxglove", "--mcap", mcap.to_str().unwrap()],
+        vec!["run", "--foxglove", "127.0.0.1:9"],
+        vec![
+            "robot",
+            "--port",
+            "/dev/null/none",
+            "--headless",
+            "--foxglove",
+        ],
+        vec![
+            "mirror",
+            "--port",
+            "/dev/null/none",
+            "--headless",
+            "--foxglove",
+        ],
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(3), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("--features foxglove-live"), "{args:?}: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+        assert!(stdout(&o).is_empty(), "nothing ran: {}", stdout(&o));
+    }
+    assert!(
+        std::fs::read_dir(&d).unwrap().next().is_none(),
+        "no file left"
+    );
+}
+
+#[test]
 fn bench_reports_speed() {
     let o = pipesnake(&["bench", "--seconds", "1", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));

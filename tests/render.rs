@@ -4,6 +4,8 @@
 //! `.ci/run` installs Xvfb and Mesa and runs it.
 #![cfg(feature = "render")]
 
+mod common;
+
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -117,7 +119,11 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     let out = std::env::temp_dir().join(format!("pipesnake-render-{}.png", std::process::id()));
     let _ = std::fs::remove_file(&out);
     let bin = env!("CARGO_BIN_EXE_pipesnake");
-    let args = [
+    // The trial shown is recorded too (`view --mcap`), and served live where the build has
+    // the live view.
+    let mcap = out.with_extension("mcap");
+    let _ = std::fs::remove_file(&mcap);
+    let mut args = vec![
         "view",
         "--screenshot",
         out.to_str().unwrap(),
@@ -125,7 +131,12 @@ fn screenshot_of_the_paper_scene_mid_climb() {
         "40",
         "--size",
         "640x360",
+        "--mcap",
+        mcap.to_str().unwrap(),
     ];
+    if cfg!(feature = "foxglove-live") {
+        args.extend(["--foxglove", "127.0.0.1:0"]);
+    }
     let o = on_x(bin, &args)
         .output()
         .expect("xvfb-run (Debian package xvfb) is needed to render without a screen");
@@ -137,6 +148,25 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     );
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("mean frame time"), "{stderr}");
+    if cfg!(feature = "foxglove-live") {
+        assert!(
+            stderr.contains("foxglove: serving ws://127.0.0.1:"),
+            "{stderr}"
+        );
+    }
+    // The recording is finished when the viewer closes: the frames shown, the result.
+    let rec = common::read(&mcap);
+    assert_eq!(rec.meta["command"], "view");
+    let states = rec.topics["/joint_states"].len();
+    assert!(states >= 10, "{states} joint states");
+    assert_eq!(rec.topics["/scene"].len(), 1);
+    let result = common::json(&rec.attachments["result.json"]);
+    assert_eq!(result["controller"], "hybrid", "{result}");
+    assert!(
+        stderr.contains(&format!("recorded {}", mcap.display())),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_file(&mcap);
     let (w, h, px) = decode(&out);
     assert_eq!((w, h), (640, 360));
     // The live plot has axes with values and units, over a window whose length it says:

@@ -181,6 +181,11 @@ pub struct ViewArgs {
     /// Record the trial shown as MCAP (as `run --mcap`); written when the viewer closes.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
+    /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
+    /// direction as parameters a client can set. Needs the `foxglove-live` build.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
     #[command(flatten)]
     /// Window size and screenshot.
     pub window: WindowArgs,
@@ -287,6 +292,12 @@ pub struct RunArgs {
     /// the links' frames, the 3D scene, contacts, events; stamped with simulation time.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
+    /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
+    /// direction as parameters a client can set. The trial then runs at real time. Needs the
+    /// `foxglove-live` build.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -398,6 +409,11 @@ pub struct BusArgs {
     /// statistics, events), stamped with wall time; the report is attached at the end.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
+    /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and (robot) r, wave_speed
+    /// and direction as parameters a client can set. Needs the `foxglove-live` build.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
 }
 
 #[derive(clap::Args, Debug)]

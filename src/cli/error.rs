@@ -78,6 +78,14 @@ pub enum CliError {
     /// No display for the viewer.
     #[error("{0}")]
     NoDisplay(String),
+    /// This build has no live Foxglove view.
+    #[error(
+        "--foxglove: this binary was built without the live Foxglove view; build it with `cargo build --release --features foxglove-live` (README, \"Live view in Foxglove\")"
+    )]
+    NoLiveView,
+    /// `--foxglove ADDR` cannot be served (not an address, the port is taken).
+    #[error("{0}")]
+    Live(String),
     /// An experiment or sweep failed or was interrupted.
     #[error("{0}")]
     Experiment(#[from] crate::experiment::ExperimentError),
@@ -99,7 +107,7 @@ impl CliError {
     pub fn exit_code(&self) -> u8 {
         use crate::experiment::ExperimentError as E;
         match self {
-            CliError::NotBuilt(_) | CliError::NoDisplay(_) => EXIT_NOT_BUILT,
+            CliError::NotBuilt(_) | CliError::NoDisplay(_) | CliError::NoLiveView => EXIT_NOT_BUILT,
             CliError::View(crate::view::ViewError::NoDisplay { .. }) => EXIT_NOT_BUILT,
             CliError::Output { .. }
             | CliError::Json(_)
@@ -121,6 +129,7 @@ impl CliError {
             CliError::Record(_) => 1,
             CliError::Scene(_)
             | CliError::BadInput(_)
+            | CliError::Live(_)
             | CliError::Arg(_)
             | CliError::Input { .. }
             | CliError::Port { .. }

@@ -214,15 +214,20 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     spec.r = a.control.r;
     spec.seconds = a.seconds;
     spec.record = a.out.is_some();
-    let recorder = match &a.mcap {
-        Some(path) => Some(open_recording(path, &spec.scene, trial_info("run", &spec))?),
-        None => None,
-    };
+    let recorder = open_outputs(
+        a.mcap.as_deref(),
+        a.foxglove.as_deref(),
+        &spec.scene,
+        trial_info("run", &spec),
+        true,
+    )?;
     if recorder.is_some() {
         // Ctrl-C ends the trial (and its recording) cleanly.
         catch_ctrl_c(stop);
     }
-    let (result, samples, recorder) = trial::run_recorded(&spec, recorder, Some(stop));
+    // Live, the trial runs at real time (a client watches it and sets its parameters).
+    let realtime = a.foxglove.is_some();
+    let (result, samples, recorder) = trial::run_recorded(&spec, recorder, Some(stop), realtime);
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &a.out {
         write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(&samples))?;
@@ -250,8 +255,7 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
         );
     }
     if let Some(r) = recorded {
-        let summary = r.map_err(CliError::Record)?;
-        eprintln!("{}", recorded_line(&summary));
+        print_recorded(r.map_err(CliError::Record)?);
     }
     if result.end_reason == "interrupted" {
         return Err(CliError::Interrupted("run".into()));
@@ -268,6 +272,55 @@ fn open_recording(
     crate::state::record::Recorder::create(path, scene, &info).map_err(CliError::Record)
 }
 
+/// The recorder of `--mcap FILE` and/or `--foxglove [ADDR]` (None: neither), opened before
+/// anything runs; `settable`: a controller runs here and takes a live client's settings.
+fn open_outputs(
+    mcap: Option<&Path>,
+    foxglove: Option<&str>,
+    scene: &Scene,
+    info: crate::state::record::RecordInfo,
+    settable: bool,
+) -> Result<Option<crate::state::record::Recorder>, CliError> {
+    if mcap.is_none() && foxglove.is_none() {
+        return Ok(None);
+    }
+    let rec = crate::state::record::Recorder::open(mcap, scene, &info).map_err(CliError::Record)?;
+    serve_live(rec, foxglove, settable).map(Some)
+}
+
+#[cfg(feature = "foxglove-live")]
+fn serve_live(
+    mut rec: crate::state::record::Recorder,
+    foxglove: Option<&str>,
+    settable: bool,
+) -> Result<crate::state::record::Recorder, CliError> {
+    if let Some(addr) = foxglove {
+        let at = crate::foxglove_live::serve(&mut rec, addr, settable)
+            .map_err(|e| CliError::Live(e.to_string()))?;
+        eprintln!(
+            "foxglove: serving ws://{at} (Foxglove: Open connection, Foxglove WebSocket){}",
+            if settable {
+                "; parameters r, wave_speed, direction"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(rec)
+}
+
+#[cfg(not(feature = "foxglove-live"))]
+fn serve_live(
+    rec: crate::state::record::Recorder,
+    foxglove: Option<&str>,
+    _: bool,
+) -> Result<crate::state::record::Recorder, CliError> {
+    match foxglove {
+        Some(_) => Err(CliError::NoLiveView),
+        None => Ok(rec),
+    }
+}
+
 /// The recording's metadata for a trial.
 fn trial_info(command: &str, spec: &TrialSpec) -> crate::state::record::RecordInfo {
     crate::state::record::RecordInfo {
@@ -279,15 +332,18 @@ fn trial_info(command: &str, spec: &TrialSpec) -> crate::state::record::RecordIn
     }
 }
 
-/// `recorded FILE: N messages, B bytes`.
-fn recorded_line(s: &crate::state::record::RecordSummary) -> String {
-    format!(
-        "recorded {}: {} messages, {} bytes, {:.3} s spent recording",
-        s.path.display(),
-        s.messages,
-        s.bytes,
-        s.seconds
-    )
+/// `recorded FILE: N messages, B bytes` on stderr, when a file was written (not for a live
+/// view alone).
+fn print_recorded(s: Option<crate::state::record::RecordSummary>) {
+    if let Some(s) = s {
+        eprintln!(
+            "recorded {}: {} messages, {} bytes, {:.3} s spent recording",
+            s.path.display(),
+            s.messages,
+            s.bytes,
+            s.seconds
+        );
+    }
 }
 
 /// Checks an optional `--seconds`.
@@ -515,14 +571,13 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
         a.seed,
     );
     spec.r = a.control.r;
-    let recorder = match &a.mcap {
-        Some(path) => Some(open_recording(
-            path,
-            &spec.scene,
-            trial_info("view", &spec),
-        )?),
-        None => None,
-    };
+    let recorder = open_outputs(
+        a.mcap.as_deref(),
+        a.foxglove.as_deref(),
+        &spec.scene,
+        trial_info("view", &spec),
+        true,
+    )?;
     catch_ctrl_c(stop);
     view_impl(
         ViewSource::Sim(spec),
@@ -679,7 +734,7 @@ fn view_impl(
     crate::view::run_app(app)?;
     let finished = outcome.0.lock().ok().and_then(|mut o| o.take());
     if let Some(r) = finished {
-        eprintln!("{}", recorded_line(&r.map_err(CliError::Record)?));
+        print_recorded(r.map_err(CliError::Record)?);
     }
     Ok(())
 }
@@ -773,17 +828,20 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
     crate::robot::watchdog_units(a.watchdog_ms)?;
     let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
-    let recorder = match (&a.bus.mcap, a.reboot) {
-        (Some(path), None) => Some(shared(open_recording(
-            path,
+    let recorder = match a.reboot {
+        None => open_outputs(
+            a.bus.mcap.as_deref(),
+            a.bus.foxglove.as_deref(),
             &scene,
             bus_info(
                 "robot",
                 Some(a.control.controller.name()),
                 Some(a.control.direction),
             ),
-        )?)),
-        _ => None,
+            true,
+        )?
+        .map(shared),
+        Some(_) => None,
     };
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
@@ -894,8 +952,7 @@ fn finish_shared(
         ));
     };
     let json = report.and_then(|r| serde_json::to_string_pretty(r).ok());
-    let summary = rec.finish(json.as_deref()).map_err(CliError::Record)?;
-    eprintln!("{}", recorded_line(&summary));
+    print_recorded(rec.finish(json.as_deref()).map_err(CliError::Record)?);
     Ok(())
 }
 
@@ -908,14 +965,14 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     let show = wants_viewer(&a.display, "mirror")?;
-    let recorder = match &a.bus.mcap {
-        Some(path) => Some(shared(open_recording(
-            path,
-            &scene,
-            bus_info("mirror", None, Some(a.direction)),
-        )?)),
-        None => None,
-    };
+    let recorder = open_outputs(
+        a.bus.mcap.as_deref(),
+        a.bus.foxglove.as_deref(),
+        &scene,
+        bus_info("mirror", None, Some(a.direction)),
+        false,
+    )?
+    .map(shared);
     let (mut bus, ids) = open_bus(&a.bus)?;
     catch_ctrl_c(stop);
     let source = format!(
@@ -1053,7 +1110,7 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
                 let s = r
                     .finish(summary.json().ok().map(|j| j.to_string()).as_deref())
                     .map_err(CliError::Record)?;
-                eprintln!("{}", recorded_line(&s));
+                print_recorded(s);
             }
             res?;
             virtual_bus_report(&summary, a.json)

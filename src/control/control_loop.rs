@@ -15,7 +15,7 @@ use super::{HybridController, Mode};
 use crate::gait::{Clock, Direction, Drive, Gait, Nominal};
 use crate::scene::Scene;
 use crate::servo::{Goal, Present};
-use crate::teleop::{Action, adjust_r, adjust_speed};
+use crate::teleop::{Action, SPEED_RANGE, Setting, adjust_r, adjust_speed};
 
 /// What [`ControlLoop::apply`] did with an action.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -105,6 +105,19 @@ impl ControlLoop {
             .step(present, &self.nominal.angle, &self.nominal.torque)
     }
 
+    /// Applies one operator setting (a value set outright, as a Foxglove client's parameter):
+    /// r as ]/[ change it (the hybrid controller only), the wave speed as +/- do, the
+    /// direction as the Up/Down keys. Always [`Applied::Changed`].
+    pub fn set(&mut self, s: Setting) -> Applied {
+        match s {
+            Setting::R(r) => self.controller.set_r(r),
+            Setting::Speed(v) => self.drive.speed = v.clamp(SPEED_RANGE.0, SPEED_RANGE.1),
+            Setting::Up(true) => return self.apply(Action::Up),
+            Setting::Up(false) => return self.apply(Action::Down),
+        }
+        Applied::Changed
+    }
+
     /// Applies one operator action (see [`Applied`] for what the world must do besides).
     pub fn apply(&mut self, a: Action) -> Applied {
         match a {
@@ -179,6 +192,25 @@ mod tests {
             c.cycle(&present);
         }
         assert_eq!(c.drive.direction, Direction::Up);
+    }
+
+    #[test]
+    fn a_setting_sets_what_its_keys_step() {
+        let mut c = looped(Some(0.5));
+        assert_eq!(c.set(Setting::R(0.25)), Applied::Changed);
+        assert_eq!(c.controller.r(), 0.25);
+        c.set(Setting::Speed(2.0));
+        assert_eq!(c.drive.speed, 2.0);
+        c.set(Setting::Up(false));
+        assert_eq!(c.drive.direction, Direction::Down);
+        c.set(Setting::Up(true));
+        assert_eq!(c.drive.direction, Direction::Up);
+        // r is the hybrid controller's own: another controller keeps its fixed split.
+        c.apply(Action::CycleMode);
+        assert_eq!(c.controller.mode(), Mode::Position);
+        let r = c.controller.r();
+        c.set(Setting::R(0.7));
+        assert_eq!(c.controller.r(), r);
     }
 
     #[test]

@@ -308,7 +308,7 @@ pub fn run_parallel_recorded(
                     .ok()
             });
             // A trial that has started runs to its end (Ctrl-C only skips the ones not begun).
-            let (r, samples, recorder) = trial::run_recorded(s, recorder, None);
+            let (r, samples, recorder) = trial::run_recorded(s, recorder, None, false);
             if let Some(rec) = recorder {
                 let json = serde_json::to_string_pretty(&r).ok();
                 if let Err(e) = rec.finish(json.as_deref()) {

@@ -596,6 +596,18 @@ fn drive_loop<P: Port>(
                 note = (msg, now);
             }
         }
+        // A live view's settings (`--foxglove`), as the keys' actions.
+        let mut settings = Vec::new();
+        record(spec.recorder.as_ref(), |r| settings = r.take_settings());
+        for setting in settings {
+            core.set(setting);
+            let msg = format!("operator (Foxglove): {}", setting.describe());
+            record(spec.recorder.as_ref(), |r| {
+                r.event(now.as_secs_f64(), false, &msg)
+            });
+            eprint!("{msg}\r\n");
+            note = (msg, now);
+        }
         // Sense (a servo that does not answer keeps its last reading, counted).
         let sensed = match chain.sense(&mut present) {
             Ok(s) => s,

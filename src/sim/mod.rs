@@ -291,6 +291,15 @@ impl Plugin for SimPlugin {
                     .run_if(running)
                     .run_if(internal_control),
             )
+            .add_systems(
+                FixedUpdate,
+                live_settings
+                    .in_set(SimSet::Control)
+                    .before(control)
+                    .run_if(running)
+                    .run_if(internal_control)
+                    .run_if(resource_exists::<Recording>),
+            )
             .add_systems(FixedUpdate, servo.in_set(SimSet::Servo).run_if(running))
             .add_systems(FixedUpdate, physics.in_set(SimSet::Physics).run_if(running))
             .add_systems(FixedUpdate, monitor.in_set(SimSet::Monitor).run_if(running))
@@ -389,16 +398,14 @@ fn trial_start_text(state: &TrialState) -> String {
     )
 }
 
+/// How a recording ended: its summary (None: no file, a live view only) or why it failed.
+pub type Finished =
+    Result<Option<crate::state::record::RecordSummary>, crate::state::record::RecordError>;
+
 /// Where [`finish_recording_on_exit`] leaves the recording's outcome for the command that
 /// ran the app (whose `App::run` gives the world away).
 #[derive(Resource, Clone, Default)]
-pub struct RecordOutcome(
-    pub  std::sync::Arc<
-        std::sync::Mutex<
-            Option<Result<crate::state::record::RecordSummary, crate::state::record::RecordError>>,
-        >,
-    >,
-);
+pub struct RecordOutcome(pub std::sync::Arc<std::sync::Mutex<Option<Finished>>>);
 
 /// On the frame the app exits (the viewer closed, Ctrl-C), ends the trial's recording with
 /// its result attached and leaves the outcome in [`RecordOutcome`] (`view --mcap`).
@@ -430,6 +437,16 @@ pub fn record_end(world: &mut World) {
     let t = world.resource::<TrialState>().sim_time;
     if let Some(mut rec) = world.get_resource_mut::<Recording>() {
         rec.end(t, &end);
+    }
+}
+
+/// 2a. A live view's settings (`--foxglove`: a client set r, the wave speed or the
+///     direction) into the control loop, as the viewer's keys reach it, each one an event.
+pub fn live_settings(mut rec: ResMut<Recording>, mut brain: ResMut<Brain>, state: Res<TrialState>) {
+    for setting in rec.recorder.take_settings() {
+        brain.core.set(setting);
+        let text = format!("operator (Foxglove): {}", setting.describe());
+        rec.recorder.event(state.sim_time, false, &text);
     }
 }
 

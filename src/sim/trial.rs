@@ -387,10 +387,12 @@ pub fn run(spec: &TrialSpec) -> (TrialResult, Vec<Sample>) {
 /// [`crate::state::record`]) and a stop flag: when `stop` is set the trial ends as
 /// [`EndReason::Interrupted`] at the next update. The recorder comes back for the caller to
 /// finish once the trial's own results are written.
+/// `realtime`: paced to the wall clock (`run --foxglove`).
 pub fn run_recorded(
     spec: &TrialSpec,
     recorder: Option<Recorder>,
     stop: Option<&AtomicBool>,
+    realtime: bool,
 ) -> (TrialResult, Vec<Sample>, Option<Recorder>) {
     let started = Instant::now();
     let mut app = headless_app(spec, 10);
@@ -404,6 +406,14 @@ pub fn run_recorded(
             break;
         }
         app.update();
+        if realtime {
+            // Never ahead of the wall clock (behind it, as fast as it can).
+            let t = app.world().resource::<TrialState>().sim_time;
+            let ahead = t - started.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(Duration::from_secs_f64(ahead));
+            }
+        }
     }
     let r = result(&app, started.elapsed().as_secs_f64());
     let samples = std::mem::take(&mut app.world_mut().resource_mut::<TrialState>().samples);

@@ -18,6 +18,9 @@
 //! clock stamps the messages); attachments `scene.ron` (the scene as run) and, at the end,
 //! `result.json` where there is one.
 //!
+//! The same channels can be served live (`--foxglove`, a [`LiveView`] on the recorder's
+//! context: the `foxglove-live` feature's WebSocket server), with or without a file.
+//!
 //! The file is written as `FILE.part` and renamed to `FILE` when it is finished, so a `FILE`
 //! that exists is a whole recording; an interrupted run (Ctrl-C) finishes it as a clean end
 //! does. A write that fails mid-run (a full disk, a removed drive) stops the recording, removes
@@ -25,14 +28,17 @@
 //! CSV and JSON results are never lost to it.
 
 use super::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
+use crate::control::Mode;
+use crate::gait::Drive;
 use crate::scene::Scene;
 use crate::scene::urdf::joint_name;
+use crate::teleop::Setting;
 use foxglove::bytes::BufMut;
 use foxglove::messages::{
     Color, CylinderPrimitive, FrameTransform, FrameTransforms, Log, Pose, Quaternion, SceneEntity,
     SceneUpdate, SpherePrimitive, Timestamp, Vector3, log::Level,
 };
-use foxglove::{Context, Encode, McapWriteOptions, McapWriterHandle, Schema};
+use foxglove::{Context, Encode, McapWriteOptions, McapWriterHandle, Schema, SinkId};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -269,11 +275,16 @@ impl<T: Payload> Topic<T> {
     }
 
     fn log(&self, msg: &T, buf: &mut Vec<u8>, ns: u64) {
+        self.log_to(msg, buf, ns, None);
+    }
+
+    /// To one sink only (`Some`: a live client), or to all.
+    fn log_to(&self, msg: &T, buf: &mut Vec<u8>, ns: u64, sink: Option<SinkId>) {
         buf.clear();
         // Our messages (numbers, strings, arrays) always encode into a growing Vec.
         if msg.write_to(buf) {
             self.raw
-                .log_with_meta(buf, foxglove::PartialMetadata::with_log_time(ns));
+                .log_with_meta_to_sink(buf, foxglove::PartialMetadata::with_log_time(ns), sink);
         }
     }
 }
@@ -439,15 +450,59 @@ pub const FRAME_EVERY: u64 = 2;
 /// the command finishes it once that thread is done.
 pub type SharedRecorder = Arc<Mutex<Recorder>>;
 
-/// An MCAP recording in progress.
-pub struct Recorder {
-    /// Keeps the channels' context (and so their sink) alive while recording.
-    _ctx: Arc<Context>,
+/// A live view of a recorder's channels (`--foxglove`: the `foxglove-live` feature's
+/// WebSocket server, a second sink on [`Recorder::context`]), and the way back from its
+/// clients to the world's control loop.
+pub trait LiveView: Send + Sync {
+    /// The clients (their sinks) that subscribed to `/scene` since the last call: the scene
+    /// is logged once, so each is sent it when it subscribes.
+    fn scene_wanted(&self) -> Vec<SinkId>;
+    /// The clients' settings since the last call, oldest first.
+    fn settings(&self) -> Vec<Setting>;
+    /// The run's settable values as they stand after a snapshot (the clients are told when
+    /// they change).
+    fn show(&mut self, controller: Option<(Mode, f64)>, drive: Option<&Drive>);
+    /// Stops serving (the clients are disconnected).
+    fn stop(self: Box<Self>);
+}
+
+/// The MCAP file of a recording.
+struct McapFile {
     handle: Option<McapWriterHandle<Guarded>>,
     failure: Arc<Mutex<Option<String>>>,
     failed_at: Option<f64>,
     path: PathBuf,
     part: PathBuf,
+}
+
+impl McapFile {
+    /// Removes the part file (never the named file itself when written in place).
+    fn remove_part(&self) {
+        if self.part != self.path {
+            let _ = std::fs::remove_file(&self.part);
+        }
+    }
+
+    fn write_error(&self) -> RecordError {
+        RecordError::Write {
+            path: self.path.clone(),
+            t: self.failed_at.unwrap_or(f64::NAN),
+            reason: self
+                .failure
+                .lock()
+                .ok()
+                .and_then(|f| f.clone())
+                .unwrap_or_else(|| "the recording was stopped".into()),
+        }
+    }
+}
+
+/// An MCAP recording in progress, and/or a live view of the same channels.
+pub struct Recorder {
+    /// The channels' context: its sinks are the MCAP file and the live view, if any.
+    ctx: Arc<Context>,
+    file: Option<McapFile>,
+    live: Option<Box<dyn LiveView>>,
     epoch_ns: u64,
     clock: RecordClock,
     names: Vec<String>,
@@ -471,9 +526,10 @@ pub struct Recorder {
 impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Recorder")
-            .field("path", &self.path)
+            .field("path", &self.file.as_ref().map(|f| &f.path))
             .field("messages", &self.messages)
-            .field("recording", &self.handle.is_some())
+            .field("recording", &self.recording())
+            .field("live", &self.live.is_some())
             .finish_non_exhaustive()
     }
 }
@@ -494,6 +550,30 @@ impl Recorder {
     /// Opens `path` (as `path.part`) and writes the metadata and `scene.ron`. Fails here,
     /// before anything runs, when the file cannot be created.
     pub fn create(path: &Path, scene: &Scene, info: &RecordInfo) -> Result<Self, RecordError> {
+        Self::open(Some(path), scene, info)
+    }
+
+    /// The channels without a file (a live view only, [`Recorder::attach_live`]).
+    pub fn unrecorded(scene: &Scene, info: &RecordInfo) -> Self {
+        let ctx = Context::new();
+        let epoch_ns = match info.clock {
+            RecordClock::Simulation => 0,
+            RecordClock::Wall => unix_ns_now(),
+        };
+        // A context without a file: the builder fails only on a duplicate topic (none).
+        Self::with_channels(ctx, None, epoch_ns, scene, info)
+            .expect("the channels of a recorder have distinct topics")
+    }
+
+    /// [`Recorder::create`] for `Some(path)`, [`Recorder::unrecorded`] for `None`.
+    pub fn open(
+        path: Option<&Path>,
+        scene: &Scene,
+        info: &RecordInfo,
+    ) -> Result<Self, RecordError> {
+        let Some(path) = path else {
+            return Ok(Self::unrecorded(scene, info));
+        };
         if path.is_dir() {
             return Err(RecordError::IsDir {
                 path: path.to_path_buf(),
@@ -599,23 +679,37 @@ impl Recorder {
             });
         }
         flushed.map_err(mcap_err)?;
+        let file = McapFile {
+            handle: Some(handle),
+            failure: failure.clone(),
+            failed_at: None,
+            path: path.to_path_buf(),
+            part: part.clone(),
+        };
+        Self::with_channels(ctx, Some(file), epoch_ns, scene, info).map_err(mcap_err)
+    }
+
+    fn with_channels(
+        ctx: Arc<Context>,
+        file: Option<McapFile>,
+        epoch_ns: u64,
+        scene: &Scene,
+        info: &RecordInfo,
+    ) -> Result<Self, foxglove::FoxgloveError> {
         let names = (0..scene.robot.joints()).map(joint_name).collect();
         let frames = (0..scene.robot.joints() + 1).map(link_frame).collect();
         let r = Self {
-            joint_states: Topic::new(&ctx, "/joint_states").map_err(mcap_err)?,
-            controller: Topic::new(&ctx, "/controller").map_err(mcap_err)?,
-            tf: Topic::new(&ctx, "/tf").map_err(mcap_err)?,
-            scene: Topic::new(&ctx, "/scene").map_err(mcap_err)?,
-            contacts: Topic::new(&ctx, "/contacts").map_err(mcap_err)?,
-            motors: Topic::new(&ctx, "/motors").map_err(mcap_err)?,
-            bus: Topic::new(&ctx, "/bus").map_err(mcap_err)?,
-            events: Topic::new(&ctx, "/events").map_err(mcap_err)?,
-            _ctx: ctx,
-            handle: Some(handle),
-            failure,
-            failed_at: None,
-            path: path.to_path_buf(),
-            part,
+            joint_states: Topic::new(&ctx, "/joint_states")?,
+            controller: Topic::new(&ctx, "/controller")?,
+            tf: Topic::new(&ctx, "/tf")?,
+            scene: Topic::new(&ctx, "/scene")?,
+            contacts: Topic::new(&ctx, "/contacts")?,
+            motors: Topic::new(&ctx, "/motors")?,
+            bus: Topic::new(&ctx, "/bus")?,
+            events: Topic::new(&ctx, "/events")?,
+            ctx,
+            file,
+            live: None,
             epoch_ns,
             clock: info.clock,
             names,
@@ -628,6 +722,39 @@ impl Recorder {
             buf: Vec::with_capacity(16 * 1024),
         };
         Ok(r)
+    }
+
+    /// The channels' context (for a second sink: the live view).
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
+    }
+
+    /// Serves the channels live as well (`--foxglove`), until [`Recorder::finish`].
+    pub fn attach_live(&mut self, view: Box<dyn LiveView>) {
+        if let Some(old) = self.live.replace(view) {
+            old.stop();
+        }
+    }
+
+    /// Whether a live view is attached.
+    pub fn is_live(&self) -> bool {
+        self.live.is_some()
+    }
+
+    /// The live clients' settings since the last call (none without a live view): the world
+    /// hands each to its control loop ([`crate::control::ControlLoop::set`]).
+    pub fn take_settings(&mut self) -> Vec<Setting> {
+        self.live.as_ref().map(|l| l.settings()).unwrap_or_default()
+    }
+
+    /// The file is still being written.
+    fn recording(&self) -> bool {
+        self.file.as_ref().is_some_and(|f| f.handle.is_some())
+    }
+
+    /// Something takes the messages: the file, or a live view.
+    fn on(&self) -> bool {
+        self.recording() || self.live.is_some()
     }
 
     /// Adds wall time a caller spent for the recording (e.g. building its snapshots) to
@@ -661,33 +788,46 @@ impl Recorder {
 
     /// After each batch of messages: a failed write stops the recording here.
     fn check(&mut self, t: f64) {
-        if self.handle.is_none() {
+        let Some(file) = self.file.as_mut().filter(|f| f.handle.is_some()) else {
             return;
-        }
-        let failed = self.failure.lock().map(|f| f.is_some()).unwrap_or(true);
+        };
+        let failed = file.failure.lock().map(|f| f.is_some()).unwrap_or(true);
         if failed {
-            self.failed_at = Some(t);
-            // Unregisters the sink; the finish itself fails on the broken file.
-            if let Some(h) = self.handle.take() {
+            file.failed_at = Some(t);
+            // Unregisters the sink; the finish itself fails on the broken file. A live
+            // view goes on.
+            if let Some(h) = file.handle.take() {
                 let _ = h.close();
             }
-            self.remove_part();
+            file.remove_part();
         }
     }
 
     /// One control cycle, from the snapshot every world makes of itself: joint states, the
     /// controller, the links' frames, contacts, the motors, and (once) the 3D scene.
     pub fn snapshot(&mut self, s: &Snapshot) {
-        if self.handle.is_none() {
+        if !self.on() {
             return;
         }
         let t = s.t;
         let ns = self.ns(t);
+        // Clients that subscribed to the scene since the last cycle: the first cycle's scene
+        // reaches them with everyone else's.
+        let wanted = self
+            .live
+            .as_ref()
+            .map(|l| l.scene_wanted())
+            .unwrap_or_default();
         if !self.pipes_sent {
             self.pipes_sent = true;
             let update = self.scene_update(&s.pipes, &s.links, t);
             self.scene.log(&update, &mut self.buf, ns);
             self.messages += 1;
+        } else if !wanted.is_empty() {
+            let update = self.scene_update(&s.pipes, &s.links, t);
+            for sink in wanted {
+                self.scene.log_to(&update, &mut self.buf, ns, Some(sink));
+            }
         }
         let js = JointStateMsg {
             timestamp: self.stamp(t),
@@ -767,11 +907,14 @@ impl Recorder {
         self.motors.log(&Json(motors), &mut self.buf, ns);
         self.messages += 3;
         self.check(t);
+        if let Some(l) = self.live.as_mut() {
+            l.show(s.controller, s.drive.as_ref());
+        }
     }
 
     /// The bus's counters (robot, mirror).
     pub fn bus(&mut self, t: f64, bus: BusRecord) {
-        if self.handle.is_none() {
+        if !self.on() {
             return;
         }
         let msg = BusMsg {
@@ -786,7 +929,7 @@ impl Recorder {
 
     /// An event: the start, an operator's action, the end and its reason.
     pub fn event(&mut self, t: f64, warning: bool, text: &str) {
-        if self.handle.is_none() {
+        if !self.on() {
             return;
         }
         let log = Log {
@@ -890,13 +1033,39 @@ impl Recorder {
         }
     }
 
-    /// Ends the recording: attaches `result` (the trial's or drive's JSON) where given,
-    /// writes the summary and renames `FILE.part` to `FILE`. A write that failed during the
-    /// run is reported here (the part file is already gone).
-    pub fn finish(mut self, result: Option<&str>) -> Result<RecordSummary, RecordError> {
+    /// Ends the recording: stops the live view, attaches `result` (the trial's or drive's
+    /// JSON) where given, writes the summary and renames `FILE.part` to `FILE`. `None`: there
+    /// was no file (a live view only). A write that failed during the run is reported here
+    /// (the part file is already gone).
+    pub fn finish(mut self, result: Option<&str>) -> Result<Option<RecordSummary>, RecordError> {
         let began = std::time::Instant::now();
-        let Some(handle) = self.handle.take() else {
-            return Err(self.write_error());
+        if let Some(l) = self.live.take() {
+            l.stop();
+        }
+        let Some(file) = self.file.take() else {
+            return Ok(None);
+        };
+        let McapFile {
+            handle,
+            failure,
+            failed_at,
+            path,
+            part,
+        } = file;
+        let remove_part = || {
+            if part != path {
+                let _ = std::fs::remove_file(&part);
+            }
+        };
+        let Some(handle) = handle else {
+            let f = McapFile {
+                handle: None,
+                failure,
+                failed_at,
+                path,
+                part,
+            };
+            return Err(f.write_error());
         };
         let mcap_err = |path: &Path, e: foxglove::FoxgloveError| RecordError::Mcap {
             path: path.to_path_buf(),
@@ -912,80 +1081,54 @@ impl Recorder {
                 data: std::borrow::Cow::Owned(json.as_bytes().to_vec()),
             }) {
                 let _ = handle.close();
-                self.remove_part();
-                return Err(mcap_err(&self.path, e));
+                remove_part();
+                return Err(mcap_err(&path, e));
             }
         }
         let closed = handle.close();
-        let failed = self.failure.lock().ok().and_then(|f| f.clone());
-        let file = match (closed, failed) {
+        let failed = failure.lock().ok().and_then(|f| f.clone());
+        let written = match (closed, failed) {
             (_, Some(reason)) => {
-                self.remove_part();
+                remove_part();
                 return Err(RecordError::Write {
-                    path: self.path.clone(),
-                    t: self.failed_at.unwrap_or(f64::NAN),
+                    path: path.clone(),
+                    t: failed_at.unwrap_or(f64::NAN),
                     reason,
                 });
             }
             (Err(e), None) => {
-                self.remove_part();
-                return Err(mcap_err(&self.path, e));
+                remove_part();
+                return Err(mcap_err(&path, e));
             }
             (Ok(w), None) => w,
         };
-        let synced = file
+        let synced = written
             .inner
             .into_inner()
             .map_err(|e| e.into_error())
-            .and_then(|f| {
-                if self.part != self.path {
-                    f.sync_all()
-                } else {
-                    Ok(())
-                }
-            });
+            .and_then(|f| if part != path { f.sync_all() } else { Ok(()) });
         let renamed = synced.and_then(|_| {
-            if self.part != self.path {
-                std::fs::rename(&self.part, &self.path)
+            if part != path {
+                std::fs::rename(&part, &path)
             } else {
                 Ok(())
             }
         });
         if let Err(e) = renamed {
-            self.remove_part();
+            remove_part();
             return Err(RecordError::Write {
-                path: self.path.clone(),
+                path: path.clone(),
                 t: f64::NAN,
                 reason: e.to_string(),
             });
         }
-        let bytes = std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0);
-        Ok(RecordSummary {
-            path: self.path.clone(),
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        Ok(Some(RecordSummary {
+            path,
             messages: self.messages,
             bytes,
             seconds: (self.spent + began.elapsed()).as_secs_f64(),
-        })
-    }
-
-    /// Removes the part file (never the named file itself when written in place).
-    fn remove_part(&self) {
-        if self.part != self.path {
-            let _ = std::fs::remove_file(&self.part);
-        }
-    }
-
-    fn write_error(&self) -> RecordError {
-        RecordError::Write {
-            path: self.path.clone(),
-            t: self.failed_at.unwrap_or(f64::NAN),
-            reason: self
-                .failure
-                .lock()
-                .ok()
-                .and_then(|f| f.clone())
-                .unwrap_or_else(|| "the recording was stopped".into()),
-        }
+        }))
     }
 }
 
@@ -993,9 +1136,14 @@ impl Drop for Recorder {
     /// A recording dropped without [`Recorder::finish`] (an error that unwound past it) is
     /// not a whole one: its part file is removed.
     fn drop(&mut self) {
-        if let Some(h) = self.handle.take() {
+        if let Some(l) = self.live.take() {
+            l.stop();
+        }
+        if let Some(f) = self.file.as_mut()
+            && let Some(h) = f.handle.take()
+        {
             let _ = h.close();
-            self.remove_part();
+            f.remove_part();
         }
     }
 }

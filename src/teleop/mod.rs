@@ -322,10 +322,92 @@ pub fn help_text() -> String {
     s
 }
 
+/// The lowest and highest wave speed, × the scene's ω_η (the bounds of `Faster`/`Slower`).
+pub const SPEED_RANGE: (f64, f64) = (0.1, 3.0);
+
+/// A value an operator sets outright where a key steps it: what a Foxglove client's
+/// parameters (`--foxglove`) ask for. It reaches the controller where the keys' actions do
+/// ([`crate::control::ControlLoop::set`], next to `apply`), in every world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setting {
+    /// r of the hybrid controller (Eq. 9), in [0, 1]; ]/[ step it by 0.1.
+    R(f64),
+    /// The wave speed, × the scene's ω_η, within [`SPEED_RANGE`]; +/- step it by 10 %.
+    Speed(f64),
+    /// Climb up (`true`) or down: the Up/Down keys.
+    Up(bool),
+}
+
+/// A parameter value a [`Setting`] cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("parameter {name}: {why}")]
+pub struct SettingError {
+    /// The parameter's name.
+    pub name: String,
+    /// What is wrong with its value.
+    pub why: String,
+}
+
+impl Setting {
+    /// The names of the settable parameters.
+    pub const NAMES: [&'static str; 3] = ["r", "wave_speed", "direction"];
+
+    /// The setting a parameter asks for: `r` (a number in [0, 1]), `wave_speed` (a number in
+    /// [`SPEED_RANGE`]) or `direction` (`"up"` or `"down"`).
+    pub fn parse(name: &str, value: &serde_json::Value) -> Result<Setting, SettingError> {
+        let err = |why: String| SettingError {
+            name: name.into(),
+            why,
+        };
+        let number = || {
+            value
+                .as_f64()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| err(format!("{value} is not a number")))
+        };
+        match name {
+            "r" => {
+                let r = number()?;
+                if !(0.0..=1.0).contains(&r) {
+                    return Err(err(format!("{r} is not in [0, 1]")));
+                }
+                Ok(Setting::R(r))
+            }
+            "wave_speed" => {
+                let v = number()?;
+                let (lo, hi) = SPEED_RANGE;
+                if !(lo..=hi).contains(&v) {
+                    return Err(err(format!("{v} is not in [{lo}, {hi}]")));
+                }
+                Ok(Setting::Speed(v))
+            }
+            "direction" => match value.as_str() {
+                Some("up") => Ok(Setting::Up(true)),
+                Some("down") => Ok(Setting::Up(false)),
+                _ => Err(err(format!("{value} is not \"up\" or \"down\""))),
+            },
+            _ => Err(err(format!(
+                "no such parameter (settable: {})",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
+
+    /// What the operator did, for the events log.
+    pub fn describe(&self) -> String {
+        match self {
+            Setting::R(r) => format!("r = {r}"),
+            Setting::Speed(v) => format!("wave speed = {v}x"),
+            Setting::Up(true) => "direction = up".into(),
+            Setting::Up(false) => "direction = down".into(),
+        }
+    }
+}
+
 /// Wave speed after `Faster`/`Slower`: ±10 %, within 0.1–3× the scene's.
 pub fn adjust_speed(speed: f64, faster: bool) -> f64 {
     let s = if faster { speed * 1.1 } else { speed / 1.1 };
-    s.clamp(0.1, 3.0)
+    s.clamp(SPEED_RANGE.0, SPEED_RANGE.1)
 }
 
 /// r after `RUp`/`RDown`: ±0.1 within [0, 1], rounded to tenths.
@@ -337,6 +419,43 @@ pub fn adjust_r(r: f64, up: bool) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parameter_is_a_setting_or_one_error_naming_it() {
+        use serde_json::json;
+        assert_eq!(Setting::parse("r", &json!(0.3)), Ok(Setting::R(0.3)));
+        assert_eq!(Setting::parse("r", &json!(1)), Ok(Setting::R(1.0)));
+        assert_eq!(
+            Setting::parse("wave_speed", &json!(2.5)),
+            Ok(Setting::Speed(2.5))
+        );
+        assert_eq!(
+            Setting::parse("direction", &json!("down")),
+            Ok(Setting::Up(false))
+        );
+        for (name, v, says) in [
+            ("r", json!(1.2), "parameter r: 1.2 is not in [0, 1]"),
+            ("r", json!("x"), "parameter r: \"x\" is not a number"),
+            ("r", json!(null), "parameter r: null is not a number"),
+            (
+                "wave_speed",
+                json!(0.0),
+                "parameter wave_speed: 0 is not in [0.1, 3]",
+            ),
+            (
+                "direction",
+                json!("left"),
+                "parameter direction: \"left\" is not \"up\" or \"down\"",
+            ),
+            (
+                "gain",
+                json!(1),
+                "parameter gain: no such parameter (settable: r, wave_speed, direction)",
+            ),
+        ] {
+            assert_eq!(Setting::parse(name, &v).unwrap_err().to_string(), says);
+        }
+    }
 
     #[test]
     fn the_help_is_ascii() {
