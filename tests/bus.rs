@@ -6,7 +6,7 @@ mod common;
 use foxglove::Decode;
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
 
@@ -46,11 +46,7 @@ fn virtual_bus_with(link: &std::path::Path, seconds: &str, more: &[&str]) -> Chi
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while !link.exists() {
-        assert!(Instant::now() < deadline, "the virtual bus did not come up");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_for_link(link);
     child
 }
 

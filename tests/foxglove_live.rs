@@ -431,11 +431,7 @@ fn the_robot_takes_a_clients_wave_speed_and_the_mirror_refuses_settings() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while !link.exists() {
-        assert!(Instant::now() < deadline, "the virtual bus did not come up");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_for_link(&link);
     // The robot: the client's wave speed reaches its control loop, as +/- would.
     let (robot, addr) = serve(&[
         "robot",

@@ -82,20 +82,8 @@ fn headless_bus(link: &std::path::Path) -> std::process::Child {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    wait_for_link(link);
+    common::wait_for_link(link);
     bus
-}
-
-fn wait_for_link(link: &std::path::Path) {
-    let began = Instant::now();
-    while !link.exists() {
-        assert!(
-            began.elapsed() < Duration::from_secs(30),
-            "no virtual bus at {}",
-            link.display()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 fn decode(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
@@ -333,7 +321,7 @@ fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
     .stderr(Stdio::piped())
     .spawn()
     .unwrap();
-    wait_for_link(&link);
+    common::wait_for_link(&link);
     let mut robot = Command::new(bin)
         .args([
             "robot",

@@ -98,6 +98,19 @@ pub fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Waits (30 s at most) for a virtual bus's pty link to appear.
+pub fn wait_for_link(link: &Path) {
+    let began = std::time::Instant::now();
+    while !link.exists() {
+        assert!(
+            began.elapsed() < std::time::Duration::from_secs(30),
+            "no virtual bus at {}",
+            link.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// A fresh scratch folder `pipesnake-PREFIX-PID-NAME` in the temp dir.
 pub fn scratch(prefix: &str, name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("pipesnake-{prefix}-{}-{name}", std::process::id()));
