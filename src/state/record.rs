@@ -736,11 +736,6 @@ impl Recorder {
         }
     }
 
-    /// Whether a live view is attached.
-    pub fn is_live(&self) -> bool {
-        self.live.is_some()
-    }
-
     /// The live clients' settings since the last call (none without a live view): the world
     /// hands each to its control loop ([`crate::control::ControlLoop::set`]).
     pub fn take_settings(&mut self) -> Vec<Setting> {
@@ -1042,30 +1037,11 @@ impl Recorder {
         if let Some(l) = self.live.take() {
             l.stop();
         }
-        let Some(file) = self.file.take() else {
+        let Some(mut file) = self.file.take() else {
             return Ok(None);
         };
-        let McapFile {
-            handle,
-            failure,
-            failed_at,
-            path,
-            part,
-        } = file;
-        let remove_part = || {
-            if part != path {
-                let _ = std::fs::remove_file(&part);
-            }
-        };
-        let Some(handle) = handle else {
-            let f = McapFile {
-                handle: None,
-                failure,
-                failed_at,
-                path,
-                part,
-            };
-            return Err(f.write_error());
+        let Some(handle) = file.handle.take() else {
+            return Err(file.write_error());
         };
         let mcap_err = |path: &Path, e: foxglove::FoxgloveError| RecordError::Mcap {
             path: path.to_path_buf(),
@@ -1081,24 +1057,24 @@ impl Recorder {
                 data: std::borrow::Cow::Owned(json.as_bytes().to_vec()),
             }) {
                 let _ = handle.close();
-                remove_part();
-                return Err(mcap_err(&path, e));
+                file.remove_part();
+                return Err(mcap_err(&file.path, e));
             }
         }
         let closed = handle.close();
-        let failed = failure.lock().ok().and_then(|f| f.clone());
+        let failed = file.failure.lock().ok().and_then(|f| f.clone());
         let written = match (closed, failed) {
             (_, Some(reason)) => {
-                remove_part();
+                file.remove_part();
                 return Err(RecordError::Write {
-                    path: path.clone(),
-                    t: failed_at.unwrap_or(f64::NAN),
+                    path: file.path.clone(),
+                    t: file.failed_at.unwrap_or(f64::NAN),
                     reason,
                 });
             }
             (Err(e), None) => {
-                remove_part();
-                return Err(mcap_err(&path, e));
+                file.remove_part();
+                return Err(mcap_err(&file.path, e));
             }
             (Ok(w), None) => w,
         };
@@ -1106,25 +1082,31 @@ impl Recorder {
             .inner
             .into_inner()
             .map_err(|e| e.into_error())
-            .and_then(|f| if part != path { f.sync_all() } else { Ok(()) });
+            .and_then(|f| {
+                if file.part != file.path {
+                    f.sync_all()
+                } else {
+                    Ok(())
+                }
+            });
         let renamed = synced.and_then(|_| {
-            if part != path {
-                std::fs::rename(&part, &path)
+            if file.part != file.path {
+                std::fs::rename(&file.part, &file.path)
             } else {
                 Ok(())
             }
         });
         if let Err(e) = renamed {
-            remove_part();
+            file.remove_part();
             return Err(RecordError::Write {
-                path: path.clone(),
+                path: file.path.clone(),
                 t: f64::NAN,
                 reason: e.to_string(),
             });
         }
-        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        let bytes = std::fs::metadata(&file.path).map(|m| m.len()).unwrap_or(0);
         Ok(Some(RecordSummary {
-            path,
+            path: file.path,
             messages: self.messages,
             bytes,
             seconds: (self.spent + began.elapsed()).as_secs_f64(),
