@@ -14,7 +14,7 @@
 //! command line.
 
 use crate::control::Mode;
-use crate::gait::{Direction, Drive};
+use crate::gait::Drive;
 use crate::state::record::{LiveView, Recorder};
 use crate::teleop::Setting;
 use foxglove::SinkId;
@@ -76,13 +76,7 @@ fn parameters(controller: Option<(Mode, f64)>, drive: Option<&Drive>) -> Vec<Par
     }
     if let Some(d) = drive {
         p.push(Parameter::float64("wave_speed", d.speed));
-        p.push(Parameter::string(
-            "direction",
-            match d.direction {
-                Direction::Up => "up",
-                Direction::Down => "down",
-            },
-        ));
+        p.push(Parameter::string("direction", d.direction.name()));
     }
     p
 }
@@ -168,6 +162,13 @@ impl ServerListener for Handler {
     }
 }
 
+/// Everything queued so far, oldest first.
+fn drain<T>(q: &Mutex<Vec<T>>) -> Vec<T> {
+    q.lock()
+        .map(|mut q| std::mem::take(&mut *q))
+        .unwrap_or_default()
+}
+
 /// The running server, attached to a recorder.
 struct Live {
     handle: Option<WebSocketServerHandle>,
@@ -176,19 +177,11 @@ struct Live {
 
 impl LiveView for Live {
     fn scene_wanted(&self) -> Vec<SinkId> {
-        self.shared
-            .scene_for
-            .lock()
-            .map(|mut q| std::mem::take(&mut *q))
-            .unwrap_or_default()
+        drain(&self.shared.scene_for)
     }
 
     fn settings(&self) -> Vec<Setting> {
-        self.shared
-            .settings
-            .lock()
-            .map(|mut q| std::mem::take(&mut *q))
-            .unwrap_or_default()
+        drain(&self.shared.settings)
     }
 
     fn show(&mut self, controller: Option<(Mode, f64)>, drive: Option<&Drive>) {
@@ -246,6 +239,7 @@ pub fn serve(rec: &mut Recorder, addr: &str, settable: bool) -> Result<SocketAdd
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gait::Direction;
 
     #[test]
     fn an_address_is_host_and_port() {

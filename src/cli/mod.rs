@@ -263,15 +263,6 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Opens `--mcap FILE` before anything runs (exit 2 when it cannot be created).
-fn open_recording(
-    path: &Path,
-    scene: &Scene,
-    info: crate::state::record::RecordInfo,
-) -> Result<crate::state::record::Recorder, CliError> {
-    crate::state::record::Recorder::create(path, scene, &info).map_err(CliError::Record)
-}
-
 /// The recorder of `--mcap FILE` and/or `--foxglove [ADDR]` (None: neither), opened before
 /// anything runs; `settable`: a controller runs here and takes a live client's settings.
 fn open_outputs(
@@ -1036,14 +1027,9 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
-    let recorder = match &a.mcap {
-        Some(file) => {
-            let mut info = bus_info("virtual-bus", None, Some(a.direction));
-            info.seed = Some(a.seed);
-            Some(open_recording(file, &scene, info)?)
-        }
-        None => None,
-    };
+    let mut info = bus_info("virtual-bus", None, Some(a.direction));
+    info.seed = Some(a.seed);
+    let recorder = open_outputs(a.mcap.as_deref(), None, &scene, info, false)?;
     catch_ctrl_c(stop);
     // The viewer's first snapshot comes from the sim thread once it is built.
     let source = format!("virtual bus on {path}");
