@@ -464,6 +464,12 @@ pub struct Sim {
     /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
     /// the pipes must be stiffer than that or the rubber sinks in and the body jams).
     pub contact_hz: f64,
+    /// Stiffness of the links' compliant skin (the sponge-rubber rings, §4.1) per contact
+    /// point, N/m; 0 = rigid rings. The paper gives the rings no thickness or stiffness: a
+    /// swept parameter, off by default (README, "The geared servo").
+    pub skin_stiffness_npm: f64,
+    /// Damping of the skin, N·s/m (Kelvin–Voigt: F = k·δ + c·δ̇); not from a source either.
+    pub skin_damping_nspm: f64,
     /// Trial time limit (after settling), s.
     pub time_limit_s: f64,
     /// Gravity, m/s² (downwards).
@@ -484,6 +490,8 @@ impl Default for Sim {
             joint_row_passes: 1,
             friction: 0.5,
             contact_hz: 240.0,
+            skin_stiffness_npm: 0.0,
+            skin_damping_nspm: 100.0,
             time_limit_s: 40.0,
             gravity_mps2: 9.81,
             max_penetration_m: 0.010,

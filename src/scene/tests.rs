@@ -170,6 +170,16 @@ fn bad_values_name_their_path() {
             "negative friction",
         ),
         (
+            "(sim: (skin_stiffness_npm: -20000))",
+            "sim.skin_stiffness_npm",
+            "must not be negative",
+        ),
+        (
+            "(sim: (skin_damping_nspm: NaN))",
+            "sim.skin_damping_nspm",
+            "finite",
+        ),
+        (
             "(controller: (admittance: (inertia: 0)))",
             "controller.admittance.inertia",
             "greater",

@@ -296,6 +296,8 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     }
     c.within("sim.friction", sm.friction, 0.0, 10.0)?;
     c.positive("sim.contact_hz", sm.contact_hz)?;
+    c.non_negative("sim.skin_stiffness_npm", sm.skin_stiffness_npm)?;
+    c.non_negative("sim.skin_damping_nspm", sm.skin_damping_nspm)?;
     c.positive("sim.time_limit_s", sm.time_limit_s)?;
     c.non_negative("sim.gravity_mps2", sm.gravity_mps2)?;
     c.positive("sim.max_penetration_m", sm.max_penetration_m)?;

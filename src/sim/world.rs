@@ -195,7 +195,7 @@ impl SimWorld {
                 .rotation(Vector::X * phi as f32)
                 .can_sleep(false);
             let body = world.bodies.insert(rb);
-            let col = ColliderBuilder::capsule_y((len / 2.0) as f32, robot.radius_m as f32)
+            let mut col = ColliderBuilder::capsule_y((len / 2.0) as f32, robot.radius_m as f32)
                 .mass(link_mass)
                 .friction(friction)
                 .restitution(0.0)
@@ -204,6 +204,15 @@ impl SimWorld {
                     PIPE_GROUP,
                     InteractionTestMode::And,
                 ));
+            if scene.sim.skin_stiffness_npm > 0.0 {
+                // The rings' compliant skin (the paper's sponge rubber, §4.1): the vendored
+                // rapier's contact spring, F = k·δ + c·δ̇ per contact point whatever the
+                // link's mass, in place of rapier's mass-scaled softness at `sim.contact_hz`.
+                col = col.contact_spring(
+                    scene.sim.skin_stiffness_npm as f32,
+                    scene.sim.skin_damping_nspm as f32,
+                );
+            }
             world
                 .colliders
                 .insert_with_parent(col, body, &mut world.bodies);
@@ -499,6 +508,119 @@ impl SimWorld {
 mod tests {
     use super::*;
     use crate::gait::{Direction, Gait};
+
+    /// A 1 kg body that can only move vertically, resting crosswise on a fixed pipe (both
+    /// capsules of radius 5 cm, so the axes are 0.1 m apart at contact), stepped as a trial
+    /// steps (1 kHz, one substep of 4 PGS iterations, 240 Hz pipe contacts), on an impulse
+    /// joint's body or on a one-link multibody, let go touching the pipe at rest: its depth
+    /// into the pipe after each of `steps` steps.
+    fn depths(spring: Option<(f32, f32)>, multibody: bool, steps: usize) -> Vec<f32> {
+        let mut w = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            ..PhysicsWorld::default()
+        };
+        let ip = &mut w.integration_parameters;
+        ip.dt = 0.001;
+        ip.num_internal_pgs_iterations = 4;
+        ip.static_contact_softness.natural_frequency = 240.0;
+        let pipe = w.bodies.insert(RigidBodyBuilder::fixed());
+        w.colliders
+            .insert_with_parent(ColliderBuilder::capsule_x(0.5, 0.05), pipe, &mut w.bodies);
+        let start = Vector::new(0.0, 0.0, 0.1);
+        let link = if multibody {
+            // A prismatic joint along z from a fixed base: the same 1-DoF drop.
+            let base = w
+                .bodies
+                .insert(RigidBodyBuilder::fixed().translation(start));
+            let link = w
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().translation(start));
+            let joint = PrismaticJointBuilder::new(Vector::Z).build();
+            w.multibody_joints
+                .insert(base, link, joint, true)
+                .expect("a one-link multibody");
+            link
+        } else {
+            w.bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(start)
+                    .lock_rotations()
+                    .enabled_translations(false, false, true),
+            )
+        };
+        w.bodies[link].set_linear_damping(0.0);
+        w.bodies[link].set_angular_damping(0.0);
+        let mut col = ColliderBuilder::capsule_y(0.05, 0.05).mass(1.0);
+        if let Some((k, c)) = spring {
+            col = col.contact_spring(k, c);
+        }
+        w.colliders.insert_with_parent(col, link, &mut w.bodies);
+        (0..steps)
+            .map(|_| {
+                w.step();
+                0.1 - w.bodies[link].translation().z
+            })
+            .collect()
+    }
+
+    fn resting_depth(spring: Option<(f32, f32)>, multibody: bool) -> f32 {
+        depths(spring, multibody, 3000)[2999]
+    }
+
+    #[test]
+    fn the_skin_rings_as_a_damped_spring() {
+        // A mass let go on a Kelvin–Voigt spring under gravity, by hand: m = 1 kg,
+        // k = 2000 N/m, c = 10 N·s/m: ω = √(k/m) = 44.72 rad/s, ζ = c/(2√(km)) = 0.1118,
+        // ω_d = ω√(1 − ζ²) = 44.44 rad/s; the first peak comes at π/ω_d = 70.7 ms, at
+        // 1 + exp(−ζπ/√(1 − ζ²)) = 1.702 times the static depth mg/k.
+        let (m, k, c, g) = (1.0f64, 2000.0f64, 10.0f64, 9.81f64);
+        let omega = (k / m).sqrt();
+        let zeta = c / (2.0 * (k * m).sqrt());
+        let omega_d = omega * (1.0 - zeta * zeta).sqrt();
+        let t_peak = std::f64::consts::PI / omega_d;
+        let overshoot = 1.0 + (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+        let static_depth = m * g / k;
+        for multibody in [false, true] {
+            let d = depths(Some((k as f32, c as f32)), multibody, 150);
+            let (i, peak) = d
+                .iter()
+                .enumerate()
+                .fold((0, f32::MIN), |a, (i, &x)| if x > a.1 { (i, x) } else { a });
+            let t = (i + 1) as f64 * 0.001;
+            assert!(
+                (t - t_peak).abs() < 0.05 * t_peak,
+                "multibody {multibody}: peak at {t} s, by hand {t_peak} s"
+            );
+            let ratio = peak as f64 / static_depth;
+            assert!(
+                (ratio - overshoot).abs() < 0.03 * overshoot,
+                "multibody {multibody}: peak {ratio}× the static depth, by hand {overshoot}×"
+            );
+        }
+    }
+
+    #[test]
+    fn the_skin_sinks_in_by_weight_over_stiffness() {
+        // Hooke's law by hand: 1 kg · 9.81 m/s² on the one contact point sinks the skin
+        // 9.81 N / k, on either kind of joint and whatever the damping.
+        for multibody in [false, true] {
+            let rigid = resting_depth(None, multibody);
+            assert!(rigid.abs() < 0.002, "rigid contact {rigid} m deep");
+            for (k, c) in [
+                (2_000.0, 10.0),
+                (2_000.0, 100.0),
+                (20_000.0, 100.0),
+                (50_000.0, 500.0),
+            ] {
+                let sunk = resting_depth(Some((k, c)), multibody);
+                let hooke = 9.81 / k;
+                assert!(
+                    (sunk - hooke).abs() < 0.03 * hooke,
+                    "k = {k} N/m, c = {c} N·s/m (multibody {multibody}): sank {sunk} m, Hooke's law {hooke} m"
+                );
+            }
+        }
+    }
 
     #[test]
     fn built_on_the_start_pose_with_matching_joint_angles() {
