@@ -568,6 +568,41 @@ mod tests {
     }
 
     #[test]
+    fn the_scene_skin_is_on_every_link_and_never_on_the_pipes() {
+        let mut scene = Scene::paper();
+        let gait = Gait::new(&scene, Direction::Up, 0.0, 0.0);
+        let springs = |scene: &Scene| {
+            let w = SimWorld::new(scene, &gait.start_polyline(), &WorldVariation::default());
+            let mut links = Vec::new();
+            let mut pipes = Vec::new();
+            for (_, c) in w.world.colliders.iter() {
+                let fixed = c.parent().is_some_and(|b| w.world.bodies[b].is_fixed());
+                let spring = c.contact_spring().map(|s| (s.stiffness, s.damping));
+                if fixed {
+                    pipes.push(spring)
+                } else {
+                    links.push(spring)
+                }
+            }
+            (links, pipes)
+        };
+        let (links, pipes) = springs(&scene);
+        assert_eq!(links.len(), 25);
+        assert!(
+            links.iter().chain(&pipes).all(Option::is_none),
+            "rigid by default"
+        );
+        scene.sim.skin_stiffness_npm = 20_000.0;
+        scene.sim.skin_damping_nspm = 30.0;
+        let (links, pipes) = springs(&scene);
+        assert!(
+            links.iter().all(|s| *s == Some((20_000.0, 30.0))),
+            "{links:?}"
+        );
+        assert!(pipes.iter().all(Option::is_none));
+    }
+
+    #[test]
     fn the_skin_rings_as_a_damped_spring() {
         // A mass let go on a Kelvin–Voigt spring under gravity, by hand: m = 1 kg,
         // k = 2000 N/m, c = 10 N·s/m: ω = √(k/m) = 44.72 rad/s, ζ = c/(2√(km)) = 0.1118,
