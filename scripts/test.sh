@@ -67,4 +67,6 @@ step scripts/fuzz.sh smoke 20
 # check build would be a second build of bevy's renderer).
 step cargo clippy --locked --all-targets --features gamepad,foxglove-live -- -D warnings
 RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,gamepad,foxglove-live
-step cargo test --locked --features render,foxglove-live --test render --test foxglove_live
+# The longest build of the run (bevy's renderer at opt-level 3): cargo's --timings report
+# (target/cargo-timings/) says which crates to cut next.
+step cargo test --locked --timings --features render,foxglove-live --test render --test foxglove_live
