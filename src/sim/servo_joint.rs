@@ -26,7 +26,6 @@
 
 use crate::servo::JointDrive;
 use bevy_rapier3d::rapier::math::{Real, Rotation, Vector};
-use bevy_rapier3d::rapier::na::DVector;
 use bevy_rapier3d::rapier::prelude::*;
 
 /// A velocity far beyond any joint's: a row aimed at it always sits at its bound.
@@ -280,17 +279,11 @@ impl ServoJoint {
                 }
                 // The joint-space inertia of this DoF in the last mass matrix (armature and
                 // damping·dt included): 1 / (M⁻¹)_jj.
-                let n = mb.ndofs();
-                let mut e = DVector::<Real>::zeros(n);
-                e[dof] = 1.0;
-                // Before the first step rapier has no factorization yet (its LU is 0 × 0).
-                let lu = mb.inv_augmented_mass();
-                // (Not `lu.l().nrows()`: that copies the whole factor out on every call.)
-                let ready = mb.inv_augmented_mass_dim() == n;
-                let inertia = if ready && lu.solve_mut(&mut e) && e[dof] > 0.0 {
-                    1.0 / e[dof] as f64 - d.damping * dt
-                } else {
-                    d.armature_kgm2
+                // (The vendored rapier's patch 8: a diagonal entry of the explicit inverse;
+                // `None` before the first step, when rapier has no factorization yet.)
+                let inertia = match mb.inv_augmented_mass_diagonal(dof) {
+                    Some(inv) if inv > 0.0 => 1.0 / inv as f64 - d.damping * dt,
+                    _ => d.armature_kgm2,
                 };
                 // BAM's friction: the torque that stops the joint within the step, clipped
                 // to the budget. The motor torque here is the explicit one the servo reports.

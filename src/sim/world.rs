@@ -567,6 +567,147 @@ mod tests {
         depths(spring, multibody, 3000)[2999]
     }
 
+    /// The vendored rapier's patches 7 and 8 (`vendor/rapier3d/PIPESNAKE-PATCH.md`): the
+    /// joint-space mass matrix M that rapier now forms by the composite rigid-body algorithm,
+    /// and its explicit inverse, checked against the kinetic energy summed body by body
+    /// (½·Σ mᵢ|vᵢ|² + ωᵢ·Iᵢωᵢ with each body's velocity Jᵢ·q̇ from its body Jacobian — the
+    /// stock code's definition, M = Σ Jᵢᵀ·diag(m, I)·Jᵢ) and against rapier's LU
+    /// factorization, on a tree with a free root (two branches: revolute, revolute,
+    /// spherical; revolute, revolute) and on a fixed-root chain, each moved away from its
+    /// start pose first so that no joint sits at zero.
+    fn check_mass_matrix(free_root: bool) {
+        let mut w = PhysicsWorld {
+            gravity: Vector::ZERO,
+            ..PhysicsWorld::default()
+        };
+        w.integration_parameters.dt = 0.001;
+        // Bodies without colliders (nothing touches), their mass given directly: principal
+        // inertias of unequal size, each link's centre of mass off its axis.
+        let mprops = |com: Vector, mass: f32, inertia: Vector| {
+            RigidBodyBuilder::dynamic()
+                .additional_mass_properties(MassProperties::new(com, mass, inertia))
+        };
+        let root = w.bodies.insert(if free_root {
+            mprops(Vector::ZERO, 1.3, Vector::new(0.002, 0.003, 0.004))
+        } else {
+            RigidBodyBuilder::fixed()
+        });
+        // (parent, joint, half length, mass): links along x, anchored at their ends.
+        let x = Vector::X;
+        let specs: [(usize, GenericJoint, f32, f32); 5] = [
+            (
+                0,
+                RevoluteJointBuilder::new(Vector::Y).build().into(),
+                0.08,
+                0.4,
+            ),
+            (
+                1,
+                RevoluteJointBuilder::new(Vector::Z).build().into(),
+                0.06,
+                0.3,
+            ),
+            (2, SphericalJointBuilder::new().build().into(), 0.05, 0.2),
+            (
+                0,
+                RevoluteJointBuilder::new(Vector::Z).build().into(),
+                0.07,
+                0.5,
+            ),
+            (
+                4,
+                RevoluteJointBuilder::new(Vector::X).build().into(),
+                0.04,
+                0.25,
+            ),
+        ];
+        let mut bodies = vec![root];
+        let mut handle = None;
+        for (i, (parent, joint, half, mass)) in specs.into_iter().enumerate() {
+            let body = w.bodies.insert(mprops(
+                Vector::new(0.1 * half, 0.01, -0.005 * i as f32),
+                mass,
+                Vector::new(0.0004 * mass, 0.01 * mass * half, 0.008 * mass * half),
+            ));
+            let parent_half = if parent == 0 {
+                0.05
+            } else {
+                specs_half(parent)
+            };
+            let side = if i == 3 { -1.0 } else { 1.0 };
+            let mut joint = joint;
+            joint
+                .set_local_anchor1(x * (side * parent_half))
+                .set_local_anchor2(x * (-side * half));
+            handle = w.multibody_joints.insert(bodies[parent], body, joint, true);
+            assert!(handle.is_some(), "link {i} joins the multibody");
+            bodies.push(body);
+        }
+        fn specs_half(i: usize) -> f32 {
+            [0.05, 0.08, 0.06, 0.05, 0.07, 0.04][i]
+        }
+        let handle = handle.expect("a multibody");
+        // (The first step settles the root: a dynamic root gains its six free DoFs then.)
+        w.step();
+        {
+            let (mb, _) = w.multibody_joints.get_mut(handle).expect("the multibody");
+            mb.damping_mut().fill(0.0);
+            let n = mb.ndofs();
+            assert_eq!(n, if free_root { 6 } else { 0 } + 1 + 1 + 3 + 1 + 1);
+            let mut v = mb.generalized_velocity_mut();
+            for j in 0..n {
+                v[j] = 0.7 * ((j as f32) * 1.37).sin() + 0.3;
+            }
+        }
+        for _ in 0..300 {
+            w.step();
+        }
+        let (mb, _) = w.multibody_joints.get_mut(handle).expect("the multibody");
+        let n = mb.ndofs();
+        // M at the current pose (dt = 0: no damping or spring terms; armature 0).
+        let diag_inv = mb.dof_inverse_inertia(&w.bodies);
+        let energy = |q: &bevy_rapier3d::rapier::na::DVector<f32>| -> f64 {
+            (0..mb.num_links())
+                .map(|i| {
+                    let rb = &w.bodies[mb.link(i).expect("a link").rigid_body_handle()];
+                    let vel = mb.body_jacobian(i) * q;
+                    let lin = Vector::new(vel[0], vel[1], vel[2]);
+                    let ang = Vector::new(vel[3], vel[4], vel[5]);
+                    let inertia = rb.mass_properties().effective_angular_inertia();
+                    (rb.mass() * lin.length_squared() + ang.dot(inertia * ang)) as f64
+                })
+                .sum()
+        };
+        for trial in 0..6 {
+            let b = bevy_rapier3d::rapier::na::DVector::<f32>::from_fn(n, |j, _| {
+                ((j * 7 + trial * 13) as f32 * 0.91).cos()
+            });
+            let mut x = b.clone();
+            assert!(mb.inv_augmented_mass().solve_mut(&mut x));
+            // xᵀ·M·x with M·x = b, against the bodies' kinetic energy (twice it).
+            let by_matrix = x.dot(&b) as f64;
+            let by_bodies = energy(&x);
+            assert!(
+                (by_matrix - by_bodies).abs() <= 2e-4 * by_bodies.abs(),
+                "free root {free_root}, trial {trial}: xᵀMx {by_matrix} vs Σ bodies {by_bodies}"
+            );
+        }
+        for j in 0..n {
+            let explicit = mb.inv_augmented_mass_diagonal(j).expect("a factorization");
+            assert!(
+                (explicit - diag_inv[j]).abs() <= 1e-4 * diag_inv[j].abs(),
+                "(M⁻¹)_{j}{j}: explicit {explicit} vs LU {}",
+                diag_inv[j]
+            );
+        }
+    }
+
+    #[test]
+    fn the_multibody_mass_matrix_is_the_bodies_kinetic_energy() {
+        check_mass_matrix(true);
+        check_mass_matrix(false);
+    }
+
     #[test]
     fn the_scene_skin_is_on_every_link_and_never_on_the_pipes() {
         let mut scene = Scene::paper();
