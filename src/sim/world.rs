@@ -594,57 +594,40 @@ mod tests {
         });
         // (parent, joint, half length, mass): links along x, anchored at their ends.
         let x = Vector::X;
+        let revolute =
+            |axis: Vector| -> GenericJoint { RevoluteJointBuilder::new(axis).build().into() };
         let specs: [(usize, GenericJoint, f32, f32); 5] = [
-            (
-                0,
-                RevoluteJointBuilder::new(Vector::Y).build().into(),
-                0.08,
-                0.4,
-            ),
-            (
-                1,
-                RevoluteJointBuilder::new(Vector::Z).build().into(),
-                0.06,
-                0.3,
-            ),
+            (0, revolute(Vector::Y), 0.08, 0.4),
+            (1, revolute(Vector::Z), 0.06, 0.3),
             (2, SphericalJointBuilder::new().build().into(), 0.05, 0.2),
-            (
-                0,
-                RevoluteJointBuilder::new(Vector::Z).build().into(),
-                0.07,
-                0.5,
-            ),
-            (
-                4,
-                RevoluteJointBuilder::new(Vector::X).build().into(),
-                0.04,
-                0.25,
-            ),
+            (0, revolute(Vector::Z), 0.07, 0.5),
+            (4, revolute(Vector::X), 0.04, 0.25),
         ];
         let mut bodies = vec![root];
         let mut handle = None;
-        for (i, (parent, joint, half, mass)) in specs.into_iter().enumerate() {
+        for (i, (parent, joint, half, mass)) in specs.iter().enumerate() {
             let body = w.bodies.insert(mprops(
                 Vector::new(0.1 * half, 0.01, -0.005 * i as f32),
-                mass,
+                *mass,
                 Vector::new(0.0004 * mass, 0.01 * mass * half, 0.008 * mass * half),
             ));
-            let parent_half = if parent == 0 {
+            // Anchors at the links' ends, 0.05 m from the root's centre, the second branch to
+            // its −x side (any layout serves: nothing collides).
+            let parent_half = if *parent == 0 {
                 0.05
             } else {
-                specs_half(parent)
+                specs[parent - 1].2
             };
             let side = if i == 3 { -1.0 } else { 1.0 };
-            let mut joint = joint;
+            let mut joint = *joint;
             joint
                 .set_local_anchor1(x * (side * parent_half))
                 .set_local_anchor2(x * (-side * half));
-            handle = w.multibody_joints.insert(bodies[parent], body, joint, true);
+            handle = w
+                .multibody_joints
+                .insert(bodies[*parent], body, joint, true);
             assert!(handle.is_some(), "link {i} joins the multibody");
             bodies.push(body);
-        }
-        fn specs_half(i: usize) -> f32 {
-            [0.05, 0.08, 0.06, 0.05, 0.07, 0.04][i]
         }
         let handle = handle.expect("a multibody");
         // (The first step settles the root: a dynamic root gains its six free DoFs then.)
