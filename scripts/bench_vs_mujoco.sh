@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # pipesnake bench beside the MuJoCo model of the same scene (../shared/anchors/mujoco), in one
 # run on one machine: MuJoCo's real-time factor with contacts at a 1 ms step, then pipesnake's
-# (default: the ideal servo on impulse joints; then the geared servo on multibody joints).
+# (default: the geared servo, rotor joints; then the ideal servo on impulse joints, and the
+# geared servo on multibody joints).
 # Makes .venv-mujoco (pip: mujoco numpy scipy matplotlib) the first time. Not part of CI.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,5 +17,6 @@ out=$(mktemp -d)
 .venv-mujoco/bin/python "$anchor" --perf --rr 0.051 --perf-reps 3 --no-plots --out "$out/mj.json" \
     | grep "dt=0.001 contacts=True  rollout(C)"
 for i in 1 2 3; do target/release/pipesnake bench | head -1; done
+target/release/pipesnake bench --set servo.model=Ideal --set sim.joints=Impulse | head -1
 target/release/pipesnake bench --set servo.model=Geared --set sim.joints=Multibody | head -1
 rm -rf "$out"

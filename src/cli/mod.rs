@@ -112,10 +112,9 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         Some(p) => Scene::load(p)?,
         None => Scene::paper(),
     };
-    // The bench is for the geared servo, on a multibody joint (its armature in the joint-space
-    // mass matrix); `--set servo.model=Ideal` or `--set sim.joints=Impulse` compare.
+    // The bench is for the geared servo, on the scene's kind of joint (the snake's default:
+    // the rotor behind its gear row); `--set sim.joints=Multibody|Impulse` compare.
     scene.servo.model = crate::scene::ServoModel::Geared;
-    scene.sim.joints = crate::scene::JointKind::Multibody;
     if let Some(p) = &a.params {
         scene.apply_bam_params(p, "--params")?;
     }

@@ -412,7 +412,7 @@ impl Default for Servo {
             back_emf_v_s_per_rad: 3.819718634205488,
             pwm_limit: 1.0,
             bam_params: None,
-            model: ServoModel::Ideal,
+            model: ServoModel::Geared,
         }
     }
 }
@@ -441,6 +441,10 @@ pub enum JointKind {
     /// rapier multibody joints (reduced coordinates): the armature is in the joint-space
     /// mass matrix.
     Multibody,
+    /// rapier impulse joints with the geared servo's rotor as its own state behind a stiff
+    /// gear spring (`sim.gear_stiffness_nm_per_rad`), integrated outside rapier's solver;
+    /// the ideal servo, which has no rotor, gets plain impulse joints.
+    Rotor,
 }
 
 /// Simulator settings.
@@ -459,6 +463,11 @@ pub struct Sim {
     /// `num_joint_row_passes`; 1 = plain rapier). The armature makes the drive row stiff,
     /// and a stiff row converges slowly against the joint's locked rows (README).
     pub joint_row_passes: usize,
+    /// The gear's stiffness in `joints: Rotor`, N·m/rad. Not from a source (ROBOTIS
+    /// publishes none): a numerical choice, stiff enough that the geared servo's stall
+    /// torque (4.19 N·m) winds the gear by less than one encoder count (0.088°, so
+    /// k_g ≥ 2 730 N·m/rad), damped critically against the armature (2·√(k_g·I_a)).
+    pub gear_stiffness_nm_per_rad: f64,
     /// Friction coefficient between the rubber rings and the pipes.
     pub friction: f64,
     /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
@@ -486,8 +495,9 @@ impl Default for Sim {
             physics_hz: 1000.0,
             solver_iterations: 1,
             pgs_iterations: 4,
-            joints: JointKind::Impulse,
+            joints: JointKind::Rotor,
             joint_row_passes: 1,
+            gear_stiffness_nm_per_rad: 3000.0,
             friction: 0.5,
             contact_hz: 240.0,
             skin_stiffness_npm: 0.0,

@@ -294,6 +294,20 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     if ct.rate_hz > sm.physics_hz {
         return Err(c.fail("controller.rate_hz", "must not exceed sim.physics_hz"));
     }
+    c.positive(
+        "sim.gear_stiffness_nm_per_rad",
+        sm.gear_stiffness_nm_per_rad,
+    )?;
+    if sm.joints == super::JointKind::Rotor
+        && s.servo.model == super::ServoModel::Geared
+        && s.servo.bam_params.is_none()
+        && s.servo.armature_kgm2 <= 0.0
+    {
+        return Err(c.fail(
+            "servo.armature_kgm2",
+            "sim.joints: Rotor integrates the rotor's inertia and needs an armature above 0 (use Impulse or Multibody for none)",
+        ));
+    }
     c.within("sim.friction", sm.friction, 0.0, 10.0)?;
     c.positive("sim.contact_hz", sm.contact_hz)?;
     c.non_negative("sim.skin_stiffness_npm", sm.skin_stiffness_npm)?;

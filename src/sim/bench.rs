@@ -267,10 +267,14 @@ mod tests {
         out
     }
 
-    fn spec(trajectory: Trajectory, friction_nm: f64) -> BenchSpec {
+    fn spec(
+        trajectory: Trajectory,
+        friction_nm: f64,
+        joints: crate::scene::JointKind,
+    ) -> BenchSpec {
         let mut scene = Scene::paper();
         scene.servo.model = crate::scene::ServoModel::Geared;
-        scene.sim.joints = crate::scene::JointKind::Multibody;
+        scene.sim.joints = joints;
         scene.servo.friction.coulomb_nm = friction_nm;
         BenchSpec {
             mass_kg: 0.5,
@@ -290,20 +294,28 @@ mod tests {
     #[test]
     fn the_rapier_servo_joint_follows_the_1dof_ode() {
         // The paper's actuator (armature 0.007, T_f0 0.006, G 0.012, datasheet electrics),
-        // and a gear with 20× the paper's Coulomb friction so stick–slip shows.
-        for friction in [0.006, 0.12] {
-            for trajectory in [
-                Trajectory::LiftAndDrop,
-                Trajectory::SinTimeSquare,
-                Trajectory::UpAndDown,
-            ] {
-                let s = spec(trajectory, friction);
-                let rows = run(&s);
-                let q: Vec<f64> = rows.iter().map(|r| r.q_rad).collect();
-                let want = ode(&s);
-                let e = rms(&q, &want);
-                assert!(e < 0.01, "{trajectory:?}, F_c {friction}: rms {e} rad");
-                assert_eq!(rows.len(), 6000);
+        // and a gear with 20× the paper's Coulomb friction so stick–slip shows; on both
+        // techniques that carry an armature exactly (the multibody joint's mass matrix, and
+        // the rotor behind its gear row on an impulse joint).
+        use crate::scene::JointKind;
+        for joints in [JointKind::Multibody, JointKind::Rotor] {
+            for friction in [0.006, 0.12] {
+                for trajectory in [
+                    Trajectory::LiftAndDrop,
+                    Trajectory::SinTimeSquare,
+                    Trajectory::UpAndDown,
+                ] {
+                    let s = spec(trajectory, friction, joints);
+                    let rows = run(&s);
+                    let q: Vec<f64> = rows.iter().map(|r| r.q_rad).collect();
+                    let want = ode(&s);
+                    let e = rms(&q, &want);
+                    assert!(
+                        e < 0.01,
+                        "{joints:?}, {trajectory:?}, F_c {friction}: rms {e} rad"
+                    );
+                    assert_eq!(rows.len(), 6000);
+                }
             }
         }
     }

@@ -65,6 +65,106 @@ enum Main {
     },
     /// A multibody joint (the child link's handle).
     Multibody(MultibodyJointHandle),
+    /// An impulse joint whose one motor row is the gear: a stiff spring–damper that pulls
+    /// the output towards the rotor, integrated by [`Rotor`] outside rapier's solver.
+    Rotor(ImpulseJointHandle),
+}
+
+/// The rotor of the `Rotor` technique (`sim.joints: Rotor`): the armature as its own 1-DoF
+/// state (angle and rate, reflected to the output, relative to the parent link), joined to
+/// the output shaft by a stiff gear: one rapier spring–damper motor row on the joint axis
+/// (k_g = `sim.gear_stiffness_nm_per_rad`, c_g = 2·√(k_g·I_a)) aimed at the rotor.
+///
+/// Each step the rotor is integrated first, outside rapier's solver ([`Rotor::advance`]):
+///
+/// I_a·(ω⁺ − ω)/h = K·(q_goal − q) − b·ω⁺ + τ_c + τ_f − τ_gear
+///
+/// (K, b, τ_c the servo's drive: P gain, D gain with back-EMF, saturated torque; q the
+/// output's angle, what the encoder reads), backward Euler in ω, with BAM's gear friction
+/// τ_f — the torque that stops the rotor within the step, clipped to the budget, exact here
+/// because the rotor's inertia is known — and τ_gear the torque the gear row put on the
+/// links over the last step, read from rapier (so the rotor feels the links' reaction one
+/// step late; equal and opposite, so momentum is kept). Then the links see only the gear
+/// row, implicit on their side. The solver never has to converge the armature's inertia
+/// against the pipe contacts (the motor-row technique's failure, README): a contact that
+/// stops the links winds the gear up, and the rotor feels it next step.
+#[derive(Debug, Clone, Copy, Default)]
+struct Rotor {
+    /// Gear stiffness, N·m/rad (`sim.gear_stiffness_nm_per_rad`).
+    stiffness: f64,
+    /// θ, rad (output side, relative to the parent).
+    angle: f64,
+    /// ω, rad/s.
+    rate: f64,
+    /// Whether the rotor has been put where the output shaft is (at its first step).
+    placed: bool,
+    /// The motor torque of the last step, N·m.
+    motor_nm: f64,
+}
+
+/// What the gear row is aimed at for the coming step.
+#[derive(Debug, Clone, Copy)]
+struct GearRow {
+    /// k_g, N·m/rad.
+    stiffness: f64,
+    /// c_g = 2·√(k_g·I_a), N·m·s/rad.
+    damping: f64,
+    /// The row's target angle, rad.
+    target_rad: f64,
+    /// The row's target rate, rad/s (the rotor's ω⁺).
+    rate: f64,
+}
+
+impl Rotor {
+    /// Integrates the rotor over one step of `h` s under the servo's drive, the output's
+    /// state `(q, q̇)` and the gear torque `gear_nm` the row put on the output over the last
+    /// step: I_a·(ω⁺ − ω)/h = K·(q_goal − q) − b·ω⁺ + τ_c + τ_f − τ_gear, backward Euler in
+    /// ω (the drive's damping implicit), with BAM's clipped stopping torque as τ_f. Returns
+    /// the gear row and the friction torque, N·m.
+    fn advance(
+        &mut self,
+        d: &JointDrive,
+        (q, dq): (f64, f64),
+        gear_nm: f64,
+        h: f64,
+    ) -> (GearRow, f64) {
+        if !self.placed {
+            (self.angle, self.rate, self.placed) = (q, dq, true);
+        }
+        let ia = d.armature_kgm2.max(0.0);
+        let spring = if d.stiffness != 0.0 {
+            d.stiffness * crate::gait::woven::wrap(d.target_rad - q)
+        } else {
+            0.0
+        };
+        let rhs = ia / h * self.rate + spring + d.constant_torque - gear_nm;
+        let lhs = ia / h + d.damping.max(0.0);
+        let budget = d.friction_budget_nm.max(0.0);
+        // The torque that stops the rotor within the step, clipped to the budget.
+        let friction = (-rhs).clamp(-budget, budget);
+        let rate = (rhs + friction) / lhs;
+        // rapier's spring–damper motor pulls towards its target advanced by h·target_vel
+        // (its torque is k·(θ_t + h·ω_t − q⁺) + c·(ω_t − q̇⁺)), so the row's target is the
+        // rotor's angle before this step's advance.
+        let target_rad = self.angle;
+        let friction = if rate.is_finite() {
+            self.rate = rate;
+            self.angle = crate::gait::woven::wrap(self.angle + h * rate);
+            self.motor_nm = spring - d.damping * rate + d.constant_torque;
+            friction
+        } else {
+            // No inertia and no damping (armature 0, torque off): the rotor rides the shaft.
+            (self.angle, self.rate, self.motor_nm) = (q, dq, 0.0);
+            0.0
+        };
+        let row = GearRow {
+            stiffness: self.stiffness,
+            damping: 2.0 * (self.stiffness * ia).sqrt(),
+            target_rad,
+            rate: self.rate,
+        };
+        (row, friction)
+    }
 }
 
 /// One servo joint.
@@ -82,6 +182,8 @@ pub struct ServoJoint {
     inertia_kgm2: f64,
     /// The last raw estimate of the load on the shaft, N·m.
     last_load_nm: f64,
+    /// The rotor (the `Rotor` technique only).
+    rotor: Rotor,
 }
 
 fn idle_motor(joint: &mut GenericJoint) {
@@ -175,7 +277,27 @@ impl ServoJoint {
             friction_nm: 0.0,
             inertia_kgm2: 0.0,
             last_load_nm: 0.0,
+            rotor: Rotor::default(),
         }
+    }
+
+    /// The same as an impulse joint with the rotor as its own state behind a gear spring of
+    /// `gear_stiffness` N·m/rad ([`Rotor`]): one motor row, the gear.
+    pub fn insert_rotor(
+        sets: &mut JointSets<'_>,
+        parent: RigidBodyHandle,
+        child: RigidBodyHandle,
+        revolute: GenericJoint,
+        axis: Vector,
+        gear_stiffness: f64,
+    ) -> Self {
+        let mut main = revolute;
+        idle_motor(&mut main);
+        main.row_passes = 1;
+        let main = sets.impulse.insert(parent, child, main, true);
+        let mut j = Self::with(Main::Rotor(main), parent, child, axis);
+        j.rotor.stiffness = gear_stiffness;
+        j
     }
 
     /// The same as a multibody joint (`child` becomes a link of `parent`'s multibody).
@@ -207,6 +329,10 @@ impl ServoJoint {
     ) -> Self {
         let geared = scene.servo.model == crate::scene::ServoModel::Geared;
         let passes = scene.sim.joint_row_passes;
+        if geared && scene.sim.joints == crate::scene::JointKind::Rotor {
+            let k = scene.sim.gear_stiffness_nm_per_rad;
+            return Self::insert_rotor(sets, parent, child, revolute, axis, k);
+        }
         if scene.sim.joints == crate::scene::JointKind::Multibody
             && let Some(j) = Self::insert_multibody(sets, parent, child, revolute, axis)
         {
@@ -219,7 +345,7 @@ impl ServoJoint {
     pub fn multibody_handle(&self) -> Option<MultibodyJointHandle> {
         match self.main {
             Main::Multibody(h) => Some(h),
-            Main::Impulse { .. } => None,
+            Main::Impulse { .. } | Main::Rotor(_) => None,
         }
     }
 
@@ -259,6 +385,23 @@ impl ServoJoint {
                     let m = &mut m[ax];
                     m.target_vel = 0.0;
                     m.max_force = d.friction_budget_nm.max(0.0) as f32;
+                }
+            }
+            Main::Rotor(main) => {
+                let (bodies, parent, child) = (&*sets.bodies, self.parent, self.child);
+                let (q, dq) = joint_angle_rate(&bodies[parent], &bodies[child], self.axis);
+                // The gear's torque on the output over the step just taken (rapier's row).
+                let gear = Self::row_torque(sets.impulse, main, dt);
+                let (rotor, friction) = self.rotor.advance(d, (q, dq), gear, dt);
+                self.friction_nm = friction;
+                self.inertia_kgm2 = d.armature_kgm2;
+                if let Some(m) = sets.impulse.motors_mut(main) {
+                    let m = &mut m[ax];
+                    m.stiffness = rotor.stiffness as f32;
+                    m.damping = rotor.damping as f32;
+                    m.target_pos = rotor.target_rad as f32;
+                    m.target_vel = rotor.rate as f32;
+                    m.max_force = UNBOUNDED;
                 }
             }
             Main::Multibody(h) => {
@@ -330,6 +473,7 @@ impl ServoJoint {
                     + Self::row_torque(joints, torque, dt)
                     + drive.armature_kgm2 * accel
             }
+            Main::Rotor(_) => self.rotor.motor_nm,
             Main::Multibody(_) => {
                 let spring = if drive.stiffness > 0.0 {
                     drive.stiffness * crate::gait::woven::wrap(drive.target_rad - after.0)
@@ -346,7 +490,7 @@ impl ServoJoint {
     pub fn friction_torque(&self, joints: &ImpulseJointSet, dt: f64) -> f64 {
         match self.main {
             Main::Impulse { friction, .. } => Self::row_torque(joints, friction, dt),
-            Main::Multibody(_) => self.friction_nm,
+            Main::Multibody(_) | Main::Rotor(_) => self.friction_nm,
         }
     }
 
@@ -363,6 +507,11 @@ impl ServoJoint {
         rate_after: f64,
         motor_nm: f64,
     ) -> f64 {
+        if let Main::Rotor(main) = self.main {
+            // Measured, not estimated: the gear passes the load to the rotor, −(the gear
+            // row's torque on the output).
+            return -Self::row_torque(joints, main, dt);
+        }
         let raw = self.inertia_kgm2 * (rate_after - rate_before) / dt
             - motor_nm
             - self.friction_torque(joints, dt);
