@@ -47,6 +47,25 @@ fn defaults_are_the_paper_tables() {
         s.controller.friction.damping
     );
     assert!((s.servo.torque_constant_nm_per_a - 4.8 / (648.0 * 0.00269)).abs() < 1e-3);
+    // The default servo is the geared one, its rotor behind a gear that the stall torque
+    // (k_t·15 V/R = 4.19 N·m) winds by less than one encoder count (2π/4096 rad).
+    assert_eq!(s.servo.model, ServoModel::Geared);
+    assert_eq!(s.sim.joints, JointKind::Rotor);
+    assert!(stall / s.sim.gear_stiffness_nm_per_rad < 2.0 * std::f64::consts::PI / 4096.0);
+}
+
+#[test]
+fn no_armature_is_refused_only_on_rotor_joints() {
+    // A rotor without inertia cannot be integrated; the other techniques take armature 0,
+    // and so does the ideal servo, which has no rotor.
+    assert!(load("(servo: (armature_kgm2: 0.0))").is_err());
+    for ok in [
+        "(servo: (armature_kgm2: 0.0), sim: (joints: Multibody))",
+        "(servo: (armature_kgm2: 0.0), sim: (joints: Impulse))",
+        "(servo: (armature_kgm2: 0.0, model: Ideal))",
+    ] {
+        assert!(load(ok).is_ok(), "{ok}");
+    }
 }
 
 #[test]
@@ -168,6 +187,21 @@ fn bad_values_name_their_path() {
             "(randomize: (friction: 0.9))",
             "randomize.friction",
             "negative friction",
+        ),
+        (
+            "(sim: (gear_stiffness_nm_per_rad: 0.0))",
+            "sim.gear_stiffness_nm_per_rad",
+            "greater than zero",
+        ),
+        (
+            "(sim: (gear_stiffness_nm_per_rad: NaN))",
+            "sim.gear_stiffness_nm_per_rad",
+            "finite",
+        ),
+        (
+            "(servo: (armature_kgm2: 0.0))",
+            "servo.armature_kgm2",
+            "needs an armature above 0",
         ),
         (
             "(sim: (skin_stiffness_npm: -20000))",

@@ -1,24 +1,29 @@
 //! One servo joint in rapier: the revolute joint and the geared actuator that drives it.
 //!
 //! A servo's [`JointDrive`] (from the servo model, `servo::Xh430::update`) is applied every
-//! physics step, in one of two ways (`sim.joints`, README "Physics choices"):
+//! physics step, in one of three ways (`sim.joints`, README "The geared servo"):
 //!
-//! * **Multibody** (the default): the joint is a rapier multibody joint (reduced
-//!   coordinates). The armature is the DoF's `armature` and the servo's D gain and back-EMF
-//!   its `damping`, both in the joint-space mass matrix (exact, implicit); the PD law's
-//!   spring, or a saturated servo's constant torque, is the joint's motor. Gear friction is
-//!   BAM's own scheme (`bam/simulate.py`): the torque that would stop the joint within the
-//!   step, clipped to the friction budget, computed from the joint-space inertia
-//!   (1 / (M⁻¹)_jj of the multibody's mass matrix) and applied as a torque pair on the two
-//!   links. On a one-joint pendulum that *is* BAM's simulator; in the chain it treats the
-//!   joint as if the rest of the body moved with it during the step.
+//! * **Rotor** (the default): the joint is a rapier impulse joint with one motor row, the
+//!   gear, a stiff spring–damper aimed at the servo's rotor, which is its own 1-DoF state
+//!   integrated here before rapier's step (armature, the drive, BAM's friction exact on the
+//!   rotor, and the gear's reaction read back from rapier a step late: [`Rotor`]). The ideal
+//!   servo, which has no rotor, gets a plain impulse joint.
+//! * **Multibody**: the joint is a rapier multibody joint (reduced coordinates). The
+//!   armature is the DoF's `armature` and the servo's D gain and back-EMF its `damping`, both
+//!   in the joint-space mass matrix (exact, implicit); the PD law's spring, or a saturated
+//!   servo's constant torque, is the joint's motor. Gear friction is BAM's own scheme
+//!   (`bam/simulate.py`): the torque that would stop the joint within the step, clipped to
+//!   the friction budget, computed from the joint-space inertia (1 / (M⁻¹)_jj of the
+//!   multibody's mass matrix) and applied as a torque pair on the two links. On a one-joint
+//!   pendulum that *is* BAM's simulator; in the chain it treats the joint as if the rest of
+//!   the body moved with it during the step.
 //! * **Impulse**: the joint is a rapier impulse joint (maximal coordinates), and the
 //!   actuator is three motor rows on its axis: a drive row (the PD spring, D gain, back-EMF
 //!   and the armature as damping I_a/dt towards the velocity before the step, i.e. backward
 //!   Euler on the rotor), a torque row (a saturated servo's constant torque) and a rigid
 //!   friction row bounded by the friction budget. Measured: an armature row is stiff, and
 //!   against the pipe contacts rapier's PGS iterations deliver only a fraction of the servo's
-//!   torque (README); kept for comparison.
+//!   torque (README); kept for comparison. With the ideal servo only the drive row is made.
 //!
 //! The rows change every physics step, which rapier's `ImpulseJointSet::get_mut` would pay
 //! for with a full re-stage of the joint assembly; the vendored rapier's `motors_mut`
