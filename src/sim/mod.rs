@@ -476,9 +476,9 @@ pub fn sense(
         let (_, omega_before) = servos.state[j];
         if stepped {
             let unit = &mut servos.units[j];
-            let load = w.estimate_load(j, omega_before, unit.torque_nm());
+            let load = w.estimate_load(j, omega_before, omega, unit.torque_nm());
             unit.set_load_torque(load);
-            servos.delivered_nm[j] = w.delivered_torque(j, &unit.drive());
+            servos.delivered_nm[j] = w.delivered_torque(j, &unit.drive(), (theta, omega));
         }
         servos.state[j] = (theta, omega);
         let (pn, tn) = noise.draw();

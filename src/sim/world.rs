@@ -323,9 +323,15 @@ impl SimWorld {
         }
     }
 
-    /// The load on joint j's shaft over the step just taken ([`ServoJoint::estimate_load`]).
-    pub fn estimate_load(&mut self, j: usize, rate_before: f64, motor_nm: f64) -> f64 {
-        let rate_after = self.joint_state(j).1;
+    /// The load on joint j's shaft over the step just taken ([`ServoJoint::estimate_load`]),
+    /// from its rates before and after it ([`SimWorld::joint_state`]).
+    pub fn estimate_load(
+        &mut self,
+        j: usize,
+        rate_before: f64,
+        rate_after: f64,
+        motor_nm: f64,
+    ) -> f64 {
         let (joints, dt) = (&self.world.impulse_joints, self.dt);
         self.joints[j]
             .servo
@@ -333,14 +339,12 @@ impl SimWorld {
     }
 
     /// The motor torque (with back-EMF) joint j's rows delivered in the last step under
-    /// `drive`, N·m ([`ServoJoint::delivered_torque`]).
-    pub fn delivered_torque(&self, j: usize, drive: &JointDrive) -> f64 {
-        self.joints[j].servo.delivered_torque(
-            &self.world.impulse_joints,
-            self.dt,
-            drive,
-            self.joint_state(j),
-        )
+    /// `drive`, N·m ([`ServoJoint::delivered_torque`]), the joint now in `state` (its
+    /// [`SimWorld::joint_state`]).
+    pub fn delivered_torque(&self, j: usize, drive: &JointDrive, state: (f64, f64)) -> f64 {
+        self.joints[j]
+            .servo
+            .delivered_torque(&self.world.impulse_joints, self.dt, drive, state)
     }
 
     /// The gear friction torque joint j's friction row applied in the last step, N·m.
