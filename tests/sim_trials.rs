@@ -247,11 +247,11 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
 
 #[test]
 fn the_geared_servo_keeps_the_physics_valid_and_deterministic() {
-    // The geared servo on multibody joints (and on impulse joints, its rows), every
-    // controller, 6 s of wave: the physics stays valid (no link in a pipe, no joint torn, all
-    // finite), and the same seed gives the same trial to the bit.
+    // The geared servo on rotor joints (the default), on multibody joints and on impulse
+    // joints (its rows), every controller, 6 s of wave: the physics stays valid (no link in a
+    // pipe, no joint torn, all finite), and the same seed gives the same trial to the bit.
     use pipesnake::scene::{JointKind, ServoModel};
-    for joints in [JointKind::Multibody, JointKind::Impulse] {
+    for joints in [JointKind::Rotor, JointKind::Multibody, JointKind::Impulse] {
         let mut scene = Scene::paper();
         scene.servo.model = ServoModel::Geared;
         scene.sim.joints = joints;
