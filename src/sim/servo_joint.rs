@@ -602,6 +602,16 @@ mod tests {
         }
     }
 
+    /// The paper's armature under a PD spring of `k` towards `target` and damping `b`.
+    fn pd(k: f64, target: f64, b: f64, budget: f64) -> JointDrive {
+        JointDrive {
+            stiffness: k,
+            target_rad: target,
+            damping: b,
+            ..drive(0.007, budget)
+        }
+    }
+
     fn rotor() -> Rotor {
         Rotor {
             stiffness: 3000.0,
@@ -629,10 +639,7 @@ mod tests {
         // At rest under a 0.004 N·m spring (K = 0.04 N·m/rad, 0.1 rad of error): a budget
         // of 0.006 N·m holds the rotor (friction −0.004, ω⁺ = 0).
         let mut r = rotor();
-        let mut d = drive(0.007, 0.006);
-        d.stiffness = 0.04;
-        d.target_rad = 0.1;
-        let (row, f) = r.advance(&d, (0.0, 0.0), 0.0, H);
+        let (row, f) = r.advance(&pd(0.04, 0.1, 0.0, 0.006), (0.0, 0.0), 0.0, H);
         assert!((f + 0.004).abs() < 1e-12, "{f}");
         assert_eq!(row.rate, 0.0);
         // Moving at 2 rad/s with the same budget: it slips, friction −0.006 and
@@ -648,19 +655,16 @@ mod tests {
         // K = 21.68 N·m/rad on 0.1 rad of error, b = 1.07 N·m·s/rad, from rest:
         // ω⁺ = 2.168 / (7 + 1.07); the motor torque is K·e − b·ω⁺.
         let mut r = rotor();
-        let mut d = drive(0.007, 0.0);
-        d.stiffness = 21.68;
-        d.target_rad = 0.1;
-        d.damping = 1.07;
-        let (row, _) = r.advance(&d, (0.0, 0.0), 0.0, H);
+        let (row, _) = r.advance(&pd(21.68, 0.1, 1.07, 0.0), (0.0, 0.0), 0.0, H);
         let w = 2.168 / 8.07;
         assert!((row.rate - w).abs() < 1e-12, "{row:?}");
         assert!((r.motor_nm - (2.168 - 1.07 * w)).abs() < 1e-12);
         // A saturated drive: its constant torque, less back-EMF.
         let mut r = rotor();
-        let mut d = drive(0.007, 0.0);
-        d.constant_torque = 4.19;
-        d.damping = 1.07;
+        let d = JointDrive {
+            constant_torque: 4.19,
+            ..pd(0.0, 0.0, 1.07, 0.0)
+        };
         let (row, _) = r.advance(&d, (0.0, 1.0), 0.0, H);
         let w = (7.0 + 4.19) / 8.07;
         assert!((row.rate - w).abs() < 1e-12);
