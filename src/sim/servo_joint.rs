@@ -148,9 +148,11 @@ impl Rotor {
         // The torque that stops the rotor within the step, clipped to the budget.
         let friction = (-rhs).clamp(-budget, budget);
         let rate = (rhs + friction) / lhs;
-        // rapier's spring–damper motor pulls towards its target advanced by h·target_vel
-        // (its torque is k·(θ_t + h·ω_t − q⁺) + c·(ω_t − q̇⁺)), so the row's target is the
-        // rotor's angle before this step's advance.
+        // The row is aimed at the rotor's angle before this step's advance, with the new
+        // rate as its target velocity: rapier's soft motor row leads its target by the
+        // target velocity within the step. Aimed at the advanced angle instead, the pendulum
+        // strays further from the multibody joint (lift-and-drop: 0.0050 against 0.0022 rad
+        // rms).
         let target_rad = self.angle;
         let friction = if rate.is_finite() {
             self.rate = rate;
