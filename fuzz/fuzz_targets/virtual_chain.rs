@@ -26,6 +26,19 @@ fn params() -> Xh430Params {
 const IDS: [u8; 4] = [1, 2, 3, 7];
 const TAU_MAX: f64 = 4.8;
 
+/// The most torque the paper's servo can give at `omega` rad/s: the ideal servo's τ_max;
+/// the geared one's current command (at most τ_max) or, at full duty, k_t·V/R plus the
+/// back-EMF's k_t·k_e/R·|ω| — a DC motor driven against its motion (back-driven) draws more
+/// than its stall current.
+fn torque_bound(omega: f64) -> f64 {
+    let p = params();
+    if p.ideal {
+        return TAU_MAX;
+    }
+    let e = p.actuator.electrics;
+    TAU_MAX.max(e.pwm_torque_nm(p.kt) + e.back_emf_damping(p.kt) * omega.abs())
+}
+
 /// Reads the fuzz input a byte at a time; zeros once it runs out.
 struct Bytes<'a>(&'a [u8]);
 
@@ -207,8 +220,9 @@ fuzz_target!(|data: &[u8]| {
             for i in 0..IDS.len() {
                 let tau = units[i].update(theta[i], omega[i], dt);
                 assert!(
-                    tau.is_finite() && tau.abs() <= TAU_MAX * 1.0001,
-                    "torque {tau}"
+                    tau.is_finite() && tau.abs() <= torque_bound(omega[i]) * 1.0001,
+                    "torque {tau} at {} rad/s",
+                    omega[i]
                 );
                 // A light link on the servo: 0.01 kg·m².
                 omega[i] = (omega[i] + tau / 0.01 * dt).clamp(-50.0, 50.0);
