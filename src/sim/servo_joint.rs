@@ -6,7 +6,7 @@
 //! * **Rotor** (the default): the joint is a rapier impulse joint with one motor row, the
 //!   gear, a stiff spring–damper aimed at the servo's rotor, which is its own 1-DoF state
 //!   integrated here before rapier's step (armature, the drive, BAM's friction exact on the
-//!   rotor, and the gear's reaction read back from rapier a step late: [`Rotor`]). The ideal
+//!   rotor, and the gear's reaction read back from rapier a step late: `Rotor`). The ideal
 //!   servo, which has no rotor, gets a plain impulse joint.
 //! * **Multibody**: the joint is a rapier multibody joint (reduced coordinates). The
 //!   armature is the DoF's `armature` and the servo's D gain and back-EMF its `damping`, both
@@ -289,7 +289,7 @@ impl ServoJoint {
     }
 
     /// The same as an impulse joint with the rotor as its own state behind a gear spring of
-    /// `gear_stiffness` N·m/rad ([`Rotor`]): one motor row, the gear.
+    /// `gear_stiffness` N·m/rad (`Rotor`): one motor row, the gear.
     pub fn insert_rotor(
         sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
