@@ -59,6 +59,11 @@ fn no_armature_is_refused_only_on_rotor_joints() {
     // A rotor without inertia cannot be integrated; the other techniques take armature 0,
     // and so does the ideal servo, which has no rotor.
     assert!(load("(servo: (armature_kgm2: 0.0))").is_err());
+    // Whatever gave the armature: a BAM file's is checked the same way once applied.
+    let mut s = Scene::paper();
+    s.servo.bam_params = Some("mx106-m1.json".into());
+    s.servo.armature_kgm2 = 0.0;
+    assert_eq!(s.validate("t").unwrap_err().field(), "servo.armature_kgm2");
     for ok in [
         "(servo: (armature_kgm2: 0.0), sim: (joints: Multibody))",
         "(servo: (armature_kgm2: 0.0), sim: (joints: Impulse))",

@@ -300,7 +300,6 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     )?;
     if sm.joints == super::JointKind::Rotor
         && s.servo.model == super::ServoModel::Geared
-        && s.servo.bam_params.is_none()
         && s.servo.armature_kgm2 <= 0.0
     {
         return Err(c.fail(
