@@ -115,6 +115,32 @@ fn scene_show_prints_derived_quantities() {
 }
 
 #[test]
+fn a_closed_stdout_ends_quietly_not_in_a_panic() {
+    // `pipesnake scene show | head -0`: the reader is gone before the first write, so the
+    // write gets EPIPE (Rust ignores SIGPIPE; a bare `println!` would panic here).
+    for args in [
+        &["scene", "show"][..],
+        &["urdf"][..],
+        &[
+            "scene",
+            "check",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper.ron"),
+        ][..],
+    ] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+            .args(args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .expect("run pipesnake");
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).is_empty(), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
 fn run_json_and_out_dir() {
     let dir = scratch("run");
     let out = dir.join("trial");

@@ -99,6 +99,25 @@ pub enum CliError {
     /// The command was stopped by Ctrl-C or SIGTERM after writing what it had.
     #[error("{0}: interrupted (Ctrl-C); what it had is written")]
     Interrupted(String),
+    /// Whoever read stdout stopped reading (`pipesnake bench | head -1`): the command stops
+    /// printing and ends quietly with status 0, as `grep` or `rg` do; files it wrote are whole.
+    #[error("stdout was closed by its reader")]
+    StdoutClosed,
+}
+
+impl CliError {
+    /// Maps a failed write to stdout: a closed pipe is [`CliError::StdoutClosed`], anything
+    /// else an output error naming stdout.
+    pub fn stdout(e: std::io::Error) -> CliError {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            CliError::StdoutClosed
+        } else {
+            CliError::Output {
+                what: "stdout".into(),
+                source: e,
+            }
+        }
+    }
 }
 
 impl CliError {
@@ -109,6 +128,7 @@ impl CliError {
         match self {
             CliError::NotBuilt(_) | CliError::NoDisplay(_) | CliError::NoLiveView => EXIT_NOT_BUILT,
             CliError::View(crate::view::ViewError::NoDisplay { .. }) => EXIT_NOT_BUILT,
+            CliError::StdoutClosed => 0,
             CliError::Output { .. }
             | CliError::Json(_)
             | CliError::Robot(_)

@@ -20,6 +20,21 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 /// Exit status for a command that is not built yet.
 pub const EXIT_NOT_BUILT: u8 = 3;
 
+/// `println!` that returns [`CliError::StdoutClosed`] when the reader has gone instead of
+/// panicking (Rust ignores SIGPIPE, so `println!` panics on a closed pipe).
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err(CliError::stdout)?
+    };
+}
+
+/// `print!` as [`outln!`] is `println!`.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        write!(std::io::stdout().lock(), $($arg)*).map_err(CliError::stdout)?
+    };
+}
+
 mod args;
 mod error;
 pub use args::*;
@@ -58,12 +73,12 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match command {
         Command::Scene(SceneCommand::Check { file }) => {
             Scene::load(&file)?;
-            println!("ok: {}", file.display());
+            outln!("ok: {}", file.display());
             Ok(())
         }
         Command::Scene(SceneCommand::Show { file }) => {
             let scene = load_scene(file.as_deref(), &[])?;
-            print!("{}", gait::SceneSummary::new(&scene, file.as_deref()));
+            out!("{}", gait::SceneSummary::new(&scene, file.as_deref()));
             Ok(())
         }
         Command::Run(a) => run_trial(a, &stop),
@@ -72,7 +87,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
             let urdf = scene.urdf(&a.port);
             match &a.out {
                 Some(path) => write_atomic(path, &urdf)?,
-                None => print!("{urdf}"),
+                None => out!("{urdf}"),
             }
             Ok(())
         }
@@ -181,9 +196,9 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         "wall_seconds": wall,
     });
     if a.json {
-        println!("{summary}");
+        outln!("{summary}");
     } else {
-        println!(
+        outln!(
             "servo bench: {:?}, {:?} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
             spec.trajectory,
             a.mode,
@@ -235,9 +250,9 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     // The trial's own results are written first: a recording that failed loses nothing else.
     let recorded = recorder.map(|r| r.finish(Some(&json)));
     if a.json {
-        println!("{}", serde_json::to_string(&result)?);
+        outln!("{}", serde_json::to_string(&result)?);
     } else {
-        println!(
+        outln!(
             "{} {} seed {}: {} after {:.1} s, travel {:.3} / {:.3} m, {:.4} m/s (no-slip {:.4}), load {:.3} ± {:.3} N·m, {:.1}× real time",
             result.controller,
             result.direction,
@@ -343,9 +358,9 @@ fn soak_sim(a: SoakSimArgs, stop: &Stop) -> Result<(), CliError> {
     catch_ctrl_c(stop);
     let s = crate::soak::sim(&scene, a.controller, a.seed, a.seconds, stop);
     if a.json {
-        println!("{}", serde_json::to_string(&s)?);
+        outln!("{}", serde_json::to_string(&s)?);
     } else {
-        print!("{s}");
+        out!("{s}");
     }
     if s.invalid_physics > 0 {
         return Err(CliError::Soak(format!(
@@ -363,9 +378,9 @@ fn soak_bus(a: SoakBusArgs, stop: &Stop) -> Result<(), CliError> {
     let s = crate::soak::bus(&scene, a.seed, a.seconds, stop)
         .map_err(|e| CliError::Soak(format!("soak bus: {e}")))?;
     if a.json {
-        println!("{}", serde_json::to_string(&s)?);
+        outln!("{}", serde_json::to_string(&s)?);
     } else {
-        print!("{s}");
+        out!("{s}");
     }
     if !s.drive.end.is_clean() {
         return Err(CliError::DriveStopped(s.drive.end.clone()));
@@ -448,17 +463,17 @@ fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
         a.out.display()
     );
     let outcome = crate::experiment::run(&spec, stop, true)?;
-    print!(
+    out!(
         "{}",
         crate::experiment::report::summary_table(&outcome.summary)
     );
     for (claim, ok, detail) in crate::experiment::report::comparisons(&outcome.summary) {
-        println!(
+        outln!(
             "{} {claim} ({detail})",
             if ok { "agrees:   " } else { "DISAGREES:" }
         );
     }
-    println!(
+    outln!(
         "{} trials in {:.1} s; report: {}",
         outcome.results.len(),
         outcome.wall_seconds,
@@ -484,7 +499,7 @@ fn sweep(a: SweepArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::experiment::sweep;
     if let Some(SweepCommand::Merge { dirs, out }) = a.merge {
         let rows = sweep::merge(&dirs, &out)?;
-        println!(
+        outln!(
             "merged {} grid points from {} shards into {}",
             rows.len(),
             dirs.len(),
@@ -515,12 +530,16 @@ fn sweep(a: SweepArgs, stop: &Stop) -> Result<(), CliError> {
     };
     catch_ctrl_c(stop);
     let rows = sweep::run(&base, &spec, &r.out, jobs(r.jobs)?, stop, true)?;
-    println!(
+    outln!(
         "{:<8} {:<30} {:>9} {:>14} {:>10}",
-        "point", "values", "success", "velocity m/s", "load N·m"
+        "point",
+        "values",
+        "success",
+        "velocity m/s",
+        "load N·m"
     );
     for p in &rows {
-        println!(
+        outln!(
             "{:<8} {:<30} {:>9} {:>14} {:>10.3}",
             p.point,
             p.values.join(", "),
@@ -529,7 +548,7 @@ fn sweep(a: SweepArgs, stop: &Stop) -> Result<(), CliError> {
             p.load_nm
         );
     }
-    println!("wrote {}", r.out.join("sweep.csv").display());
+    outln!("wrote {}", r.out.join("sweep.csv").display());
     Ok(())
 }
 
@@ -776,9 +795,9 @@ fn print_report(
     bus: &crate::dynamixel::client::BusStats,
 ) -> Result<(), CliError> {
     if json {
-        println!("{}", serde_json::to_string(r)?);
+        outln!("{}", serde_json::to_string(r)?);
     } else {
-        println!(
+        outln!(
             "ended: {} after {:.1} s; {} cycles at {:.1} Hz, {} failed; per cycle {:.0} bytes out + {:.0} in (minimum {:.0}): {:.2} ms of wire time at 1 Mbit/s, {:.2} ms at 4 Mbit/s; bus: {} timeouts, {} CRC errors, {} garbage bytes, {} echoes",
             r.end,
             r.seconds,
@@ -796,19 +815,19 @@ fn print_report(
             bus.echoes
         );
         for e in &r.hardware_errors {
-            println!("servo {}: hardware error {}", e.id, e.what);
+            outln!("servo {}: hardware error {}", e.id, e.what);
         }
         if let Some(w) = r.rate_warning() {
-            println!("{w}");
+            outln!("{w}");
         }
         if r.fast_read {
-            println!(
+            outln!(
                 "read by Fast Sync Read; {} cycles read again by Sync Read (their combined reply did not come whole)",
                 r.fast_read_fallbacks
             );
         }
         if r.torque_off_at_end {
-            println!("torque off on every servo");
+            outln!("torque off on every servo");
         }
     }
     Ok(())
@@ -836,7 +855,7 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let (mut bus, ids) = open_bus(&a.bus)?;
     if let Some(id) = a.reboot {
         bus.reboot(id)?;
-        println!("servo {id} rebooted (torque off)");
+        outln!("servo {id} rebooted (torque off)");
         return Ok(());
     }
     catch_ctrl_c(stop);
@@ -879,7 +898,7 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
             let report = crate::robot::drive(&mut bus, &spec, &flag, show.then_some(&tx))?;
             print_report(&report, json, &bus.stats)?;
             if !report.torque_off_at_end && !json {
-                println!(
+                outln!(
                     "TORQUE OFF NOT CONFIRMED by every servo{}: check the robot{}",
                     if matches!(report.end, crate::robot::DriveEnd::PortLost { .. }) {
                         " (the port is gone, nothing could be sent)"
@@ -999,7 +1018,12 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
                                 format!("{:+.2}", crate::servo::units::pulses_to_rad(p.position))
                             })
                             .collect();
-                        println!("pitch angles [rad]: {}", angles.join(" "));
+                        // A closed stdout does not stop the mirror (it only watches).
+                        let _ = writeln!(
+                            std::io::stdout().lock(),
+                            "pitch angles [rad]: {}",
+                            angles.join(" ")
+                        );
                     }
                 })?;
             print_report(&report, json, &bus.stats)?;
@@ -1058,7 +1082,7 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
                     source: e,
                 })?;
             }
-            println!(
+            outln!(
                 "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
                 a.link
                     .as_ref()
@@ -1105,9 +1129,9 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
 
 fn virtual_bus_report(r: &crate::sim::bus::Summary, json: bool) -> Result<(), CliError> {
     if json {
-        println!("{}", r.json()?);
+        outln!("{}", r.json()?);
     } else {
-        println!("{r}");
+        outln!("{r}");
     }
     Ok(())
 }
@@ -1117,11 +1141,11 @@ fn bench(a: BenchArgs) -> Result<(), CliError> {
     let scene = load_scene(a.scene.as_deref(), &a.set)?;
     let out = crate::sim::speed::SpeedBench::run(&scene, a.controller, a.seed, a.seconds);
     if a.json {
-        println!("{}", serde_json::to_string(&out)?);
+        outln!("{}", serde_json::to_string(&out)?);
     } else {
-        print!("{out}");
+        out!("{out}");
         if matches!(scene.gait.shape, Shape::Woven) && cfg!(debug_assertions) {
-            println!(
+            outln!(
                 "note: this is a debug build; run `cargo run --release -- bench` for the real figure"
             );
         }

@@ -91,10 +91,21 @@ impl GearFriction {
         let (tm, te) = (motor_torque, external_torque);
         let gear = (te * self.load_external - tm * self.load_motor).abs();
         let gear_rest = (te * self.load_external_stribeck - tm * self.load_motor_stribeck).abs();
-        let rest = (-(velocity / self.stribeck_velocity_rad_per_s)
-            .abs()
-            .powf(self.stribeck_exponent))
-        .exp();
+        // The Stribeck factor only scales terms that are exactly 0 without Stribeck or
+        // quadratic-load parameters (the paper's actuator, BAM's m1-m3): skip its pow and exp
+        // there (the same sum bit for bit: rest · 0 = 0).
+        let rest = if self.stribeck_nm == 0.0
+            && gear_rest == 0.0
+            && self.load_external_quadratic_per_nm == 0.0
+            && self.load_motor_quadratic_per_nm == 0.0
+        {
+            0.0
+        } else {
+            (-(velocity / self.stribeck_velocity_rad_per_s)
+                .abs()
+                .powf(self.stribeck_exponent))
+            .exp()
+        };
         // BAM m6's quadratic coupling, as `bam/model.py` writes it (note that its
         // "motor" term uses the external quadratic coefficient and vice versa), only when
         // the two torques have opposite signs.

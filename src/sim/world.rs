@@ -689,6 +689,99 @@ mod tests {
         }
     }
 
+    /// A 12-link chain of capsules hanging from a fixed base by revolute joints (axes
+    /// alternating y and z, as the snake's pitch and yaw), each with a soft position motor
+    /// of bounded torque and ±0.3 rad limits, let go horizontal and stepped `steps` times
+    /// (1 kHz, 4 PGS iterations) with `joint_interleave`: every body's pose after each step,
+    /// as bits, and whether any limit row ever pushed.
+    fn hanging_chain(joint_interleave: usize, steps: usize) -> (Vec<Vec<u32>>, bool) {
+        let mut w = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            ..PhysicsWorld::default()
+        };
+        w.integration_parameters.dt = 0.001;
+        w.integration_parameters.num_internal_pgs_iterations = 4;
+        // On this test's thread only (the steps run on the caller's thread).
+        bevy_rapier3d::rapier::dynamics::set_joint_interleave(joint_interleave);
+        let half = 0.03;
+        let mut parent = w.bodies.insert(RigidBodyBuilder::fixed());
+        let mut links = Vec::new();
+        for i in 0..12 {
+            let x = (2 * i + 1) as f32 * half;
+            let link = w
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().translation(Vector::new(x, 0.0, 0.0)));
+            w.colliders.insert_with_parent(
+                ColliderBuilder::capsule_x(half, 0.02).density(1000.0),
+                link,
+                &mut w.bodies,
+            );
+            let axis = if i % 2 == 0 { Vector::Y } else { Vector::Z };
+            let anchor1 = if i == 0 {
+                Vector::ZERO
+            } else {
+                Vector::X * half
+            };
+            let joint = RevoluteJointBuilder::new(axis)
+                .local_anchor1(anchor1)
+                .local_anchor2(Vector::X * -half)
+                .limits([-0.3, 0.3])
+                .motor_position(0.05, 2.0, 0.05)
+                .motor_max_force(0.5)
+                .contacts_enabled(false)
+                .build();
+            w.impulse_joints.insert(parent, link, joint, true);
+            links.push(link);
+            parent = link;
+        }
+        let mut limit_pushed = false;
+        let poses = (0..steps)
+            .map(|_| {
+                w.step();
+                limit_pushed |= w
+                    .impulse_joints
+                    .iter()
+                    .any(|(_, j)| j.data.limits.iter().any(|l| l.impulse != 0.0));
+                links
+                    .iter()
+                    .flat_map(|l| {
+                        let p = w.bodies[*l].position();
+                        let (t, r) = (p.translation, p.rotation);
+                        [t.x, t.y, t.z, r.x, r.y, r.z, r.w].map(f32::to_bits)
+                    })
+                    .collect()
+            })
+            .collect();
+        bevy_rapier3d::rapier::dynamics::set_joint_interleave(4);
+        (poses, limit_pushed)
+    }
+
+    /// The vendored rapier's patch 9 (`vendor/rapier3d/PIPESNAKE-PATCH.md`): solving the rows
+    /// of body-disjoint joints in turn gives exactly rapier's own order's results, bit for
+    /// bit, on a chain whose motors saturate and whose limits engage.
+    #[test]
+    fn interleaved_joint_rows_give_rapiers_results_bit_for_bit() {
+        let (sequential, limit_pushed) = hanging_chain(1, 400);
+        assert!(
+            limit_pushed,
+            "no limit engaged: the test would not cover limit rows"
+        );
+        let tip_drop = -f32::from_bits(sequential[399][11 * 7 + 2]);
+        assert!(
+            tip_drop > 0.05,
+            "the chain did not swing (tip {tip_drop} m down)"
+        );
+        for n in [2, 4, 8] {
+            let (interleaved, _) = hanging_chain(n, 400);
+            for (step, (a, b)) in sequential.iter().zip(&interleaved).enumerate() {
+                assert!(
+                    a == b,
+                    "joint_interleave {n}: poses differ after step {step}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_multibody_mass_matrix_is_the_bodies_kinetic_energy() {
         check_mass_matrix(true);
