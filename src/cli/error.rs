@@ -118,9 +118,7 @@ impl CliError {
             }
         }
     }
-}
 
-impl CliError {
     /// The process exit status: 2 for bad input, 3 where the build or machine lacks the
     /// viewer, 130 for an interrupted experiment, 1 for failures while running.
     pub fn exit_code(&self) -> u8 {
