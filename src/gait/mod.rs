@@ -13,6 +13,7 @@ pub use summary::SceneSummary;
 use crate::scene::{Robot, Scene, Shape};
 use nalgebra::DVector;
 use std::f64::consts::PI;
+use std::sync::{Arc, Mutex};
 use woven::{Backbone, P2};
 
 /// Eq. 1: the nominal angle of a pitch joint at distance ζ from the head joint,
@@ -138,7 +139,45 @@ struct WovenTable {
 
 const TABLE_SAMPLES: usize = 720;
 
+/// The tables built most recently, newest last: a table depends only on the backbone and the
+/// chords, which every trial of one scene shares (`experiment` runs 80 trials of one scene),
+/// and building one places the body 720 times (most of a trial's set-up).
+static TABLES: Mutex<Vec<BuiltTable>> = Mutex::new(Vec::new());
+
+/// A table with the backbone and chords it was built for.
+type BuiltTable = (Backbone, Vec<f64>, Arc<WovenTable>);
+
+/// How many tables [`TABLES`] keeps (a sweep's workers build one per grid point at a time).
+const TABLES_KEPT: usize = 16;
+
 impl WovenTable {
+    /// The table of this backbone and these chords: built by [`WovenTable::new`], or the
+    /// same one again if it was built before (a table is a pure function of its inputs).
+    fn shared(backbone: &Backbone, chords: &[f64]) -> Arc<Self> {
+        let found = |tables: &Vec<BuiltTable>| {
+            tables
+                .iter()
+                .find(|(b, c, _)| b == backbone && c == chords)
+                .map(|(_, _, t)| Arc::clone(t))
+        };
+        // A poisoned lock only means another thread panicked while holding it; the list
+        // itself is always whole (one push or remove at a time).
+        if let Some(t) = found(&TABLES.lock().unwrap_or_else(|e| e.into_inner())) {
+            return t;
+        }
+        // Built outside the lock, so that parallel trials of different scenes do not wait.
+        let table = Arc::new(Self::new(backbone, chords));
+        let mut tables = TABLES.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = found(&tables) {
+            return t;
+        }
+        if tables.len() >= TABLES_KEPT {
+            tables.remove(0);
+        }
+        tables.push((backbone.clone(), chords.to_vec(), Arc::clone(&table)));
+        table
+    }
+
     fn new(backbone: &Backbone, chords: &[f64]) -> Self {
         let period = backbone.period();
         let mut angles = Vec::with_capacity(TABLE_SAMPLES);
@@ -236,7 +275,7 @@ pub struct Gait {
     omega_lambda: f64,
     zeta: Vec<f64>,
     backbone: Backbone,
-    table: WovenTable,
+    table: Arc<WovenTable>,
     chords: Vec<f64>,
     u_wave0: f64,
     phase0: f64,
@@ -255,7 +294,7 @@ impl Gait {
         let n = scene.robot.n;
         let backbone = backbone(scene);
         let chords = chords(&scene.robot);
-        let table = WovenTable::new(&backbone, &chords);
+        let table = WovenTable::shared(&backbone, &chords);
         let course = course(scene, direction);
         let u_pose0 = course.u_head_start + placement_m;
         let (pts, _) = woven::place(&backbone, u_pose0, &chords);
@@ -438,6 +477,26 @@ mod tests {
         let mut s = Scene::paper();
         s.gait.shape = shape;
         s
+    }
+
+    #[test]
+    fn trials_of_one_scene_share_one_woven_table_and_other_scenes_get_their_own() {
+        let a = Scene::paper();
+        let mut b = Scene::paper();
+        b.rack.gap_m = 0.16;
+        let (ba, ca) = (backbone(&a), chords(&a.robot));
+        let (bb, cb) = (backbone(&b), chords(&b.robot));
+        let ta = WovenTable::shared(&ba, &ca);
+        let tb = WovenTable::shared(&bb, &cb);
+        // The same inputs give the very same table back, not a rebuilt one.
+        assert!(Arc::ptr_eq(&ta, &WovenTable::shared(&ba, &ca)));
+        // Each is the table of its own inputs: a 0.16 m gap changes the pitch, so the angles.
+        assert_eq!(*ta, WovenTable::new(&ba, &ca));
+        assert_eq!(*tb, WovenTable::new(&bb, &cb));
+        assert_ne!(ta.angles, tb.angles);
+        // A trial's gait uses it.
+        let g = Gait::new(&a, Direction::Up, 0.0, 0.0);
+        assert_eq!(*g.table, *ta);
     }
 
     #[test]

@@ -30,6 +30,8 @@ pub struct Backbone {
     pub tangent_len: f64,
     /// Length of one arc, m.
     pub arc_len: f64,
+    /// (sin α, cos α), computed once: [`Backbone::point`] needs them at every call.
+    sin_cos_alpha: (f64, f64),
 }
 
 impl Backbone {
@@ -45,6 +47,7 @@ impl Backbone {
             alpha,
             tangent_len: (half * half - rho * rho).sqrt(),
             arc_len: (PI - 2.0 * alpha) * rho,
+            sin_cos_alpha: alpha.sin_cos(),
         }
     }
 
@@ -69,7 +72,7 @@ impl Backbone {
             -1.0
         };
         let cz = self.z0 + k * self.pitch;
-        let (sa, ca) = self.alpha.sin_cos();
+        let (sa, ca) = self.sin_cos_alpha;
         let rho = self.rho;
         if w < self.tangent_len {
             let m = [0.0, cz - self.pitch / 2.0];

@@ -93,7 +93,9 @@ impl GearFriction {
         let gear_rest = (te * self.load_external_stribeck - tm * self.load_motor_stribeck).abs();
         // The Stribeck factor only scales terms that are exactly 0 without Stribeck or
         // quadratic-load parameters (the paper's actuator, BAM's m1-m3): skip its pow and exp
-        // there (the same sum bit for bit: rest · 0 = 0).
+        // there (the same sum bit for bit: rest · 0 = 0). They sit in a function of their own
+        // that is never inlined: LLVM may compute `powf` and `exp` inline on both sides of
+        // the test and select (they are speculatable), which left them in every step.
         let rest = if self.stribeck_nm == 0.0
             && gear_rest == 0.0
             && self.load_external_quadratic_per_nm == 0.0
@@ -101,10 +103,7 @@ impl GearFriction {
         {
             0.0
         } else {
-            (-(velocity / self.stribeck_velocity_rad_per_s)
-                .abs()
-                .powf(self.stribeck_exponent))
-            .exp()
+            self.stribeck_factor(velocity)
         };
         // BAM m6's quadratic coupling, as `bam/model.py` writes it (note that its
         // "motor" term uses the external quadratic coefficient and vice versa), only when
@@ -129,6 +128,15 @@ impl GearFriction {
             + rest * (self.stribeck_nm + gear_rest)
             + quad
             + self.viscous_nms_per_rad * velocity.abs()
+    }
+
+    /// BAM's Stribeck factor exp(−|q̇/q̇_s|^α) at joint velocity `velocity`, rad/s.
+    #[inline(never)]
+    fn stribeck_factor(&self, velocity: f64) -> f64 {
+        (-(velocity / self.stribeck_velocity_rad_per_s)
+            .abs()
+            .powf(self.stribeck_exponent))
+        .exp()
     }
 
     /// The same friction scaled by `factor` (a unit-to-unit spread).

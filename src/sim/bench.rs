@@ -208,8 +208,9 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
         let motor = servo.update(q, dq, dt);
         clear_friction_torques(&mut p.world.bodies, &[p.joint]);
         let load = servo.load_torque_nm();
+        let drive = servo.drive();
         p.joint
-            .apply(&mut JointSets::of(&mut p.world), &servo.drive(), load, dt);
+            .apply(&mut JointSets::of(&mut p.world), &drive, load, (q, dq), dt);
         p.world.step();
         rows.push(BenchRow {
             t,

@@ -509,9 +509,14 @@ pub fn servo(mut servos: ResMut<Servos>, mut physics: ResMut<Physics>) {
     for (unit, &(theta, omega)) in servos.units.iter_mut().zip(&servos.state) {
         unit.update(theta, omega, dt);
     }
-    physics
-        .0
-        .set_drives(servos.units.iter().map(|u| (u.drive(), u.load_torque_nm())));
+    // `state` is what `sense` read since the last step (the bodies have not moved since).
+    physics.0.set_drives(
+        servos
+            .units
+            .iter()
+            .zip(&servos.state)
+            .map(|(u, &state)| (u.drive(), u.load_torque_nm(), state)),
+    );
 }
 
 /// 4. One physics step.

@@ -358,8 +358,16 @@ impl ServoJoint {
 
     /// Sets the joint up for the coming step from the servo's drive (no re-stage).
     /// `load_nm` is the load on the output shaft the servo last estimated (for the
-    /// stopping torque of the multibody friction).
-    pub fn apply(&mut self, sets: &mut JointSets<'_>, d: &JointDrive, load_nm: f64, dt: f64) {
+    /// stopping torque of the multibody friction); `(q, dq)` the joint's angle and rate now
+    /// ([`joint_angle_rate`] of its bodies as they are), which the rotor is integrated against.
+    pub fn apply(
+        &mut self,
+        sets: &mut JointSets<'_>,
+        d: &JointDrive,
+        load_nm: f64,
+        (q, dq): (f64, f64),
+        dt: f64,
+    ) {
         let ax = JointAxis::AngX as usize;
         match self.main {
             Main::Impulse {
@@ -395,8 +403,6 @@ impl ServoJoint {
                 }
             }
             Main::Rotor(main) => {
-                let (bodies, parent, child) = (&*sets.bodies, self.parent, self.child);
-                let (q, dq) = joint_angle_rate(&bodies[parent], &bodies[child], self.axis);
                 // The gear's torque on the output over the step just taken (rapier's row).
                 let gear = Self::row_torque(sets.impulse, main, dt);
                 let (rotor, friction) = self.rotor.advance(d, (q, dq), gear, dt);

@@ -139,6 +139,13 @@ impl SimWorld {
         ip.num_internal_pgs_iterations = scene.sim.pgs_iterations;
         // Predict contacts 2 mm ahead (the default 2 cm doubles the solver contacts).
         ip.normalized_prediction_distance = 0.002;
+        // No continuous collision detection. Rapier 0.35 tests every dynamic body after each
+        // step for motion over half its CCD thickness (a capsule's radius: 25 mm in one step
+        // for a link, 25 m/s at 1 kHz) and sweeps those; a link never comes near that (the
+        // body climbs at centimetres a second), so the test only ever cost time (a rotation's
+        // scaled axis per body, 4–5 % of the step) and never changed a trajectory. A link
+        // sunk into a pipe still ends the trial as invalid physics (`max_penetration_m`).
+        ip.max_ccd_substeps = 0;
 
         let friction = (scene.sim.friction + variation.friction_delta).max(0.0) as f32;
 
@@ -312,14 +319,15 @@ impl SimWorld {
     }
 
     /// Hands each joint its servo's drive for the coming step (every step: see
-    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m; one per
+    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m, and the
+    /// joint's state now ([`SimWorld::joint_state`], read since the last step); one per
     /// joint, in order.
-    pub fn set_drives(&mut self, drives: impl Iterator<Item = (JointDrive, f64)>) {
+    pub fn set_drives(&mut self, drives: impl Iterator<Item = (JointDrive, f64, (f64, f64))>) {
         let bodies = &mut self.world.bodies;
         super::servo_joint::clear_friction_torques(bodies, self.joints.iter().map(|j| &j.servo));
         let mut sets = JointSets::of(&mut self.world);
-        for (jt, (d, load)) in self.joints.iter_mut().zip(drives) {
-            jt.servo.apply(&mut sets, &d, load, self.dt);
+        for (jt, (d, load, state)) in self.joints.iter_mut().zip(drives) {
+            jt.servo.apply(&mut sets, &d, load, state, self.dt);
         }
     }
 
@@ -438,7 +446,15 @@ impl SimWorld {
             let (c, t) = self.link_frame(i);
             let h = t * self.links[i].half_len as f32;
             let (a, b) = (c - h, c + h);
+            let (z_lo, z_hi) = (a.z.min(b.z) as f64, a.z.max(b.z) as f64);
             for (k, p) in self.pipes.iter().enumerate() {
+                // The segment is at least as far from the axis as its height range is from
+                // the axis's height: a pipe that cannot beat the deepest so far (with a margin
+                // far above f32 rounding) is skipped, so the answer is the full search's.
+                let below_or_above = (z_lo - p.z).max(p.z - z_hi).max(0.0);
+                if p.radius + self.robot_radius - below_or_above + 1e-4 <= worst.2 {
+                    continue;
+                }
                 let q = Vector::new(a.x, p.y as f32, p.z as f32);
                 // The pipe's axis is along x: the distance from the segment to the axis is
                 // the in-plane distance from the segment to the point (y, z).
@@ -876,6 +892,33 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_deepest_penetration_is_found_whichever_pipe_and_link_it_is() {
+        let scene = Scene::paper();
+        let gait = Gait::new(&scene, Direction::Up, 0.0, 0.0);
+        let mut w = SimWorld::new(&scene, &gait.start_polyline(), &WorldVariation::default());
+        // R = r_p + r_r = 0.04455 + 0.051 m: a link lying along y at height z_k + R − δ right
+        // over pipe k's axis is δ inside it. Link 3 goes 8 mm into pipe 2, link 10 9 mm into
+        // pipe 7 (deeper than anything the start pose has, < 6 mm), then link 10 is moved
+        // 1 m out of the rack sideways and link 3's pipe is the deepest again.
+        let r = scene.rack.pipe_radius_m + scene.robot.radius_m;
+        let put = |w: &mut SimWorld, link: usize, pipe: usize, depth: f64, aside: f64| {
+            let p = w.pipes[pipe];
+            let body = &mut w.world.bodies[w.links[link].body];
+            body.set_rotation(Rotation::IDENTITY, false);
+            body.set_translation(v(p.y + aside, p.z + r - depth), false);
+        };
+        put(&mut w, 3, 2, 0.008, 0.0);
+        put(&mut w, 10, 7, 0.009, 0.0);
+        let (link, pipe, depth) = w.deepest_penetration();
+        assert_eq!((link, pipe), (10, 7));
+        assert!((depth - 0.009).abs() < 1e-6, "{depth}");
+        put(&mut w, 10, 7, 0.009, 1.0);
+        let (link, pipe, depth) = w.deepest_penetration();
+        assert_eq!((link, pipe), (3, 2));
+        assert!((depth - 0.008).abs() < 1e-6, "{depth}");
     }
 
     #[test]
