@@ -312,5 +312,9 @@ fn bench_reports_speed() {
     let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
     assert!(v["realtime_factor"].as_f64().unwrap() > 0.0);
     assert!(v["steps_per_second"].as_f64().unwrap() > 0.0);
+    // The set-up is timed apart from the stepping that the real-time factor divides.
+    assert!(v["setup_seconds"].as_f64().unwrap() > 0.0);
+    let rtf = v["sim_seconds"].as_f64().unwrap() / v["wall_seconds"].as_f64().unwrap();
+    assert!((rtf - v["realtime_factor"].as_f64().unwrap()).abs() < 1e-9 * rtf);
     assert_eq!(v["physics_steps"], 2000);
 }

@@ -20,11 +20,15 @@ pub struct SpeedBench {
     pub solver_iterations: usize,
     /// Simulated time, s.
     pub sim_seconds: f64,
-    /// Wall time, s.
+    /// Wall time of the set-up, s: the app, the gait's tables, the rapier world (the trial's
+    /// one-off cost, outside the stepping's timer as MuJoCo's model compile is outside its).
+    pub setup_seconds: f64,
+    /// Wall time of the stepping, s: every physics step with the controller, the servo
+    /// model, the sensing and the monitor.
     pub wall_seconds: f64,
-    /// sim_seconds / wall_seconds.
+    /// sim_seconds / wall_seconds (the stepping).
     pub realtime_factor: f64,
-    /// Physics steps per wall second.
+    /// Physics steps per wall second (the stepping).
     pub steps_per_second: f64,
     /// Physics steps run.
     pub physics_steps: u64,
@@ -52,7 +56,12 @@ impl SpeedBench {
         let mut spec = TrialSpec::new(scene.clone(), controller, Direction::Up, seed);
         spec.seconds = Some(seconds);
         let started = Instant::now();
-        let app = trial::run_app(&spec);
+        let mut app = trial::headless_app(&spec, 10);
+        let setup = started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        while app.world().resource::<super::TrialState>().end.is_none() {
+            app.update();
+        }
         let wall = started.elapsed().as_secs_f64();
         let r = trial::result(&app, wall);
         let (law_torque, impulse_torque) = app
@@ -65,6 +74,7 @@ impl SpeedBench {
             physics_hz: scene.sim.physics_hz,
             solver_iterations: scene.sim.solver_iterations,
             sim_seconds: r.sim_seconds,
+            setup_seconds: setup,
             wall_seconds: wall,
             realtime_factor: r.sim_seconds / wall,
             steps_per_second: r.physics_steps as f64 / wall,
@@ -87,7 +97,7 @@ impl std::fmt::Display for SpeedBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "bench: {:.1} s simulated in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {})",
+            "bench: {:.1} s simulated in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
             self.sim_seconds,
             self.wall_seconds,
             self.realtime_factor,
@@ -96,7 +106,8 @@ impl std::fmt::Display for SpeedBench {
             self.solver_iterations,
             self.controller,
             self.shape,
-            self.end_reason
+            self.end_reason,
+            self.setup_seconds
         )?;
         writeln!(
             f,
