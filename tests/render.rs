@@ -274,6 +274,11 @@ fn a_robot_driven_over_a_bus_is_shown_and_torque_goes_off_when_the_viewer_closes
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     assert!(stdout.contains("torque off on every servo"), "{stdout}");
     assert!(stderr.contains("mean frame time"), "{stderr}");
+    // On a software renderer (bevy warns of it; CI's lavapipe) the viewer drops shadows and
+    // MSAA, which kept this drive running 3 times as long and starved the virtual bus.
+    if stderr.contains("only supports software rendering") {
+        assert!(stderr.contains("shadows and anti-aliasing off"), "{stderr}");
+    }
     assert!(orange_pixels(&px) > 50, "no robot in view");
 }
 

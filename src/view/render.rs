@@ -214,8 +214,44 @@ impl Plugin for ScenePlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<LinkMaterials>()
             .add_systems(Startup, setup_scene)
-            .add_systems(Update, sync_links.in_set(ViewSet::Scene));
+            .add_systems(
+                Update,
+                (sync_links, lighten_for_a_software_renderer).in_set(ViewSet::Scene),
+            );
     }
+}
+
+/// On a software renderer (wgpu's `DeviceType::Cpu`: Mesa's llvmpipe/lavapipe, SwiftShader)
+/// the sun's cascaded shadow maps and 4× MSAA are most of each frame: the viewer turns both off
+/// once the adapter is known, and says so once. Measured under Xvfb with lavapipe on 2 cores,
+/// 640 × 360, a robot on a virtual bus: 446 ms a frame with them, 149 ms without.
+fn lighten_for_a_software_renderer(
+    adapter: Option<Res<bevy::render::renderer::RenderAdapterInfo>>,
+    mut done: Local<bool>,
+    mut lights: Query<&mut DirectionalLight>,
+    mut msaa: Query<&mut Msaa, With<Camera3d>>,
+) {
+    let Some(adapter) = adapter else {
+        return;
+    };
+    if *done {
+        return;
+    }
+    *done = true;
+    // wgpu's `DeviceType` is not re-exported by bevy; its Debug name is its variant's.
+    if format!("{:?}", adapter.device_type) != "Cpu" {
+        return;
+    }
+    for mut light in &mut lights {
+        light.shadow_maps_enabled = false;
+    }
+    for mut m in &mut msaa {
+        *m = Msaa::Off;
+    }
+    eprintln!(
+        "view: software renderer ({}): shadows and anti-aliasing off for speed",
+        adapter.name
+    );
 }
 
 /// The orbit camera (mouse), following the body or in the fixed side view.
