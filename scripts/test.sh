@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# All tests and gates: `cargo fmt --check`; clippy with warnings denied in the lean,
-# `gamepad,foxglove-live` builds (gamepad = render + gilrs); the lean build's `cargo test`;
+# All tests and gates: `cargo fmt --check`; clippy with warnings denied in the lean build (run
+# inside the test build) and the `gamepad,foxglove-live` one (gamepad = render + gilrs); the
+# lean build's `cargo test`;
 # the Python bindings' pytest suite; the fuzz targets for 20 s each;
 # `cargo doc` with warnings denied; then
 # the viewer's render test (feature `render`) under Xvfb with Mesa's software Vulkan, and the
@@ -49,14 +50,17 @@ export PIPESNAKE_PYTHON="$PWD/$peers/bin/python"
 
 step() { echo "== $*"; "$@"; }
 step cargo fmt --all --check
-# Clippy and doc share one check build of the dependencies per feature set.
-step cargo clippy --locked --all-targets -- -D warnings
-step cargo test --locked
-# The Python bindings (python/, pyo3 + maturin, abi3): built into the venv in the dev profile,
-# on the dependencies `cargo test` just built (only pyo3, numpy and the bindings compile),
-# then their pytest suite against the lean binary.
-step cargo clippy --locked -p pipesnake-python --all-targets -- -D warnings
-(cd python && step env VIRTUAL_ENV="$PWD/../$peers" "../$peers/bin/maturin" develop --locked --quiet)
+# Clippy (warnings denied) in the lean build runs inside the builds the tests need: clippy's
+# driver as the workspace's rustc wrapper, which is all `cargo clippy` does besides running
+# `cargo check` (so the lean dependencies get no check-only build of their own). A lint fails
+# the build it is found in.
+driver=$(command -v clippy-driver) || { echo "test.sh: clippy-driver not found (rustup component add clippy)" >&2; exit 1; }
+lint=(RUSTC_WORKSPACE_WRAPPER="$driver" CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__")
+step env "${lint[@]}" cargo test --locked
+# The Python bindings (python/, pyo3 + maturin, abi3): built (and linted, as above) into the
+# venv in the dev profile, on the dependencies `cargo test` just built (only pyo3, numpy and
+# the bindings compile), then their pytest suite against the lean binary.
+(cd python && step env "${lint[@]}" VIRTUAL_ENV="$PWD/../$peers" "../$peers/bin/maturin" develop --locked --quiet)
 step env PIPESNAKE_BIN="$PWD/target/debug/pipesnake" "$peers/bin/python" -m pytest -q python/tests
 # The fuzz targets (fuzz/, their own workspace): one build with libFuzzer's coverage for all
 # four, then each for 20 s from its seed corpus, so a regression is caught (scripts/fuzz.sh).
@@ -67,6 +71,7 @@ step scripts/fuzz.sh smoke 20
 # check build would be a second build of bevy's renderer).
 step cargo clippy --locked --all-targets --features gamepad,foxglove-live -- -D warnings
 RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,gamepad,foxglove-live
-# The longest build of the run (bevy's renderer at opt-level 3): cargo's --timings report
+# The longest build of the run (bevy's renderer; its render-only crates at opt-level 0, see
+# Cargo.toml): cargo's --timings report
 # (target/cargo-timings/) says which crates to cut next.
 step cargo test --locked --timings --features render,foxglove-live --test render --test foxglove_live
