@@ -301,6 +301,10 @@ impl ServoJoint {
         let mut main = revolute;
         idle_motor(&mut main);
         main.row_passes = 1;
+        // The servo joints' rows in SIMD lanes, four joints at a time (the vendored rapier's
+        // patch 10: the snake's 24 joints make two colors of 12, which rapier would solve
+        // one joint at a time; the same rows, 30-37 % faster steps, README "Speed").
+        main.wide_rows = true;
         let main = sets.impulse.insert(parent, child, main, true);
         let mut j = Self::with(Main::Rotor(main), parent, child, axis);
         j.rotor.stiffness = gear_stiffness;

@@ -772,6 +772,115 @@ mod tests {
         (poses, limit_pushed)
     }
 
+    /// Four capsule pendulums on a fixed base, each on a revolute joint about y with ±lim
+    /// limits (0.2, 0.5, 0.8, 1.1 rad) and a soft position motor of bounded torque whose
+    /// target is changed every step through `motors_mut` (as the servos' are), let go
+    /// horizontal and stepped `steps` times (1 kHz, one substep of 4 PGS iterations). The four joints
+    /// share no dynamic body, so they are one color of four: with `wide`
+    /// (`GenericJoint::wide_rows`, the vendored rapier's patch 10) one SIMD chunk, without
+    /// it rapier's own scalar rows. Every
+    /// body's position after each step, and whether a limit and a saturated motor pushed.
+    fn pendulums(wide: bool, steps: usize) -> (Vec<Vec<f32>>, bool, bool) {
+        let mut w = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            ..PhysicsWorld::default()
+        };
+        w.integration_parameters.dt = 0.001;
+        w.integration_parameters.num_internal_pgs_iterations = 4;
+        // One substep, as the scenes' (`sim.solver_iterations`): a row's impulse bound is
+        // then max_force·dt.
+        w.integration_parameters.num_solver_iterations = 1;
+        let half = 0.05;
+        let base = w.bodies.insert(RigidBodyBuilder::fixed());
+        let mut links = Vec::new();
+        let mut joints = Vec::new();
+        for i in 0..4 {
+            let y = i as f32 * 0.2;
+            let link = w
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().translation(Vector::new(half, y, 0.0)));
+            w.colliders.insert_with_parent(
+                ColliderBuilder::capsule_x(half, 0.02).density(1000.0),
+                link,
+                &mut w.bodies,
+            );
+            let lim = 0.2 + 0.3 * i as f32;
+            let mut joint: GenericJoint = RevoluteJointBuilder::new(Vector::Y)
+                .local_anchor1(Vector::new(0.0, y, 0.0))
+                .local_anchor2(Vector::X * -half)
+                .limits([-lim, lim])
+                .motor_model(MotorModel::ForceBased)
+                .motor_position(0.0, 0.5, 0.02)
+                .motor_max_force(0.05 + 0.05 * i as f32)
+                .contacts_enabled(false)
+                .build()
+                .into();
+            joint.wide_rows = wide;
+            joints.push(w.impulse_joints.insert(base, link, joint, true));
+            links.push(link);
+        }
+        let (mut limit_pushed, mut saturated) = (false, false);
+        let out = (0..steps)
+            .map(|step| {
+                for (i, h) in joints.iter().enumerate() {
+                    if let Some(m) = w.impulse_joints.motors_mut(*h) {
+                        let m = &mut m[JointAxis::AngX as usize];
+                        m.target_pos = 0.6 * ((step as f32) * 0.004 + i as f32).sin();
+                        m.stiffness = 0.5 + 0.1 * i as f32;
+                    }
+                }
+                w.step();
+                for (i, h) in joints.iter().enumerate() {
+                    let Some(j) = w.impulse_joints.get(*h).map(|j| j.data) else {
+                        continue;
+                    };
+                    limit_pushed |= j.limits[JointAxis::AngX as usize].impulse != 0.0;
+                    let max = (0.05 + 0.05 * i as f32) * 0.001;
+                    let imp = j.motors[JointAxis::AngX as usize].impulse.abs();
+                    saturated |= (imp - max).abs() < 1e-9;
+                }
+                links
+                    .iter()
+                    .flat_map(|l| {
+                        let t = w.bodies[*l].translation();
+                        [t.x, t.y, t.z]
+                    })
+                    .collect()
+            })
+            .collect();
+        (out, limit_pushed, saturated)
+    }
+
+    /// The vendored rapier's patch 10: a small color of joints with an AngX motor and
+    /// limits solved as one SIMD chunk gives rapier's scalar rows' results to rounding
+    /// (they are the same rows, computed four lanes at a time), motors changed every step
+    /// included. Not chaotic (each pendulum alone, damped by its motor), so rounding stays
+    /// rounding: within 10 µm over 1.5 s, while some step differs in its bits (the wide
+    /// path really ran).
+    #[test]
+    fn wide_joint_rows_match_rapiers_scalar_rows() {
+        let (scalar, limit_pushed, saturated) = pendulums(false, 1500);
+        assert!(limit_pushed, "no limit engaged: limit rows not covered");
+        assert!(saturated, "no motor saturated: motor bounds not covered");
+        let swing = scalar.iter().map(|p| p[2].abs()).fold(0.0f32, f32::max);
+        assert!(swing > 0.01, "the pendulums did not swing ({swing} m)");
+        let (wide, _, _) = pendulums(true, 1500);
+        let mut differs = false;
+        for (step, (a, b)) in scalar.iter().zip(&wide).enumerate() {
+            let d = a
+                .iter()
+                .zip(b)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                d < 1e-5,
+                "step {step}: wide and scalar rows differ by {d} m"
+            );
+            differs |= a != b;
+        }
+        assert!(differs, "bit-identical: the SIMD chunk was not used");
+    }
+
     /// The vendored rapier's patch 9 (`vendor/rapier3d/PIPESNAKE-PATCH.md`): solving the rows
     /// of body-disjoint joints in turn gives exactly rapier's own order's results, bit for
     /// bit, on a chain whose motors saturate and whose limits engage.
