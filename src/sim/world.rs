@@ -775,11 +775,11 @@ mod tests {
     /// Four capsule pendulums on a fixed base, each on a revolute joint about y with ±lim
     /// limits (0.2, 0.5, 0.8, 1.1 rad) and a soft position motor of bounded torque whose
     /// target is changed every step through `motors_mut` (as the servos' are), let go
-    /// horizontal and stepped `steps` times (1 kHz, one substep of 4 PGS iterations). The four joints
-    /// share no dynamic body, so they are one color of four: with `wide`
-    /// (`GenericJoint::wide_rows`, the vendored rapier's patch 10) one SIMD chunk, without
-    /// it rapier's own scalar rows. Every
-    /// body's position after each step, and whether a limit and a saturated motor pushed.
+    /// horizontal and stepped `steps` times (1 kHz, one substep of 4 PGS iterations). The
+    /// four joints share no dynamic body, so they are one color of four: with `wide`
+    /// (`GenericJoint::wide_rows`, the vendored rapier's patch 10) one SIMD chunk, without it
+    /// rapier's own scalar rows. Every body's position after each step, and whether a limit
+    /// and a saturated motor pushed.
     fn pendulums(wide: bool, steps: usize) -> (Vec<Vec<f32>>, bool, bool) {
         let mut w = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, -9.81),
@@ -791,6 +791,7 @@ mod tests {
         // then max_force·dt.
         w.integration_parameters.num_solver_iterations = 1;
         let half = 0.05;
+        let max_torque = |i: usize| 0.05 + 0.05 * i as f32;
         let base = w.bodies.insert(RigidBodyBuilder::fixed());
         let mut links = Vec::new();
         let mut joints = Vec::new();
@@ -811,7 +812,7 @@ mod tests {
                 .limits([-lim, lim])
                 .motor_model(MotorModel::ForceBased)
                 .motor_position(0.0, 0.5, 0.02)
-                .motor_max_force(0.05 + 0.05 * i as f32)
+                .motor_max_force(max_torque(i))
                 .contacts_enabled(false)
                 .build()
                 .into();
@@ -835,7 +836,7 @@ mod tests {
                         continue;
                     };
                     limit_pushed |= j.limits[JointAxis::AngX as usize].impulse != 0.0;
-                    let max = (0.05 + 0.05 * i as f32) * 0.001;
+                    let max = max_torque(i) * 0.001;
                     let imp = j.motors[JointAxis::AngX as usize].impulse.abs();
                     saturated |= (imp - max).abs() < 1e-9;
                 }
