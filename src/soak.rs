@@ -371,7 +371,7 @@ pub fn bus(
     let started = Instant::now();
     let joints = scene.robot.joints();
     let ids: Vec<u8> = (1..=joints as u8).collect();
-    let vbus = VirtualBus::open(&ids, scene.robot.tau_max_nm)?;
+    let vbus = VirtualBus::open(&ids)?;
     let path = vbus.path.clone();
     let mut spec = TrialSpec::new(
         scene.clone(),

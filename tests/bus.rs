@@ -370,6 +370,84 @@ fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
     assert!(out.contains(" passed, 0 failed"), "{out}");
 }
 
+/// What `robot` writes as Position P and D Gain (84, 80), read back by the official SDK:
+/// the factory 900 for position control with the default scene (21.68 N·m/rad on the one
+/// torque basis, full PWM at stall = k_t·15 V/R = 4.19 N·m), 1032 for the mode-5
+/// controllers' 24.86 N·m/rad; D 0.3 N·m·s/rad = 1557 in both.
+#[test]
+fn robot_writes_the_factory_p_gain_and_the_sdk_reads_it_back() {
+    let _one = serial();
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let have_sdk = Command::new(&py)
+        .args(["-c", "import dynamixel_sdk"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have_sdk {
+        assert!(
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "the DynamixelSDK is not installed for {py}: run scripts/test.sh (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+        );
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the gain read-back");
+        return;
+    }
+    let l = link("gains");
+    let mut bus = virtual_bus(&l, "30");
+    let read_back = |port: &std::path::Path| -> Vec<(u64, u64)> {
+        let script = r#"
+import sys
+from dynamixel_sdk import PortHandler, PacketHandler, COMM_SUCCESS
+port = PortHandler(sys.argv[1]); assert port.openPort() and port.setBaudRate(1000000)
+ph = PacketHandler(2.0)
+for i in range(1, 25):
+    p, r1, _ = ph.read2ByteTxRx(port, i, 84)
+    d, r2, _ = ph.read2ByteTxRx(port, i, 80)
+    assert r1 == COMM_SUCCESS and r2 == COMM_SUCCESS, (i, r1, r2)
+    print(p, d)
+"#;
+        let o = Command::new(&py)
+            .args(["-c", script, port.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .map(|l| {
+                let v: Vec<u64> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+                (v[0], v[1])
+            })
+            .collect()
+    };
+    for (controller, p_gain) in [("position", 900), ("hybrid", 1032)] {
+        let robot = Command::new(BIN)
+            .args([
+                "robot",
+                "--port",
+                l.to_str().unwrap(),
+                "--controller",
+                controller,
+                "--seconds",
+                "0.3",
+                "--headless",
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            robot.status.success(),
+            "{controller}: {}",
+            String::from_utf8_lossy(&robot.stderr)
+        );
+        let gains = read_back(&l);
+        assert_eq!(gains.len(), 24);
+        assert!(
+            gains.iter().all(|&g| g == (p_gain, 1557)),
+            "{controller}: {gains:?}"
+        );
+    }
+    let _ = bus.kill();
+    let _ = bus.wait();
+}
+
 #[test]
 fn terminal_keys_steer_the_robot_drive() {
     // The robot reads teleop keys when its stdin is a terminal: `script` gives it one.

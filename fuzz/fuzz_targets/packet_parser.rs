@@ -19,7 +19,7 @@ fn params() -> Xh430Params {
 fuzz_target!(|data: &[u8]| {
     let params = params();
     let mut units: Vec<Xh430> = (0..4).map(|_| Xh430::new(params)).collect();
-    let mut chain = VirtualChain::new(&[1, 2, 3, 4], 4.8);
+    let mut chain = VirtualChain::new(&[1, 2, 3, 4]);
     let mut parser = Parser::new();
     let chunk = 1 + data.first().copied().unwrap_or(0) as usize % 16;
     for piece in data.chunks(chunk) {

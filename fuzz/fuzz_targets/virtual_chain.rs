@@ -140,7 +140,7 @@ fuzz_target!(|data: &[u8]| {
     let params = params();
     let mut units: Vec<Xh430> = IDS.iter().map(|_| Xh430::new(params)).collect();
     let clock = ManualClock::new();
-    let mut chain = VirtualChain::with_clock(&IDS, TAU_MAX, Arc::new(clock.clone()));
+    let mut chain = VirtualChain::with_clock(&IDS, Arc::new(clock.clone()));
     let mut theta = [0.0f64; 4];
     let mut omega = [0.0f64; 4];
     let mut b = Bytes(data);

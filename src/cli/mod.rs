@@ -1045,14 +1045,14 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
             .map_err(|e| CliError::BadInput(e.to_string()))?,
         None => Default::default(),
     };
-    let bus = crate::sim::bus::VirtualBus::open(&ids, scene.robot.tau_max_nm)?
+    let bus = crate::sim::bus::VirtualBus::open(&ids)?
         .with_faults(faults, a.seed);
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
     let mut info = bus_info("virtual-bus", None, Some(a.direction));
     info.seed = Some(a.seed);
-    let recorder = open_outputs(a.mcap.as_deref(), None, &scene, info, false)?;
+    let recorder = open_outputs(a.mcap.as_deref(), None, &scene, info)?;
     catch_ctrl_c(stop);
     // The viewer's first snapshot comes from the sim thread once it is built.
     let source = format!("virtual bus on {path}");

@@ -631,7 +631,7 @@ mod tests {
         let ids: Vec<u8> = (1..=n).collect();
         let units = (0..n).map(|_| Xh430::new(scene.xh430_params())).collect();
         Bus::new(
-            Loopback::new(VirtualChain::new(&ids, 4.8), units),
+            Loopback::new(VirtualChain::new(&ids), units),
             Duration::from_millis(5),
         )
     }

@@ -12,14 +12,12 @@ use std::time::Duration;
 #[derive(Debug, Clone)]
 pub struct VirtualServo {
     mem: [u8; TABLE_SIZE],
-    tau_max: f64,
 }
 
 impl VirtualServo {
-    fn new(id: u8, tau_max: f64) -> Self {
+    fn new(id: u8) -> Self {
         let mut s = Self {
             mem: [0; TABLE_SIZE],
-            tau_max,
         };
         for r in table::registers() {
             s.set(r, r.default);
@@ -74,18 +72,16 @@ pub struct VirtualChain {
 pub const WATCHDOG_ERROR: i64 = -1;
 
 impl VirtualChain {
-    /// Servos with IDs `ids` and a torque limit `tau_max` (N·m), on the wall clock.
-    pub fn new(ids: &[u8], tau_max: f64) -> Self {
-        Self::with_clock(ids, tau_max, Arc::new(WallClock::new()))
+    /// Servos with IDs `ids`, on the wall clock; the servo models they drive bring their
+    /// own limits and torque basis.
+    pub fn new(ids: &[u8]) -> Self {
+        Self::with_clock(ids, Arc::new(WallClock::new()))
     }
 
     /// The same on `clock` (a test's [`crate::clock::ManualClock`]).
-    pub fn with_clock(ids: &[u8], tau_max: f64, clock: Arc<dyn RobotClock>) -> Self {
+    pub fn with_clock(ids: &[u8], clock: Arc<dyn RobotClock>) -> Self {
         Self {
-            servos: ids
-                .iter()
-                .map(|&id| VirtualServo::new(id, tau_max))
-                .collect(),
+            servos: ids.iter().map(|&id| VirtualServo::new(id)).collect(),
             stats: ChainStats::default(),
             last_instruction: clock.now(),
             clock,
@@ -287,8 +283,13 @@ impl VirtualChain {
                 s.set(table::GOAL_CURRENT, u.goal().current as i64);
             }
             a if a == table::POSITION_P_GAIN.addr || a == table::POSITION_D_GAIN.addr => {
-                let kp = units::kp_register_to_si(s.get(table::POSITION_P_GAIN) as u16, s.tau_max);
-                let kd = units::kd_register_to_si(s.get(table::POSITION_D_GAIN) as u16, s.tau_max);
+                // The registers on the servo model's own torque basis, as the robot's
+                // driver writes them (`units::TorqueBasis`).
+                let e = u.params.actuator.electrics;
+                let basis =
+                    units::TorqueBasis::new(u.params.kt, e.supply_voltage_v, e.resistance_ohm);
+                let kp = basis.kp_to_si(s.get(table::POSITION_P_GAIN) as u16);
+                let kd = basis.kd_to_si(s.get(table::POSITION_D_GAIN) as u16);
                 u.params.kp = kp;
                 u.params.kp_position_mode = kp;
                 u.params.kd = kd;
@@ -514,7 +515,7 @@ mod tests {
         let scene = Scene::paper();
         let ids: Vec<u8> = (1..=n as u8).collect();
         (
-            VirtualChain::new(&ids, 4.8),
+            VirtualChain::new(&ids),
             (0..n).map(|_| Xh430::new(scene.xh430_params())).collect(),
         )
     }
@@ -629,7 +630,7 @@ mod tests {
     fn the_bus_watchdog_stops_a_servo_whose_controller_went_quiet() {
         let (_, mut u) = chain(1);
         let clock = crate::clock::ManualClock::new();
-        let mut c = VirtualChain::with_clock(&[1], 4.8, Arc::new(clock.clone()));
+        let mut c = VirtualChain::with_clock(&[1], Arc::new(clock.clone()));
         let present = vec![Present {
             position: 3000,
             ..Present::default()
@@ -944,6 +945,10 @@ mod tests {
             &mut u,
             protocol::instruction(1, inst::WRITE, &[84, 0, 0x84, 0x03]),
         );
-        assert!((u[0].params.kp - units::kp_register_to_si(900, 4.8)).abs() < 1e-12);
+        // On the model's own basis: its k_t, 15 V and R give 21.68 N·m/rad for 900.
+        let e = u[0].params.actuator.electrics;
+        let basis = units::TorqueBasis::new(u[0].params.kt, e.supply_voltage_v, e.resistance_ohm);
+        assert!((u[0].params.kp - basis.kp_to_si(900)).abs() < 1e-12);
+        assert!((u[0].params.kp_position_mode - 21.6824).abs() < 1e-3, "{:?}", u[0].params);
     }
 }

@@ -117,16 +117,24 @@ impl SceneSummary<'_> {
             scene.controller.angle_deadband_rad,
             scene.controller.rate_hz
         );
+        let basis = scene.torque_basis();
         s += &format!(
-            "servo: mode 5 kp = {} N·m/rad, kd = {} N·m·s/rad; mode 3 kp = {:.2} N·m/rad (register {}), kt = {:.4} N·m/A\n",
+            "servo: {:?}; mode 5 kp = {} N·m/rad (register {}), kd = {} N·m·s/rad (register {}); mode 3 kp = {:.2} N·m/rad (register {}), kd = {} N·m·s/rad (register {})\n",
+            scene.servo.model,
             scene.servo.kp_nm_per_rad,
+            basis.kp_to_register(scene.servo.kp_nm_per_rad),
             scene.servo.kd_nms_per_rad,
+            basis.kd_to_register(scene.servo.kd_nms_per_rad),
             scene.servo.position_mode_kp_nm_per_rad,
-            crate::servo::units::kp_si_to_register(
-                scene.servo.position_mode_kp_nm_per_rad,
-                r.tau_max_nm
-            ),
-            scene.servo.torque_constant_nm_per_a
+            basis.kp_to_register(scene.servo.position_mode_kp_nm_per_rad),
+            scene.servo.position_mode_kd_nms_per_rad,
+            basis.kd_to_register(scene.servo.position_mode_kd_nms_per_rad),
+        );
+        s += &format!(
+            "       registers on one torque basis: full PWM at stall k_t·V/R = {:.3} N·m, kt = {:.4} N·m/A (Current Limit {} for τ_max)\n",
+            basis.stall_torque_nm,
+            scene.servo.torque_constant_nm_per_a,
+            basis.current_units(r.tau_max_nm)
         );
         s += &format!(
             "       overload: ≥ {:.0} % of τ_max for > {} s\n",

@@ -75,9 +75,10 @@ pub struct Sensed {
 /// (more missing at once is not a lost reply but a failing bus: the cycle goes on without).
 pub const MAX_REREADS: usize = 3;
 
-/// Position P and D gains for a controller mode as register values (position mode: the
-/// factory gains of mode 3; the others: the scene's servo gains).
-fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
+/// Position P and D gains for a controller mode as register values, on the scene servo's
+/// one torque basis (`units::TorqueBasis`): position mode the scene's mode-3 gains (the
+/// factory 900 by default), the others its mode-5 gains.
+pub fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
     let (kp, kd) = match mode {
         Mode::Position => (
             s.servo.position_mode_kp_nm_per_rad,
@@ -85,9 +86,10 @@ fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
         ),
         _ => (s.servo.kp_nm_per_rad, s.servo.kd_nms_per_rad),
     };
+    let basis = s.torque_basis();
     (
-        i64::from(units::kp_si_to_register(kp, s.robot.tau_max_nm)),
-        i64::from(units::kd_si_to_register(kd, s.robot.tau_max_nm)),
+        i64::from(basis.kp_to_register(kp)),
+        i64::from(basis.kd_to_register(kd)),
     )
 }
 

@@ -9,7 +9,7 @@ fn bus(n: usize) -> Bus<Loopback> {
     let ids: Vec<u8> = (1..=n as u8).collect();
     Bus::new(
         Loopback::new(
-            VirtualChain::new(&ids, 4.8),
+            VirtualChain::new(&ids),
             (0..n).map(|_| Xh430::new(scene.xh430_params())).collect(),
         ),
         Duration::from_millis(5),

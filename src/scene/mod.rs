@@ -336,8 +336,11 @@ pub struct Servo {
     /// Paper inconsistency (4): Table 3 gives K_p^m = 1.8 "N/m" and K_d^m = 0.3 "Ns/m".
     /// Read as SI joint gains, 1.8 N·m/rad cannot hold the 3 kg body (measured: the joints
     /// lag by up to 1 rad and the robot falls out of the rack, `scenes/table3-gains.ron`).
-    /// The default is the XH430's factory Position P Gain (register 900 ≈ 24.86 N·m/rad),
-    /// as in position mode; K_d^m = 0.3 is kept, read as N·m·s/rad.
+    /// The default, 24.86 N·m/rad, is register 1032 on the torque basis every register
+    /// conversion uses (`servo::units::TorqueBasis`: full PWM at stall, k_t·V/R =
+    /// 4.19 N·m), 115 % of the factory 900; it was first set as "register 900" on a
+    /// τ_max = 4.8 N·m basis, and kept so that no trajectory moves. K_d^m = 0.3 is kept,
+    /// read as N·m·s/rad (register 1557).
     pub kp_nm_per_rad: f64,
     /// Position D gain in current-based position mode (5), N·m·s/rad (Table 3's K_d^m).
     pub kd_nms_per_rad: f64,
@@ -660,6 +663,26 @@ impl Scene {
     /// then re-validates. Used by command-line overrides and sweeps.
     pub fn set_field(&mut self, path: &str, value: &str, file: &str) -> Result<(), SceneError> {
         validate::set_field(self, path, value, file)
+    }
+
+    /// The torque basis of this scene's servo's registers (`servo::units::TorqueBasis`):
+    /// its k_t, supply voltage and winding resistance.
+    pub fn torque_basis(&self) -> crate::servo::units::TorqueBasis {
+        crate::servo::units::TorqueBasis::new(
+            self.servo.torque_constant_nm_per_a,
+            self.servo.supply_voltage_v,
+            self.servo.resistance_ohm,
+        )
+    }
+
+    /// The value of the field at a dotted path (`rack.gap_m`) as a JSON value (a number,
+    /// a variant name, or a section as an object); `None` for an unknown path.
+    pub fn field_value(&self, path: &str) -> Option<serde_json::Value> {
+        let mut node = serde_json::to_value(self).ok()?;
+        for part in path.split('.') {
+            node = node.as_object_mut()?.remove(part)?;
+        }
+        Some(node)
     }
 
     /// ω_λ in use (Eq. 1, 3, 4), rad/m.

@@ -28,13 +28,12 @@ fn defaults_are_the_paper_tables() {
         (s.servo.back_emf_v_s_per_rad - 14.8 / (37.0 * std::f64::consts::PI / 30.0)).abs() < 1e-12
     );
     let stall = s.servo.torque_constant_nm_per_a * 15.0 / s.servo.resistance_ohm;
-    assert!(
-        (s.servo.position_mode_kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, stall))
-            .abs()
-            < 1e-9
-    );
-    assert!(
-        (s.servo.kp_nm_per_rad - crate::servo::units::kp_register_to_si(900, 4.8)).abs() < 1e-3
+    assert!((s.torque_basis().stall_torque_nm - stall).abs() < 1e-12);
+    assert!((s.servo.position_mode_kp_nm_per_rad - s.torque_basis().kp_to_si(900)).abs() < 1e-9);
+    assert_eq!(
+        s.torque_basis()
+            .kp_to_register(s.servo.position_mode_kp_nm_per_rad),
+        900
     );
     // The actuator is the paper's own identification (Table 3, Eq. 7).
     assert_eq!(s.servo.armature_kgm2, s.controller.friction.inertia);

@@ -53,14 +53,14 @@ pub enum VirtualBusError {
 
 impl VirtualBus {
     /// Opens a pty pair; clients open `path`.
-    pub fn open(ids: &[u8], tau_max: f64) -> Result<Self, VirtualBusError> {
+    pub fn open(ids: &[u8]) -> Result<Self, VirtualBusError> {
         let (master, slave) = serialport::TTYPort::pair().map_err(VirtualBusError::Pty)?;
         let path = slave.name().ok_or(VirtualBusError::NoName)?;
         Ok(Self {
             port: Some(master),
             _slave: Some(slave),
             path,
-            chain: VirtualChain::new(ids, tau_max),
+            chain: VirtualChain::new(ids),
             parser: Parser::new(),
             bytes_in: 0,
             bytes_out: 0,
