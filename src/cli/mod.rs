@@ -467,11 +467,8 @@ fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
         "{}",
         crate::experiment::report::summary_table(&outcome.summary)
     );
-    for (claim, ok, detail) in crate::experiment::report::comparisons(&outcome.summary) {
-        outln!(
-            "{} {claim} ({detail})",
-            if ok { "agrees:   " } else { "DISAGREES:" }
-        );
+    for c in crate::experiment::report::comparisons(&outcome.summary) {
+        outln!("{:<22} {} ({})", format!("{}:", c.verdict.word()), c.claim, c.detail);
     }
     outln!(
         "{} trials in {:.1} s; report: {}",

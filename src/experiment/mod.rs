@@ -5,6 +5,7 @@
 pub mod figures;
 pub mod heatmap;
 pub mod report;
+pub mod stats;
 pub mod sweep;
 
 use crate::control::Mode;
@@ -155,6 +156,10 @@ pub struct GroupSummary {
     pub successes: usize,
     /// successes / trials.
     pub success_rate: f64,
+    /// The lower end of the success rate's 95 % Wilson interval.
+    pub success_ci95_low: f64,
+    /// Its upper end.
+    pub success_ci95_high: f64,
     /// Mean head travel, m.
     pub travel_mean_m: f64,
     /// Its standard deviation, m.
@@ -228,6 +233,8 @@ pub fn summarize(results: &[TrialResult], modes: &[Mode]) -> Vec<GroupSummary> {
                 trials: rs.len(),
                 successes: succ.len(),
                 success_rate: succ.len() as f64 / rs.len() as f64,
+                success_ci95_low: stats::wilson(succ.len(), rs.len(), stats::Z95).0,
+                success_ci95_high: stats::wilson(succ.len(), rs.len(), stats::Z95).1,
                 travel_mean_m: tm,
                 travel_std_m: ts,
                 load_mean_nm: lm,
@@ -463,7 +470,7 @@ mod tests {
             direction: direction.into(),
             seed: 0,
             r: 0.8,
-            shape: "woven".into(),
+            shape: "Woven".into(),
             reached_end: reached,
             end_reason: end.into(),
             end_detail: end.into(),

@@ -2,36 +2,45 @@
 //! summary table, with the paper's numbers beside ours and every comparison computed from
 //! the results.
 
+use super::stats::{self, Verdict};
 use super::{ExperimentError, ExperimentOutcome, ExperimentSpec, GroupSummary, write_atomic};
 use std::path::Path;
 
 /// "mean ± std" of the successful trials' velocity, or "—" when none succeeded.
 fn velocity(g: &GroupSummary) -> String {
     match (g.velocity_mean_mps, g.velocity_std_mps) {
-        (Some(m), Some(sd)) => format!("{m:.4} ± {sd:.4}"),
+        (Some(m), Some(sd)) => stats::mean_pm(m, sd, g.successes, 4),
         _ => "—".into(),
     }
-}
-
-fn opt(v: Option<f64>, digits: usize) -> String {
-    v.map_or("—".into(), |x| format!("{x:.digits$}"))
 }
 
 /// The summary as a fixed-width text table.
 pub fn summary_table(groups: &[GroupSummary]) -> String {
     let mut s = format!(
-        "{:<11} {:<5} {:>8} {:>15} {:>15} {:>17} {:>9}\n",
-        "controller", "dir", "success", "travel [m]", "load [N·m]", "velocity [m/s]", "overload"
+        "{:<11} {:<5} {:>8} {:>13} {:>15} {:>15} {:>17} {:>9}\n",
+        "controller",
+        "dir",
+        "success",
+        "95 % CI",
+        "travel [m]",
+        "load [N·m]",
+        "velocity [m/s]",
+        "overload"
     );
     for g in groups {
         let vel = velocity(g);
         s += &format!(
-            "{:<11} {:<5} {:>8} {:>15} {:>15} {:>17} {:>9}\n",
+            "{:<11} {:<5} {:>8} {:>13} {:>15} {:>15} {:>17} {:>9}\n",
             g.controller,
             g.direction,
             format!("{}/{}", g.successes, g.trials),
-            format!("{:.3} ± {:.3}", g.travel_mean_m, g.travel_std_m),
-            format!("{:.3} ± {:.3}", g.load_mean_nm, g.load_std_nm),
+            format!(
+                "{:.0}–{:.0} %",
+                100.0 * g.success_ci95_low,
+                100.0 * g.success_ci95_high
+            ),
+            stats::mean_pm(g.travel_mean_m, g.travel_std_m, g.trials, 3),
+            stats::mean_pm(g.load_mean_nm, g.load_std_nm, g.trials, 3),
             vel,
             g.overloads
         );
@@ -45,20 +54,84 @@ fn group<'a>(groups: &'a [GroupSummary], controller: &str, dir: &str) -> Option<
         .find(|g| g.controller == controller && g.direction == dir)
 }
 
-/// The paper's claims, each checked against our results: (claim, verdict, detail).
-pub fn comparisons(groups: &[GroupSummary]) -> Vec<(String, bool, String)> {
+/// One of the paper's claims held against our results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claim {
+    /// The claim, with the paper's figure.
+    pub claim: String,
+    /// Whether our trials agree, disagree or cannot tell (the interval straddles the
+    /// claim's threshold).
+    pub verdict: Verdict,
+    /// Our measurement, with its interval.
+    pub detail: String,
+}
+
+fn claim(claim: &str, verdict: Verdict, detail: String) -> Claim {
+    Claim {
+        claim: claim.into(),
+        verdict,
+        detail,
+    }
+}
+
+/// The claim "our success rate is the paper's k of n": agrees when our 95 % Wilson
+/// interval contains the paper's rate, disagrees when it does not even overlap the paper's
+/// own interval, undecided between.
+fn rate_as_paper(g: &GroupSummary, paper_k: usize, paper_n: usize) -> Verdict {
+    let ours = (g.success_ci95_low, g.success_ci95_high);
+    let paper = stats::wilson(paper_k, paper_n, stats::Z95);
+    let p = paper_k as f64 / paper_n as f64;
+    if ours.0 <= p && p <= ours.1 {
+        Verdict::Agrees
+    } else if ours.1 < paper.0 || ours.0 > paper.1 {
+        Verdict::Disagrees
+    } else {
+        Verdict::Undecided { n: g.trials }
+    }
+}
+
+/// The claim "a's mean is below b's", by the 95 % normal interval of the difference of the
+/// two means (Welch's standard error); undecided with fewer than two trials in either.
+fn mean_below(a: &GroupSummary, b: &GroupSummary) -> Verdict {
+    if a.trials < 2 || b.trials < 2 {
+        return Verdict::Undecided {
+            n: a.trials.min(b.trials),
+        };
+    }
+    let se = (a.load_std_nm.powi(2) / a.trials as f64 + b.load_std_nm.powi(2) / b.trials as f64)
+        .sqrt();
+    let d = a.load_mean_nm - b.load_mean_nm;
+    Verdict::below(
+        (d - stats::Z95 * se, d + stats::Z95 * se),
+        0.0,
+        a.trials.min(b.trials),
+    )
+}
+
+/// Every verdict agrees: agrees; any disagrees: disagrees; else undecided.
+fn all_of(vs: &[Verdict]) -> Verdict {
+    if vs.iter().any(|v| *v == Verdict::Disagrees) {
+        Verdict::Disagrees
+    } else if let Some(u) = vs.iter().find(|v| matches!(v, Verdict::Undecided { .. })) {
+        *u
+    } else {
+        Verdict::Agrees
+    }
+}
+
+/// The paper's claims, each checked against our results with 95 % intervals.
+pub fn comparisons(groups: &[GroupSummary]) -> Vec<Claim> {
     let mut out = Vec::new();
     let both = |c: &str| group(groups, c, "both");
     if let Some(h) = both("hybrid") {
-        out.push((
-            "Hybrid control (r = 0.8) reaches the end in every trial, both ways (paper: 20/20)."
-                .into(),
-            h.successes == h.trials,
-            format!("here {}/{} ({})", h.successes, h.trials, reasons(h)),
+        out.push(claim(
+            "Hybrid control (r = 0.8) reaches the end in every trial, both ways (paper: 20/20).",
+            rate_as_paper(h, 20, 20),
+            format!("here {} ({})", rate(h).describe(), reasons(h)),
         ));
-        out.push((
-            "Hybrid control never overloads a motor (paper: no motor reset).".into(),
-            h.overloads == 0,
+        out.push(claim(
+            "Hybrid control never overloads a motor (paper: no motor reset).",
+            Verdict::of(h.overloads == 0),
             format!("here {} trials ended in overload", h.overloads),
         ));
         let others: Vec<&GroupSummary> = ["position", "admittance", "impedance"]
@@ -66,81 +139,87 @@ pub fn comparisons(groups: &[GroupSummary]) -> Vec<(String, bool, String)> {
             .filter_map(|c| both(c))
             .collect();
         if !others.is_empty() {
-            let lowest = others.iter().all(|o| h.load_mean_nm < o.load_mean_nm);
-            let tightest = others.iter().all(|o| h.load_std_nm < o.load_std_nm);
+            let lowest = all_of(&others.iter().map(|o| mean_below(h, o)).collect::<Vec<_>>());
+            let tightest = Verdict::of(others.iter().all(|o| h.load_std_nm < o.load_std_nm));
             let detail = std::iter::once(format!(
-                "hybrid {:.3} ± {:.3}",
-                h.load_mean_nm, h.load_std_nm
+                "hybrid {}",
+                stats::mean_pm(h.load_mean_nm, h.load_std_nm, h.trials, 3)
             ))
             .chain(others.iter().map(|o| {
                 format!(
-                    "{} {:.3} ± {:.3}",
-                    o.controller, o.load_mean_nm, o.load_std_nm
+                    "{} {}",
+                    o.controller,
+                    stats::mean_pm(o.load_mean_nm, o.load_std_nm, o.trials, 3)
                 )
             }))
             .collect::<Vec<_>>()
             .join(", ");
-            out.push((
-                "Hybrid control has the lowest mean motor load (Figures 5, 6).".into(),
+            out.push(claim(
+                "Hybrid control has the lowest mean motor load (Figures 5, 6).",
                 lowest,
-                format!("N·m: {detail}"),
+                format!("N·m (mean ± sd over trials): {detail}"),
             ));
-            out.push((
-                "Hybrid control has the smallest spread of motor load across trials.".into(),
+            out.push(claim(
+                "Hybrid control has the smallest spread of motor load across trials.",
                 tightest,
-                format!("N·m: {detail}"),
+                format!("N·m, the sds compared as measured: {detail}"),
             ));
         }
         if let (Some(up), Some(down)) = (
             group(groups, "hybrid", "up"),
             group(groups, "hybrid", "down"),
         ) {
-            let ok = [up, down].iter().all(|g| {
-                g.velocity_mean_mps
-                    .is_some_and(|v| (0.035..=0.065).contains(&v))
-            });
-            out.push((
-                "Hybrid control climbs at the paper's order of speed (paper: 0.050 m/s up, 0.051 m/s down).".into(),
-                ok,
-                format!("here {} m/s up, {} m/s down", opt(up.velocity_mean_mps, 4), opt(down.velocity_mean_mps, 4)),
+            let speed = |g: &GroupSummary| match (g.velocity_mean_mps, g.velocity_std_mps) {
+                (Some(m), Some(sd)) => match stats::mean_interval95(m, sd, g.successes) {
+                    Some(iv) => Verdict::within(iv, 0.035, 0.065, g.successes),
+                    None => Verdict::Undecided { n: g.successes },
+                },
+                _ => Verdict::Undecided { n: 0 },
+            };
+            out.push(claim(
+                "Hybrid control climbs at the paper's order of speed, 0.035–0.065 m/s (paper: 0.050 m/s up, 0.051 m/s down).",
+                all_of(&[speed(up), speed(down)]),
+                format!(
+                    "here {} m/s up, {} m/s down (mean ± sd of the successes)",
+                    velocity(up),
+                    velocity(down)
+                ),
             ));
         }
     }
     if let Some(i) = both("impedance") {
-        out.push((
-            "Impedance control (r = 1) succeeds in some trials but not all (paper: 55 %).".into(),
-            i.successes > 0 && i.successes < i.trials,
-            format!(
-                "here {}/{} = {:.0} % ({})",
-                i.successes,
-                i.trials,
-                100.0 * i.success_rate,
-                reasons(i)
-            ),
+        out.push(claim(
+            "Impedance control (r = 1) succeeds in some trials but not all (paper: 11/20 = 55 %).",
+            rate_as_paper(i, 11, 20),
+            format!("here {} ({})", rate(i).describe(), reasons(i)),
         ));
     }
     if let Some(a) = both("admittance") {
-        out.push((
-            "Admittance control (r = 0) fails mostly, by motor overload (paper: overload at 15 s in Figure 8).".into(),
-            a.success_rate < 0.5 && a.overloads * 2 > a.trials - a.successes,
-            format!("here {}/{} succeeded; {}", a.successes, a.trials, reasons(a)),
+        let mostly = Verdict::below((a.success_ci95_low, a.success_ci95_high), 0.5, a.trials);
+        let by_overload = Verdict::of(a.overloads * 2 > a.trials - a.successes);
+        out.push(claim(
+            "Admittance control (r = 0) fails mostly, by motor overload (paper: overload at 15 s in Figure 8).",
+            all_of(&[mostly, by_overload]),
+            format!("here {} succeeded; {}", rate(a).describe(), reasons(a)),
         ));
     }
     if let Some(p) = both("position") {
-        out.push((
-            "Pure position control hardly moves: it jams after the first cycle (paper: Figure 7)."
-                .into(),
-            p.success_rate < 0.5,
+        out.push(claim(
+            "Pure position control hardly moves: it jams after the first cycle (paper: Figure 7).",
+            Verdict::below((p.success_ci95_low, p.success_ci95_high), 0.5, p.trials),
             format!(
-                "here {}/{} succeeded, mean travel {:.3} m; {}",
-                p.successes,
-                p.trials,
+                "here {} succeeded, mean travel {:.3} m; {}",
+                rate(p).describe(),
                 p.travel_mean_m,
                 reasons(p)
             ),
         ));
     }
     out
+}
+
+fn rate(g: &GroupSummary) -> stats::Rate {
+    stats::Rate::wilson95(g.successes, g.trials)
 }
 
 fn reasons(g: &GroupSummary) -> String {
@@ -162,23 +241,23 @@ const FIGURES: [(&str, &str); 7] = [
     ),
     (
         "fig7_position",
-        "Figure 7 — position control, 3rd pitch joint: nominal, adjusted and actual angle; nominal, adjusted and input torque.",
+        "Figure 7 — position control, 3rd pitch joint, first upward trial: (a) nominal angle P₀, adjusted (goal) angle Pdʳ, actual angle P and the angle error P − Pdʳ (unscaled); (b) nominal torque T₀, adjusted (goal) torque Tdʳ and the input torque the servo reports.",
     ),
     (
         "fig8_admittance",
-        "Figure 8 — admittance control (r = 0), 3rd pitch joint.",
+        "Figure 8 — admittance control (r = 0), 3rd pitch joint, first upward trial; panels as Figure 7.",
     ),
     (
         "fig9_impedance",
-        "Figure 9 — impedance control (r = 1), 3rd pitch joint (angle error ×10).",
+        "Figure 9 — impedance control (r = 1), 3rd pitch joint, first upward trial; panels as Figure 7.",
     ),
     (
         "fig10_hybrid",
-        "Figure 10 — hybrid control (r = 0.8), 3rd pitch joint (angle error ×10).",
+        "Figure 10 — hybrid control (r = 0.8), 3rd pitch joint, first upward trial; panels as Figure 7 (T₀ dashed, on top).",
     ),
     (
         "fig11_velocity",
-        "Figure 11 — mean velocity of every hybrid trial, up and down.",
+        "Figure 11 — mean velocity of every hybrid trial, up and down, each labelled by its seed, against the paper's velocities and the shape's no-slip speed.",
     ),
 ];
 
@@ -206,18 +285,16 @@ fn markdown(
         rr = s.robot.radius_m * 1e3,
         wall = outcome.wall_seconds,
     );
-    md += "## Summary\n\n| controller | direction | reached the end | travel [m] | load [N·m] | velocity of successes [m/s] | overloads | how trials ended |\n|---|---|---|---|---|---|---|---|\n";
+    md += "## Summary\n\nMeans ± standard deviations over the trials; success rates with their \
+           95 % Wilson intervals.\n\n| controller | direction | reached the end | travel [m] | load [N·m] | velocity of successes [m/s] | overloads | how trials ended |\n|---|---|---|---|---|---|---|---|\n";
     for g in &outcome.summary {
         md += &format!(
-            "| {} | {} | {}/{} | {:.3} ± {:.3} | {:.3} ± {:.3} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
             g.controller,
             g.direction,
-            g.successes,
-            g.trials,
-            g.travel_mean_m,
-            g.travel_std_m,
-            g.load_mean_nm,
-            g.load_std_nm,
+            rate(g).describe(),
+            stats::mean_pm(g.travel_mean_m, g.travel_std_m, g.trials, 3),
+            stats::mean_pm(g.load_mean_nm, g.load_std_nm, g.trials, 3),
             velocity(g),
             g.overloads,
             reasons(g)
@@ -245,24 +322,37 @@ fn markdown(
             )
         };
     }
-    md += "\n## The paper's results beside ours\n\n| the paper | here | agrees |\n|---|---|---|\n";
-    for (claim, ok, detail) in comparisons(&outcome.summary) {
+    md += "\n## The paper's results beside ours\n\nSuccess rates with their 95 % Wilson \
+           intervals; a claim whose interval straddles its threshold (or the paper's own \
+           interval) is *undecided*: these trials cannot tell.\n\n| the paper | here | verdict |\n|---|---|---|\n";
+    let claims = comparisons(&outcome.summary);
+    for c in &claims {
         md += &format!(
-            "| {claim} | {detail} | {} |\n",
-            if ok { "yes" } else { "**no**" }
+            "| {} | {} | {} |\n",
+            c.claim,
+            c.detail,
+            match c.verdict {
+                Verdict::Agrees => "agrees".to_string(),
+                Verdict::Disagrees => "**disagrees**".to_string(),
+                v => v.word(),
+            }
         );
     }
-    let disagreements = comparisons(&outcome.summary)
+    let disagreements = claims
         .iter()
-        .filter(|c| !c.1)
+        .filter(|c| c.verdict == Verdict::Disagrees)
         .count();
-    md += &if disagreements == 0 {
+    let undecided = claims
+        .iter()
+        .filter(|c| matches!(c.verdict, Verdict::Undecided { .. }))
+        .count();
+    md += &if disagreements == 0 && undecided == 0 {
         "\nEvery claim of the paper checked here holds in the simulator.\n".to_string()
     } else {
         format!(
-            "\nThe simulator disagrees with the paper on {disagreements} of these points. The \
-             randomization was not tuned to make it agree; see the README (\"What the simulator \
-             shows\" and \"Known limits\") for the likely causes.\n"
+            "\nThe simulator disagrees with the paper on {disagreements} and cannot tell on \
+             {undecided} of these points. The randomization was not tuned to make it agree; \
+             `docs/fidelity.md` gives the likely causes.\n"
         )
     };
     md += "\n## Figures\n\n";
@@ -411,6 +501,8 @@ mod tests {
             trials: n,
             successes: succ,
             success_rate: succ as f64 / n as f64,
+            success_ci95_low: crate::experiment::stats::wilson(succ, n, crate::experiment::stats::Z95).0,
+            success_ci95_high: crate::experiment::stats::wilson(succ, n, crate::experiment::stats::Z95).1,
             travel_mean_m: 1.0,
             travel_std_m: 0.1,
             load_mean_nm: load,
@@ -433,17 +525,29 @@ mod tests {
             g("admittance", 2, 20, 1.0, 0.3, 18, "overload"),
             g("position", 0, 20, 1.2, 0.3, 20, "overload"),
         ];
-        assert!(
-            comparisons(&paper_like).iter().all(|c| c.1),
-            "{:?}",
-            comparisons(&paper_like)
-        );
+        let c = comparisons(&paper_like);
+        assert!(c.iter().all(|c| c.verdict == Verdict::Agrees), "{c:?}");
         let mut worse = paper_like.clone();
+        // 18 of 20 hybrid: [0.699, 0.972] excludes the paper's 100 % but overlaps its own
+        // interval [0.839, 1]: undecided. Mean loads 0.9 ± 0.4 against impedance's 0.8 ± 0.2:
+        // the difference's interval (0.1 ± 1.96·√(0.16/20 + 0.04/20) = 0.1 ± 0.196) straddles 0.
         worse[0] = g("hybrid", 18, 20, 0.9, 0.4, 0, "fell_out");
         worse[2] = g("admittance", 10, 20, 1.0, 0.3, 0, "fell_out");
         let c = comparisons(&worse);
-        assert!(!c[0].1 && c[1].1 && !c[2].1);
-        assert!(c.iter().any(|x| x.0.starts_with("Admittance") && !x.1));
+        assert_eq!(c[0].verdict, Verdict::Undecided { n: 20 });
+        assert_eq!(c[1].verdict, Verdict::Agrees);
+        assert_eq!(c[2].verdict, Verdict::Undecided { n: 20 });
+        // 10 of 20 admittance: [0.299, 0.701] straddles 0.5, and no failure was an overload.
+        let a = c.iter().find(|x| x.claim.starts_with("Admittance")).unwrap();
+        assert_eq!(a.verdict, Verdict::Disagrees);
+        // Hybrid 0.5 ± 0.05 against position 1.2 ± 0.3 is decided; 20 of 20 impedance is
+        // outside the paper's 11/20 interval [0.342, 0.742]: disagrees.
+        let mut all_climb = paper_like.clone();
+        all_climb[1] = g("impedance", 20, 20, 0.8, 0.2, 0, "");
+        let c = comparisons(&all_climb);
+        let i = c.iter().find(|x| x.claim.starts_with("Impedance")).unwrap();
+        assert_eq!(i.verdict, Verdict::Disagrees);
+        assert!(i.detail.contains("20/20 = 100 % (95 % CI 84–100 %)"), "{}", i.detail);
     }
 
     #[test]
