@@ -232,8 +232,16 @@ fn sweep_shards_merge_to_the_whole() {
     assert_eq!(a, b);
     assert_eq!(
         a.lines().next().unwrap(),
-        "point,rack.gap_m,controller.ratio_r,trials,successes,success_rate,mean_velocity_mps,mean_load_nm,mean_travel_m"
+        "point,rack.gap_m,controller.ratio_r,trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,scene_file"
     );
+    // The merged sweep carries every point's scene.
+    for p in ["points/point-0000.ron", "points/point-0001.ron"] {
+        assert_eq!(
+            std::fs::read(whole.join(p)).unwrap(),
+            std::fs::read(merged.join(p)).unwrap(),
+            "{p}"
+        );
+    }
     assert_eq!(a.lines().count(), 3);
     for f in [
         "sweep.png",
@@ -253,6 +261,68 @@ fn sweep_shards_merge_to_the_whole() {
         scratch("dup").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// Every row's label is the value its trials ran: the time limit swept is the trials' own
+/// simulated time (after the 1 s settle), and each row's scene file holds its label.
+#[test]
+fn every_sweep_row_is_labelled_with_what_its_trials_ran() {
+    let out = scratch("sweep-labels");
+    let o = pipesnake(&[
+        "sweep",
+        "--set",
+        "sim.time_limit_s=0.5,1.5",
+        "--set",
+        "rack.gap_m=0.14,0.15",
+        "--trials",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let settle = pipesnake::scene::Scene::paper().gait.settle_s;
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        let limit: f64 = r[col("sim.time_limit_s")].parse().unwrap();
+        let ran: f64 = r[col("mean_sim_seconds")].parse().unwrap();
+        assert!((ran - settle - limit).abs() < 0.011, "{r:?}");
+        let scene =
+            pipesnake::scene::Scene::load(&out.join(&r[col("scene_file")])).expect("its scene");
+        assert_eq!(scene.sim.time_limit_s, limit, "{r:?}");
+        let gap: f64 = r[col("rack.gap_m")].parse().unwrap();
+        assert_eq!(scene.rack.gap_m, gap, "{r:?}");
+    }
+}
+
+#[test]
+fn sweep_refuses_a_field_twice_and_a_field_the_controller_never_reads() {
+    for (args, what) in [
+        (
+            vec!["--set", "rack.gap_m=0.13,0.15", "--set", "rack.gap_m=0.14"],
+            "rack.gap_m: the field is given twice",
+        ),
+        (
+            vec!["--set", "controller.ratio_r=0,1", "--controller", "position"],
+            "--controller position never reads",
+        ),
+    ] {
+        let out = scratch("sweep-refused");
+        let mut a = vec!["sweep", "--trials", "1", "--out", out.to_str().unwrap()];
+        a.extend(args);
+        let o = pipesnake(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(what), "{err}");
+        assert!(!out.exists(), "nothing is written");
+    }
 }
 
 #[test]

@@ -388,14 +388,14 @@ fn results_table<'py>(
     Ok(d)
 }
 
-/// sweep(set, controller="hybrid", trials=2, seed=0, scene=None, jobs=None): any grid of
+/// sweep(set, controller="hybrid", trials=3, seed=0, scene=None, jobs=None): any grid of
 /// scene fields, as `pipesnake sweep` — `set` a list of "FIELD=START:STOP:COUNT" or
 /// "FIELD=V1,V2,..." — in parallel without the GIL. Returns the rows of `sweep.csv` as a
 /// dict of numpy arrays: `point`, each field's values (as given), `trials`, `successes`,
 /// `success_rate`, `mean_velocity_mps` (NaN where no trial succeeded), `mean_load_nm`,
 /// `mean_travel_m`.
 #[pyfunction]
-#[pyo3(signature = (set, controller="hybrid", trials=2, seed=0, scene=None, jobs=None))]
+#[pyo3(signature = (set, controller="hybrid", trials=pipesnake::experiment::sweep::DEFAULT_TRIALS, seed=0, scene=None, jobs=None))]
 fn sweep<'py>(
     py: Python<'py>,
     set: Vec<String>,

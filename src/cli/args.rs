@@ -355,29 +355,31 @@ pub enum SweepCommand {
 #[derive(clap::Args, Debug)]
 /// The grid, trials and output of a sweep.
 pub struct SweepRunArgs {
-    /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable).
+    /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable, each field
+    /// once).
     #[arg(long = "set", value_name = "FIELD=VALUES")]
     pub set: Vec<String>,
     /// Scene file the grid varies (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Controller run at every grid point.
     #[arg(long, value_enum, default_value = "hybrid")]
     pub controller: Mode,
-    /// Trials per direction at every grid point.
-    #[arg(long, default_value_t = 3)]
+    /// Trials per direction at every grid point (each point runs this many up and as many
+    /// down: sweep.csv's `trials_both_directions` is twice it).
+    #[arg(long, default_value_t = crate::experiment::sweep::DEFAULT_TRIALS, value_parser = whole_usize)]
     pub trials: usize,
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     /// Seed of the first trial.
     pub seed: u64,
     /// Output directory.
-    #[arg(long, default_value = "out/sweep")]
+    #[arg(long, value_name = "DIR", default_value = "out/sweep")]
     pub out: PathBuf,
     /// Run only slice I of N of the grid (0 <= I < N), e.g. a job array's task index.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
 }
 

@@ -89,6 +89,68 @@ impl Mode {
     }
 }
 
+/// Why the controller `mode` never reads the scene field `field` (a dotted path such as
+/// `controller.ratio_r`), or `None` where it may: what `sweep` and `tune` refuse to vary,
+/// since every value of such a field would run the same trials.
+///
+/// From [`HybridController::step`] and the servo modes: position control sends P₀ at full
+/// torque in mode 3 (no Eq. 5–9, no mode-5 gains, no T₀); admittance (r = 0) sends
+/// T_d^r = T₀, so Eq. 5's gains and angle deadband drop out; impedance (r = 1) sends
+/// P_d^r = P₀, so Eq. 6–8 (admittance, friction, torque deadband) drop out; only the hybrid
+/// reads `controller.ratio_r`; the mode-3 gains only position control reads.
+pub fn unread_field(mode: Mode, field: &str) -> Option<&'static str> {
+    const RATIO: &[&str] = &["controller.ratio_r"];
+    const MODE3: &[&str] = &[
+        "servo.position_mode_kp_nm_per_rad",
+        "servo.position_mode_kd_nms_per_rad",
+    ];
+    let (unread, why): (&[&[&str]], &'static str) = match mode {
+        Mode::Position => (
+            &[
+                RATIO,
+                &[
+                    "controller.impedance",
+                    "controller.admittance",
+                    "controller.friction",
+                    "controller.torque_deadband_nm",
+                    "controller.angle_deadband_rad",
+                    "controller.accel_filter_hz",
+                    "servo.kp_nm_per_rad",
+                    "servo.kd_nms_per_rad",
+                    "gait.torque_amplitude_nm",
+                ],
+            ],
+            "position control sends the nominal angle at full torque in position mode (3): it reads no Eq. 5-9 parameter, no current-based gain and no nominal torque",
+        ),
+        Mode::Admittance => (
+            &[RATIO, MODE3, &["controller.impedance", "controller.angle_deadband_rad"]],
+            "admittance control runs Eq. 9 at r = 0: it reads neither r, nor Eq. 5's impedance and angle deadband, nor the position-mode (3) gains",
+        ),
+        Mode::Impedance => (
+            &[
+                RATIO,
+                MODE3,
+                &[
+                    "controller.admittance",
+                    "controller.friction",
+                    "controller.torque_deadband_nm",
+                ],
+            ],
+            "impedance control runs Eq. 9 at r = 1: it reads neither r, nor Eq. 6-8's admittance, friction and torque deadband, nor the position-mode (3) gains",
+        ),
+        Mode::Hybrid => (
+            &[MODE3],
+            "the hybrid controller runs in current-based position mode (5): it does not read the position-mode (3) gains",
+        ),
+    };
+    let hit = |p: &str| field == p || field.strip_prefix(p).is_some_and(|r| r.starts_with('.'));
+    unread
+        .iter()
+        .flat_map(|g| g.iter())
+        .any(|p| hit(p))
+        .then_some(why)
+}
+
 /// §4.2's noise filter: values whose magnitude is below `band` count as zero.
 pub fn deadband(value: f64, band: f64) -> f64 {
     if value.abs() < band { 0.0 } else { value }
@@ -326,6 +388,25 @@ impl HybridController {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_controller_names_the_fields_it_never_reads() {
+        assert!(unread_field(Mode::Position, "controller.ratio_r").is_some());
+        assert!(unread_field(Mode::Impedance, "controller.ratio_r").is_some());
+        assert!(unread_field(Mode::Hybrid, "controller.ratio_r").is_none());
+        assert!(unread_field(Mode::Position, "controller.impedance.stiffness").is_some());
+        assert!(unread_field(Mode::Admittance, "controller.impedance.damping").is_some());
+        assert!(unread_field(Mode::Admittance, "controller.admittance.damping").is_none());
+        assert!(unread_field(Mode::Impedance, "controller.admittance.inertia").is_some());
+        assert!(unread_field(Mode::Impedance, "controller.impedance.inertia").is_none());
+        assert!(unread_field(Mode::Hybrid, "servo.position_mode_kp_nm_per_rad").is_some());
+        assert!(unread_field(Mode::Position, "servo.position_mode_kp_nm_per_rad").is_none());
+        // A prefix is a section, not any field that starts with its letters.
+        assert!(unread_field(Mode::Position, "controller.rate_hz").is_none());
+        for m in Mode::ALL {
+            assert!(unread_field(m, "rack.gap_m").is_none());
+        }
+    }
     use crate::servo::units::{rad_to_pulses, radps_to_units, torque_to_current_units};
 
     #[test]

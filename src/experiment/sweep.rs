@@ -10,6 +10,9 @@ use crate::sim::trial::{TrialResult, TrialSpec};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
+/// Trials per direction at every grid point when none is given (the CLI's and Python's).
+pub const DEFAULT_TRIALS: usize = 3;
+
 /// One swept field and its values (as text, the way `--set` takes them).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Axis {
@@ -78,6 +81,40 @@ pub fn parse_axis(arg: &str) -> Result<Axis, ExperimentError> {
     Ok(Axis { field, values })
 }
 
+/// Refuses a grid whose rows would not say what ran: a field given twice (the second
+/// `--set` would run under the first one's labels), a value given twice in one field, or a
+/// field the controller never reads (every value would run the same trials).
+pub fn check_axes(axes: &[Axis], controller: Mode) -> Result<(), ExperimentError> {
+    for (i, a) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| b.field == a.field) {
+            return Err(ExperimentError::BadInput(format!(
+                "--set {}: the field is given twice; give it once with all its values (--set {}=V1,V2,...)",
+                a.field, a.field
+            )));
+        }
+        for (j, v) in a.values.iter().enumerate() {
+            let same = |w: &String| match (v.parse::<f64>(), w.parse::<f64>()) {
+                (Ok(x), Ok(y)) => x == y,
+                _ => v.eq_ignore_ascii_case(w),
+            };
+            if a.values[..j].iter().any(same) {
+                return Err(ExperimentError::BadInput(format!(
+                    "--set {}: the value {v} is given twice",
+                    a.field
+                )));
+            }
+        }
+        if let Some(why) = crate::control::unread_field(controller, &a.field) {
+            return Err(ExperimentError::BadInput(format!(
+                "--set {}: --controller {} never reads this field ({why}); every value would run the same trials",
+                a.field,
+                controller.name()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// A sweep: the base scene, its axes and what to run at each grid point.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SweepSpec {
@@ -136,14 +173,27 @@ pub struct PointResult {
     pub load_nm: f64,
     /// Mean head travel, m.
     pub travel_m: f64,
+    /// Mean simulated time of its trials after settling, s.
+    pub sim_seconds: f64,
+    /// The point's resolved scene, relative to the sweep's folder (`points/point-0003.ron`):
+    /// what its trials ran.
+    pub scene_file: String,
 }
+
+/// The resolved scene of grid point `p`, relative to the sweep's folder.
+pub fn point_file(p: usize) -> String {
+    format!("points/point-{p:04}.ron")
+}
+
+/// The columns after the fields' values in `sweep.csv`.
+pub const CSV_COLUMNS: &str = "trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,scene_file";
 
 fn csv_header(axes: &[Axis]) -> String {
     let mut h = String::from("point");
     for a in axes {
         h += &format!(",{}", a.field);
     }
-    h + ",trials,successes,success_rate,mean_velocity_mps,mean_load_nm,mean_travel_m"
+    h + "," + CSV_COLUMNS
 }
 
 fn csv_row(p: &PointResult) -> String {
@@ -151,14 +201,19 @@ fn csv_row(p: &PointResult) -> String {
     for v in &p.values {
         r += &format!(",{v}");
     }
+    let (lo, hi) = super::stats::wilson(p.successes, p.trials, super::stats::Z95);
     r + &format!(
-        ",{},{},{:.4},{},{:.4},{:.4}",
+        ",{},{},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.3},{}",
         p.trials,
         p.successes,
         p.successes as f64 / p.trials.max(1) as f64,
+        lo,
+        hi,
         p.velocity_mps.map_or(String::new(), |v| format!("{v:.5}")),
         p.load_nm,
-        p.travel_m
+        p.travel_m,
+        p.sim_seconds,
+        p.scene_file
     )
 }
 
@@ -177,6 +232,8 @@ fn aggregate(point: usize, values: Vec<String>, rs: &[&TrialResult]) -> PointRes
         velocity_mps: (!succ.is_empty()).then(|| succ.iter().sum::<f64>() / succ.len() as f64),
         load_nm: rs.iter().map(|r| r.mean_load_nm).sum::<f64>() / n,
         travel_m: rs.iter().map(|r| r.travel_m).sum::<f64>() / n,
+        sim_seconds: rs.iter().map(|r| r.sim_seconds).sum::<f64>() / n,
+        scene_file: point_file(point),
     }
 }
 
@@ -199,6 +256,7 @@ pub fn run(
             "--trials and --jobs must be at least 1".into(),
         ));
     }
+    check_axes(&spec.axes, spec.controller)?;
     let (index, count) = spec.shard;
     if count == 0 || index >= count {
         return Err(ExperimentError::BadInput(format!(
@@ -216,6 +274,7 @@ pub fn run(
         scenes.push(point_scene(base, &spec.axes, pt)?);
     }
     prepare_out_dir(out)?;
+    write_point_scenes(out, &spec.axes, &points, &scenes)?;
     let mut trials = Vec::new();
     let mut owner = Vec::new();
     for (k, scene) in scenes.iter().enumerate() {
@@ -258,6 +317,28 @@ pub fn run(
     }
     write_outputs(out, spec, &results)?;
     Ok(results)
+}
+
+/// Writes each grid point's resolved scene as `points/point-NNNN.ron`, headed by the
+/// overrides that made it, before any trial runs: the scene every trial of that row ran.
+fn write_point_scenes(
+    out: &Path,
+    axes: &[Axis],
+    points: &[(usize, Vec<usize>)],
+    scenes: &[Scene],
+) -> Result<(), ExperimentError> {
+    let dir = out.join("points");
+    std::fs::create_dir_all(&dir).map_err(|e| out_err(&dir, e))?;
+    for ((p, pt), scene) in points.iter().zip(scenes) {
+        let mut text = format!("// pipesnake sweep, grid point {p}:");
+        for (a, &i) in axes.iter().zip(pt) {
+            text += &format!(" --set {}={}", a.field, a.values[i]);
+        }
+        text += "\n";
+        text += &scene.to_ron();
+        write_atomic(&out.join(point_file(*p)), text.as_bytes())?;
+    }
+    Ok(())
 }
 
 fn write_outputs(
@@ -438,6 +519,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
     }
     let mut spec: Option<SweepSpec> = None;
     let mut rows: Vec<PointResult> = Vec::new();
+    let mut scenes: Vec<(String, Vec<u8>)> = Vec::new();
     for d in dirs {
         let meta_path = d.join("sweep.json");
         let meta = std::fs::read_to_string(&meta_path)
@@ -462,13 +544,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
         let text = std::fs::read_to_string(&csv_path)
             .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", csv_path.display())))?;
         for (ln, line) in text.lines().enumerate().skip(1) {
-            rows.push(parse_row(line, s.axes.len()).ok_or_else(|| {
+            let row = parse_row(line, s.axes.len()).ok_or_else(|| {
                 ExperimentError::BadInput(format!(
                     "{}:{}: not a sweep row",
                     csv_path.display(),
                     ln + 1
                 ))
-            })?);
+            })?;
+            let scene_path = d.join(&row.scene_file);
+            let scene = std::fs::read(&scene_path).map_err(|e| {
+                ExperimentError::BadInput(format!(
+                    "{}: the scene of grid point {}: {e}",
+                    scene_path.display(),
+                    row.point
+                ))
+            })?;
+            scenes.push((row.scene_file.clone(), scene));
+            rows.push(row);
         }
         spec = Some(s);
     }
@@ -489,13 +581,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
     }
     spec.shard = (0, 1);
     prepare_out_dir(out)?;
+    let points = out.join("points");
+    std::fs::create_dir_all(&points).map_err(|e| out_err(&points, e))?;
+    for (file, bytes) in &scenes {
+        write_atomic(&out.join(file), bytes)?;
+    }
     write_outputs(out, &spec, &rows)?;
     Ok(rows)
 }
 
 fn parse_row(line: &str, n_axes: usize) -> Option<PointResult> {
     let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 1 + n_axes + 6 {
+    if f.len() != 1 + n_axes + CSV_COLUMNS.split(',').count() {
         return None;
     }
     let k = 1 + n_axes;
@@ -504,13 +601,15 @@ fn parse_row(line: &str, n_axes: usize) -> Option<PointResult> {
         values: f[1..k].iter().map(|s| s.to_string()).collect(),
         trials: f[k].parse().ok()?,
         successes: f[k + 1].parse().ok()?,
-        velocity_mps: if f[k + 3].is_empty() {
+        velocity_mps: if f[k + 5].is_empty() {
             None
         } else {
-            Some(f[k + 3].parse().ok()?)
+            Some(f[k + 5].parse().ok()?)
         },
-        load_nm: f[k + 4].parse().ok()?,
-        travel_m: f[k + 5].parse().ok()?,
+        load_nm: f[k + 6].parse().ok()?,
+        travel_m: f[k + 7].parse().ok()?,
+        sim_seconds: f[k + 8].parse().ok()?,
+        scene_file: f[k + 9].to_string(),
     })
 }
 
@@ -567,6 +666,34 @@ mod tests {
     }
 
     #[test]
+    fn a_field_twice_a_value_twice_or_a_field_not_read_is_refused() {
+        let axes = |a: &[&str]| a.iter().map(|x| parse_axis(x).unwrap()).collect::<Vec<_>>();
+        let e = check_axes(
+            &axes(&["rack.gap_m=0.13,0.15", "rack.gap_m=0.14"]),
+            Mode::Hybrid,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("rack.gap_m") && e.contains("twice"), "{e}");
+        let e = check_axes(&axes(&["rack.gap_m=0.13,0.130"]), Mode::Hybrid)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("0.130 is given twice"), "{e}");
+        let e = check_axes(&axes(&["controller.ratio_r=0,1"]), Mode::Position)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--controller position never reads"), "{e}");
+        assert!(check_axes(&axes(&["controller.ratio_r=0,1"]), Mode::Hybrid).is_ok());
+        assert!(
+            check_axes(
+                &axes(&["rack.gap_m=0.13,0.15", "controller.ratio_r=0,1"]),
+                Mode::Hybrid
+            )
+            .is_ok()
+        );
+    }
+
+    #[test]
     fn bad_points_are_caught_before_running() {
         let axes = vec![parse_axis("robot.radius_m=0.03,0.08").unwrap()];
         let base = Scene::paper();
@@ -589,15 +716,23 @@ mod tests {
             velocity_mps: Some(0.05),
             load_nm: 0.6,
             travel_m: 0.9,
+            sim_seconds: 12.5,
+            scene_file: point_file(7),
         };
-        let back = parse_row(&csv_row(&r), 2).unwrap();
+        let row = csv_row(&r);
+        // 3 of 4: Wilson [0.300636, 0.954413] (centre (0.75 + 0.480183)/1.960365 = 0.627532,
+        // half 0.999800·√(0.046875 + 0.060023) = 0.326888).
+        assert!(row.contains(",4,3,0.7500,0.3006,0.9544,"), "{row}");
+        assert!(row.ends_with(",12.500,points/point-0007.ron"), "{row}");
+        let back = parse_row(&row, 2).unwrap();
         assert_eq!(back.point, 7);
         assert_eq!(back.values, r.values);
         assert_eq!((back.trials, back.successes), (4, 3));
+        assert_eq!(back.scene_file, "points/point-0007.ron");
         assert!((back.velocity_mps.unwrap() - 0.05).abs() < 1e-9);
         let none = PointResult {
             velocity_mps: None,
-            ..r
+            ..r.clone()
         };
         assert_eq!(parse_row(&csv_row(&none), 2).unwrap().velocity_mps, None);
     }
@@ -633,6 +768,8 @@ mod tests {
                     velocity_mps: (successes > 0).then_some(0.05 + 0.001 * p as f64),
                     load_nm: 0.7,
                     travel_m: 0.9,
+                    sim_seconds: 10.0,
+                    scene_file: point_file(p),
                 }
             })
             .collect()
@@ -719,7 +856,7 @@ mod tests {
                     let n = if spec.axes.len() > 2 { 4 } else { 2 };
                     assert!(has(&format!("1 of {n}")), "{file}: {words:?}");
                 }
-                assert!(has("no data"), "{file}: {words:?}");
+                assert!(has("no value (no success)"), "{file}: {words:?}");
                 // Singular: one trial per direction.
                 assert!(
                     words
