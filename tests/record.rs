@@ -14,6 +14,54 @@ fn scratch(name: &str) -> PathBuf {
     common::scratch("rec", name)
 }
 
+/// One naming: the URDF's links are the recording's frames, its joints the recording's
+/// joint states and the prefixes of the time series' columns (a URDF viewer fed the
+/// recording finds its frames).
+#[test]
+fn the_urdf_the_recording_and_the_csv_name_links_and_joints_alike() {
+    let dir = scratch("names");
+    let file = dir.join("n.mcap");
+    let o = pipesnake(&[
+        "run",
+        "--seconds",
+        "0.2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--mcap",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let u = pipesnake(&["urdf"]);
+    assert!(u.status.success(), "{}", stderr(&u));
+    let robot = urdf_rs::read_from_string(&String::from_utf8_lossy(&u.stdout)).unwrap();
+    let links: Vec<String> = robot.links.iter().map(|l| l.name.clone()).collect();
+    let joints: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
+    let r = read(&file);
+    let tf = FrameTransforms::decode(&r.topics["/tf"][0].1[..]).unwrap();
+    let frames: Vec<String> = tf
+        .transforms
+        .iter()
+        .map(|t| t.child_frame_id.clone())
+        .collect();
+    assert_eq!(frames, links);
+    let js = json(&r.topics["/joint_states"][0].1);
+    let states: Vec<String> = js["name"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(states, joints);
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for j in &joints {
+        assert!(
+            header.contains(&format!(",{j}_actual_angle_rad")),
+            "{j} in {header}"
+        );
+    }
+}
+
 #[test]
 fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     let dir = scratch("run");
@@ -113,8 +161,8 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     let tf = FrameTransforms::decode(&r.topics["/tf"][0].1[..]).unwrap();
     assert_eq!(tf.transforms.len(), 25);
     assert!(tf.transforms.iter().all(|t| t.parent_frame_id == "world"));
-    assert_eq!(tf.transforms[0].child_frame_id, "link_00");
-    assert_eq!(tf.transforms[24].child_frame_id, "link_24");
+    assert_eq!(tf.transforms[0].child_frame_id, "link00");
+    assert_eq!(tf.transforms[24].child_frame_id, "link24");
     let scene = &r.topics["/scene"];
     assert_eq!(scene.len(), 1);
     let su = SceneUpdate::decode(&scene[0].1[..]).unwrap();
@@ -326,7 +374,8 @@ fn an_experiment_records_one_file_per_trial() {
         "sim.time_limit_s=1.5",
         "--out",
         dir.to_str().unwrap(),
-        "--mcap",
+        "--mcap-dir",
+        dir.join("mcap").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();

@@ -34,7 +34,14 @@ pub fn capsule_inertia(m: f64, h: f64, r: f64) -> (f64, f64) {
     (transverse, axial)
 }
 
-/// The name of joint j: `j00_pitch`, `j01_yaw`, … (the columns of `timeseries.csv`).
+/// The name of link k, head first: `link00` … `link24` — the URDF's links and the
+/// recordings' frames (one naming across the URDF, the recordings, the CSV and the viewer).
+pub fn link_name(k: usize) -> String {
+    format!("link{k:02}")
+}
+
+/// The name of joint j: `j00_pitch`, `j01_yaw`, … (the URDF's joints, the recordings' joint
+/// states and the column prefixes of `timeseries.csv`).
 pub fn joint_name(j: usize) -> String {
     let kind = if super::Robot::is_pitch(j) {
         "pitch"
@@ -79,7 +86,7 @@ impl Scene {
         for (k, &len) in lens.iter().enumerate() {
             let (ixx, iyy) = capsule_inertia(m, len, rho);
             let c = len / 2.0;
-            let _ = writeln!(u, "  <link name=\"link{k:02}\">");
+            let _ = writeln!(u, "  <link name=\"{}\">", link_name(k));
             let _ = writeln!(
                 u,
                 "    <inertial>\n      <origin xyz=\"0 {c} 0\" rpy=\"0 0 0\"/>\n      <mass value=\"{m}\"/>\n      <inertia ixx=\"{ixx:e}\" ixy=\"0\" ixz=\"0\" iyy=\"{iyy:e}\" iyz=\"0\" izz=\"{ixx:e}\"/>\n    </inertial>"
@@ -106,9 +113,10 @@ impl Scene {
             };
             let _ = writeln!(
                 u,
-                "  <joint name=\"{}\" type=\"revolute\">\n    <parent link=\"link{j:02}\"/>\n    <child link=\"link{:02}\"/>\n    <origin xyz=\"0 {} 0\" rpy=\"0 0 0\"/>\n    <axis xyz=\"{axis}\"/>\n    <limit lower=\"{}\" upper=\"{}\" effort=\"{}\" velocity=\"{velocity}\"/>\n    <dynamics damping=\"{}\" friction=\"{}\"/>\n  </joint>",
+                "  <joint name=\"{}\" type=\"revolute\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    <origin xyz=\"0 {} 0\" rpy=\"0 0 0\"/>\n    <axis xyz=\"{axis}\"/>\n    <limit lower=\"{}\" upper=\"{}\" effort=\"{}\" velocity=\"{velocity}\"/>\n    <dynamics damping=\"{}\" friction=\"{}\"/>\n  </joint>",
                 joint_name(j),
-                j + 1,
+                link_name(j),
+                link_name(j + 1),
                 len,
                 -r.theta_max_rad,
                 r.theta_max_rad,

@@ -70,10 +70,11 @@ impl SpeedBench {
             .torque_fidelity();
         Self {
             controller: r.controller,
-            shape: format!("{:?}", scene.gait.shape).to_lowercase(),
+            shape: format!("{:?}", scene.gait.shape),
             physics_hz: scene.sim.physics_hz,
             solver_iterations: scene.sim.solver_iterations,
             sim_seconds: r.sim_seconds,
+            settle_seconds: scene.gait.settle_s,
             setup_seconds: setup,
             wall_seconds: wall,
             realtime_factor: r.sim_seconds / wall,
@@ -87,8 +88,8 @@ impl SpeedBench {
             } else {
                 0.0
             },
-            servo_model: format!("{:?}", scene.servo.model).to_lowercase(),
-            joints: format!("{:?}", scene.sim.joints).to_lowercase(),
+            servo_model: format!("{:?}", scene.servo.model),
+            joints: format!("{:?}", scene.sim.joints),
         }
     }
 }

@@ -339,7 +339,7 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         direction: state.spec.direction.name().into(),
         seed: state.spec.seed,
         r: brain.controller.r(),
-        shape: format!("{:?}", state.spec.scene.gait.shape).to_lowercase(),
+        shape: format!("{:?}", state.spec.scene.gait.shape),
         reached_end: end == EndReason::ReachedEnd,
         end_reason: end.name(),
         end_detail: end.to_string(),

@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | `/joint_states` | `pipesnake.JointState` (JSON) | per joint: name, position, velocity, effort — what the servos report, SI (the fields of ROS's `sensor_msgs/JointState`) |
 //! | `/controller` | `pipesnake.Controller` (JSON) | controller and r; per joint the nominal, goal and actual angle, nominal, goal and input torque, the external torque of Eq. 6 (Figures 7–10) |
-//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | `world` → `link_00` … `link_NN` (sim: the physics; robot: the estimated pose) |
+//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | `world` → `link00` … `linkNN` (the URDF's link names) (sim: the physics; robot: the estimated pose) |
 //! | `/scene` | `foxglove.SceneUpdate` (protobuf) | once: the pipes in `world`, each link's capsule in its own frame |
 //! | `/contacts` | `pipesnake.Contacts` (JSON) | link–pipe contacts: point, normal, force (sim) |
 //! | `/motors` | `pipesnake.Motors` (JSON) | per servo: the torque it applies and whether it reports a hardware error |
@@ -541,9 +541,9 @@ pub fn part_path(path: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The frame of link `i` (0: the head).
+/// The frame of link `i` (0: the head): the URDF's link name ([`crate::scene::urdf::link_name`]).
 pub fn link_frame(i: usize) -> String {
-    format!("link_{i:02}")
+    crate::scene::urdf::link_name(i)
 }
 
 impl Recorder {
@@ -1208,7 +1208,7 @@ mod tests {
             part_path(Path::new("/tmp/a/t.mcap")),
             PathBuf::from("/tmp/a/t.mcap.part")
         );
-        assert_eq!(link_frame(7), "link_07");
+        assert_eq!(link_frame(7), "link07");
         // Every schema is JSON that parses, titled by its name.
         for (name, schema) in [
             (JointStateMsg::NAME, JointStateMsg::SCHEMA),

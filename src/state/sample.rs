@@ -20,11 +20,7 @@ impl Sample {
     pub fn csv_header(joints: usize) -> String {
         let mut out = String::from("t_s,head_x_m,head_y_m,head_z_m");
         for j in 0..joints {
-            let kind = if crate::scene::Robot::is_pitch(j) {
-                "pitch"
-            } else {
-                "yaw"
-            };
+            let name = crate::scene::urdf::joint_name(j);
             for col in [
                 "nominal_angle_rad",
                 "goal_angle_rad",
@@ -33,7 +29,7 @@ impl Sample {
                 "goal_torque_nm",
                 "input_torque_nm",
             ] {
-                out += &format!(",j{j:02}_{kind}_{col}");
+                out += &format!(",{name}_{col}");
             }
         }
         out.push('\n');
