@@ -163,9 +163,9 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         write_atomic(&dir.join("servo.csv"), &csv)?;
         let fig = crate::experiment::figures::ServoBenchFigure {
             title: format!(
-                "servo bench: {:?}, {:?} mode, m {} kg, arm {} kg, l {} m{}",
-                spec.trajectory,
-                a.mode,
+                "servo bench: {}, {} mode, m {} kg, arm {} kg, l {} m{}",
+                value_words(&spec.trajectory),
+                value_words(&a.mode),
                 a.mass,
                 a.arm_mass,
                 a.length,
@@ -199,9 +199,9 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         outln!("{summary}");
     } else {
         outln!(
-            "servo bench: {:?}, {:?} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
-            spec.trajectory,
-            a.mode,
+            "servo bench: {}, {} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
+            value_words(&spec.trajectory),
+            value_words(&a.mode),
             rows.len(),
             spec.scene.sim.physics_hz,
             rms_err,
@@ -349,6 +349,12 @@ fn print_recorded(s: Option<crate::state::record::RecordSummary>) {
             s.seconds
         );
     }
+}
+
+/// A command-line value in words (`lift-and-drop` → `lift and drop`).
+fn value_words(v: &impl clap::ValueEnum) -> String {
+    v.to_possible_value()
+        .map_or(String::new(), |p| p.get_name().replace('-', " "))
 }
 
 /// Checks an optional `--seconds`.

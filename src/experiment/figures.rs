@@ -14,7 +14,15 @@ pub use crate::plot::{DrawError, num, register_font};
 
 pub(crate) type Draw<'a, DB> = &'a DrawingArea<DB, Shift>;
 /// A named, coloured time series.
-type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor);
+type Line<'a> = (&'a str, Vec<(f64, f64)>, RGBColor, Stroke);
+
+/// How a time series is drawn: thin and solid, or as a nominal reference, dashed, wider and
+/// on top of the others (so T₀ shows above a goal torque that bangs between its limits).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Stroke {
+    Thin,
+    Nominal,
+}
 pub(crate) type Res = Result<(), DrawError>;
 
 /// A figure that can draw itself on any plotters backend.
@@ -431,14 +439,59 @@ fn panel<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, y: &str, lines: &[L
         .y_label_formatter(&|v| num(*v, 2))
         .label_style(("sans-serif", 14))
         .draw());
-    for (_, pts, color) in lines {
+    for (_, pts, color, _) in lines.iter().filter(|l| l.3 == Stroke::Thin) {
         t!(chart.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(1))));
+    }
+    for (_, pts, color, _) in lines.iter().filter(|l| l.3 == Stroke::Nominal) {
+        t!(chart.draw_series(DashedLineSeries::new(
+            pts.iter().copied(),
+            7,
+            4,
+            color.stroke_width(2)
+        )));
     }
     let entries: Vec<(String, RGBColor, Mark)> = lines
         .iter()
-        .map(|(name, _, c)| (name.to_string(), *c, Mark::Line))
+        .map(|(name, _, c, s)| {
+            (
+                name.to_string(),
+                *c,
+                if *s == Stroke::Nominal {
+                    Mark::Dashed
+                } else {
+                    Mark::Line
+                },
+            )
+        })
         .collect();
     legend(&key, &entries)
+}
+
+/// The legends of Figures 7–10, in the paper's symbols (P_d^r written Pdʳ: the bundled
+/// font has a superscript r but no subscript d).
+const JOINT_LEGEND: [&str; 7] = [
+    "nominal angle P₀ (dashed)",
+    "adjusted (goal) angle Pdʳ",
+    "actual angle P",
+    "angle error P − Pdʳ (unscaled)",
+    "nominal torque T₀ (dashed)",
+    "adjusted (goal) torque Tdʳ",
+    "input (measured) torque",
+];
+
+/// How a trial ended, in words for a title: `reached the end`, `fell out of the rack`, …
+pub fn end_words(end_reason: &str, end_detail: &str) -> String {
+    match end_reason {
+        "reached_end" => "reached the end".into(),
+        "fell_out" => "fell out of the rack".into(),
+        "time_limit" => "time limit".into(),
+        "interrupted" => "interrupted".into(),
+        "overload" => end_detail.replace("overload", "servo overload"),
+        "physics_nan" => "the physics became invalid (not finite)".into(),
+        "link_in_pipe" => end_detail.replace("link_in_pipe", "a link inside a pipe"),
+        "joint_torn" => end_detail.replace("joint_torn", "a joint pulled apart"),
+        other => other.replace('_', " "),
+    }
 }
 
 /// Figures 7–10: the 3rd pitch joint over one trial.
@@ -469,41 +522,48 @@ impl Figure for JointFigure {
         };
         let angles = [
             (
-                "nominal angle P₀",
+                JOINT_LEGEND[0],
                 series(&|x| x.nominal_angle),
-                RGBColor(120, 120, 120),
+                RGBColor(40, 40, 40),
+                Stroke::Nominal,
             ),
             (
-                "adjusted (goal) angle P_d^r",
+                JOINT_LEGEND[1],
                 series(&|x| x.goal_angle),
                 RGBColor(44, 123, 182),
+                Stroke::Thin,
             ),
             (
-                "actual angle P",
+                JOINT_LEGEND[2],
                 series(&|x| x.actual_angle),
                 RGBColor(214, 96, 39),
+                Stroke::Thin,
             ),
             (
-                "angle error P − P_d^r",
+                JOINT_LEGEND[3],
                 series(&|x| x.actual_angle - x.goal_angle),
                 RGBColor(150, 80, 160),
+                Stroke::Thin,
             ),
         ];
         let torques = [
             (
-                "nominal torque T₀",
+                JOINT_LEGEND[4],
                 series(&|x| x.nominal_torque),
-                RGBColor(120, 120, 120),
+                RGBColor(40, 40, 40),
+                Stroke::Nominal,
             ),
             (
-                "adjusted (goal) torque T_d^r",
+                JOINT_LEGEND[5],
                 series(&|x| x.goal_torque),
                 RGBColor(26, 150, 65),
+                Stroke::Thin,
             ),
             (
-                "input (measured) torque",
+                JOINT_LEGEND[6],
                 series(&|x| x.input_torque),
                 RGBColor(214, 96, 39),
+                Stroke::Thin,
             ),
         ];
         panel(&top, t_end, "(a) angle [rad]", &angles)?;
@@ -513,10 +573,10 @@ impl Figure for JointFigure {
 
 /// Figure 11: mean velocity of every hybrid trial, up and down.
 pub struct VelocityFigure {
-    /// (mean velocity m/s, reached the end) of each upward trial.
-    pub up: Vec<(f64, bool)>,
+    /// (seed, mean velocity m/s, reached the end) of each upward trial.
+    pub up: Vec<(u64, f64, bool)>,
     /// The same for each downward trial.
-    pub down: Vec<(f64, bool)>,
+    pub down: Vec<(u64, f64, bool)>,
     /// The woven shape's no-slip speed, m/s.
     pub noslip: f64,
 }
@@ -530,8 +590,8 @@ impl VelocityFigure {
     /// is what this figure compares).
     pub fn range(&self) -> (f64, f64) {
         let all = self.up.iter().chain(&self.down);
-        let kept: Vec<f64> = all.clone().filter(|v| v.1).map(|v| v.0).collect();
-        let others: Vec<f64> = all.filter(|v| !v.1).map(|v| v.0).collect();
+        let kept: Vec<f64> = all.clone().filter(|v| v.2).map(|v| v.1).collect();
+        let others: Vec<f64> = all.filter(|v| !v.2).map(|v| v.1).collect();
         let refs = [PAPER_VELOCITY[0], PAPER_VELOCITY[1], self.noslip];
         robust_range(&kept, &others, &refs)
     }
@@ -550,6 +610,12 @@ impl Figure for VelocityFigure {
         let (plot, key) = root.split_horizontally(w.saturating_sub(LEGEND_W + 40));
         let n = self.up.len().max(self.down.len()).max(1);
         let (lo, hi) = self.range();
+        // Trial k (from 1) of each direction ran seed seeds[k − 1] (the same in both).
+        let seeds: Vec<u64> = if self.up.len() >= self.down.len() {
+            self.up.iter().map(|v| v.0).collect()
+        } else {
+            self.down.iter().map(|v| v.0).collect()
+        };
         let mut chart = t!(ChartBuilder::on(&plot)
             .margin(14)
             .x_label_area_size(40)
@@ -559,12 +625,15 @@ impl Figure for VelocityFigure {
         t!(chart
             .configure_mesh()
             .max_light_lines(2)
-            .x_desc("trial")
+            .x_desc("trial, by its seed")
             .y_desc("mean velocity [m/s]")
             .x_labels((n + 1).min(25))
             .x_label_formatter(&|v| {
-                if (v - v.round()).abs() < 1e-6 && *v >= 1.0 {
-                    format!("{}", v.round() as i64)
+                let k = v.round() as i64;
+                if (v - v.round()).abs() < 1e-6 && k >= 1 {
+                    seeds
+                        .get(k as usize - 1)
+                        .map_or(String::new(), |s| format!("seed {s}"))
                 } else {
                     String::new()
                 }
@@ -601,13 +670,15 @@ impl Figure for VelocityFigure {
             )));
         }
         let note = ("sans-serif", 12).into_font();
+        let mut beyond_axis = false;
         for (pts, c, dx) in [(&self.up, blue, -0.12), (&self.down, orange, 0.12)] {
-            for (i, &(v, ok)) in pts.iter().enumerate() {
+            for (i, &(_, v, ok)) in pts.iter().enumerate() {
                 let x = i as f64 + 1.0 + dx;
                 if !v.is_finite() {
                     continue;
                 }
                 if v < lo || v > hi {
+                    beyond_axis = true;
                     // Beyond the axis: a marker at the edge, with the value.
                     let (y, s, tdy) = if v < lo { (lo, -1, -24) } else { (hi, 1, 24) };
                     t!(chart.draw_series(std::iter::once(
@@ -630,17 +701,23 @@ impl Figure for VelocityFigure {
             .iter()
             .map(|(name, _, c)| (name.clone(), *c, Mark::Dashed))
             .collect();
-        entries.extend([
-            ("upward, reached the end".to_string(), blue, Mark::Dot),
-            ("upward, did not".to_string(), blue, Mark::Ring),
-            ("downward, reached the end".to_string(), orange, Mark::Dot),
-            ("downward, did not".to_string(), orange, Mark::Ring),
-            (
+        // Only what is drawn.
+        let any = |pts: &[(u64, f64, bool)], ok: bool| pts.iter().any(|p| p.2 == ok);
+        for (pts, dir, c) in [(&self.up, "upward", blue), (&self.down, "downward", orange)] {
+            if any(pts, true) {
+                entries.push((format!("{dir}, reached the end"), c, Mark::Dot));
+            }
+            if any(pts, false) {
+                entries.push((format!("{dir}, did not"), c, Mark::Ring));
+            }
+        }
+        if beyond_axis {
+            entries.push((
                 "beyond the axis (value shown)".to_string(),
                 grey,
                 Mark::Triangle,
-            ),
-        ]);
+            ));
+        }
         legend(&key, &entries)
     }
 }
@@ -692,7 +769,11 @@ pub fn experiment_figures(
                 .iter()
                 .find(|r| r.controller == mode.name() && r.direction == "up");
             let end = r.map_or(String::new(), |r| {
-                format!(" — ended: {} at {:.1} s", r.end_detail, r.sim_seconds)
+                format!(
+                    " — {} at {:.1} s",
+                    end_words(&r.end_reason, &r.end_detail),
+                    r.sim_seconds
+                )
             });
             save(
                 dir,
@@ -709,12 +790,12 @@ pub fn experiment_figures(
             )?;
         }
     }
-    let hybrid = |d: &str| -> Vec<(f64, bool)> {
+    let hybrid = |d: &str| -> Vec<(u64, f64, bool)> {
         outcome
             .results
             .iter()
             .filter(|r| r.controller == "hybrid" && r.direction == d)
-            .map(|r| (r.mean_velocity_mps, r.reached_end))
+            .map(|r| (r.seed, r.mean_velocity_mps, r.reached_end))
             .collect()
     };
     let noslip = outcome
@@ -747,11 +828,12 @@ pub struct ServoBenchFigure {
 
 impl Figure for ServoBenchFigure {
     fn size(&self) -> (u32, u32) {
-        (1100, 760)
+        (1100, 860)
     }
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
         let root = t!(root.titled(&self.title, ("sans-serif", 22)));
-        let (top, bottom) = root.split_vertically(370);
+        let (top, rest) = root.split_vertically(330);
+        let (enable, bottom) = rest.split_vertically(110);
         let t_end = self.rows.last().map_or(1.0, |r| r.t).max(1.0);
         let series = |f: &dyn Fn(&crate::sim::bench::BenchRow) -> f64| -> Vec<(f64, f64)> {
             self.rows.iter().map(|r| (r.t, f(r))).collect()
@@ -761,27 +843,37 @@ impl Figure for ServoBenchFigure {
                 "goal angle",
                 series(&|r| r.goal_rad),
                 RGBColor(44, 123, 182),
+                Stroke::Thin,
             ),
-            ("angle q", series(&|r| r.q_rad), RGBColor(214, 96, 39)),
             (
-                "torque enable (0/1)",
-                series(&|r| f64::from(u8::from(r.torque_enable))),
-                RGBColor(150, 150, 150),
+                "angle q",
+                series(&|r| r.q_rad),
+                RGBColor(214, 96, 39),
+                Stroke::Thin,
             ),
         ];
+        let torque_on = [(
+            "torque enable",
+            series(&|r| f64::from(u8::from(r.torque_enable))),
+            RGBColor(90, 90, 90),
+            Stroke::Thin,
+        )];
         let torques = [
             (
                 "motor torque",
                 series(&|r| r.motor_torque_nm),
                 RGBColor(26, 150, 65),
+                Stroke::Thin,
             ),
             (
                 "gear friction torque",
                 series(&|r| r.friction_torque_nm),
                 RGBColor(150, 80, 160),
+                Stroke::Thin,
             ),
         ];
         panel(&top, t_end, "angle [rad]", &angles)?;
+        panel(&enable, t_end, "on (1) / off (0)", &torque_on)?;
         panel(&bottom, t_end, "torque [N·m]", &torques)
     }
 }
@@ -894,16 +986,18 @@ mod tests {
 
     #[test]
     fn figure_11_shows_the_successes_spread_and_counts_trials_in_integers() {
-        let up: Vec<(f64, bool)> = (0..10)
+        let up: Vec<(u64, f64, bool)> = (0..10)
             .map(|i| {
                 if i == 3 {
-                    (-0.13, false)
+                    (5 + i, -0.13, false)
                 } else {
-                    (0.055 + 0.0005 * i as f64, true)
+                    (5 + i, 0.055 + 0.0005 * i as f64, true)
                 }
             })
             .collect();
-        let down: Vec<(f64, bool)> = (0..10).map(|i| (0.056 + 0.0004 * i as f64, true)).collect();
+        let down: Vec<(u64, f64, bool)> = (0..10)
+            .map(|i| (5 + i, 0.056 + 0.0004 * i as f64, true))
+            .collect();
         let fig = VelocityFigure {
             up,
             down,
@@ -918,18 +1012,52 @@ mod tests {
         let texts = svg_texts(&svg_of(&fig));
         let words: Vec<&str> = texts.iter().map(|t| t.2.as_str()).collect();
         assert!(words.contains(&"−0.130"), "no marker value: {words:?}");
-        for k in 1..=10 {
+        // Trials are labelled by their seeds (5..14), and the legend lists what is drawn:
+        // no downward trial failed.
+        for s in 5..=14 {
             assert!(
-                words.contains(&k.to_string().as_str()),
-                "no tick {k}: {words:?}"
+                words.contains(&format!("seed {s}").as_str()),
+                "no tick seed {s}: {words:?}"
             );
         }
+        assert!(words.contains(&"upward, did not"), "{words:?}");
+        assert!(!words.contains(&"downward, did not"), "{words:?}");
+        assert!(words.contains(&"beyond the axis (value shown)"));
         assert!(
             !words
                 .iter()
                 .any(|w| *w == "1.0" || *w == "0.5" || *w == "1.5"),
             "{words:?}"
         );
+    }
+
+    /// Every legend and word a figure writes is in the bundled font (a missing glyph would
+    /// be drawn as nothing).
+    #[test]
+    fn the_papers_symbols_are_in_the_bundled_font() {
+        use ab_glyph::Font;
+        let font = ab_glyph::FontRef::try_from_slice(include_bytes!(
+            "../../assets/fonts/DejaVuSans.ttf"
+        ))
+        .unwrap();
+        for text in JOINT_LEGEND {
+            for ch in text.chars() {
+                assert_ne!(font.glyph_id(ch).0, 0, "{ch:?} of {text:?}");
+            }
+        }
+        assert!(!JOINT_LEGEND.iter().any(|l| l.contains('_') || l.contains('^')));
+        // The check can fail: a CJK character is not in DejaVu Sans.
+        assert_eq!(font.glyph_id('蛇').0, 0);
+    }
+
+    #[test]
+    fn titles_say_how_a_trial_ended_in_words() {
+        assert_eq!(end_words("reached_end", "reached_end"), "reached the end");
+        assert_eq!(
+            end_words("overload", "overload (joint 3)"),
+            "servo overload (joint 3)"
+        );
+        assert_eq!(end_words("fell_out", "fell_out"), "fell out of the rack");
     }
 
     #[test]

@@ -39,33 +39,7 @@ impl GridAxis {
     }
 }
 
-/// The unit a scene field's name ends in (the scene's SI naming: `_m`, `_nm`, `_hz`, …).
-pub fn field_unit(field: &str) -> Option<&'static str> {
-    const UNITS: [(&str, &str); 17] = [
-        ("_nms_per_rad", "N·m·s/rad"),
-        ("_nm_per_rad", "N·m/rad"),
-        ("_nm_per_a", "N·m/A"),
-        ("_v_s_per_rad", "V·s/rad"),
-        ("_rad_per_s", "rad/s"),
-        ("_kgm2", "kg·m²"),
-        ("_mps2", "m/s²"),
-        ("_mps", "m/s"),
-        ("_ohm", "Ω"),
-        ("_rad", "rad"),
-        ("_deg", "°"),
-        ("_kg", "kg"),
-        ("_nm", "N·m"),
-        ("_hz", "Hz"),
-        ("_m", "m"),
-        ("_s", "s"),
-        ("_v", "V"),
-    ];
-    let last = field.rsplit('.').next().unwrap_or(field);
-    UNITS
-        .iter()
-        .find(|(suffix, _)| last.ends_with(suffix))
-        .map(|(_, u)| *u)
-}
+pub use crate::scene::field_unit;
 
 /// One cell of a heat map.
 #[derive(Debug, Clone, PartialEq)]
@@ -130,6 +104,22 @@ pub fn heat_color(f: f64) -> RGBColor {
 const MISSING: RGBColor = RGBColor(225, 225, 225);
 
 impl Scale {
+    /// The range the colour bar shows: the scale's, or, where every cell is equal, ±10 % of
+    /// that value around it (±0.5 around 0), so the bar reads the value and not a span of
+    /// made-up values around it.
+    pub fn shown(&self) -> (f64, f64) {
+        if self.hi > self.lo {
+            (self.lo, self.hi)
+        } else {
+            let half = if self.lo != 0.0 && self.lo.is_finite() {
+                0.1 * self.lo.abs()
+            } else {
+                0.5
+            };
+            (self.lo - half, self.lo + half)
+        }
+    }
+
     fn frac(&self, v: f64) -> f64 {
         if self.hi > self.lo {
             (v - self.lo) / (self.hi - self.lo)
@@ -277,11 +267,7 @@ impl HeatMap {
         let (_, h) = area.dim_in_pixel();
         let (top, key) = area.split_vertically(h.saturating_sub(70));
         let s = &self.scale;
-        let (lo, hi) = if s.hi > s.lo {
-            (s.lo, s.hi)
-        } else {
-            (s.lo - 0.5, s.lo + 0.5)
-        };
+        let (lo, hi) = s.shown();
         let mut chart = t!(ChartBuilder::on(&top)
             .margin_top(20)
             .margin_bottom(14)
@@ -311,10 +297,17 @@ impl HeatMap {
             [(0.0, lo), (1.0, hi)],
             BLACK.stroke_width(1)
         ))));
+        // The swatch is drawn as the cells without a value are: grey and hatched.
         t!(key.draw(&Rectangle::new([(6, 10), (30, 34)], MISSING.filled())));
+        for k in 1..4 {
+            let u = 6 * k;
+            let hatch = RGBColor(190, 190, 190).stroke_width(1);
+            t!(key.draw(&PathElement::new([(6 + u, 10), (6, 10 + u)], hatch)));
+            t!(key.draw(&PathElement::new([(30, 10 + u), (6 + u, 34)], hatch)));
+        }
         t!(key.draw(&Rectangle::new([(6, 10), (30, 34)], BLACK.stroke_width(1))));
         t!(key.draw(&Text::new(
-            "no data",
+            "no value (no success)",
             (36, 22),
             TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center))
         )));
@@ -325,6 +318,22 @@ impl HeatMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scale_of_equal_cells_shows_their_value() {
+        let s = Scale {
+            label: "mean velocity [m/s]".into(),
+            lo: 0.06,
+            hi: 0.06,
+            percent: false,
+        };
+        let (lo, hi) = s.shown();
+        assert!((lo - 0.054).abs() < 1e-12 && (hi - 0.066).abs() < 1e-12);
+        let z = Scale { lo: 0.0, hi: 0.0, ..s.clone() };
+        assert_eq!(z.shown(), (-0.5, 0.5));
+        let r = Scale { lo: 0.0, hi: 1.0, ..s };
+        assert_eq!(r.shown(), (0.0, 1.0));
+    }
 
     #[test]
     fn units_come_from_the_field_suffix() {
