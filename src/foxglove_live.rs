@@ -4,11 +4,14 @@
 //! recorder's context, so a file and a live view of one run get the same messages.
 //!
 //! Parameters (Foxglove's Parameters panel, or any client of the protocol): `r`,
-//! `wave_speed` and `direction` are settable where a controller runs (`run`, `view`,
-//! `robot`); each set becomes a [`Setting`] the world hands to its control loop where it
-//! hands the keys' actions ([`crate::control::ControlLoop::set`]). `controller` is shown,
-//! read-only. A value out of range is refused with an error status naming it; the mirror,
-//! which only reads the servos, refuses every set.
+//! `wave_speed` and `direction` are settable where a simulated controller runs (`run`,
+//! `view`) and on a powered robot only when its operator asked for it
+//! (`robot --foxglove-control`, [`Control`]); each set becomes a [`Setting`] the world hands
+//! to its control loop where it hands the keys' actions
+//! ([`crate::control::ControlLoop::set`]; a robot ramps it, `control_loop::Ramp`).
+//! `controller` is shown, read-only. A value out of range is refused with an error status
+//! naming it; a read-only view (the mirror, a robot without `--foxglove-control`) refuses
+//! every set with a status that says why, and each refusal is an `/events` warning.
 //!
 //! An edge module: it knows the data layer and the core, and nothing imports it but the
 //! command line.
@@ -54,17 +57,28 @@ pub fn parse_addr(addr: &str) -> Result<SocketAddr, LiveError> {
         .map_err(|_| LiveError::Addr { addr: addr.into() })
 }
 
+/// Whether a live client may set the run's parameters.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Control {
+    /// It may (`run`, `view`, `robot --foxglove-control`).
+    Settable,
+    /// It may not; every set is refused with this reason (the mirror; a robot without
+    /// `--foxglove-control`).
+    ReadOnly(String),
+}
+
 /// What the clients and the world share.
-#[derive(Default)]
 struct Shared {
     /// Settings not yet taken by the world.
     settings: Mutex<Vec<Setting>>,
+    /// Sets refused, in words, not yet logged by the world.
+    refusals: Mutex<Vec<String>>,
     /// Clients that subscribed to `/scene` and have not been sent it.
     scene_for: Mutex<Vec<SinkId>>,
     /// The parameters as they stand.
     values: Mutex<Vec<Parameter>>,
-    /// Whether a controller runs here (false: the mirror).
-    settable: bool,
+    /// Whether a client may set them.
+    control: Control,
 }
 
 /// The parameters of a run, as Foxglove shows them.
@@ -115,11 +129,12 @@ impl ParameterHandler for Handler {
                 .as_ref()
                 .and_then(|v| serde_json::to_value(v).ok())
                 .unwrap_or(serde_json::Value::Null);
-            let setting = if !self.0.settable {
-                Err(format!(
-                    "parameter {}: this side only reads the servos; nothing can be set",
-                    p.name
-                ))
+            let setting = if let Control::ReadOnly(why) = &self.0.control {
+                let why = format!("parameter {}: {why}", p.name);
+                if let Ok(mut q) = self.0.refusals.lock() {
+                    q.push(why.clone());
+                }
+                Err(why)
             } else if p.name == "controller" {
                 Err("parameter controller: read-only (M on the keyboard changes it)".into())
             } else {
@@ -184,6 +199,10 @@ impl LiveView for Live {
         drain(&self.shared.settings)
     }
 
+    fn refusals(&self) -> Vec<String> {
+        drain(&self.shared.refusals)
+    }
+
     fn show(&mut self, controller: Option<(Mode, f64)>, drive: Option<&Drive>) {
         let now = parameters(controller, drive);
         let changed = match self.shared.values.lock() {
@@ -205,14 +224,17 @@ impl LiveView for Live {
     }
 }
 
-/// Serves `rec`'s channels at `addr` until the recorder is finished; `settable`: a controller
-/// runs here and takes the clients' settings. Returns the address it listens on (with the
+/// Serves `rec`'s channels at `addr` until the recorder is finished; `control`: whether
+/// the clients may set the run's parameters. Returns the address it listens on (with the
 /// port the system gave for port 0).
-pub fn serve(rec: &mut Recorder, addr: &str, settable: bool) -> Result<SocketAddr, LiveError> {
+pub fn serve(rec: &mut Recorder, addr: &str, control: Control) -> Result<SocketAddr, LiveError> {
     let sock = parse_addr(addr)?;
     let shared = Arc::new(Shared {
-        settable,
-        ..Default::default()
+        settings: Mutex::default(),
+        refusals: Mutex::default(),
+        scene_for: Mutex::default(),
+        values: Mutex::default(),
+        control,
     });
     let handler = Arc::new(Handler(shared.clone()));
     let handle = WebSocketServer::new()

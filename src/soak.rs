@@ -166,7 +166,7 @@ pub fn sim(
         let mut spec = TrialSpec::new(scene.clone(), mode, Direction::Up, seed);
         spec.seconds = Some(f64::INFINITY);
         let mut app = trial::headless_app(&spec, 10);
-        app.world_mut().resource_mut::<Brain>().drive.shuttle = true;
+        app.world_mut().resource_mut::<Brain>().asked.shuttle = true;
         // The shuttle decides where to turn; reaching the course's end is not an end here.
         app.world_mut().resource_mut::<TrialState>().course_travel_m = f64::INFINITY;
         app

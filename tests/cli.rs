@@ -305,6 +305,165 @@ fn the_lean_build_says_how_to_get_the_live_view() {
     );
 }
 
+/// Negative numbers reach the validators and get their messages; values are checked with
+/// words that say what a valid one looks like.
+#[test]
+fn bad_values_get_messages_that_say_what_is_wanted() {
+    for (args, says) in [
+        (vec!["run", "--seed", "-1"], "must be a whole number, 0 or more"),
+        (vec!["run", "--seconds", "-5"], "--seconds -5: must be a positive number"),
+        (vec!["run", "--r", "-0.1"], "--r -0.1: must be in [0, 1]"),
+        (
+            vec!["run", "--controller", "position", "--r", "0.5"],
+            "--r applies to the hybrid controller only",
+        ),
+        (
+            vec!["run", "--set", "robot.n=-3"],
+            "robot.n: must be a whole number from 1 to 64 (pitch joints)",
+        ),
+        (
+            vec!["run", "--set", "servo.armature_kgm2=abc"],
+            "servo.armature_kgm2: `abc` is not a number; give a number in kg·m²",
+        ),
+        (
+            vec!["run", "--set", "gait.shape=circle"],
+            "`circle` is not one of Paper, Woven",
+        ),
+        (vec!["experiment", "--trials", "-2"], "must be a whole number"),
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+}
+
+/// What is printed is what is accepted: the JSON's spelling of a variant is the scene's,
+/// and any case of it is taken.
+#[test]
+fn variants_are_spelled_one_way_and_read_in_any_case() {
+    let o = pipesnake(&[
+        "run",
+        "--seconds",
+        "0.05",
+        "--controller",
+        "Hybrid",
+        "--direction",
+        "UP",
+        "--set",
+        "gait.shape=woven",
+        "--set",
+        "servo.model=GEARED",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(v["shape"], "Woven");
+    let again = pipesnake(&[
+        "run",
+        "--seconds",
+        "0.05",
+        "--set",
+        &format!("gait.shape={}", v["shape"].as_str().unwrap()),
+    ]);
+    assert!(again.status.success(), "{}", stderr(&again));
+}
+
+/// A live view beyond this machine is refused without --allow-remote, before the bus is
+/// touched (in every build: the lean build checks the address before it says it has no
+/// live view).
+#[test]
+fn a_robot_on_a_remote_address_is_refused_before_the_bus() {
+    let o = pipesnake(&[
+        "robot",
+        "--headless",
+        "--port",
+        "/nonexistent/bus",
+        "--foxglove",
+        "0.0.0.0:0",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("add --allow-remote"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("SSH tunnel"), "{}", stderr(&o));
+    // --foxglove-control and --allow-remote mean nothing without --foxglove.
+    let o = pipesnake(&["robot", "--port", "/dev/null", "--foxglove-control"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+/// Bad input is exit 2 everywhere: every command given a file where it wants a folder (or
+/// a folder where it wants a file) says so before anything runs.
+#[test]
+fn a_file_as_out_is_bad_input_on_every_command() {
+    let d = scratch("outfile");
+    let file = d.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let f = file.to_str().unwrap();
+    let inside = d.join("a-file/x.urdf");
+    for args in [
+        vec!["run", "--seconds", "0.1", "--out", f],
+        vec!["experiment", "--trials", "1", "--out", f],
+        vec!["sweep", "--set", "rack.gap_m=0.15", "--out", f],
+        vec!["servo-bench", "--out", f],
+        vec!["urdf", "--out", d.to_str().unwrap()],
+        vec!["urdf", "--out", inside.to_str().unwrap()],
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains("is a file, not a directory") || e.contains("is a directory"),
+            "{args:?}: {e}"
+        );
+        assert!(stdout(&o).is_empty(), "{args:?} ran: {}", stdout(&o));
+    }
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+    // An OS error names the path and what it is: /dev/null is no serial port.
+    let o = pipesnake(&["robot", "--port", "/dev/null", "--headless"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("/dev/null is not a serial port"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Every command's `--help` ends with an example of itself; placeholders say what they
+/// take; defaults from the scene are shown.
+#[test]
+fn every_help_teaches_by_example() {
+    for cmd in [
+        vec!["view"],
+        vec!["run"],
+        vec!["experiment"],
+        vec!["sweep"],
+        vec!["sweep", "merge"],
+        vec!["bench"],
+        vec!["servo-bench"],
+        vec!["robot"],
+        vec!["mirror"],
+        vec!["virtual-bus"],
+        vec!["scene", "check"],
+        vec!["scene", "show"],
+        vec!["urdf"],
+        vec!["soak", "sim"],
+        vec!["soak", "bus"],
+    ] {
+        let mut a = cmd.clone();
+        a.push("--help");
+        let o = pipesnake(&a);
+        assert!(o.status.success(), "{cmd:?}");
+        let h = stdout(&o);
+        let own = format!("pipesnake {}", cmd.join(" "));
+        let ex = h.split("Examples:").nth(1).unwrap_or("");
+        assert!(ex.contains(&own), "{cmd:?}: {h}");
+    }
+    let h = stdout(&pipesnake(&["run", "--help"]));
+    for p in ["--out <DIR>", "--scene <FILE>", "--set <FIELD=VALUE>", "40 s in the paper's scene"] {
+        assert!(h.contains(p), "{p}: {h}");
+    }
+    let h = stdout(&pipesnake(&["experiment", "--help"]));
+    assert!(h.contains("--mcap-dir <DIR>"), "{h}");
+}
+
 #[test]
 fn bench_reports_speed() {
     let o = pipesnake(&["bench", "--seconds", "1", "--json"]);

@@ -358,6 +358,50 @@ fn a_client_sets_r_and_the_controller_takes_it() {
     assert!(finish(child).success());
 }
 
+/// An address beyond this machine is refused unless `--allow-remote`, on every command,
+/// before any port or bus is touched; with it, one warning line says who can see it.
+#[test]
+fn a_remote_address_needs_allow_remote() {
+    for args in [
+        vec!["run", "--seconds", "0.1"],
+        vec!["robot", "--headless", "--port", "/nonexistent/bus"],
+        vec!["mirror", "--headless", "--port", "/nonexistent/bus"],
+    ] {
+        let mut a = args.clone();
+        a.extend(["--foxglove", "0.0.0.0:0"]);
+        let o = common::pipesnake(&a);
+        let e = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("add --allow-remote"), "{args:?}: {e}");
+        assert!(!e.contains("/nonexistent/bus"), "the port was not touched: {e}");
+        assert_eq!(e.lines().count(), 1, "{e}");
+    }
+    let o = common::pipesnake(&[
+        "run",
+        "--seconds",
+        "0.1",
+        "--foxglove",
+        "0.0.0.0:0",
+        "--allow-remote",
+    ]);
+    assert!(o.status.success(), "{o:?}");
+    let e = common::stderr(&o);
+    let warnings: Vec<&str> = e.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert_eq!(warnings.len(), 1, "{e}");
+    assert!(warnings[0].contains("see and steer"), "{e}");
+    let o = common::pipesnake(&[
+        "robot",
+        "--headless",
+        "--port",
+        "/nonexistent/bus",
+        "--foxglove",
+        "0.0.0.0:0",
+        "--allow-remote",
+    ]);
+    let e = common::stderr(&o);
+    assert!(e.contains("can see it") && !e.contains("steer"), "{e}");
+}
+
 #[test]
 fn a_bad_or_taken_address_is_one_line_before_anything_runs() {
     let o = common::pipesnake(&["run", "--seconds", "1", "--foxglove", "localhost"]);
@@ -411,7 +455,7 @@ fn parameters(c: &mut FoxgloveClient) -> Value {
 }
 
 #[test]
-fn the_robot_takes_a_clients_wave_speed_and_the_mirror_refuses_settings() {
+fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
     let _one = one();
     let link = std::env::temp_dir().join(format!("pipesnake-live-{}-bus", std::process::id()));
     let _ = std::fs::remove_file(&link);
@@ -432,7 +476,53 @@ fn the_robot_takes_a_clients_wave_speed_and_the_mirror_refuses_settings() {
         .spawn()
         .unwrap();
     common::wait_for_link(&link);
-    // The robot: the client's wave speed reaches its control loop, as +/- would.
+    // A powered robot's live view reads by default: a set is refused with a status naming
+    // the flag that allows it, the refusal is an /events warning, nothing changes.
+    let (robot, addr) = serve(&[
+        "robot",
+        "--headless",
+        "--no-keys",
+        "--port",
+        l,
+        "--seconds",
+        "3",
+    ]);
+    let mut c = FoxgloveClient::connect(&addr);
+    let got = parameters(&mut c);
+    assert_eq!(param(&got, "wave_speed"), Some(json!(1.0)), "{got}");
+    c.subscribe(1, "/events");
+    c.send(json!({"op": "setParameters", "parameters": [{"name": "wave_speed", "value": 3.0}], "id": "ro"}));
+    let mut data = Vec::new();
+    let st = c.wait_for("status", |v| v["op"] == "status", &mut data);
+    assert_eq!(st["level"], 2, "{st}");
+    assert!(
+        st["message"]
+            .as_str()
+            .unwrap()
+            .contains("start `pipesnake robot` with --foxglove-control"),
+        "{st}"
+    );
+    let kept = c.wait_for(
+        "parameterValues",
+        |v| v["op"] == "parameterValues" && v["id"] == "ro",
+        &mut data,
+    );
+    assert_eq!(param(&kept, "wave_speed"), Some(json!(1.0)), "{kept}");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut said = String::new();
+    while !said.contains("refused: parameter wave_speed: read-only") {
+        assert!(Instant::now() < deadline, "events: {said}");
+        for d in data.drain(..).chain(c.next()) {
+            if d.subscription == 1 {
+                said += &String::from_utf8_lossy(&d.payload);
+            }
+        }
+    }
+    assert_eq!(param(&parameters(&mut c), "wave_speed"), Some(json!(1.0)));
+    drop(c);
+    assert!(finish(robot).success());
+    // With --foxglove-control the client's wave speed reaches the drive, as +/- would, but
+    // as a ramp: 1 to 3 rises by at most 0.5/s (0.005 a 10 ms cycle).
     let (robot, addr) = serve(&[
         "robot",
         "--headless",
@@ -441,6 +531,7 @@ fn the_robot_takes_a_clients_wave_speed_and_the_mirror_refuses_settings() {
         l,
         "--seconds",
         "4",
+        "--foxglove-control",
     ]);
     let mut c = FoxgloveClient::connect(&addr);
     let got = parameters(&mut c);
@@ -448,40 +539,49 @@ fn the_robot_takes_a_clients_wave_speed_and_the_mirror_refuses_settings() {
     assert_eq!(param(&got, "controller"), Some(json!("hybrid")), "{got}");
     c.subscribe(1, "/events");
     c.send(json!({"op": "subscribeParameterUpdates", "parameterNames": ["wave_speed"]}));
-    c.send(json!({"op": "setParameters", "parameters": [{"name": "wave_speed", "value": 1.5}]}));
-    let mut data = Vec::new();
-    let upd = c.wait_for(
-        "the robot's new wave speed",
-        |v| v["op"] == "parameterValues" && param(v, "wave_speed") == Some(json!(1.5)),
-        &mut data,
-    );
-    assert!(
-        upd.get("id").is_none(),
-        "published by the drive, not echoed: {upd}"
-    );
-    // Its events log says who set it.
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let sent = Instant::now();
+    c.send(json!({"op": "setParameters", "parameters": [{"name": "wave_speed", "value": 3.0}]}));
+    let mut speeds: Vec<(f64, f64)> = Vec::new();
     let mut said = String::new();
-    while !said.contains("operator (Foxglove): wave speed = 1.5x") {
-        assert!(Instant::now() < deadline, "events: {said}");
-        for d in data.drain(..).chain(c.next()) {
+    while sent.elapsed() < Duration::from_millis(1500) {
+        if let Some(d) = c.next() {
             if d.subscription == 1 {
                 said += &String::from_utf8_lossy(&d.payload);
             }
+            continue;
+        }
+        let v = c.said.last().unwrap().clone();
+        if v["op"] == "parameterValues"
+            && v.get("id").is_none()
+            && let Some(w) = param(&v, "wave_speed").and_then(|w| w.as_f64())
+        {
+            speeds.push((sent.elapsed().as_secs_f64(), w));
         }
     }
+    assert!(speeds.len() > 20, "the drive published its speed: {speeds:?}");
+    for w in speeds.windows(2) {
+        assert!(
+            w[1].1 >= w[0].1 && w[1].1 - w[0].1 <= 0.005 + 1e-9,
+            "a ramp, not a step: {w:?}"
+        );
+    }
+    let (t, last) = *speeds.last().unwrap();
+    assert!(last > 1.0 && last <= 1.0 + 0.5 * t + 0.01, "{last} after {t} s");
+    assert!(last < 2.0, "not yet 3 after 1.5 s: {last}");
+    assert!(said.contains("operator (Foxglove): wave speed = 3x"), "{said}");
     drop(c);
     let status = finish(robot);
     assert!(status.success(), "robot: {status:?}");
     // The mirror only reads: a set is refused with an error status, and nothing is settable.
     let (mirror, addr) = serve(&["mirror", "--headless", "--port", l, "--seconds", "3"]);
     let mut c = FoxgloveClient::connect(&addr);
+    let mut data = Vec::new();
     c.send(json!({"op": "setParameters", "parameters": [{"name": "r", "value": 0.2}], "id": "m"}));
     let st = c.wait_for("status", |v| v["op"] == "status", &mut data);
     assert_eq!(st["level"], 2, "{st}");
     assert_eq!(
         st["message"],
-        "parameter r: this side only reads the servos; nothing can be set"
+        "parameter r: read-only: the mirror only reads the servos; nothing can be set"
     );
     let m = c.wait_for(
         "parameterValues",

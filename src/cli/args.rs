@@ -186,6 +186,10 @@ pub struct ViewArgs {
     /// direction as parameters a client can set. Needs the `foxglove-live` build.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<String>,
+    /// Let --foxglove serve on an address beyond this machine (not loopback): without it
+    /// such an address is refused.
+    #[arg(long, requires = "foxglove")]
+    pub allow_remote: bool,
     #[command(flatten)]
     /// Window size and screenshot.
     pub window: WindowArgs,
@@ -298,32 +302,37 @@ pub struct RunArgs {
     /// `foxglove-live` build.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<String>,
+    /// Let --foxglove serve on an address beyond this machine (not loopback): without it
+    /// such an address is refused.
+    #[arg(long, requires = "foxglove")]
+    pub allow_remote: bool,
 }
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake experiment`.
 pub struct ExperimentArgs {
     /// Scene file (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Trials per controller and direction (the paper: 10).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = whole_usize)]
     pub trials: usize,
     /// Seed of trial 0; trial i uses seed + i for every controller.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Output directory.
-    #[arg(long, default_value = "out/experiment")]
+    #[arg(long, value_name = "DIR", default_value = "out/experiment")]
     pub out: PathBuf,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
     /// Override a scene field (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
-    /// Also record every trial as MCAP, one file each: OUT/mcap/CONTROLLER-DIRECTION-seedN.mcap.
-    #[arg(long)]
-    pub mcap: bool,
+    /// Also record every trial as MCAP, one file each in DIR:
+    /// DIR/CONTROLLER-DIRECTION-seedN.mcap.
+    #[arg(long, value_name = "DIR")]
+    pub mcap_dir: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -412,10 +421,15 @@ pub struct BusArgs {
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
-    /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and (robot) r, wave_speed
-    /// and direction as parameters a client can set. Needs the `foxglove-live` build.
+    /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, read-only (robot:
+    /// --foxglove-control lets clients set r, wave_speed and direction). Needs the
+    /// `foxglove-live` build.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     pub foxglove: Option<String>,
+    /// Let --foxglove serve on an address beyond this machine (not loopback): without it
+    /// such an address is refused, as the WebSocket has no authentication or encryption.
+    #[arg(long, requires = "foxglove")]
+    pub allow_remote: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -430,6 +444,10 @@ pub struct RobotArgs {
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,
+    /// Let --foxglove clients set r, wave_speed and direction of this powered robot (each
+    /// change ramps, as the keys' do); without it the live view only shows.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_control: bool,
     /// Reboot this servo (clears an overload; torque comes back off) and exit.
     #[arg(long, value_name = "ID")]
     pub reboot: Option<u8>,

@@ -219,22 +219,14 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
     positive_seconds(a.seconds)?;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| CliError::Output {
-            what: format!("--out {}", dir.display()),
-            source: e,
-        })?;
+        error::out_dir("--out", dir)?;
     }
     let mut spec = TrialSpec::new(scene, a.control.controller, a.control.direction, a.seed);
     spec.r = a.control.r;
     spec.seconds = a.seconds;
     spec.record = a.out.is_some();
-    let recorder = open_outputs(
-        a.mcap.as_deref(),
-        a.foxglove.as_deref(),
-        &spec.scene,
-        trial_info("run", &spec),
-        true,
-    )?;
+    let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
+    let recorder = open_outputs(a.mcap.as_deref(), live, &spec.scene, trial_info("run", &spec))?;
     if recorder.is_some() {
         // Ctrl-C ends the trial (and its recording) cleanly.
         catch_ctrl_c(stop);
@@ -277,37 +269,100 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Whether a live client may set a run's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LiveControl {
+    /// A simulated controller (`run`, `view`) or `robot --foxglove-control`.
+    Settable,
+    /// A powered robot without `--foxglove-control`: read-only.
+    Robot,
+    /// The mirror: it only reads the servos.
+    Mirror,
+}
+
+/// `--foxglove [ADDR]`, checked before anything runs (the lean build only refuses it).
+#[cfg_attr(not(feature = "foxglove-live"), allow(dead_code))]
+struct Live<'a> {
+    addr: &'a str,
+    control: LiveControl,
+}
+
+impl<'a> Live<'a> {
+    /// The live view of `--foxglove ADDR` (None without the flag). An address beyond this
+    /// machine (not loopback) is refused unless `--allow-remote` (exit 2, before any port
+    /// or bus is touched); with it, one warning line says who can now see (and, with
+    /// control, move) what it serves.
+    fn new(
+        addr: Option<&'a str>,
+        allow_remote: bool,
+        control: LiveControl,
+    ) -> Result<Option<Live<'a>>, CliError> {
+        let Some(addr) = addr else {
+            return Ok(None);
+        };
+        let Ok(sock) = addr.parse::<std::net::SocketAddr>() else {
+            return Err(CliError::BadInput(format!(
+                "--foxglove {addr}: not an address (HOST:PORT, e.g. 127.0.0.1:8765)"
+            )));
+        };
+        if !sock.ip().is_loopback() {
+            let what = match control {
+                LiveControl::Settable => "see and steer it (r, wave speed, direction)",
+                LiveControl::Robot | LiveControl::Mirror => "see it",
+            };
+            if !allow_remote {
+                return Err(CliError::BadInput(format!(
+                    "--foxglove {addr}: serves beyond this machine, without authentication or encryption: any client that reaches the port could {what}; add --allow-remote to mean it, or serve on 127.0.0.1 and reach it through an SSH tunnel (ssh -L 8765:127.0.0.1:8765 THIS-HOST)"
+                )));
+            }
+            eprintln!(
+                "warning: --foxglove {addr} --allow-remote: anyone who can reach port {} of this machine can {what} (no authentication, no encryption)",
+                sock.port()
+            );
+        }
+        Ok(Some(Live { addr, control }))
+    }
+}
+
 /// The recorder of `--mcap FILE` and/or `--foxglove [ADDR]` (None: neither), opened before
-/// anything runs; `settable`: a controller runs here and takes a live client's settings.
+/// anything runs.
 fn open_outputs(
     mcap: Option<&Path>,
-    foxglove: Option<&str>,
+    live: Option<Live<'_>>,
     scene: &Scene,
     info: crate::state::record::RecordInfo,
-    settable: bool,
 ) -> Result<Option<crate::state::record::Recorder>, CliError> {
-    if mcap.is_none() && foxglove.is_none() {
+    if mcap.is_none() && live.is_none() {
         return Ok(None);
     }
     let rec = crate::state::record::Recorder::open(mcap, scene, &info).map_err(CliError::Record)?;
-    serve_live(rec, foxglove, settable).map(Some)
+    serve_live(rec, live).map(Some)
 }
 
 #[cfg(feature = "foxglove-live")]
 fn serve_live(
     mut rec: crate::state::record::Recorder,
-    foxglove: Option<&str>,
-    settable: bool,
+    live: Option<Live<'_>>,
 ) -> Result<crate::state::record::Recorder, CliError> {
-    if let Some(addr) = foxglove {
-        let at = crate::foxglove_live::serve(&mut rec, addr, settable)
+    use crate::foxglove_live::Control;
+    if let Some(live) = live {
+        let control = match live.control {
+            LiveControl::Settable => Control::Settable,
+            LiveControl::Robot => Control::ReadOnly(
+                "read-only: this live view shows a powered robot; start `pipesnake robot` with --foxglove-control to let clients set r, wave_speed and direction".into(),
+            ),
+            LiveControl::Mirror => Control::ReadOnly(
+                "read-only: the mirror only reads the servos; nothing can be set".into(),
+            ),
+        };
+        let at = crate::foxglove_live::serve(&mut rec, live.addr, control)
             .map_err(|e| CliError::Live(e.to_string()))?;
         eprintln!(
             "foxglove: serving ws://{at} (Foxglove: Open connection, Foxglove WebSocket){}",
-            if settable {
-                "; parameters r, wave_speed, direction"
-            } else {
-                ""
+            match live.control {
+                LiveControl::Settable => "; parameters r, wave_speed, direction",
+                LiveControl::Robot => "; read-only (--foxglove-control lets clients steer)",
+                LiveControl::Mirror => "; read-only",
             }
         );
     }
@@ -317,10 +372,9 @@ fn serve_live(
 #[cfg(not(feature = "foxglove-live"))]
 fn serve_live(
     rec: crate::state::record::Recorder,
-    foxglove: Option<&str>,
-    _: bool,
+    live: Option<Live<'_>>,
 ) -> Result<crate::state::record::Recorder, CliError> {
-    match foxglove {
+    match live {
         Some(_) => Err(CliError::NoLiveView),
         None => Ok(rec),
     }
@@ -583,13 +637,8 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
         a.seed,
     );
     spec.r = a.control.r;
-    let recorder = open_outputs(
-        a.mcap.as_deref(),
-        a.foxglove.as_deref(),
-        &spec.scene,
-        trial_info("view", &spec),
-        true,
-    )?;
+    let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
+    let recorder = open_outputs(a.mcap.as_deref(), live, &spec.scene, trial_info("view", &spec))?;
     catch_ctrl_c(stop);
     view_impl(
         ViewSource::Sim(spec),
@@ -840,17 +889,23 @@ fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
     crate::robot::watchdog_units(a.watchdog_ms)?;
     let show = a.reboot.is_none() && wants_viewer(&a.display, "robot")?;
+    // A powered robot's live view reads unless its operator lets clients steer it.
+    let control = if a.foxglove_control {
+        LiveControl::Settable
+    } else {
+        LiveControl::Robot
+    };
+    let live = Live::new(a.bus.foxglove.as_deref(), a.bus.allow_remote, control)?;
     let recorder = match a.reboot {
         None => open_outputs(
             a.bus.mcap.as_deref(),
-            a.bus.foxglove.as_deref(),
+            live,
             &scene,
             bus_info(
                 "robot",
                 Some(a.control.controller.name()),
                 Some(a.control.direction),
             ),
-            true,
         )?
         .map(shared),
         Some(_) => None,
@@ -977,12 +1032,12 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     let show = wants_viewer(&a.display, "mirror")?;
+    let live = Live::new(a.bus.foxglove.as_deref(), a.bus.allow_remote, LiveControl::Mirror)?;
     let recorder = open_outputs(
         a.bus.mcap.as_deref(),
-        a.bus.foxglove.as_deref(),
+        live,
         &scene,
         bus_info("mirror", None, Some(a.direction)),
-        false,
     )?
     .map(shared);
     let (mut bus, ids) = open_bus(&a.bus)?;

@@ -549,7 +549,9 @@ fn drive_loop<P: Port>(
     chain.set_up(s, spec.mode, gait.start_angles().as_slice(), watchdog)?;
     // The control loop of every world: gait, clock, drive, controller.
     let mut core = ControlLoop::new(s, spec.mode, spec.r, gait, spec.direction);
-    core.drive.shuttle = spec.shuttle;
+    core.asked.shuttle = spec.shuttle;
+    // A powered robot follows what the operator asks at a bounded rate.
+    core.ramp = Some(crate::control::control_loop::ROBOT_RAMP);
     let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
     let mut note = (String::new(), Duration::ZERO);
     let (mut failed, mut cycles) = (0u64, 0u64);
@@ -598,7 +600,9 @@ fn drive_loop<P: Port>(
         }
         // A live view's settings (`--foxglove`), as the keys' actions.
         let mut settings = Vec::new();
-        record(spec.recorder.as_ref(), |r| settings = r.take_settings());
+        record(spec.recorder.as_ref(), |r| {
+            settings = r.take_settings(now.as_secs_f64())
+        });
         for setting in settings {
             core.set(setting);
             let msg = format!("operator (Foxglove): {}", setting.describe());

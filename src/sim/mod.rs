@@ -443,7 +443,7 @@ pub fn record_end(world: &mut World) {
 /// 2a. A live view's settings (`--foxglove`: a client set r, the wave speed or the
 ///     direction) into the control loop, as the viewer's keys reach it, each one an event.
 pub fn live_settings(mut rec: ResMut<Recording>, mut brain: ResMut<Brain>, state: Res<TrialState>) {
-    for setting in rec.recorder.take_settings() {
+    for setting in rec.recorder.take_settings(state.sim_time) {
         brain.core.set(setting);
         let text = format!("operator (Foxglove): {}", setting.describe());
         rec.recorder.event(state.sim_time, false, &text);

@@ -459,6 +459,9 @@ pub trait LiveView: Send + Sync {
     fn scene_wanted(&self) -> Vec<SinkId>;
     /// The clients' settings since the last call, oldest first.
     fn settings(&self) -> Vec<Setting>;
+    /// The sets refused since the last call (read-only: a robot without
+    /// `--foxglove-control`, the mirror), each in words, oldest first.
+    fn refusals(&self) -> Vec<String>;
     /// The run's settable values as they stand after a snapshot (the clients are told when
     /// they change).
     fn show(&mut self, controller: Option<(Mode, f64)>, drive: Option<&Drive>);
@@ -737,9 +740,17 @@ impl Recorder {
     }
 
     /// The live clients' settings since the last call (none without a live view): the world
-    /// hands each to its control loop ([`crate::control::ControlLoop::set`]).
-    pub fn take_settings(&mut self) -> Vec<Setting> {
-        self.live.as_ref().map(|l| l.settings()).unwrap_or_default()
+    /// hands each to its control loop ([`crate::control::ControlLoop::set`]). Sets the live
+    /// view refused since then are logged here, at `t`, as warnings on `/events`.
+    pub fn take_settings(&mut self, t: f64) -> Vec<Setting> {
+        let Some(live) = self.live.as_ref() else {
+            return Vec::new();
+        };
+        let (settings, refused) = (live.settings(), live.refusals());
+        for why in refused {
+            self.event(t, true, &format!("refused: {why}"));
+        }
+        settings
     }
 
     /// The file is still being written.
