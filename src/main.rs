@@ -1,10 +1,9 @@
 //! `pipesnake`: parses the command line and dispatches (see `pipesnake --help`).
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = pipesnake::cli::Cli::parse();
+    let cli = pipesnake::cli::parse();
     match pipesnake::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         // The reader of stdout has gone (`| head`): nothing to say, to nobody.

@@ -204,14 +204,26 @@ fn a_stop_signal_is_a_clean_stop() {
         assert_eq!(r["end"], "interrupted", "SIG{sig}: {r}");
         assert_eq!(r["torque_off_at_end"], true, "SIG{sig}: {r}");
         assert!(r["cycles"].as_u64().unwrap() > 100, "SIG{sig}: {r}");
-        // The virtual bus, stopped the same way, still reports.
+        // The virtual bus, stopped the same way, still reports, says how it ended and
+        // exits 130 as `run` does; it names no controller (none runs in it).
         signal(&bus, sig);
         let b = bus.wait_with_output().unwrap();
-        assert!(b.status.success(), "virtual bus SIG{sig}: {b:?}");
+        assert_eq!(b.status.code(), Some(130), "virtual bus SIG{sig}: {b:?}");
         let v = last_json(&b);
         assert_eq!(v["servos_with_torque_on"], 0, "SIG{sig}: {v}");
         assert_eq!(v["servos_stopped_by_watchdog"], 0, "SIG{sig}: {v}");
+        assert_eq!(v["end_reason"], "interrupted", "SIG{sig}: {v}");
+        assert!(v.get("controller").is_none() && v.get("r").is_none(), "{v}");
     }
+    // With no client its clock never starts: a stop signal still ends it, as interrupted
+    // after 0 s of simulated time.
+    let l = link("sig-idle");
+    let bus = virtual_bus(&l, "0.1");
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&bus, "INT");
+    let b = bus.wait_with_output().unwrap();
+    assert_eq!(b.status.code(), Some(130), "{b:?}");
+    assert_eq!(last_json(&b)["end_reason"], "interrupted");
 }
 
 #[test]
@@ -521,7 +533,8 @@ fn drive_through(name: &str, faults: &str, args: &[&str]) -> (Output, serde_json
     std::thread::sleep(Duration::from_millis(500));
     signal(&bus, "INT");
     let b = bus.wait_with_output().unwrap();
-    assert!(b.status.success(), "virtual bus: {b:?}");
+    // Stopped by a signal, it reports and exits 130.
+    assert_eq!(b.status.code(), Some(130), "virtual bus: {b:?}");
     (robot, last_json(&b))
 }
 

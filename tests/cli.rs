@@ -214,18 +214,17 @@ fn run_rejects_bad_flags_before_running() {
 
 #[test]
 fn the_lean_build_says_how_to_get_the_viewer() {
-    // `cargo test` builds without the `render` feature; `pipesnake` alone means `view`.
-    for args in [vec!["view"], vec![]] {
-        let o = pipesnake(&args);
-        if cfg!(feature = "render") {
-            continue;
-        }
-        assert_eq!(o.status.code(), Some(3), "{args:?}");
-        assert!(
-            stderr(&o).contains("--features render"),
-            "{args:?}: {}",
-            stderr(&o)
-        );
+    // `cargo test` builds without the `render` feature: `view` says how to get it (and
+    // cites no flag `view` does not have); `pipesnake` alone, which is `view` where it is
+    // built, prints the usage (exit 2).
+    if !cfg!(feature = "render") {
+        let o = pipesnake(&["view"]);
+        assert_eq!(o.status.code(), Some(3));
+        assert!(stderr(&o).contains("--features render"), "{}", stderr(&o));
+        assert!(!stderr(&o).contains("--headless"), "{}", stderr(&o));
+        let o = pipesnake(&[]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(stderr(&o).contains("Usage: pipesnake"), "{}", stderr(&o));
     }
     let o = pipesnake(&["view", "--size", "12x"]);
     assert_eq!(o.status.code(), Some(2));
@@ -476,4 +475,12 @@ fn bench_reports_speed() {
     let rtf = v["sim_seconds"].as_f64().unwrap() / v["wall_seconds"].as_f64().unwrap();
     assert!((rtf - v["realtime_factor"].as_f64().unwrap()).abs() < 1e-9 * rtf);
     assert_eq!(v["physics_steps"], 2000);
+    // `--seconds 1` is the wave's; the settle (1 s) comes before, and the text says so.
+    assert_eq!(v["settle_seconds"], 1.0);
+    let o = pipesnake(&["bench", "--seconds", "1"]);
+    assert!(
+        stdout(&o).contains("2.0 s simulated (1.0 s settle + 1.0 s of the wave)"),
+        "{}",
+        stdout(&o)
+    );
 }

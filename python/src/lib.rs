@@ -327,7 +327,7 @@ fn experiment<'py>(
         jobs: jobs_of(jobs)?,
         out: std::path::PathBuf::new(),
         modes,
-        mcap: false,
+        mcap: None,
     };
     let mut specs = exp::trial_specs(&spec);
     for s in &mut specs {

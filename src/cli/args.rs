@@ -67,11 +67,29 @@ pub enum SoakCommand {
 #[derive(clap::Args, Debug)]
 pub struct SceneArgs {
     /// Scene file (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Override a scene field, e.g. `--set rack.gap_m=0.15` (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
+}
+
+/// A seed, a count or a time in whole units: a whole number, 0 or more (a negative or
+/// fractional value gets this message, not clap's "invalid digit").
+pub fn whole_u64(s: &str) -> Result<u64, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("must be a whole number, 0 or more (got {s})"))
+}
+
+/// [`whole_u64`] for counts held as `usize`.
+pub fn whole_usize(s: &str) -> Result<usize, String> {
+    whole_u64(s).and_then(|v| usize::try_from(v).map_err(|_| format!("{s} is too large")))
+}
+
+/// [`whole_u64`] for values held as `u32`.
+pub fn whole_u32(s: &str) -> Result<u32, String> {
+    whole_u64(s).and_then(|v| u32::try_from(v).map_err(|_| format!("{s} is too large")))
 }
 
 impl SceneArgs {
@@ -91,7 +109,7 @@ pub struct UrdfArgs {
     #[arg(long, default_value = "/tmp/pipesnake-bus")]
     pub port: String,
     /// Write to this file (whole or not at all) instead of printing.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 }
 
@@ -105,7 +123,7 @@ pub struct SoakSimArgs {
     #[arg(long, default_value_t = 3600.0)]
     pub seconds: f64,
     /// The first trial's seed (a trial that ends early is followed by the next seed).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Controller.
     #[arg(long, value_enum, default_value = "hybrid")]
@@ -125,7 +143,7 @@ pub struct SoakBusArgs {
     #[arg(long, default_value_t = 1800.0)]
     pub seconds: f64,
     /// The simulated robot's seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Print JSON.
     #[arg(long)]
@@ -136,12 +154,13 @@ pub struct SoakBusArgs {
 #[derive(clap::Args, Debug)]
 pub struct ControlArgs {
     /// Scene file (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Controller.
     #[arg(long, value_enum, default_value = "hybrid")]
     pub controller: Mode,
-    /// Impedance/admittance ratio r for the hybrid controller (default: the scene's).
+    /// Impedance/admittance ratio r, 0 to 1, of the hybrid controller (only); default: the
+    /// scene's `controller.ratio_r`.
     #[arg(long)]
     pub r: Option<f64>,
     /// Direction of travel.
@@ -155,12 +174,17 @@ pub struct ControlArgs {
 impl ControlArgs {
     /// The scene with its overrides, after checking `--r`.
     pub fn scene(&self) -> Result<Scene, CliError> {
-        if let Some(r) = self.r
-            && (!(0.0..=1.0).contains(&r) || self.controller != Mode::Hybrid)
-        {
-            return Err(CliError::BadInput(format!(
-                "--r {r}: must be in [0, 1], with --controller hybrid"
-            )));
+        if let Some(r) = self.r {
+            if self.controller != Mode::Hybrid {
+                return Err(CliError::BadInput(format!(
+                    "--r {r}: --r applies to the hybrid controller only (--controller {} runs at r = {})",
+                    self.controller.name(),
+                    self.controller.ratio(r)
+                )));
+            }
+            if !(r.is_finite() && (0.0..=1.0).contains(&r)) {
+                return Err(CliError::BadInput(format!("--r {r}: must be in [0, 1]")));
+            }
         }
         load_scene(self.scene.as_deref(), &self.set)
     }
@@ -173,7 +197,7 @@ pub struct ViewArgs {
     /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
     /// Random seed of the trial's variations and sensor noise.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Start paused (P resumes, N steps).
     #[arg(long)]
@@ -203,10 +227,10 @@ pub struct WindowArgs {
     #[arg(long, value_name = "FILE.png")]
     pub screenshot: Option<PathBuf>,
     /// Frames to render before the screenshot.
-    #[arg(long, default_value_t = 90)]
+    #[arg(long, default_value_t = 90, value_parser = whole_u32)]
     pub frames: u32,
     /// Window size, WxH.
-    #[arg(long, default_value = "1280x720")]
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
     pub size: String,
     /// Open in the fixed side view, along the pipes as the paper's photographs (V toggles).
     #[arg(long)]
@@ -284,13 +308,13 @@ pub struct RunArgs {
     #[arg(long)]
     pub seconds: Option<f64>,
     /// Random seed of the trial's variations and sensor noise.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
     /// Also write DIR/timeseries.csv and DIR/result.json.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Record the trial as MCAP (Foxglove, Lichtblick, Rerun): joint states, the controller,
     /// the links' frames, the 3D scene, contacts, events; stamped with simulation time.
@@ -356,7 +380,7 @@ pub enum SweepCommand {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Where to write the merged sweep.csv and heat maps.
-        #[arg(long)]
+        #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
 }
@@ -396,22 +420,22 @@ pub struct SweepRunArgs {
 /// The serial bus: port, baud, IDs, timing, log.
 pub struct BusArgs {
     /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty).
-    #[arg(long)]
+    #[arg(long, value_name = "PORT")]
     pub port: PathBuf,
     /// Baud rate.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = 1_000_000, value_parser = whole_u32)]
     pub baud: u32,
     /// Servo IDs in body order, head first (e.g. `1-24`).
     #[arg(long, default_value = "1-24")]
     pub ids: String,
     /// Reply timeout, ms.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = whole_u64)]
     pub timeout_ms: u64,
     /// Stop after this many seconds (default: until Ctrl-C).
     #[arg(long)]
     pub seconds: Option<f64>,
     /// Log every cycle to this CSV file (the columns of `run --out`'s timeseries.csv).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
     /// Print the final report as JSON.
     #[arg(long)]
@@ -456,7 +480,7 @@ pub struct RobotArgs {
     pub no_keys: bool,
     /// Bus Watchdog: the servos stop by themselves (hold their position) when no packet
     /// arrives for this long, ms — a crashed, killed or unplugged controller. 0: off.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = whole_u32)]
     pub watchdog_ms: u32,
     /// Climb up and down the rack until stopped: the direction turns by itself at each end
     /// of the course, as the gait's no-slip progress puts them (a slipping body turns early).
@@ -480,7 +504,7 @@ pub struct MirrorArgs {
     pub rate: f64,
     /// Scene file: the robot's and the rack's geometry for the 3D pose (default: the
     /// paper's).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Where the robot was placed, for the 3D pose: at the bottom of the rack (up) or at
     /// the top (down).
@@ -495,23 +519,24 @@ pub struct MirrorArgs {
 /// `pipesnake virtual-bus`.
 pub struct VirtualBusArgs {
     /// Scene file (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Also make a symlink to the pty here.
-    #[arg(long)]
+    #[arg(long, value_name = "PATH")]
     pub link: Option<PathBuf>,
     /// Baud rate a client may set (a pty has no baud limit; accepted for compatibility).
     #[arg(long, default_value_t = 1_000_000)]
     pub baud: u32,
-    /// Exit after this much simulated time after the first torque enable, s (default:
-    /// until Ctrl-C).
+    /// Exit after this much simulated time, s, counted from the first torque enable: the
+    /// simulated robot is held in its start pose (and its clock stands) until a client
+    /// first turns a servo's torque on, so with no client it waits (default: until Ctrl-C).
     #[arg(long)]
     pub seconds: Option<f64>,
     /// Start pose: at the bottom (up) or top (down) of the rack.
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
     /// Seed of the rack's and servos' variations and sensor noise (and of the faults).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Inject faults, e.g. `drop=0.01,corrupt=0.001,delay-ms=3,silent-id=7@10s,overload=3@5s,
     /// unplug@30s` (probabilities per reply; times in s after the client's first instruction).
@@ -533,13 +558,14 @@ pub struct VirtualBusArgs {
 /// `pipesnake bench`.
 pub struct BenchArgs {
     /// Scene file (default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
-    /// Simulated seconds to run (after settling).
+    /// Simulated seconds of climbing, after the scene's settle (the paper's scene: 1 s, so
+    /// `--seconds 5` simulates 6 s; a trial that falls ends early and says so).
     #[arg(long, default_value_t = 20.0)]
     pub seconds: f64,
-    /// Trial seed (seed 1 climbs the whole 20 s; a trial that falls ends early).
-    #[arg(long, default_value_t = 1)]
+    /// Trial seed.
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
     pub seed: u64,
     /// Controller.
     #[arg(long, value_enum, default_value = "hybrid")]
@@ -571,13 +597,13 @@ pub struct ServoBenchArgs {
     #[arg(long, value_enum, default_value = "position")]
     pub mode: BenchMode,
     /// The actuator from a BAM params file (`bam/params/<servo>/m*.json`).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
     /// Scene file (its `servo` section and physics rate; default: the paper's scene).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Write DIR/servo.csv (at the physics rate) and DIR/servo.png.
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print a JSON summary.
     #[arg(long)]

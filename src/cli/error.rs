@@ -26,7 +26,7 @@ pub enum CliError {
         source: std::io::Error,
     },
     /// The serial port cannot be opened.
-    #[error("{}: cannot open the port: {source}", port.display())]
+    #[error("{}", port_words(port, source))]
     Port {
         /// The port.
         port: PathBuf,
@@ -72,7 +72,8 @@ pub enum CliError {
     View(#[from] crate::view::ViewError),
     /// This build has no viewer.
     #[error(
-        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (README, \"Viewer\"), or add --headless where the command has it"
+        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (README, \"The viewer\"){hint}",
+        hint = if *.0 == "view" { "" } else { ", or run it with --headless" }
     )]
     NotBuilt(&'static str),
     /// No display for the viewer.
@@ -96,6 +97,10 @@ pub enum CliError {
     /// mid-run (a failure while running; the run's other results are written).
     #[error("{0}")]
     Record(crate::state::record::RecordError),
+    /// No command given, in a build without the viewer (which is the default command
+    /// where it is built): the usage.
+    #[error("no command given (this build has no viewer, the default command)\n\n{0}")]
+    NoCommand(String),
     /// The command was stopped by Ctrl-C or SIGTERM after writing what it had.
     #[error("{0}: interrupted (Ctrl-C); what it had is written")]
     Interrupted(String),
@@ -146,6 +151,7 @@ impl CliError {
             ) => EXIT_BAD_INPUT,
             CliError::Record(_) => 1,
             CliError::Scene(_)
+            | CliError::NoCommand(_)
             | CliError::BadInput(_)
             | CliError::Live(_)
             | CliError::Arg(_)
@@ -153,5 +159,65 @@ impl CliError {
             | CliError::Port { .. }
             | CliError::Experiment(_) => EXIT_BAD_INPUT,
         }
+    }
+}
+
+/// `--out DIR` (or another flag naming a folder to write in): refused before anything runs
+/// when it is a file or cannot be made, naming the flag and the path (exit 2).
+pub(super) fn out_dir(flag: &str, dir: &std::path::Path) -> Result<(), CliError> {
+    let bad = |why: String| CliError::BadInput(format!("{flag} {}: {why}", dir.display()));
+    if dir.exists() && !dir.is_dir() {
+        return Err(bad("is a file, not a directory".into()));
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| bad(format!("cannot create the directory: {}", io_words(&e))))?;
+    let probe = dir.join(".pipesnake-write-test");
+    std::fs::write(&probe, b"")
+        .map_err(|e| bad(format!("cannot write in the directory: {}", io_words(&e))))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// `--out FILE` (or `--log FILE`): refused before anything runs when it is a directory or
+/// its folder does not exist (exit 2).
+pub(super) fn out_file(flag: &str, file: &std::path::Path) -> Result<(), CliError> {
+    let bad = |why: String| CliError::BadInput(format!("{flag} {}: {why}", file.display()));
+    if file.is_dir() {
+        return Err(bad("is a directory; give a file's path".into()));
+    }
+    if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if dir.exists() && !dir.is_dir() {
+            return Err(bad(format!("{} is a file, not a directory", dir.display())));
+        }
+        if !dir.is_dir() {
+            return Err(bad(format!("no directory {}", dir.display())));
+        }
+    }
+    Ok(())
+}
+
+/// An I/O error in words, without Rust's `(os error N)`.
+pub(super) fn io_words(e: &std::io::Error) -> String {
+    let s = e.to_string();
+    match s.find(" (os error") {
+        Some(i) => s[..i].to_string(),
+        None => s,
+    }
+}
+
+/// Why a serial port cannot be opened, in the words a user acts on.
+pub(super) fn port_words(port: &std::path::Path, e: &serialport::Error) -> String {
+    let d = e.description.as_str();
+    let p = port.display();
+    if d.contains("Not a typewriter") || d.contains("Inappropriate ioctl") {
+        format!("{p} is not a serial port")
+    } else if d.contains("No such file") {
+        format!("{p}: no such port (is the adapter plugged in? `ls /dev/ttyUSB* /dev/ttyACM*`)")
+    } else if d.contains("Permission denied") {
+        format!("{p}: permission denied (add yourself to the `dialout` group, then log in again)")
+    } else if d.contains("Is a directory") {
+        format!("{p} is a directory, not a serial port")
+    } else {
+        format!("{p}: cannot open the port: {d}")
     }
 }

@@ -8,7 +8,6 @@ use crate::serial::SerialPlugin;
 use crate::sim::trial::{self, TrialSpec};
 use crate::state::Sample;
 use crate::view::{Source as ViewSource, display_available};
-use clap::Parser;
 use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
@@ -37,8 +36,10 @@ macro_rules! out {
 
 mod args;
 mod error;
+mod help;
 pub use args::*;
 pub use error::CliError;
+pub use help::{command, parse, parse_from};
 
 /// Loads the scene (or the paper's) and applies `--set` overrides.
 pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliError> {
@@ -66,8 +67,11 @@ fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
 /// Runs one parsed command line (no command: the viewer).
 pub fn run(cli: Cli) -> Result<(), CliError> {
     let Some(command) = cli.command else {
-        // No command: the viewer, with its defaults.
-        return run(Cli::parse_from(["pipesnake", "view"]));
+        // No command: the viewer, with its defaults, where the build has one; else the usage.
+        if cfg!(feature = "render") {
+            return run(parse_from(["pipesnake", "view"]));
+        }
+        return Err(CliError::NoCommand(help::command().render_help().to_string()));
     };
     let stop: Stop = Arc::new(AtomicBool::new(false));
     match command {
@@ -83,6 +87,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Run(a) => run_trial(a, &stop),
         Command::Urdf(a) => {
+            if let Some(f) = &a.out {
+                error::out_file("--out", f)?;
+            }
             let scene = a.scene.load()?;
             let urdf = scene.urdf(&a.port);
             match &a.out {
@@ -135,10 +142,7 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     }
     apply_sets(&mut scene, &a.set)?;
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| CliError::Output {
-            what: format!("--out {}", dir.display()),
-            source: e,
-        })?;
+        error::out_dir("--out", dir)?;
     }
     let spec = BenchSpec {
         mass_kg: a.mass,
@@ -187,7 +191,7 @@ fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         .sqrt();
     let summary = serde_json::json!({
         "trajectory": spec.trajectory,
-        "mode": format!("{:?}", a.mode).to_lowercase(),
+        "mode": clap::ValueEnum::to_possible_value(&a.mode).map_or(String::new(), |v| v.get_name().to_string()),
         "steps": rows.len(),
         "physics_hz": spec.scene.sim.physics_hz,
         "final_q_rad": last.map_or(0.0, |r| r.q_rad),
@@ -476,6 +480,10 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
     out
 }
 
+/// Set when a stop signal (Ctrl-C, SIGTERM, SIGHUP) arrived, as opposed to the viewer
+/// closing: a command stopped by one exits 130.
+static SIGNALLED: AtomicBool = AtomicBool::new(false);
+
 /// The command's stop flag: set by Ctrl-C (experiments and sweeps start no new trials, a
 /// drive ends with torque off) or by the viewer closing.
 type Stop = Arc<AtomicBool>;
@@ -487,7 +495,10 @@ fn catch_ctrl_c(stop: &Stop) {
     static ONCE: std::sync::Once = std::sync::Once::new();
     let stop = stop.clone();
     ONCE.call_once(move || {
-        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
+        if let Err(e) = ctrlc::set_handler(move || {
+            SIGNALLED.store(true, Ordering::SeqCst);
+            stop.store(true, Ordering::SeqCst);
+        }) {
             eprintln!("warning: Ctrl-C and SIGTERM will not stop cleanly: {e}");
         }
     });
@@ -513,7 +524,7 @@ fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
         jobs: jobs(a.jobs)?,
         out: a.out.clone(),
         modes: Mode::ALL.to_vec(),
-        mcap: a.mcap,
+        mcap: a.mcap_dir.clone(),
     };
     catch_ctrl_c(stop);
     eprintln!(
@@ -821,6 +832,9 @@ type SerialBus = (
 
 fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
     let ids = crate::robot::parse_ids(&a.ids)?;
+    if let Some(f) = &a.log {
+        error::out_file("--log", f)?;
+    }
     if let Some(w) = crate::robot::latency_warning(&a.port, std::path::Path::new("/sys")) {
         eprintln!("{w}");
     }
@@ -1180,7 +1194,11 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
                 print_recorded(s);
             }
             res?;
-            virtual_bus_report(&summary, a.json)
+            virtual_bus_report(&summary, a.json)?;
+            if SIGNALLED.load(Ordering::SeqCst) {
+                return Err(CliError::Interrupted("virtual-bus".into()));
+            }
+            Ok(())
         },
     )
 }

@@ -60,8 +60,14 @@ pub(crate) fn out_err(
 /// Creates `dir` and proves it writable, before any trial runs.
 pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
     let bad = |what: &str, e: std::io::Error| {
-        ExperimentError::BadInput(format!("{}: {what}: {e}", dir.display()))
+        ExperimentError::BadInput(format!("--out {}: {what}: {e}", dir.display()))
     };
+    if dir.exists() && !dir.is_dir() {
+        return Err(ExperimentError::BadInput(format!(
+            "--out {}: is a file, not a directory",
+            dir.display()
+        )));
+    }
     std::fs::create_dir_all(dir).map_err(|e| bad("cannot create the output directory", e))?;
     let probe = dir.join(".pipesnake-write-test");
     std::fs::write(&probe, b"").map_err(|e| bad("cannot write in the output directory", e))?;
@@ -90,8 +96,9 @@ pub struct ExperimentSpec {
     pub out: PathBuf,
     /// The controllers to run.
     pub modes: Vec<Mode>,
-    /// Record every trial as MCAP into `out/mcap/` (`experiment --mcap`), one file each.
-    pub mcap: bool,
+    /// Record every trial as MCAP into this folder (`experiment --mcap-dir DIR`), one file
+    /// each ([`trial_mcap_name`]).
+    pub mcap: Option<PathBuf>,
 }
 
 /// The recording of a trial in an experiment's `mcap/` folder: `hybrid-up-seed3.mcap`.
@@ -357,10 +364,12 @@ pub fn run(
     let mut file = std::fs::File::create(&csv_path).map_err(|e| out_err(&csv_path, e))?;
     writeln!(file, "{RESULTS_HEADER}").map_err(|e| out_err(&csv_path, e))?;
     let csv = Mutex::new(file);
-    let mcap_dir = spec.out.join("mcap");
-    if spec.mcap {
-        std::fs::create_dir_all(&mcap_dir).map_err(|e| {
-            ExperimentError::BadInput(format!("--mcap: cannot create {}: {e}", mcap_dir.display()))
+    if let Some(mcap_dir) = &spec.mcap {
+        std::fs::create_dir_all(mcap_dir).map_err(|e| {
+            ExperimentError::BadInput(format!(
+                "--mcap-dir {}: cannot create the folder: {e}",
+                mcap_dir.display()
+            ))
         })?;
     }
     let bar = progress_bar(specs.len(), progress);
@@ -370,7 +379,7 @@ pub fn run(
         &specs,
         spec.jobs,
         stop,
-        spec.mcap.then_some(mcap_dir.as_path()),
+        spec.mcap.as_deref(),
         &|_, r| {
             let line = result_row(r) + "\n";
             let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
@@ -431,7 +440,10 @@ pub fn run(
     // Every other output is written: a recording that failed is reported last.
     if let Some(e) = record_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(ExperimentError::Output {
-            path: mcap_dir.display().to_string(),
+            path: spec
+                .mcap
+                .as_ref()
+                .map_or(String::new(), |d| d.display().to_string()),
             source: Box::new(e),
         });
     }
@@ -527,7 +539,7 @@ mod tests {
             jobs: 1,
             out: PathBuf::from("/tmp"),
             modes: Mode::ALL.to_vec(),
-            mcap: false,
+            mcap: None,
         };
         let v = trial_specs(&spec);
         assert_eq!(v.len(), 4 * 2 * 3);

@@ -142,9 +142,12 @@ impl SceneSummary<'_> {
             scene.servo.overload_time_s
         );
         s += &format!(
-            "sim:   {} Hz physics, {} solver iterations, μ = {}, pipe contacts {} Hz, time limit {} s\n",
+            "sim:   {} Hz physics, {:?} joints, {} substep{} × {} PGS iterations, μ = {}, pipe contacts {} Hz, time limit {} s\n",
             scene.sim.physics_hz,
+            scene.sim.joints,
             scene.sim.solver_iterations,
+            if scene.sim.solver_iterations == 1 { "" } else { "s" },
+            scene.sim.pgs_iterations,
             scene.sim.friction,
             scene.sim.contact_hz,
             scene.sim.time_limit_s

@@ -19,7 +19,7 @@ use crate::servo::actuator::{Actuator, Electrics};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-pub use validate::SceneError;
+pub use validate::{SceneError, field_unit};
 
 /// The paper's Table 3 value of the spatial frequency ω_λ.
 pub const TABLE3_OMEGA_LAMBDA_RAD_PER_M: f64 = 15.58;

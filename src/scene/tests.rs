@@ -305,7 +305,7 @@ fn apply_set_splits_at_the_first_equals_sign() {
     assert_eq!(e.to_string(), "--set: rack.gap_m: expected FIELD=VALUE");
     // `a=b=c`: the value is `b=c`, which is not a number.
     let e = s.apply_set("rack.gap_m=0.1=2", "--set").unwrap_err();
-    assert!(e.to_string().contains("cannot read `0.1=2`"), "{e}");
+    assert!(e.to_string().contains("`0.1=2` is not a number"), "{e}");
     assert_eq!(s, before);
 }
 

@@ -123,6 +123,21 @@ impl Checker<'_> {
             Err(self.fail(path, format!("must not be negative, got {v}")))
         }
     }
+    fn whole(&self, path: &str, v: usize) -> Result<(), SceneError> {
+        let (_, lo, hi, what) = WHOLE_FIELDS
+            .iter()
+            .find(|(p, ..)| *p == path)
+            .copied()
+            .unwrap_or((path, 0, u64::MAX, ""));
+        if (lo..=hi).contains(&(v as u64)) {
+            Ok(())
+        } else {
+            Err(self.fail(
+                path,
+                format!("must be a whole number from {lo} to {hi} ({what}), got {v}"),
+            ))
+        }
+    }
     fn within(&self, path: &str, v: f64, lo: f64, hi: f64) -> Result<(), SceneError> {
         self.finite(path, v)?;
         if (lo..=hi).contains(&v) {
@@ -137,12 +152,7 @@ impl Checker<'_> {
 pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     let c = Checker { file };
     let r = &s.robot;
-    if !(1..=64).contains(&r.n) {
-        return Err(c.fail(
-            "robot.n",
-            format!("must be 1 to 64 pitch joints, got {}", r.n),
-        ));
-    }
+    c.whole("robot.n", r.n)?;
     c.positive("robot.link_spacing_m", r.link_spacing_m)?;
     c.positive("robot.radius_m", r.radius_m)?;
     c.positive("robot.mass_kg", r.mass_kg)?;
@@ -157,12 +167,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     c.positive("robot.end_link_m", r.end_link_m)?;
 
     let k = &s.rack;
-    if !(2..=100).contains(&k.pipes) {
-        return Err(c.fail(
-            "rack.pipes",
-            format!("must be 2 to 100 pipes, got {}", k.pipes),
-        ));
-    }
+    c.whole("rack.pipes", k.pipes)?;
     c.positive("rack.pipe_radius_m", k.pipe_radius_m)?;
     c.positive("rack.gap_m", k.gap_m)?;
     c.positive("rack.movable_height_m", k.movable_height_m)?;
@@ -273,24 +278,9 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
 
     let sm = &s.sim;
     c.within("sim.physics_hz", sm.physics_hz, 50.0, 20000.0)?;
-    if !(1..=64).contains(&sm.solver_iterations) {
-        return Err(c.fail(
-            "sim.solver_iterations",
-            format!("must be 1 to 64, got {}", sm.solver_iterations),
-        ));
-    }
-    if !(1..=64).contains(&sm.pgs_iterations) {
-        return Err(c.fail(
-            "sim.pgs_iterations",
-            format!("must be 1 to 64, got {}", sm.pgs_iterations),
-        ));
-    }
-    if !(1..=64).contains(&sm.joint_row_passes) {
-        return Err(c.fail(
-            "sim.joint_row_passes",
-            format!("must be 1 to 64, got {}", sm.joint_row_passes),
-        ));
-    }
+    c.whole("sim.solver_iterations", sm.solver_iterations)?;
+    c.whole("sim.pgs_iterations", sm.pgs_iterations)?;
+    c.whole("sim.joint_row_passes", sm.joint_row_passes)?;
     if ct.rate_hz > sm.physics_hz {
         return Err(c.fail("controller.rate_hz", "must not exceed sim.physics_hz"));
     }
@@ -370,6 +360,117 @@ fn parse_value(text: &str) -> Option<serde_json::Value> {
     None
 }
 
+/// The whole-number fields, their ranges and what they count: `check` enforces them and
+/// `--set` names them in its message.
+pub(super) const WHOLE_FIELDS: [(&str, u64, u64, &str); 5] = [
+    ("robot.n", 1, 64, "pitch joints"),
+    ("rack.pipes", 2, 100, "pipes"),
+    ("sim.solver_iterations", 1, 64, "substeps"),
+    ("sim.pgs_iterations", 1, 64, "PGS iterations"),
+    ("sim.joint_row_passes", 1, 64, "passes"),
+];
+
+/// The unit a scene field's name ends in (the scene's SI naming: `_m`, `_nm`, `_hz`, …).
+pub fn field_unit(field: &str) -> Option<&'static str> {
+    const UNITS: [(&str, &str); 19] = [
+        ("_nms_per_rad", "N·m·s/rad"),
+        ("_nm_per_rad", "N·m/rad"),
+        ("_nm_per_a", "N·m/A"),
+        ("_v_s_per_rad", "V·s/rad"),
+        ("_rad_per_s", "rad/s"),
+        ("_kgm2", "kg·m²"),
+        ("_mps2", "m/s²"),
+        ("_nspm", "N·s/m"),
+        ("_npm", "N/m"),
+        ("_mps", "m/s"),
+        ("_ohm", "Ω"),
+        ("_rad", "rad"),
+        ("_deg", "°"),
+        ("_kg", "kg"),
+        ("_nm", "N·m"),
+        ("_hz", "Hz"),
+        ("_m", "m"),
+        ("_s", "s"),
+        ("_v", "V"),
+    ];
+    let last = field.rsplit('.').next().unwrap_or(field);
+    UNITS
+        .iter()
+        .find(|(suffix, _)| last.ends_with(suffix))
+        .map(|(_, u)| *u)
+}
+
+/// What a valid value of the field at `path` (now `old`) looks like, for a `--set` that
+/// gave `value`.
+fn expected(path: &str, old: &serde_json::Value, value: &str) -> String {
+    match old {
+        serde_json::Value::Number(n) if n.is_u64() => {
+            match WHOLE_FIELDS.iter().find(|(p, ..)| *p == path) {
+                Some((_, lo, hi, what)) => {
+                    format!("must be a whole number from {lo} to {hi} ({what}), got `{value}`")
+                }
+                None => format!("must be a whole number, 0 or more, got `{value}`"),
+            }
+        }
+        serde_json::Value::Number(n) => format!(
+            "`{value}` is not a number; give a number{} (now {n}, e.g. --set {path}={n})",
+            field_unit(path).map_or(String::new(), |u| format!(" in {u}"))
+        ),
+        serde_json::Value::Bool(b) => format!("`{value}` is not true or false (now {b})"),
+        _ => format!("cannot read `{value}` as a value"),
+    }
+}
+
+/// The variant names serde lists in an unknown-variant error (`unknown variant `x`,
+/// expected one of `A`, `B``, or `` expected `A` or `B` ``).
+fn variant_names(msg: &str) -> Vec<String> {
+    let Some((_, after)) = msg.split_once("expected") else {
+        return Vec::new();
+    };
+    if !msg.contains("unknown variant") {
+        return Vec::new();
+    }
+    after
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(String::from)
+        .collect()
+}
+
+/// The variant name a `--set` value gives: a bare name or the key of `Name(value)`.
+fn variant_of(v: &serde_json::Value) -> Option<String> {
+    match v {
+        serde_json::Value::String(s) => Some(s.clone()),
+        serde_json::Value::Object(m) if m.len() == 1 => m.keys().next().cloned(),
+        _ => None,
+    }
+}
+
+/// The node at a dotted path.
+fn node_at<'a>(tree: &'a mut serde_json::Value, path: &str) -> Option<&'a mut serde_json::Value> {
+    let mut node = tree;
+    for part in path.split('.') {
+        node = node.as_object_mut()?.get_mut(part)?;
+    }
+    Some(node)
+}
+
+/// Renames the variant of a `--set` value to `name`.
+fn rename_variant(v: &mut serde_json::Value, name: &str) {
+    match v {
+        serde_json::Value::String(s) => *s = name.to_string(),
+        serde_json::Value::Object(m) => {
+            if let Some(k) = m.keys().next().cloned()
+                && let Some(inner) = m.remove(&k)
+            {
+                m.insert(name.to_string(), inner);
+            }
+        }
+        _ => {}
+    }
+}
+
 pub(super) fn set_field(
     scene: &mut Scene,
     path: &str,
@@ -407,22 +508,52 @@ pub(super) fn set_field(
             "is a section, not a value: name one of its fields".into(),
         ));
     }
-    let v =
-        parse_value(value).ok_or_else(|| invalid(format!("cannot read `{value}` as a value")))?;
-    // Integers given as floats (`rack.pipes=10.0`) are accepted when whole.
-    *node = match (&*node, &v) {
-        (serde_json::Value::Number(old), serde_json::Value::Number(new)) if old.is_u64() => {
+    let old = node.clone();
+    let v = parse_value(value).ok_or_else(|| invalid(expected(path, &old, value)))?;
+    *node = match (&old, &v) {
+        // Whole-number fields: a float that is whole is accepted (`rack.pipes=10.0`);
+        // anything else gets the field's range.
+        (serde_json::Value::Number(n), serde_json::Value::Number(new)) if n.is_u64() => {
             match new.as_f64() {
                 Some(f) if f >= 0.0 && f.fract() == 0.0 && f < 1e15 => {
                     serde_json::Value::from(f as u64)
                 }
-                _ => return Err(invalid(format!("must be a whole number, got {value}"))),
+                _ => return Err(invalid(expected(path, &old, value))),
             }
         }
-        _ => v,
+        (serde_json::Value::Number(_), serde_json::Value::Number(_)) => v.clone(),
+        (serde_json::Value::Number(_), _) => return Err(invalid(expected(path, &old, value))),
+        _ => v.clone(),
     };
-    let updated: Scene =
-        serde_path_to_error::deserialize(tree).map_err(|e| invalid(e.into_inner().to_string()))?;
+    let updated: Scene = match serde_path_to_error::deserialize::<_, Scene>(tree.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            // A variant named in another case (`woven` for `Woven`): the variant whose
+            // name matches without regard to case, or the list of names.
+            let msg = e.into_inner().to_string();
+            let names = variant_names(&msg);
+            let given = variant_of(&v);
+            match names
+                .iter()
+                .find(|n| given.as_deref().is_some_and(|g| n.eq_ignore_ascii_case(g)))
+            {
+                Some(name) => {
+                    if let Some(node) = node_at(&mut tree, path) {
+                        rename_variant(node, name);
+                    }
+                    serde_path_to_error::deserialize(tree)
+                        .map_err(|e| invalid(e.into_inner().to_string()))?
+                }
+                None if !names.is_empty() => {
+                    return Err(invalid(format!(
+                        "`{value}` is not one of {} (any case)",
+                        names.join(", ")
+                    )));
+                }
+                None => return Err(invalid(msg)),
+            }
+        }
+    };
     updated.validate(file)?;
     *scene = updated;
     Ok(())

@@ -217,7 +217,15 @@ pub fn run_realtime(
     let mut next = Instant::now();
     // Time since the first torque enable (the trial's physics may end before it).
     let mut t = 0.0;
-    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+    loop {
+        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+            // Stopped from outside (Ctrl-C, SIGTERM, the viewer closed): the trial says so.
+            let mut state = app.world_mut().resource_mut::<TrialState>();
+            if state.end.is_none() {
+                state.end = Some(trial::EndReason::Interrupted);
+            }
+            break;
+        }
         app.update();
         each(app);
         if let Some(e) = app
@@ -321,9 +329,14 @@ impl Summary {
         }
     }
 
-    /// The trial's result JSON with the bus's fields added.
+    /// The trial's result JSON with the bus's fields added; no controller or r (a client
+    /// drives the servos, none runs here).
     pub fn json(&self) -> Result<serde_json::Value, serde_json::Error> {
         let mut v = serde_json::to_value(&self.result)?;
+        if let Some(m) = v.as_object_mut() {
+            m.remove("controller");
+            m.remove("r");
+        }
         v["servos_with_torque_on"] = self.torque_on.into();
         v["bus_bytes_in"] = self.bytes_in.into();
         v["bus_bytes_out"] = self.bytes_out.into();

@@ -18,8 +18,11 @@ pub struct SpeedBench {
     pub physics_hz: f64,
     /// Solver iterations per step.
     pub solver_iterations: usize,
-    /// Simulated time, s.
+    /// Simulated time, s: the scene's settle and then the `--seconds` asked for (less when
+    /// the trial ended early: `end_reason`).
     pub sim_seconds: f64,
+    /// Of it, the settle before the wave starts, s.
+    pub settle_seconds: f64,
     /// Wall time of the set-up, s: the app, the gait's tables, the rapier world (the trial's
     /// one-off cost, outside the stepping's timer as MuJoCo's model compile is outside its).
     pub setup_seconds: f64,
@@ -98,8 +101,15 @@ impl std::fmt::Display for SpeedBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "bench: {:.1} s simulated in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
+            "bench: {:.1} s simulated ({:.1} s settle + {:.1} s of the wave{}) in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
             self.sim_seconds,
+            self.settle_seconds,
+            (self.sim_seconds - self.settle_seconds).max(0.0),
+            if self.end_reason == "time_limit" {
+                ""
+            } else {
+                ", ended early"
+            },
             self.wall_seconds,
             self.realtime_factor,
             self.steps_per_second,
