@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# pipesnake bench beside the MuJoCo model of the same scene (../shared/anchors/mujoco), in one
+# pipesnake bench beside the MuJoCo model of the same scene (scripts/mujoco/), in one
 # run on one machine: MuJoCo's real-time factor with contacts at a 1 ms step, then pipesnake's
 # (default: the geared servo, rotor joints; then the ideal servo on impulse joints, and the
 # geared servo on multibody joints).
 # Makes .venv-mujoco (pip: mujoco numpy scipy matplotlib) the first time. Not part of CI.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-anchor=../shared/anchors/mujoco/bench.py
+anchor=scripts/mujoco/bench.py
 [ -f "$anchor" ] || { echo "bench_vs_mujoco: $anchor not found" >&2; exit 2; }
 if ! .venv-mujoco/bin/python -c "import mujoco" >/dev/null 2>&1; then
     python3 -m venv .venv-mujoco

@@ -671,7 +671,7 @@ fn the_bus_soak_drives_the_virtual_bus_and_reports_memory_and_bytes() {
     // 100 Hz for 6 s (a busy CI machine may lose a few cycles' time).
     assert!((500..=601).contains(&cycles), "{cycles}: {s}");
     assert!(d["rate_hz"].as_f64().unwrap() > 90.0, "{s}");
-    // Each cycle sends at least the hand-counted 258 bytes (README: a sync write of 2 bytes,
+    // Each cycle sends at least the hand-counted 258 bytes (docs/bus.md: a sync write of 2 bytes,
     // 86; of 4 bytes, 134; the sync read, 38) and gets 24 replies of 21 bytes back.
     let (out, inb) = (
         s["bytes_out"].as_u64().unwrap(),

@@ -1,5 +1,5 @@
 //! Headless trials through the bevy app (no window, no GPU): what the physics issue
-//! requires the simulator to show. Figures behind these seeds are in the README.
+//! requires the simulator to show. Figures behind these seeds are in docs/fidelity.md and docs/physics.md.
 
 use pipesnake::control::Mode;
 use pipesnake::gait::Direction;
@@ -236,7 +236,7 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
         // fit alone (before `clear_of_pipes`) gave mean 9 mm, worst 7 cm where the body bulges
         // off the weave. A wrong branch of the backbone (half or a whole period off) would put
         // links 0.2–0.7 m away. (Seeds 2 and 3: mean ≤ 3.4 mm, worst ≤ 12 mm. Seed 0 going up
-        // sticks and strains for seconds before it slips and falls: mean 47 mm there. README,
+        // sticks and strains for seconds before it slips and falls: mean 47 mm there. docs/physics.md,
         // the bus section, "In the viewer".)
         assert!(
             mean < 0.005 && worst < 0.02,

@@ -72,7 +72,7 @@ pub enum CliError {
     View(#[from] crate::view::ViewError),
     /// This build has no viewer.
     #[error(
-        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (README, \"The viewer\"){hint}",
+        "pipesnake {0}: this binary was built without the 3D viewer; build it with `cargo build --release --features render` and run `target/release/pipesnake {0}` (docs/viewer.md){hint}",
         hint = if *.0 == "view" { "" } else { ", or run it with --headless" }
     )]
     NotBuilt(&'static str),
@@ -81,7 +81,7 @@ pub enum CliError {
     NoDisplay(String),
     /// This build has no live Foxglove view.
     #[error(
-        "--foxglove: this binary was built without the live Foxglove view; build it with `cargo build --release --features foxglove-live` (README, \"Live view in Foxglove\")"
+        "--foxglove: this binary was built without the live Foxglove view; build it with `cargo build --release --features foxglove-live` (docs/recordings.md)"
     )]
     NoLiveView,
     /// `--foxglove ADDR` cannot be served (not an address, the port is taken).

@@ -38,7 +38,7 @@ const EXAMPLES: &[(&str, &str)] = &[
     ),
     (
         "servo-bench",
-        "pipesnake servo-bench --trajectory sin-sin --out out/servo\n  pipesnake servo-bench --params assets/bam/xh430_m6.json --json",
+        "pipesnake servo-bench --trajectory sin-sin --out out/servo\n  pipesnake servo-bench --params assets/bam/mx106-m6.json --json",
     ),
     (
         "robot",
@@ -96,7 +96,8 @@ where
 
 /// The full command-line reference as Markdown (`docs/cli.md`): every command's `--help`,
 /// as the binary prints it.
-pub fn markdown() -> String {
+#[cfg(test)]
+pub(crate) fn markdown() -> String {
     fn walk(c: &mut clap::Command, path: &str, out: &mut String) {
         let name = if path.is_empty() {
             "pipesnake".to_string()

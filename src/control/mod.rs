@@ -6,7 +6,7 @@
 //! goal current). Nothing else reaches it, so the same code runs in the sim, on the robot
 //! and against a virtual servo chain.
 //!
-//! Two readings of the paper are explicit here (README, "paper inconsistencies"):
+//! Two readings of the paper are explicit here (docs/fidelity.md, "The paper's inconsistencies"):
 //! * Eq. 5 and Eq. 8 are written on P, Ṗ, P̈ and P_d, Ṗ_d, P̈_d; the paper also requires that
 //!   without external force or angle error the robot follows P₀ and T₀ (§3). Read literally,
 //!   Eq. 8 would lag P₀ by B_d/K_d = 5 s and Eq. 5 would command B·Ṗ₀ ≈ 1.8 N·m with no error,

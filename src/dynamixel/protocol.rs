@@ -406,7 +406,7 @@ mod tests {
         assert_eq!(crc16(b"123456789"), 0xFEE8);
     }
 
-    /// Every vector of `shared/dynamixel/xh430-w350.md`, both directions.
+    /// Every vector of `docs/design/xh430-w350.md`, both directions.
     #[test]
     fn shared_test_vectors() {
         let cases: Vec<(Vec<u8>, &str)> = vec![

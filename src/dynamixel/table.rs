@@ -1,5 +1,5 @@
 //! The XH430-W350 control table: address, size and access of every register the controller
-//! and the set-up use (`shared/dynamixel/xh430-w350.md`). Units are in `crate::servo::units`.
+//! and the set-up use (`docs/design/xh430-w350.md`). Units are in `crate::servo::units`.
 
 /// One register.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,5 +1,5 @@
 //! The woven backbone: a curve through the rack made of arcs around the pipes on alternating
-//! sides, joined by their internal common tangents (`shared/design/woven-backbone.md`).
+//! sides, joined by their internal common tangents (`docs/design/woven-backbone.md`).
 //!
 //! Coordinates are the body's plane: `y` across the rack, `z` up; pipe k's axis is at
 //! (0, z₀ + k·s). The curve is parameterised by arc length `u`, increasing upwards; `u = 0`

@@ -1,5 +1,5 @@
 //! The geared DC motor inside each servo: armature, gear friction and electrics, in joint
-//! space and SI (facts and sources: `../shared/design/geared-servo.md`).
+//! space and SI (facts and sources: `docs/design/geared-servo.md`).
 //!
 //! The joint obeys (I_load + I_a)·q̈ = τ_m + τ_ext + τ_fric, where
 //!

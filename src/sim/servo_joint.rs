@@ -1,7 +1,7 @@
 //! One servo joint in rapier: the revolute joint and the geared actuator that drives it.
 //!
 //! A servo's [`JointDrive`] (from the servo model, `servo::Xh430::update`) is applied every
-//! physics step, in one of three ways (`sim.joints`, README "The geared servo"):
+//! physics step, in one of three ways (`sim.joints`, docs/physics.md, "The geared servo"):
 //!
 //! * **Rotor** (the default): the joint is a rapier impulse joint with one motor row, the
 //!   gear, a stiff spring–damper aimed at the servo's rotor, which is its own 1-DoF state
@@ -23,7 +23,7 @@
 //!   Euler on the rotor), a torque row (a saturated servo's constant torque) and a rigid
 //!   friction row bounded by the friction budget. Measured: an armature row is stiff, and
 //!   against the pipe contacts rapier's PGS iterations deliver only a fraction of the servo's
-//!   torque (README); kept for comparison. With the ideal servo only the drive row is made.
+//!   torque (docs/physics.md); kept for comparison. With the ideal servo only the drive row is made.
 //!
 //! The rows change every physics step, which rapier's `ImpulseJointSet::get_mut` would pay
 //! for with a full re-stage of the joint assembly; the vendored rapier's `motors_mut`
@@ -91,7 +91,7 @@ enum Main {
 /// links over the last step, read from rapier (so the rotor feels the links' reaction one
 /// step late; equal and opposite, so momentum is kept). Then the links see only the gear
 /// row, implicit on their side. The solver never has to converge the armature's inertia
-/// against the pipe contacts (the motor-row technique's failure, README): a contact that
+/// against the pipe contacts (the motor-row technique's failure, docs/physics.md): a contact that
 /// stops the links winds the gear up, and the rotor feels it next step.
 #[derive(Debug, Clone, Copy, Default)]
 struct Rotor {
@@ -303,7 +303,7 @@ impl ServoJoint {
         main.row_passes = 1;
         // The servo joints' rows in SIMD lanes, four joints at a time (the vendored rapier's
         // patch 10: the snake's 24 joints make two colors of 12, which rapier would solve
-        // one joint at a time; the same rows, 30-37 % faster steps, README "Speed").
+        // one joint at a time; the same rows, 30-37 % faster steps, docs/performance.md).
         main.wide_rows = true;
         let main = sets.impulse.insert(parent, child, main, true);
         let mut j = Self::with(Main::Rotor(main), parent, child, axis);

@@ -11,7 +11,7 @@
 //! motor rows, `MotorModel::ForceBased`, so gains are N·m/rad and N·m·s/rad). Implicit,
 //! because an explicit torque with kd = 0.3 N·m·s/rad on a 0.12 kg link is unstable at
 //! 1 kHz. The servo model works out each step's rows from the sensed state and reports the
-//! same motor torque as its current. Why impulse joints, not multibody: see the README.
+//! same motor torque as its current. Why impulse joints, not multibody: see docs/physics.md.
 
 use super::servo_joint::{JointSets, ServoJoint};
 use crate::gait::woven::P2;

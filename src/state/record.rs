@@ -197,7 +197,7 @@ impl<T: JsonMessage> Payload for Json<T> {
 /// JSON numbers in fixed point, at most six decimals, trailing zeros dropped: the values are
 /// rounded to 10⁻⁶ (or coarser) before, so this is exact for them, and it is several times
 /// faster than the shortest round-trip form of every double (which dominated the cost of a
-/// recording, measured with perf: README, "Recordings").
+/// recording, measured with perf: docs/recordings.md).
 struct FixedPoint;
 
 impl serde_json::ser::Formatter for FixedPoint {
@@ -626,7 +626,7 @@ impl Recorder {
                 McapWriteOptions::new()
                     .compression(Some(foxglove::McapCompression::Zstd))
                     // zstd's fastest level: a third of the time of its default for a few
-                    // per cent more bytes (README, "Recordings").
+                    // per cent more bytes (docs/recordings.md).
                     .compression_level(1)
                     // On this thread: an experiment already runs a trial on every core.
                     .compression_threads(0),

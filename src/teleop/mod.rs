@@ -1,6 +1,6 @@
 //! Teleoperation actions and their keyboard and gamepad bindings: one table ([`BINDINGS`]),
 //! read by the viewer (bevy input), the robot's terminal (crossterm) and the robot's
-//! headless gamepad (gilrs), and shown in the viewer's help overlay and the README, so an
+//! headless gamepad (gilrs), and shown in the viewer's help overlay and docs/viewer.md, so an
 //! operator learns it once and the front ends cannot drift apart.
 
 #[cfg(feature = "gamepad")]
