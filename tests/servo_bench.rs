@@ -237,3 +237,88 @@ fn the_torque_off_drop_follows_bams_own_rollout() {
         assert!(rms < 0.03, "{params}: {rms} rad");
     }
 }
+
+const XL330: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330");
+
+/// Real measurements: the eight XL330 bench logs replayed on the simulated servo (rotor
+/// joints, the snake's default) with BAM's published identifications, against BAM's own
+/// simulator on the same logs (`scripts/bam_replay.py`): the mean absolute error within 10 %
+/// of BAM's for each of m1, m2 and m6.
+#[test]
+fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
+    let Some(py) = bam_python() else {
+        assert!(
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "BAM (better-actuator-models 1.0.2) is not installed: run scripts/test.sh, or set \
+             PIPESNAKE_PYTHON (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+        );
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the replay against BAM");
+        return;
+    };
+    let logs = format!("{XL330}/logs");
+    for model in ["m1", "m2", "m6"] {
+        let params = format!("{XL330}/{model}.json");
+        let o = pipesnake(&["servo-bench", "--replay", &logs, "--params", &params, "--json"]);
+        assert!(o.status.success(), "{model}: {}", stderr(&o));
+        let ours: serde_json::Value =
+            serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+        assert_eq!(ours["logs"].as_array().unwrap().len(), 8);
+        let b = Command::new(&py)
+            .args([
+                concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/bam_replay.py"),
+                &params,
+                &logs,
+            ])
+            .output()
+            .expect("run bam_replay.py");
+        assert!(b.status.success(), "{model}: {}", stderr(&b));
+        let bam: serde_json::Value =
+            serde_json::from_str(String::from_utf8_lossy(&b.stdout).trim()).unwrap();
+        let (a, e) = (
+            ours["mean_mae_rad"].as_f64().unwrap(),
+            bam["mean_mae_rad"].as_f64().unwrap(),
+        );
+        assert!(
+            (a - e).abs() <= 0.10 * e,
+            "{model}: pipesnake {:.1} mrad, BAM {:.1} mrad",
+            1000.0 * a,
+            1000.0 * e
+        );
+    }
+}
+
+/// A bad log is one line naming the file and the field, exit 2.
+#[test]
+fn a_bad_log_is_one_line_naming_the_file_and_field() {
+    let dir = scratch("badlog");
+    let good = std::fs::read_to_string(format!("{XL330}/logs/xl330_kp100_up_and_down.json")).unwrap();
+    let params = format!("{XL330}/m6.json");
+    let cases = [
+        ("nomass.json", good.replacen("\"mass\": 0.49,", "", 1), "nomass.json: mass: missing"),
+        (
+            "order.json",
+            good.replacen("\"timestamp\": 0.005", "\"timestamp\": 0.0", 1),
+            "order.json: entries[1].timestamp: 0 s is not after the entry before",
+        ),
+        (
+            "nan.json",
+            good.replacen("\"position\": -0.0", "\"position\": NaN, \"x\": -0.0", 1),
+            "nan.json: not JSON (NaN is not a JSON number)",
+        ),
+        (
+            "servo.json",
+            good.replacen("\"xl330\"", "\"sts3215\"", 1),
+            "servo.json: motor: unknown servo `sts3215`",
+        ),
+    ];
+    for (name, text, says) in cases {
+        assert_ne!(text, good, "{name}: the case changed nothing");
+        let f = bam_file(&dir, name, &text);
+        fails_with_exit_2_naming(&["servo-bench", "--replay", &f, "--params", &params], says);
+    }
+    // The logs of a family the actuator is not: said, not replayed.
+    fails_with_exit_2_naming(
+        &["servo-bench", "--replay", &format!("{XL330}/logs")],
+        "needs an actuator of its family",
+    );
+}

@@ -596,9 +596,15 @@ pub struct ServoBenchArgs {
     /// Operating mode: position (3) or current-based position (5, Goal Current = limit).
     #[arg(long, value_enum, default_value = "position")]
     pub mode: BenchMode,
-    /// The actuator from a BAM params file (`bam/params/<servo>/m*.json`).
+    /// The actuator from a BAM params file (`bam/params/<servo>/m*.json`; with --replay its
+    /// `q_offset` is the bench's angle offset).
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
+    /// Replay real bench logs (BAM's processed-log JSON, a file or a folder of them) on the
+    /// simulated servo, closed loop, and report the mean absolute angle error per log and
+    /// over all (the other pendulum and trajectory flags do not apply).
+    #[arg(long, value_name = "LOG.json|DIR")]
+    pub replay: Option<PathBuf>,
     /// Scene file (its `servo` section and physics rate; default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,

@@ -111,8 +111,123 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
+/// `servo-bench --replay LOGS`: each log on the simulated servo, the error per log and over
+/// all; `--out DIR` writes each log's CSV and figure.
+fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
+    use crate::sim::replay::{self, BamLog};
+    let mut scene = match a.scene.as_deref() {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    let mut q_offset = 0.0;
+    if let Some(p) = &a.params {
+        let name = p.display().to_string();
+        let bad = |why: String| CliError::BadInput(format!("--params {name}: {why}"));
+        let text = std::fs::read_to_string(p).map_err(|e| bad(error::io_words(&e)))?;
+        let mut v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
+        if let Some(q) = v.as_object_mut().and_then(|o| o.remove("q_offset")) {
+            q_offset = q
+                .as_f64()
+                .filter(|q| q.is_finite())
+                .ok_or_else(|| bad("q_offset: must be a finite number".into()))?;
+        }
+        scene.apply_bam_text(&v.to_string(), &name, "--params")?;
+    }
+    apply_sets(&mut scene, &a.set)?;
+    let logs = BamLog::read_all(logs_path).map_err(|e| CliError::BadInput(e.to_string()))?;
+    // Every log is checked against the actuator before any runs.
+    for log in &logs {
+        replay::log_scene(&scene, log).map_err(|e| CliError::BadInput(e.to_string()))?;
+    }
+    if let Some(dir) = &a.out {
+        error::out_dir("--out", dir)?;
+    }
+    let started = Instant::now();
+    let mut results = Vec::with_capacity(logs.len());
+    for log in &logs {
+        let r = replay::replay(&scene, log, q_offset).map_err(|e| CliError::BadInput(e.to_string()))?;
+        if let Some(dir) = &a.out {
+            let stem = log
+                .file
+                .file_stem()
+                .map_or("log".into(), |s| s.to_string_lossy().into_owned());
+            let mut csv = String::from(replay::REPLAY_CSV_HEADER) + "\n";
+            for row in &r.rows {
+                csv += &row.csv();
+                csv.push('\n');
+            }
+            write_atomic(&dir.join(format!("{stem}.csv")), &csv)?;
+            let fig = crate::experiment::figures::ReplayFigure {
+                title: format!(
+                    "{}: {}, Position P Gain {}, measured and simulated: MAE {:.1} mrad",
+                    stem,
+                    log.motor,
+                    log.kp,
+                    1000.0 * r.mae_rad
+                ),
+                rows: r.rows.clone(),
+            };
+            crate::experiment::figures::save(dir, &stem, &fig)?;
+        }
+        results.push(r);
+    }
+    let mean = results.iter().map(|r| r.mae_rad).sum::<f64>() / results.len().max(1) as f64;
+    if a.json {
+        let logs: Vec<serde_json::Value> = results
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "file": r.file.display().to_string(),
+                    "kp": r.kp,
+                    "trajectory": r.trajectory,
+                    "entries": r.rows.len(),
+                    "mae_rad": r.mae_rad,
+                    "max_error_rad": r.max_error_rad,
+                })
+            })
+            .collect();
+        outln!(
+            "{}",
+            serde_json::json!({
+                "logs": logs,
+                "mean_mae_rad": mean,
+                "params": a.params.as_ref().map(|p| p.display().to_string()),
+                "q_offset_rad": q_offset,
+                "physics_hz": scene.sim.physics_hz,
+                "joints": format!("{:?}", scene.sim.joints),
+                "wall_seconds": started.elapsed().as_secs_f64(),
+            })
+        );
+    } else {
+        for r in &results {
+            outln!(
+                "{}: mean absolute error {:.1} mrad (largest {:.1} mrad) over {} entries",
+                r.file.display(),
+                1000.0 * r.mae_rad,
+                1000.0 * r.max_error_rad,
+                r.rows.len()
+            );
+        }
+        outln!(
+            "{} logs: mean absolute error {:.1} mrad{}",
+            results.len(),
+            1000.0 * mean,
+            a.out.as_ref().map_or(String::new(), |d| format!(
+                "; wrote each log's CSV and figure to {}",
+                d.display()
+            ))
+        );
+    }
+    Ok(())
+}
+
 fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     use crate::sim::bench::{self, BenchSpec};
+    if let Some(logs) = a.replay.clone() {
+        return servo_replay(&a, &logs);
+    }
     for (flag, v, positive) in [
         ("--mass", a.mass, false),
         ("--arm-mass", a.arm_mass, false),

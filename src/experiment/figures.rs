@@ -494,6 +494,36 @@ pub fn end_words(end_reason: &str, end_detail: &str) -> String {
     }
 }
 
+/// A strip of its own for torque enable: off (0) and on (1) as its only ticks.
+fn enable_strip<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, pts: &[(f64, f64)]) -> Res {
+    let (w, _) = area.dim_in_pixel();
+    let (plot, key) = area.split_horizontally(w.saturating_sub(LEGEND_W));
+    let mut chart = t!(ChartBuilder::on(&plot)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_end, -0.25..1.25));
+    t!(chart
+        .configure_mesh()
+        .max_light_lines(0)
+        .x_desc("time [s]")
+        .y_labels(2)
+        .y_label_formatter(&|v: &f64| {
+            if (v - 1.0).abs() < 0.01 {
+                "on".into()
+            } else if v.abs() < 0.01 {
+                "off".into()
+            } else {
+                String::new()
+            }
+        })
+        .label_style(("sans-serif", 14))
+        .draw());
+    let grey = RGBColor(90, 90, 90);
+    t!(chart.draw_series(LineSeries::new(pts.iter().copied(), grey.stroke_width(2))));
+    legend(&key, &[("torque enable".to_string(), grey, Mark::Line)])
+}
+
 /// Figures 7–10: the 3rd pitch joint over one trial.
 pub struct JointFigure {
     /// The figure's title.
@@ -852,12 +882,7 @@ impl Figure for ServoBenchFigure {
                 Stroke::Thin,
             ),
         ];
-        let torque_on = [(
-            "torque enable",
-            series(&|r| f64::from(u8::from(r.torque_enable))),
-            RGBColor(90, 90, 90),
-            Stroke::Thin,
-        )];
+
         let torques = [
             (
                 "motor torque",
@@ -873,8 +898,61 @@ impl Figure for ServoBenchFigure {
             ),
         ];
         panel(&top, t_end, "angle [rad]", &angles)?;
-        panel(&enable, t_end, "on (1) / off (0)", &torque_on)?;
+        enable_strip(
+            &enable,
+            t_end,
+            &series(&|r| f64::from(u8::from(r.torque_enable))),
+        )?;
         panel(&bottom, t_end, "torque [N·m]", &torques)
+    }
+}
+
+/// `servo-bench --replay`: a log's measured angle beside the simulated one, the goal, and
+/// torque enable on an axis of its own.
+pub struct ReplayFigure {
+    /// The figure's title.
+    pub title: String,
+    /// The replayed entries.
+    pub rows: Vec<crate::sim::replay::ReplayRow>,
+}
+
+impl Figure for ReplayFigure {
+    fn size(&self) -> (u32, u32) {
+        (1100, 560)
+    }
+    fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
+        let root = t!(root.titled(&self.title, ("sans-serif", 20)));
+        let (top, enable) = root.split_vertically(400);
+        let t_end = self.rows.last().map_or(1.0, |r| r.t).max(1.0);
+        let series = |f: &dyn Fn(&crate::sim::replay::ReplayRow) -> f64| -> Vec<(f64, f64)> {
+            self.rows.iter().map(|r| (r.t, f(r))).collect()
+        };
+        let angles = [
+            (
+                "goal angle",
+                series(&|r| r.goal_rad),
+                RGBColor(40, 40, 40),
+                Stroke::Nominal,
+            ),
+            (
+                "measured angle (real servo)",
+                series(&|r| r.measured_rad),
+                RGBColor(214, 96, 39),
+                Stroke::Thin,
+            ),
+            (
+                "simulated angle",
+                series(&|r| r.simulated_rad),
+                RGBColor(44, 123, 182),
+                Stroke::Thin,
+            ),
+        ];
+        panel(&top, t_end, "angle [rad]", &angles)?;
+        enable_strip(
+            &enable,
+            t_end,
+            &series(&|r| f64::from(u8::from(r.torque_enable))),
+        )
     }
 }
 

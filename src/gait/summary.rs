@@ -119,8 +119,9 @@ impl SceneSummary<'_> {
         );
         let basis = scene.torque_basis();
         s += &format!(
-            "servo: {:?}; mode 5 kp = {} N·m/rad (register {}), kd = {} N·m·s/rad (register {}); mode 3 kp = {:.2} N·m/rad (register {}), kd = {} N·m·s/rad (register {})\n",
+            "servo: {:?} {:?}; mode 5 kp = {} N·m/rad (register {}), kd = {} N·m·s/rad (register {}); mode 3 kp = {:.2} N·m/rad (register {}), kd = {} N·m·s/rad (register {})\n",
             scene.servo.model,
+            scene.servo.family,
             scene.servo.kp_nm_per_rad,
             basis.kp_to_register(scene.servo.kp_nm_per_rad),
             scene.servo.kd_nms_per_rad,

@@ -4,8 +4,9 @@
 //!
 //! A file names its friction model (`m1` … `m6`) and its actuator. pipesnake runs the models'
 //! friction budget exactly (`servo::actuator::GearFriction`) and BAM's voltage-controlled
-//! Dynamixel servos without a firmware current limiter (`mx64`, `mx106`, `xl320`): their
-//! firmware drives PWM as the XH430's does in position mode. Every field of the file must be
+//! Dynamixel servos (`mx64`, `mx106`, `xl320`, and `xl330` with its firmware current
+//! limiter: `servo::family::Family::Xl330M288`): their firmware drives PWM as the XH430's
+//! does in position mode. Every field of the file must be
 //! one the named model has, with a finite value in range; anything else is an error naming
 //! the field, never ignored.
 
@@ -52,8 +53,7 @@ fn model_fields(model: &str) -> Option<Vec<&'static str>> {
 fn actuator_pwm_limit(actuator: &str) -> Result<f64, String> {
     match actuator {
         "mx64" | "mx106" => Ok(0.9625),
-        "xl320" => Ok(1.0),
-        "xl330" => Err("BAM's xl330 has a firmware current limiter in position mode that pipesnake's servo model does not have".into()),
+        "xl320" | "xl330" => Ok(1.0),
         "xl330i" => Err("BAM's xl330i is current-controlled (its own current loop gains), which pipesnake's servo model does not have".into()),
         "erob80_100" | "erob80_50" | "sts3215" | "unitree_go1" => Err(format!(
             "BAM's {actuator} is not a Dynamixel servo: its firmware control law is not the one pipesnake models"
@@ -161,6 +161,10 @@ pub fn apply(text: &str, servo: &mut Servo) -> Result<(), (String, String)> {
     // BAM's DC motor: τ = k_t·V/R − k_t²·q̇/R, i.e. k_e = k_t.
     servo.back_emf_v_s_per_rad = kt;
     servo.pwm_limit = pwm_limit;
+    // The family's units and firmware (the XL330's current limiter, its P-gain divisor).
+    if let Some(family) = crate::servo::family::Family::of_bam(&actuator) {
+        servo.family = family;
+    }
     Ok(())
 }
 

@@ -16,6 +16,7 @@ mod validate;
 
 pub use crate::servo::actuator::GearFriction;
 use crate::servo::actuator::{Actuator, Electrics};
+pub use crate::servo::family::Family;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -364,7 +365,7 @@ pub struct Servo {
     /// V, the supply voltage, V: the paper powers the robot at 15 V (§4).
     pub supply_voltage_v: f64,
     /// R, the winding resistance, Ω: 14.8 V / 1.5 A, the XH430-W350's stall current at
-    /// 14.8 V (ROBOTIS datasheet, `../shared/dynamixel/xh430-w350.md`).
+    /// 14.8 V (ROBOTIS datasheet, `docs/design/xh430-w350.md`).
     pub resistance_ohm: f64,
     /// k_e, the back-EMF constant at the output, V·s/rad: 14.8 V over the no-load speed of
     /// 37 rpm at 14.8 V (datasheet). It gives the datasheet's no-load speed; with R and
@@ -383,8 +384,11 @@ pub struct Servo {
     /// versions: the PD law clamped to τ_max, or to |Goal Current| in mode 5). The default is
     /// `Ideal` for now: the geared joint is validated on BAM's pendulum
     /// (`pipesnake servo-bench`), but in the snake it does not yet give physics we trust
-    /// (README, "The geared servo: where it stands").
+    /// (docs/physics.md, "The geared servo: where it stands").
     pub model: ServoModel,
+    /// Which servo family (`servo::family::Family`): its register units, P-gain divisor
+    /// and position-mode current limit. The paper's `Xh430W350` by default.
+    pub family: Family,
 }
 
 /// See [`Servo::model`].
@@ -416,6 +420,7 @@ impl Default for Servo {
             pwm_limit: 1.0,
             bam_params: None,
             model: ServoModel::Geared,
+            family: Family::Xh430W350,
         }
     }
 }
@@ -431,12 +436,16 @@ impl Servo {
                 resistance_ohm: self.resistance_ohm,
                 back_emf_v_s_per_rad: self.back_emf_v_s_per_rad,
                 pwm_limit: self.pwm_limit,
+                current_limit_a: self
+                    .family
+                    .position_mode_current_limit_a()
+                    .unwrap_or(f64::INFINITY),
             },
         }
     }
 }
 
-/// How the simulator builds the servo joints (README, "Physics choices").
+/// How the simulator builds the servo joints (docs/physics.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum JointKind {
     /// rapier impulse joints (maximal coordinates): the armature is a motor row.
@@ -464,7 +473,7 @@ pub struct Sim {
     pub joints: JointKind,
     /// Passes over each servo joint's own rows per PGS iteration (the vendored rapier's
     /// `num_joint_row_passes`; 1 = plain rapier). The armature makes the drive row stiff,
-    /// and a stiff row converges slowly against the joint's locked rows (README).
+    /// and a stiff row converges slowly against the joint's locked rows (docs/physics.md).
     pub joint_row_passes: usize,
     /// The gear's stiffness in `joints: Rotor`, N·m/rad. Not from a source (ROBOTIS
     /// publishes none): a numerical choice, stiff enough that the geared servo's stall
@@ -478,7 +487,7 @@ pub struct Sim {
     pub contact_hz: f64,
     /// Stiffness of the links' compliant skin (the sponge-rubber rings, §4.1) per contact
     /// point, N/m; 0 = rigid rings. The paper gives the rings no thickness or stiffness: a
-    /// swept parameter, off by default (README, "The geared servo").
+    /// swept parameter, off by default (docs/physics.md, "The geared servo").
     pub skin_stiffness_npm: f64,
     /// Damping of the skin, N·s/m (Kelvin–Voigt: F = k·δ + c·δ̇); not from a source either.
     pub skin_damping_nspm: f64,
@@ -611,7 +620,18 @@ impl Scene {
                     format!("cannot read {name}: {e}"),
                 )
             })?;
-        bam::apply(&text, &mut self.servo).map_err(|(field, reason)| {
+        self.apply_bam_text(&text, &name, file)
+    }
+
+    /// [`Scene::apply_bam_params`] on a params file's text; `name` names the file in
+    /// errors, `file` the scene (or flag) that asked for it.
+    pub fn apply_bam_text(&mut self, text: &str, name: &str, file: &str) -> Result<(), SceneError> {
+        let invalid = |path: String, reason: String| SceneError::Invalid {
+            file: file.to_string(),
+            path,
+            reason,
+        };
+        bam::apply(text, &mut self.servo).map_err(|(field, reason)| {
             let at = if field.is_empty() {
                 String::new()
             } else {
@@ -619,7 +639,7 @@ impl Scene {
             };
             invalid("servo.bam_params".into(), format!("{name}: {at}{reason}"))
         })?;
-        self.servo.bam_params = Some(name);
+        self.servo.bam_params = Some(name.to_string());
         self.validate(file)
     }
 
@@ -673,6 +693,7 @@ impl Scene {
             self.servo.supply_voltage_v,
             self.servo.resistance_ohm,
         )
+        .with_kp_divisor(self.servo.family.kp_divisor())
     }
 
     /// The value of the field at a dotted path (`rack.gap_m`) as a JSON value (a number,

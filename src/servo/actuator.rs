@@ -176,6 +176,10 @@ pub struct Electrics {
     pub back_emf_v_s_per_rad: f64,
     /// The largest PWM duty the firmware applies, 0–1 (PWM Limit / 885).
     pub pwm_limit: f64,
+    /// The firmware's motor-current limit in position mode, A (`f64::INFINITY`: none, the
+    /// XH430's case): the duty is held to the window that keeps |I| = |V·d − k_e·ω|/R within
+    /// it (`servo::family::Family::position_mode_current_limit_a`).
+    pub current_limit_a: f64,
 }
 
 impl Electrics {
@@ -335,6 +339,7 @@ mod tests {
             resistance_ohm: 14.8 / 1.5,
             back_emf_v_s_per_rad: 14.8 / (37.0 * 2.0 * std::f64::consts::PI / 60.0),
             pwm_limit: 1.0,
+            current_limit_a: f64::INFINITY,
         };
         assert!((e.pwm_torque_nm(2.7537) - 2.7537 * 15.0 * 1.5 / 14.8).abs() < 1e-12);
         // k_t k_e / R = 2.7537 × 3.8197 / 9.8667 = 1.0661 N·m·s/rad.

@@ -20,6 +20,7 @@
 //!   the firmware's rule; this is a model of it.
 
 pub mod actuator;
+pub mod family;
 pub mod units;
 
 pub use actuator::{Actuator, Electrics, GearFriction, JointDrive};
@@ -329,17 +330,28 @@ impl Xh430 {
             (None, _) => (base, 0.0, 0.0),
             (Some(law), OperatingMode::Position) => {
                 // PWM duty from the PD law; the drive torque saturates with the duty, and
-                // back-EMF damps the joint either way.
+                // back-EMF damps the joint either way. A firmware current limit (the
+                // XL330's) holds the duty to the window that keeps |τ_drive − b·ω| within
+                // k_t·I_max, inside the duty limit (BAM's `VoltageControlledActuator`).
                 let demand = law.demand(theta, omega);
-                if demand.abs() < tau_pwm {
+                let window = kt * a.electrics.current_limit_a;
+                let (lo, hi) = (b_emf * omega - window, b_emf * omega + window);
+                if demand.abs() < tau_pwm && demand > lo && demand < hi {
                     (
                         spring(&law, b_emf),
                         demand - b_emf * omega,
                         demand.abs() / tau_pwm,
                     )
                 } else {
-                    let t = tau_pwm.copysign(demand);
-                    (constant(t, b_emf), t - b_emf * omega, 1.0)
+                    let d = demand.clamp(lo, hi).clamp(-tau_pwm, tau_pwm);
+                    if d.abs() >= tau_pwm {
+                        let t = tau_pwm.copysign(d);
+                        (constant(t, b_emf), t - b_emf * omega, 1.0)
+                    } else {
+                        // Current-limited: the motor's torque is ±k_t·I_max.
+                        let t = d - b_emf * omega;
+                        (constant(t, 0.0), t, 1.0)
+                    }
                 }
             }
             (Some(law), OperatingMode::CurrentBasedPosition) => {
@@ -480,6 +492,7 @@ mod tests {
                     resistance_ohm: R,
                     back_emf_v_s_per_rad: KE,
                     pwm_limit: 1.0,
+                    current_limit_a: f64::INFINITY,
                 },
             },
             ideal: false,

@@ -73,6 +73,9 @@ pub struct TorqueBasis {
     pub kt_nm_per_a: f64,
     /// τ_stall = k_t·V/R, the torque of 100 % PWM at zero speed, N·m.
     pub stall_torque_nm: f64,
+    /// KPP = Position P Gain / this: 128 on the XH430 (e-manual), 256 on the XL330 as BAM
+    /// measured it (`servo::family::Family::kp_divisor`).
+    pub kp_divisor: f64,
 }
 
 impl TorqueBasis {
@@ -82,7 +85,14 @@ impl TorqueBasis {
         Self {
             kt_nm_per_a,
             stall_torque_nm: kt_nm_per_a * supply_voltage_v / resistance_ohm,
+            kp_divisor: 128.0,
         }
+    }
+
+    /// The same with KPP = register / `divisor`.
+    pub fn with_kp_divisor(mut self, divisor: f64) -> Self {
+        self.kp_divisor = divisor;
+        self
     }
 
     /// Torque per PWM unit of error output at stall, N·m.
@@ -92,7 +102,7 @@ impl TorqueBasis {
 
     /// Position P Gain register → N·m/rad.
     pub fn kp_to_si(&self, register: u16) -> f64 {
-        register as f64 / 128.0 * self.per_pwm_unit() * (PULSES_PER_REV / (2.0 * PI))
+        register as f64 / self.kp_divisor * self.per_pwm_unit() * (PULSES_PER_REV / (2.0 * PI))
     }
 
     /// N·m/rad → Position P Gain register (rounded, saturated to 0..=16383).

@@ -128,14 +128,23 @@ impl BenchRow {
     }
 }
 
+/// The radius of the ball the tip mass is taken as, for its own inertia, m.
+pub const TIP_RADIUS_M: f64 = 0.025;
+
 /// The pendulum world: a fixed base and the arm, joined by one servo joint about x.
-struct Pendulum {
-    world: PhysicsWorld,
-    joint: ServoJoint,
+pub(crate) struct Pendulum {
+    pub(crate) world: PhysicsWorld,
+    pub(crate) joint: ServoJoint,
 }
 
 impl Pendulum {
     fn new(spec: &BenchSpec) -> Self {
+        Self::with_start(spec, 0.0, 0.0, 0.0)
+    }
+
+    /// The pendulum with its gravity acting at q + `q_offset` (BAM's identified bench
+    /// offset), started at angle `q0` and rate `dq0`.
+    pub(crate) fn with_start(spec: &BenchSpec, q_offset: f64, q0: f64, dq0: f64) -> Self {
         let sim = &spec.scene.sim;
         let mut world = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, -(sim.gravity_mps2 as f32)),
@@ -150,28 +159,45 @@ impl Pendulum {
         // inertia about it give m·l² + m_arm·l²/3 about the shaft.
         let total = spec.mass_kg + spec.arm_mass_kg;
         let com = (spec.mass_kg + spec.arm_mass_kg / 2.0) * spec.length_m / total;
-        let i_com = spec.inertia_kgm2() - total * com * com;
+        // A point mass (no arm, as BAM's logs give it) has no inertia about its centre,
+        // which rapier reads as rotation locked (0) or cannot converge on (a speck: the
+        // rotor-joint replay of the XL330 logs diverged, 432 mrad): the tip mass gets at
+        // least the inertia of a ball of its mass 25 mm in radius, 2/5·m·r² (1.2·10⁻⁴ kg·m²
+        // for BAM's 0.49 kg, 2.5 % of its m·l²). An arm of BAM's own bench (0.1 kg) gives
+        // more, so the bench with an arm is unchanged.
+        let ball = 0.4 * spec.mass_kg * TIP_RADIUS_M * TIP_RADIUS_M;
+        let i_com = (spec.inertia_kgm2() - total * com * com).max(ball);
+        // At q, the centre of mass is at (0, c·sin(q + q₀), −c·cos(q + q₀)): gravity's
+        // torque about x is −m·g·c·sin(q + q₀).
         let props = MassProperties::new(
-            Vector::new(0.0, 0.0, -(com as f32)),
+            Vector::new(
+                0.0,
+                (com * q_offset.sin()) as f32,
+                -(com * q_offset.cos()) as f32,
+            ),
             total as f32,
             Vector::new(i_com as f32, i_com as f32, i_com as f32),
         );
-        let arm = world.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .additional_mass_properties(props)
-                .can_sleep(false),
-        );
+        let mut arm = RigidBodyBuilder::dynamic()
+            .additional_mass_properties(props)
+            .can_sleep(false);
+        if spec.scene.sim.joints != crate::scene::JointKind::Multibody {
+            arm = arm
+                .rotation(Vector::new(q0 as f32, 0.0, 0.0))
+                .angvel(Vector::new(dq0 as f32, 0.0, 0.0));
+        }
+        let arm = world.bodies.insert(arm);
         let revolute = RevoluteJointBuilder::new(Vector::X)
             .contacts_enabled(false)
             .build();
         let mut sets = JointSets::of(&mut world);
         let joint =
             ServoJoint::insert_for(&mut sets, &spec.scene, base, arm, revolute.data, Vector::X);
-        super::servo_joint::place_multibody(&mut sets, &[joint], &[0.0]);
+        super::servo_joint::place_multibody(&mut sets, &[joint], &[q0]);
         Self { world, joint }
     }
 
-    fn state(&self) -> (f64, f64) {
+    pub(crate) fn state(&self) -> (f64, f64) {
         self.joint.state(&self.world.bodies)
     }
 }

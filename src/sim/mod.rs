@@ -16,9 +16,10 @@
 //! The rapier world is stepped directly from the `physics` system through bevy_rapier3d's
 //! re-export of rapier, rather than through `RapierPhysicsPlugin`: the plugin's per-step
 //! ECS synchronisation costs more than the whole physics budget of a 25× real-time trial
-//! (README, "Physics choices").
+//! (docs/physics.md).
 
 pub mod bench;
+pub mod replay;
 pub mod bus;
 pub mod faults;
 pub mod servo_joint;
