@@ -322,3 +322,84 @@ fn a_bad_log_is_one_line_naming_the_file_and_field() {
         "needs an actuator of its family",
     );
 }
+
+/// `servo-fit` writes BAM's params JSON: BAM's own `load_model` reads it, and BAM's simulator
+/// and pipesnake's replay agree on it within 10 %; the same seed gives the same file; a held-
+/// out log is reported.
+#[test]
+fn a_fit_writes_a_file_bam_reads_and_both_replay_it_alike() {
+    let Some(py) = bam_python() else {
+        assert!(
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "BAM is not installed: run scripts/test.sh (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+        );
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the fit against BAM");
+        return;
+    };
+    let dir = scratch("fit");
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for f in ["xl330_kp100_up_and_down.json", "xl330_kp400_lift_and_drop.json"] {
+        std::fs::copy(format!("{XL330}/logs/{f}"), logs.join(f)).unwrap();
+    }
+    let held_out = format!("{XL330}/logs/xl330_kp100_sin_sin.json");
+    let fit = |out: &Path| {
+        let o = pipesnake(&[
+            "servo-fit",
+            "--logs",
+            logs.to_str().unwrap(),
+            "--model",
+            "m1",
+            "--trials",
+            "48",
+            "--particles",
+            "12",
+            "--seed",
+            "3",
+            "--validate",
+            &held_out,
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str::<serde_json::Value>(String::from_utf8_lossy(&o.stdout).trim())
+            .unwrap()
+    };
+    let a = dir.join("a.json");
+    let report = fit(&a);
+    assert_eq!(report["logs"].as_array().unwrap().len(), 2);
+    assert_eq!(report["validate"].as_array().unwrap().len(), 1);
+    assert!(report["validate_mae_rad"].as_f64().unwrap() > 0.0);
+    let b = dir.join("b.json");
+    fit(&b);
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        "the same seed, the same fit"
+    );
+    // BAM reads it and rolls the logs out with it.
+    let bam = Command::new(&py)
+        .args([
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/bam_replay.py"),
+            a.to_str().unwrap(),
+            logs.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(bam.status.success(), "BAM cannot use the fit: {}", stderr(&bam));
+    let bam: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&bam.stdout).trim()).unwrap();
+    let ours = report["fit_mae_rad"].as_f64().unwrap();
+    let theirs = bam["mean_mae_rad"].as_f64().unwrap();
+    assert!(
+        (ours - theirs).abs() <= 0.10 * theirs,
+        "pipesnake {:.1} mrad, BAM {:.1} mrad on the fitted file",
+        1000.0 * ours,
+        1000.0 * theirs
+    );
+    fails_with_exit_2_naming(
+        &["servo-fit", "--logs", logs.to_str().unwrap(), "--model", "m9", "--out", "x.json"],
+        "--model m9: not a BAM model",
+    );
+}

@@ -33,8 +33,12 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
-    /// One servo of the simulator's joint code on BAM's pendulum testbench.
+    /// One servo of the simulator's joint code on BAM's pendulum testbench, or real bench
+    /// logs replayed on it.
     ServoBench(ServoBenchArgs),
+    /// Identify a servo's parameters (a BAM friction model) from real bench logs; writes
+    /// BAM's params JSON.
+    ServoFit(ServoFitArgs),
     /// Drive the real robot over a Dynamixel Protocol 2.0 bus with the sim's controller.
     Robot(RobotArgs),
     /// Read the real robot's state live without commanding it (torque untouched).
@@ -617,6 +621,39 @@ pub struct ServoBenchArgs {
     /// Override a scene field (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
+}
+
+#[derive(clap::Args, Debug)]
+/// `pipesnake servo-fit`.
+pub struct ServoFitArgs {
+    /// The bench logs to fit (BAM's processed-log JSON, a file or a folder).
+    #[arg(long, value_name = "LOG.json|DIR")]
+    pub logs: PathBuf,
+    /// BAM's friction model: m1 (Coulomb–viscous) … m6 (load-dependent, directional,
+    /// quadratic).
+    #[arg(long, value_name = "m1..m6")]
+    pub model: String,
+    /// The servo family the logs must be of (default: what the logs name).
+    #[arg(long, value_name = "xl330|mx106")]
+    pub actuator: Option<String>,
+    /// Write the fitted parameters here, as BAM's params JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: PathBuf,
+    /// Evaluations of the loss (each replays every log): the swarm's budget.
+    #[arg(long, default_value_t = 2000, value_parser = whole_u64)]
+    pub trials: u64,
+    /// Particles in the swarm.
+    #[arg(long, default_value_t = 32, value_parser = whole_usize)]
+    pub particles: usize,
+    /// The swarm's seed (the same seed, the same fit).
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
+    pub seed: u64,
+    /// Also report the error on these logs, which the fit did not see.
+    #[arg(long, value_name = "LOG.json|DIR")]
+    pub validate: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The servo bench's operating modes.

@@ -41,6 +41,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "pipesnake servo-bench --trajectory sin-sin --out out/servo\n  pipesnake servo-bench --params assets/bam/mx106-m6.json --json",
     ),
     (
+        "servo-fit",
+        "pipesnake servo-fit --logs assets/bam/xl330/logs --model m1 --trials 300 --out fit-m1.json\n  pipesnake servo-fit --logs my-logs/ --model m6 --validate held-out/ --out m6.json --json",
+    ),
+    (
         "robot",
         "pipesnake virtual-bus --link /tmp/pipesnake-bus &\n  pipesnake robot --port /tmp/pipesnake-bus --seconds 20 --headless\n  pipesnake robot --port /dev/ttyUSB0 --controller hybrid --r 0.8 --log drive.csv",
     ),

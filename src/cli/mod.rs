@@ -102,6 +102,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Soak(SoakCommand::Bus(a)) => soak_bus(a, &stop),
         Command::Bench(a) => bench(a),
         Command::ServoBench(a) => servo_bench(a),
+        Command::ServoFit(a) => servo_fit(a),
         Command::View(a) => view(a, &stop),
         Command::Experiment(a) => experiment(a, &stop),
         Command::Sweep(a) => sweep(a, &stop),
@@ -219,6 +220,119 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
                 d.display()
             ))
         );
+    }
+    Ok(())
+}
+
+fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
+    use crate::sim::replay::BamLog;
+    let bad = |e: crate::sim::replay::LogError| CliError::BadInput(e.to_string());
+    if crate::sim::fit::parameters(crate::scene::Family::Xl330M288, &a.model).is_none() {
+        return Err(CliError::BadInput(format!(
+            "--model {}: not a BAM model (m1 … m6)",
+            a.model
+        )));
+    }
+    error::out_file("--out", &a.out)?;
+    if a.trials == 0 || a.particles < 2 {
+        return Err(CliError::BadInput(
+            "--trials must be at least 1 and --particles at least 2".into(),
+        ));
+    }
+    let logs = BamLog::read_all(&a.logs).map_err(bad)?;
+    if let Some(want) = &a.actuator
+        && let Some(log) = logs.iter().find(|l| &l.motor != want)
+    {
+        return Err(CliError::BadInput(format!(
+            "{}: motor: {} where --actuator {want} was asked",
+            log.file.display(),
+            log.motor
+        )));
+    }
+    let validate = match &a.validate {
+        Some(p) => BamLog::read_all(p).map_err(bad)?,
+        None => Vec::new(),
+    };
+    let iterations = (a.trials / a.particles as u64).max(1);
+    let bar = crate::experiment::progress_bar((iterations + 1) as usize * a.particles, !a.json);
+    let started = Instant::now();
+    let fitted = crate::sim::fit::fit(
+        &Scene::paper(),
+        &logs,
+        &a.model,
+        a.particles,
+        iterations,
+        a.seed,
+        &|| bar.inc(1),
+    )
+    .map_err(bad)?;
+    bar.finish_and_clear();
+    let actuator = logs[0].motor.clone();
+    let json = crate::sim::fit::params_json(&fitted.bounds, &fitted.values, &a.model, &actuator);
+    write_atomic(&a.out, &(json + "\n"))?;
+    // The written file read back as the replay reads any BAM file.
+    let replay = |logs: &[BamLog]| -> Result<Vec<(String, f64)>, CliError> {
+        let mut scene = Scene::paper();
+        let text = std::fs::read_to_string(&a.out).map_err(|e| CliError::Output {
+            what: a.out.display().to_string(),
+            source: e,
+        })?;
+        let mut v: serde_json::Value = serde_json::from_str(&text)?;
+        let q = v
+            .as_object_mut()
+            .and_then(|o| o.remove("q_offset"))
+            .and_then(|q| q.as_f64())
+            .unwrap_or(0.0);
+        scene.apply_bam_text(&v.to_string(), &a.out.display().to_string(), "--out")?;
+        logs.iter()
+            .map(|l| {
+                crate::sim::replay::replay(&scene, l, q)
+                    .map(|r| (l.file.display().to_string(), r.mae_rad))
+                    .map_err(|e| CliError::BadInput(e.to_string()))
+            })
+            .collect()
+    };
+    let on_fit = replay(&logs)?;
+    let held_out = replay(&validate)?;
+    let mean = |v: &[(String, f64)]| v.iter().map(|x| x.1).sum::<f64>() / v.len().max(1) as f64;
+    if a.json {
+        let rows = |v: &[(String, f64)]| -> Vec<serde_json::Value> {
+            v.iter()
+                .map(|(f, e)| serde_json::json!({"file": f, "mae_rad": e}))
+                .collect()
+        };
+        outln!(
+            "{}",
+            serde_json::json!({
+                "model": a.model,
+                "actuator": actuator,
+                "out": a.out.display().to_string(),
+                "evaluations": fitted.evaluations,
+                "seed": a.seed,
+                "fit_mae_rad": mean(&on_fit),
+                "logs": rows(&on_fit),
+                "validate_mae_rad": (!held_out.is_empty()).then(|| mean(&held_out)),
+                "validate": rows(&held_out),
+                "wall_seconds": started.elapsed().as_secs_f64(),
+            })
+        );
+    } else {
+        outln!(
+            "servo-fit {} on {} logs ({} evaluations, {:.0} s): mean absolute error {:.1} mrad; wrote {}",
+            a.model,
+            logs.len(),
+            fitted.evaluations,
+            started.elapsed().as_secs_f64(),
+            1000.0 * mean(&on_fit),
+            a.out.display()
+        );
+        if !held_out.is_empty() {
+            outln!(
+                "on {} logs it did not see: {:.1} mrad",
+                held_out.len(),
+                1000.0 * mean(&held_out)
+            );
+        }
     }
     Ok(())
 }

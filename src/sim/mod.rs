@@ -22,6 +22,7 @@ pub mod bench;
 pub mod replay;
 pub mod bus;
 pub mod faults;
+pub mod fit;
 pub mod servo_joint;
 pub mod speed;
 pub mod trial;
