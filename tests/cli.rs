@@ -309,8 +309,14 @@ fn the_lean_build_says_how_to_get_the_live_view() {
 #[test]
 fn bad_values_get_messages_that_say_what_is_wanted() {
     for (args, says) in [
-        (vec!["run", "--seed", "-1"], "must be a whole number, 0 or more"),
-        (vec!["run", "--seconds", "-5"], "--seconds -5: must be a positive number"),
+        (
+            vec!["run", "--seed", "-1"],
+            "must be a whole number, 0 or more",
+        ),
+        (
+            vec!["run", "--seconds", "-5"],
+            "--seconds -5: must be a positive number",
+        ),
         (vec!["run", "--r", "-0.1"], "--r -0.1: must be in [0, 1]"),
         (
             vec!["run", "--controller", "position", "--r", "0.5"],
@@ -328,7 +334,10 @@ fn bad_values_get_messages_that_say_what_is_wanted() {
             vec!["run", "--set", "gait.shape=circle"],
             "`circle` is not one of Paper, Woven",
         ),
-        (vec!["experiment", "--trials", "-2"], "must be a whole number"),
+        (
+            vec!["experiment", "--trials", "-2"],
+            "must be a whole number",
+        ),
     ] {
         let o = pipesnake(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
@@ -456,7 +465,12 @@ fn every_help_teaches_by_example() {
         assert!(ex.contains(&own), "{cmd:?}: {h}");
     }
     let h = stdout(&pipesnake(&["run", "--help"]));
-    for p in ["--out <DIR>", "--scene <FILE>", "--set <FIELD=VALUE>", "40 s in the paper's scene"] {
+    for p in [
+        "--out <DIR>",
+        "--scene <FILE>",
+        "--set <FIELD=VALUE>",
+        "40 s in the paper's scene",
+    ] {
         assert!(h.contains(p), "{p}: {h}");
     }
     let h = stdout(&pipesnake(&["experiment", "--help"]));

@@ -138,23 +138,42 @@ fn the_checker_finds_a_broken_link_and_an_anchor() {
         links("see [a](docs/x.md#y) and `[b](c)`\n```\n[d](e)\n```\n![i](assets/p.png)"),
         ["docs/x.md#y", "assets/p.png"]
     );
-    assert_eq!(slug(" The live view on a robot"), "the-live-view-on-a-robot");
+    assert_eq!(
+        slug(" The live view on a robot"),
+        "the-live-view-on-a-robot"
+    );
     assert_eq!(slug("`pipesnake sweep`"), "pipesnake-sweep");
-    assert_eq!(slug("Recordings: `--mcap FILE` (Foxglove)"), "recordings---mcap-file-foxglove");
+    assert_eq!(
+        slug("Recordings: `--mcap FILE` (Foxglove)"),
+        "recordings---mcap-file-foxglove"
+    );
 }
 
 #[test]
 fn the_readme_is_a_users_page() {
     let md = std::fs::read_to_string(Path::new(ROOT).join("README.md")).unwrap();
     let n = md.lines().count();
-    assert!(n <= 300, "README.md has {n} lines (at most 300; the rest goes to docs/)");
-    for history in ["this round", "the round before", "tried and not kept", "this session"] {
+    assert!(
+        n <= 300,
+        "README.md has {n} lines (at most 300; the rest goes to docs/)"
+    );
+    for history in [
+        "this round",
+        "the round before",
+        "tried and not kept",
+        "this session",
+    ] {
         assert!(
             !md.to_lowercase().contains(history),
             "README.md says {history:?}: history goes to CHANGELOG.md"
         );
     }
-    for heading in ["## The two commands", "## Exit codes", "## Known limits", "## Licence"] {
+    for heading in [
+        "## The two commands",
+        "## Exit codes",
+        "## Known limits",
+        "## Licence",
+    ] {
         assert!(md.contains(heading), "README.md has no {heading:?}");
     }
 }

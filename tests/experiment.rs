@@ -310,7 +310,12 @@ fn sweep_refuses_a_field_twice_and_a_field_the_controller_never_reads() {
             "rack.gap_m: the field is given twice",
         ),
         (
-            vec!["--set", "controller.ratio_r=0,1", "--controller", "position"],
+            vec![
+                "--set",
+                "controller.ratio_r=0,1",
+                "--controller",
+                "position",
+            ],
             "--controller position never reads",
         ),
     ] {

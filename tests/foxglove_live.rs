@@ -373,7 +373,10 @@ fn a_remote_address_needs_allow_remote() {
         let e = common::stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
         assert!(e.contains("add --allow-remote"), "{args:?}: {e}");
-        assert!(!e.contains("/nonexistent/bus"), "the port was not touched: {e}");
+        assert!(
+            !e.contains("/nonexistent/bus"),
+            "the port was not touched: {e}"
+        );
         assert_eq!(e.lines().count(), 1, "{e}");
     }
     let o = common::pipesnake(&[
@@ -558,7 +561,10 @@ fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
             speeds.push((sent.elapsed().as_secs_f64(), w));
         }
     }
-    assert!(speeds.len() > 20, "the drive published its speed: {speeds:?}");
+    assert!(
+        speeds.len() > 20,
+        "the drive published its speed: {speeds:?}"
+    );
     for w in speeds.windows(2) {
         assert!(
             w[1].1 >= w[0].1 && w[1].1 - w[0].1 <= 0.005 + 1e-9,
@@ -566,9 +572,15 @@ fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
         );
     }
     let (t, last) = *speeds.last().unwrap();
-    assert!(last > 1.0 && last <= 1.0 + 0.5 * t + 0.01, "{last} after {t} s");
+    assert!(
+        last > 1.0 && last <= 1.0 + 0.5 * t + 0.01,
+        "{last} after {t} s"
+    );
     assert!(last < 2.0, "not yet 3 after 1.5 s: {last}");
-    assert!(said.contains("operator (Foxglove): wave speed = 3x"), "{said}");
+    assert!(
+        said.contains("operator (Foxglove): wave speed = 3x"),
+        "{said}"
+    );
     drop(c);
     let status = finish(robot);
     assert!(status.success(), "robot: {status:?}");

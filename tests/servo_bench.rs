@@ -258,7 +258,14 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
     let logs = format!("{XL330}/logs");
     for model in ["m1", "m2", "m6"] {
         let params = format!("{XL330}/{model}.json");
-        let o = pipesnake(&["servo-bench", "--replay", &logs, "--params", &params, "--json"]);
+        let o = pipesnake(&[
+            "servo-bench",
+            "--replay",
+            &logs,
+            "--params",
+            &params,
+            "--json",
+        ]);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
         let ours: serde_json::Value =
             serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
@@ -291,10 +298,15 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
 #[test]
 fn a_bad_log_is_one_line_naming_the_file_and_field() {
     let dir = scratch("badlog");
-    let good = std::fs::read_to_string(format!("{XL330}/logs/xl330_kp100_up_and_down.json")).unwrap();
+    let good =
+        std::fs::read_to_string(format!("{XL330}/logs/xl330_kp100_up_and_down.json")).unwrap();
     let params = format!("{XL330}/m6.json");
     let cases = [
-        ("nomass.json", good.replacen("\"mass\": 0.49,", "", 1), "nomass.json: mass: missing"),
+        (
+            "nomass.json",
+            good.replacen("\"mass\": 0.49,", "", 1),
+            "nomass.json: mass: missing",
+        ),
         (
             "order.json",
             good.replacen("\"timestamp\": 0.005", "\"timestamp\": 0.0", 1),
@@ -339,7 +351,10 @@ fn a_fit_writes_a_file_bam_reads_and_both_replay_it_alike() {
     let dir = scratch("fit");
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).unwrap();
-    for f in ["xl330_kp100_up_and_down.json", "xl330_kp400_lift_and_drop.json"] {
+    for f in [
+        "xl330_kp100_up_and_down.json",
+        "xl330_kp400_lift_and_drop.json",
+    ] {
         std::fs::copy(format!("{XL330}/logs/{f}"), logs.join(f)).unwrap();
     }
     let held_out = format!("{XL330}/logs/xl330_kp100_sin_sin.json");
@@ -387,7 +402,11 @@ fn a_fit_writes_a_file_bam_reads_and_both_replay_it_alike() {
         ])
         .output()
         .unwrap();
-    assert!(bam.status.success(), "BAM cannot use the fit: {}", stderr(&bam));
+    assert!(
+        bam.status.success(),
+        "BAM cannot use the fit: {}",
+        stderr(&bam)
+    );
     let bam: serde_json::Value =
         serde_json::from_str(String::from_utf8_lossy(&bam.stdout).trim()).unwrap();
     let ours = report["fit_mae_rad"].as_f64().unwrap();
@@ -399,7 +418,15 @@ fn a_fit_writes_a_file_bam_reads_and_both_replay_it_alike() {
         1000.0 * theirs
     );
     fails_with_exit_2_naming(
-        &["servo-fit", "--logs", logs.to_str().unwrap(), "--model", "m9", "--out", "x.json"],
+        &[
+            "servo-fit",
+            "--logs",
+            logs.to_str().unwrap(),
+            "--model",
+            "m9",
+            "--out",
+            "x.json",
+        ],
         "--model m9: not a BAM model",
     );
 }

@@ -142,15 +142,13 @@ fn shape(cmd: clap::Command, paper: &Scene, parent: &str) -> clap::Command {
     } else {
         format!("{parent} {}", cmd.get_name())
     };
-    let mut cmd = cmd
-        .allow_negative_numbers(true)
-        .mut_args(|a| {
-            if a.get_action().takes_values() && !a.get_possible_values().is_empty() {
-                a.ignore_case(true)
-            } else {
-                a
-            }
-        });
+    let mut cmd = cmd.allow_negative_numbers(true).mut_args(|a| {
+        if a.get_action().takes_values() && !a.get_possible_values().is_empty() {
+            a.ignore_case(true)
+        } else {
+            a
+        }
+    });
     if let Some((_, ex)) = EXAMPLES.iter().find(|(p, _)| *p == path) {
         cmd = cmd.after_help(format!("Examples:\n  {ex}"));
     }
@@ -187,7 +185,10 @@ mod tests {
             } else {
                 format!("{parent} {}", c.get_name())
             };
-            let after = c.get_after_help().map(|h| h.to_string()).unwrap_or_default();
+            let after = c
+                .get_after_help()
+                .map(|h| h.to_string())
+                .unwrap_or_default();
             out.push((path.clone(), after));
             for s in c.get_subcommands() {
                 if s.get_name() != "help" {

@@ -71,7 +71,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         if cfg!(feature = "render") {
             return run(parse_from(["pipesnake", "view"]));
         }
-        return Err(CliError::NoCommand(help::command().render_help().to_string()));
+        return Err(CliError::NoCommand(
+            help::command().render_help().to_string(),
+        ));
     };
     let stop: Stop = Arc::new(AtomicBool::new(false));
     match command {
@@ -148,7 +150,8 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
     let started = Instant::now();
     let mut results = Vec::with_capacity(logs.len());
     for log in &logs {
-        let r = replay::replay(&scene, log, q_offset).map_err(|e| CliError::BadInput(e.to_string()))?;
+        let r =
+            replay::replay(&scene, log, q_offset).map_err(|e| CliError::BadInput(e.to_string()))?;
         if let Some(dir) = &a.out {
             let stem = log
                 .file
@@ -459,7 +462,12 @@ fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     spec.seconds = a.seconds;
     spec.record = a.out.is_some();
     let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
-    let recorder = open_outputs(a.mcap.as_deref(), live, &spec.scene, trial_info("run", &spec))?;
+    let recorder = open_outputs(
+        a.mcap.as_deref(),
+        live,
+        &spec.scene,
+        trial_info("run", &spec),
+    )?;
     if recorder.is_some() {
         // Ctrl-C ends the trial (and its recording) cleanly.
         catch_ctrl_c(stop);
@@ -768,7 +776,12 @@ fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
         crate::experiment::report::summary_table(&outcome.summary)
     );
     for c in crate::experiment::report::comparisons(&outcome.summary) {
-        outln!("{:<22} {} ({})", format!("{}:", c.verdict.word()), c.claim, c.detail);
+        outln!(
+            "{:<22} {} ({})",
+            format!("{}:", c.verdict.word()),
+            c.claim,
+            c.detail
+        );
     }
     outln!(
         "{} trials in {:.1} s; report: {}",
@@ -878,7 +891,12 @@ fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
     );
     spec.r = a.control.r;
     let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
-    let recorder = open_outputs(a.mcap.as_deref(), live, &spec.scene, trial_info("view", &spec))?;
+    let recorder = open_outputs(
+        a.mcap.as_deref(),
+        live,
+        &spec.scene,
+        trial_info("view", &spec),
+    )?;
     catch_ctrl_c(stop);
     view_impl(
         ViewSource::Sim(spec),
@@ -1275,7 +1293,11 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     let show = wants_viewer(&a.display, "mirror")?;
-    let live = Live::new(a.bus.foxglove.as_deref(), a.bus.allow_remote, LiveControl::Mirror)?;
+    let live = Live::new(
+        a.bus.foxglove.as_deref(),
+        a.bus.allow_remote,
+        LiveControl::Mirror,
+    )?;
     let recorder = open_outputs(
         a.bus.mcap.as_deref(),
         live,
@@ -1346,8 +1368,7 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
             .map_err(|e| CliError::BadInput(e.to_string()))?,
         None => Default::default(),
     };
-    let bus = crate::sim::bus::VirtualBus::open(&ids)?
-        .with_faults(faults, a.seed);
+    let bus = crate::sim::bus::VirtualBus::open(&ids)?.with_faults(faults, a.seed);
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));

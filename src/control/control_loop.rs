@@ -331,7 +331,11 @@ mod tests {
         // Restarted, it ramps up from rest.
         c.apply(Action::ToggleWave);
         c.cycle(&present);
-        assert!((c.drive.speed - 0.5 * dt).abs() < 1e-12, "{}", c.drive.speed);
+        assert!(
+            (c.drive.speed - 0.5 * dt).abs() < 1e-12,
+            "{}",
+            c.drive.speed
+        );
         for _ in 0..200 {
             c.cycle(&present);
         }
@@ -350,7 +354,11 @@ mod tests {
         for _ in 0..100 {
             c.cycle(&present);
         }
-        assert!((c.controller.r() - 0.7).abs() < 1e-9, "{}", c.controller.r());
+        assert!(
+            (c.controller.r() - 0.7).abs() < 1e-9,
+            "{}",
+            c.controller.r()
+        );
         for _ in 0..200 {
             c.cycle(&present);
         }

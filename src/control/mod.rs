@@ -123,7 +123,11 @@ pub fn unread_field(mode: Mode, field: &str) -> Option<&'static str> {
             "position control sends the nominal angle at full torque in position mode (3): it reads no Eq. 5-9 parameter, no current-based gain and no nominal torque",
         ),
         Mode::Admittance => (
-            &[RATIO, MODE3, &["controller.impedance", "controller.angle_deadband_rad"]],
+            &[
+                RATIO,
+                MODE3,
+                &["controller.impedance", "controller.angle_deadband_rad"],
+            ],
             "admittance control runs Eq. 9 at r = 0: it reads neither r, nor Eq. 5's impedance and angle deadband, nor the position-mode (3) gains",
         ),
         Mode::Impedance => (

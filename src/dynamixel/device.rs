@@ -949,6 +949,10 @@ mod tests {
         let e = u[0].params.actuator.electrics;
         let basis = units::TorqueBasis::new(u[0].params.kt, e.supply_voltage_v, e.resistance_ohm);
         assert!((u[0].params.kp - basis.kp_to_si(900)).abs() < 1e-12);
-        assert!((u[0].params.kp_position_mode - 21.6824).abs() < 1e-3, "{:?}", u[0].params);
+        assert!(
+            (u[0].params.kp_position_mode - 21.6824).abs() < 1e-3,
+            "{:?}",
+            u[0].params
+        );
     }
 }

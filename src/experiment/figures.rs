@@ -1114,16 +1114,19 @@ mod tests {
     #[test]
     fn the_papers_symbols_are_in_the_bundled_font() {
         use ab_glyph::Font;
-        let font = ab_glyph::FontRef::try_from_slice(include_bytes!(
-            "../../assets/fonts/DejaVuSans.ttf"
-        ))
-        .unwrap();
+        let font =
+            ab_glyph::FontRef::try_from_slice(include_bytes!("../../assets/fonts/DejaVuSans.ttf"))
+                .unwrap();
         for text in JOINT_LEGEND {
             for ch in text.chars() {
                 assert_ne!(font.glyph_id(ch).0, 0, "{ch:?} of {text:?}");
             }
         }
-        assert!(!JOINT_LEGEND.iter().any(|l| l.contains('_') || l.contains('^')));
+        assert!(
+            !JOINT_LEGEND
+                .iter()
+                .any(|l| l.contains('_') || l.contains('^'))
+        );
         // The check can fail: a CJK character is not in DejaVu Sans.
         assert_eq!(font.glyph_id('蛇').0, 0);
     }

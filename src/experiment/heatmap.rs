@@ -329,9 +329,17 @@ mod tests {
         };
         let (lo, hi) = s.shown();
         assert!((lo - 0.054).abs() < 1e-12 && (hi - 0.066).abs() < 1e-12);
-        let z = Scale { lo: 0.0, hi: 0.0, ..s.clone() };
+        let z = Scale {
+            lo: 0.0,
+            hi: 0.0,
+            ..s.clone()
+        };
         assert_eq!(z.shown(), (-0.5, 0.5));
-        let r = Scale { lo: 0.0, hi: 1.0, ..s };
+        let r = Scale {
+            lo: 0.0,
+            hi: 1.0,
+            ..s
+        };
         assert_eq!(r.shown(), (0.0, 1.0));
     }
 

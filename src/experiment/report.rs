@@ -98,8 +98,8 @@ fn mean_below(a: &GroupSummary, b: &GroupSummary) -> Verdict {
             n: a.trials.min(b.trials),
         };
     }
-    let se = (a.load_std_nm.powi(2) / a.trials as f64 + b.load_std_nm.powi(2) / b.trials as f64)
-        .sqrt();
+    let se =
+        (a.load_std_nm.powi(2) / a.trials as f64 + b.load_std_nm.powi(2) / b.trials as f64).sqrt();
     let d = a.load_mean_nm - b.load_mean_nm;
     Verdict::below(
         (d - stats::Z95 * se, d + stats::Z95 * se),
@@ -501,8 +501,18 @@ mod tests {
             trials: n,
             successes: succ,
             success_rate: succ as f64 / n as f64,
-            success_ci95_low: crate::experiment::stats::wilson(succ, n, crate::experiment::stats::Z95).0,
-            success_ci95_high: crate::experiment::stats::wilson(succ, n, crate::experiment::stats::Z95).1,
+            success_ci95_low: crate::experiment::stats::wilson(
+                succ,
+                n,
+                crate::experiment::stats::Z95,
+            )
+            .0,
+            success_ci95_high: crate::experiment::stats::wilson(
+                succ,
+                n,
+                crate::experiment::stats::Z95,
+            )
+            .1,
             travel_mean_m: 1.0,
             travel_std_m: 0.1,
             load_mean_nm: load,
@@ -538,7 +548,10 @@ mod tests {
         assert_eq!(c[1].verdict, Verdict::Agrees);
         assert_eq!(c[2].verdict, Verdict::Undecided { n: 20 });
         // 10 of 20 admittance: [0.299, 0.701] straddles 0.5, and no failure was an overload.
-        let a = c.iter().find(|x| x.claim.starts_with("Admittance")).unwrap();
+        let a = c
+            .iter()
+            .find(|x| x.claim.starts_with("Admittance"))
+            .unwrap();
         assert_eq!(a.verdict, Verdict::Disagrees);
         // Hybrid 0.5 ± 0.05 against position 1.2 ± 0.3 is decided; 20 of 20 impedance is
         // outside the paper's 11/20 interval [0.342, 0.742]: disagrees.
@@ -547,7 +560,11 @@ mod tests {
         let c = comparisons(&all_climb);
         let i = c.iter().find(|x| x.claim.starts_with("Impedance")).unwrap();
         assert_eq!(i.verdict, Verdict::Disagrees);
-        assert!(i.detail.contains("20/20 = 100 % (95 % CI 84–100 %)"), "{}", i.detail);
+        assert!(
+            i.detail.contains("20/20 = 100 % (95 % CI 84–100 %)"),
+            "{}",
+            i.detail
+        );
     }
 
     #[test]

@@ -181,10 +181,7 @@ mod tests {
     #[test]
     fn verdicts_straddle_and_decide() {
         // 2 of 20 fail mostly: [0.027866, 0.301029] < 0.5.
-        assert_eq!(
-            Verdict::below(wilson(2, 20, Z95), 0.5, 20),
-            Verdict::Agrees
-        );
+        assert_eq!(Verdict::below(wilson(2, 20, Z95), 0.5, 20), Verdict::Agrees);
         // 9 of 20: [0.258, 0.658] straddles 0.5.
         assert_eq!(
             Verdict::below(wilson(9, 20, Z95), 0.5, 20),
@@ -206,8 +203,14 @@ mod tests {
             Verdict::within((0.07, 0.08), 0.035, 0.065, 10),
             Verdict::Disagrees
         );
-        assert_eq!(Verdict::contains(wilson(20, 20, Z95), 0.55), Verdict::Disagrees);
-        assert_eq!(Verdict::contains(wilson(11, 20, Z95), 0.55), Verdict::Agrees);
+        assert_eq!(
+            Verdict::contains(wilson(20, 20, Z95), 0.55),
+            Verdict::Disagrees
+        );
+        assert_eq!(
+            Verdict::contains(wilson(11, 20, Z95), 0.55),
+            Verdict::Agrees
+        );
         assert_eq!(Verdict::Undecided { n: 7 }.word(), "undecided (n = 7)");
     }
 

@@ -147,7 +147,11 @@ impl SceneSummary<'_> {
             scene.sim.physics_hz,
             scene.sim.joints,
             scene.sim.solver_iterations,
-            if scene.sim.solver_iterations == 1 { "" } else { "s" },
+            if scene.sim.solver_iterations == 1 {
+                ""
+            } else {
+                "s"
+            },
             scene.sim.pgs_iterations,
             scene.sim.friction,
             scene.sim.contact_hz,

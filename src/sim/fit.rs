@@ -126,9 +126,7 @@ pub fn loss(
     }
     let errors: Vec<f64> = logs
         .par_iter()
-        .map(|log| {
-            replay::replay(&scene, log, q_offset).map_or(f64::INFINITY, |r| r.mae_rad)
-        })
+        .map(|log| replay::replay(&scene, log, q_offset).map_or(f64::INFINITY, |r| r.mae_rad))
         .collect();
     let e = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
     if e.is_finite() { e } else { f64::INFINITY }
@@ -225,10 +223,12 @@ pub fn fit(
         evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress();
     };
-    let (values, loss_rad) = minimise(&l, &bounds, particles, iterations, seed, &counted)
-        .map_err(|reason| LogError::Io {
-            file: "servo-fit".into(),
-            reason,
+    let (values, loss_rad) =
+        minimise(&l, &bounds, particles, iterations, seed, &counted).map_err(|reason| {
+            LogError::Io {
+                file: "servo-fit".into(),
+                reason,
+            }
         })?;
     Ok(Fitted {
         values,
@@ -279,15 +279,20 @@ mod tests {
             .collect();
         assert_eq!(
             m1,
-            ["kt", "R", "armature", "q_offset", "friction_base", "friction_viscous"]
+            [
+                "kt",
+                "R",
+                "armature",
+                "q_offset",
+                "friction_base",
+                "friction_viscous"
+            ]
         );
         let m6 = parameters(Family::Xl330M288, "m6").unwrap();
         assert_eq!(m6.len(), 15);
         // Every field of BAM's published m6 is fitted (and nothing else).
-        let published: serde_json::Value = serde_json::from_str(include_str!(
-            "../../assets/bam/xl330/m6.json"
-        ))
-        .unwrap();
+        let published: serde_json::Value =
+            serde_json::from_str(include_str!("../../assets/bam/xl330/m6.json")).unwrap();
         let mut keys: Vec<&str> = published
             .as_object()
             .unwrap()

@@ -19,10 +19,10 @@
 //! (docs/physics.md).
 
 pub mod bench;
-pub mod replay;
 pub mod bus;
 pub mod faults;
 pub mod fit;
+pub mod replay;
 pub mod servo_joint;
 pub mod speed;
 pub mod trial;

@@ -172,7 +172,10 @@ impl BamLog {
         };
         let kp = number(obj, "kp", "")?;
         if !(0.0..=16383.0).contains(&kp) {
-            return Err(bad("kp", &format!("must be a Position P Gain 0 to 16383, got {kp}")));
+            return Err(bad(
+                "kp",
+                &format!("must be a Position P Gain 0 to 16383, got {kp}"),
+            ));
         }
         let vin_v = positive(number(obj, "vin", "")?, "vin")?;
         let dt_s = positive(number(obj, "dt", "")?, "dt")?;
@@ -206,7 +209,9 @@ impl BamLog {
             let t = number(o, "timestamp", &at)?;
             let torque_enable = match o.get("torque_enable") {
                 Some(Value::Bool(b)) => *b,
-                Some(_) => return Err(bad(&format!("{at}.torque_enable"), "must be true or false")),
+                Some(_) => {
+                    return Err(bad(&format!("{at}.torque_enable"), "must be true or false"));
+                }
                 None => return Err(bad(&format!("{at}.torque_enable"), "missing")),
             };
             let entry = LogEntry {
@@ -379,9 +384,13 @@ pub fn replay(base: &Scene, log: &BamLog, q_offset: f64) -> Result<Replay, LogEr
         for _ in 0..steps {
             let (q, dq) = p.state();
             if stepped {
-                let load =
-                    p.joint
-                        .estimate_load(&p.world.impulse_joints, h, omega_before, dq, servo.torque_nm());
+                let load = p.joint.estimate_load(
+                    &p.world.impulse_joints,
+                    h,
+                    omega_before,
+                    dq,
+                    servo.torque_nm(),
+                );
                 servo.set_load_torque(load);
             }
             omega_before = dq;
@@ -401,7 +410,9 @@ pub fn replay(base: &Scene, log: &BamLog, q_offset: f64) -> Result<Replay, LogEr
         }
     }
     let n = rows.len().max(1) as f64;
-    let errors = rows.iter().map(|r| (r.simulated_rad - r.measured_rad).abs());
+    let errors = rows
+        .iter()
+        .map(|r| (r.simulated_rad - r.measured_rad).abs());
     let mae_rad = errors.clone().sum::<f64>() / n;
     let max_error_rad = errors.fold(0.0, f64::max);
     Ok(Replay {
@@ -435,13 +446,19 @@ mod tests {
         assert_eq!((log.entries.len(), log.family), (2, Family::Xl330M288));
         assert_eq!(log.arm_mass_kg, 0.0);
         for (text, says) in [
-            (ok.replace(r#""mass": 0.49, "#, ""), "bench.json: mass: missing"),
+            (
+                ok.replace(r#""mass": 0.49, "#, ""),
+                "bench.json: mass: missing",
+            ),
             (
                 ok.replace(r#""timestamp": 0.005"#, r#""timestamp": 0.0"#),
                 "bench.json: entries[1].timestamp: 0 s is not after the entry before (0 s)",
             ),
             (
-                ok.replace(r#""position": 0.0, "speed": 0.0, "goal_position": 0.1"#, r#""position": NaN, "speed": 0.0, "goal_position": 0.1"#),
+                ok.replace(
+                    r#""position": 0.0, "speed": 0.0, "goal_position": 0.1"#,
+                    r#""position": NaN, "speed": 0.0, "goal_position": 0.1"#,
+                ),
                 "bench.json: not JSON",
             ),
             (
@@ -456,8 +473,14 @@ mod tests {
                 ok.replace(r#", "torque_enable": true}]"#, "}]"),
                 "bench.json: entries[1].torque_enable: missing",
             ),
-            (log_text(E0), "bench.json: entries: needs at least two entries"),
-            (ok.replace("\"kp\": 400", "\"kp\": -1"), "bench.json: kp: must be a Position P Gain"),
+            (
+                log_text(E0),
+                "bench.json: entries: needs at least two entries",
+            ),
+            (
+                ok.replace("\"kp\": 400", "\"kp\": -1"),
+                "bench.json: kp: must be a Position P Gain",
+            ),
         ] {
             let e = BamLog::parse(&text, p).unwrap_err().to_string();
             assert!(e.starts_with(says), "{e}\nwanted {says}");
@@ -474,7 +497,8 @@ mod tests {
         let s = log_scene(&s, &log).unwrap();
         // KPP = 400/256 PWM units per pulse on the XL330; at 7.4 V with the paper's k_t and R
         // (here only the divisor and voltage matter): kp = 400/256 · (k_t·7.4/R)/885 · 4096/2π.
-        let want = 400.0 / 256.0 * (s.servo.torque_constant_nm_per_a * 7.4 / s.servo.resistance_ohm)
+        let want = 400.0 / 256.0
+            * (s.servo.torque_constant_nm_per_a * 7.4 / s.servo.resistance_ohm)
             / 885.0
             * 4096.0
             / (2.0 * std::f64::consts::PI);
