@@ -169,7 +169,7 @@ impl ControlLoop {
     /// Without a ramp, what was asked is in force at once.
     fn at_once(&mut self) {
         if self.ramp.is_none() {
-            self.drive = self.asked.clone();
+            self.drive = self.asked;
             self.controller.set_r(self.asked_r);
         }
     }

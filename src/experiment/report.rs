@@ -110,7 +110,7 @@ fn mean_below(a: &GroupSummary, b: &GroupSummary) -> Verdict {
 
 /// Every verdict agrees: agrees; any disagrees: disagrees; else undecided.
 fn all_of(vs: &[Verdict]) -> Verdict {
-    if vs.iter().any(|v| *v == Verdict::Disagrees) {
+    if vs.contains(&Verdict::Disagrees) {
         Verdict::Disagrees
     } else if let Some(u) = vs.iter().find(|v| matches!(v, Verdict::Undecided { .. })) {
         *u
