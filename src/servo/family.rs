@@ -127,9 +127,9 @@ mod tests {
         let (r, ke, kt) = Family::Xh430W350.datasheet_electrics();
         assert!((r - 9.866667).abs() < 1e-5 && (ke - 3.819719).abs() < 1e-5);
         assert!((kt - 2.8).abs() < 1e-12);
-        let s = crate::scene::Scene::paper().servo;
-        assert_eq!(s.resistance_ohm, r);
-        assert_eq!(s.back_emf_v_s_per_rad, ke);
+        // (The paper scene's defaults are these values: `scene::tests`.)
+        assert_eq!(r, 9.866666666666667);
+        assert_eq!(ke, 3.819718634205488);
         // XL330-M288: R = 5/1.47 = 3.4014 Ω, k_e = 5/(103·π/30) = 0.46355 V·s/rad.
         let (r, ke, _) = Family::Xl330M288.datasheet_electrics();
         assert!((r - 3.401361).abs() < 1e-5 && (ke - 0.463559).abs() < 1e-5);
