@@ -16,7 +16,7 @@ cargo build --release --locked --quiet
 out=$(mktemp -d)
 .venv-mujoco/bin/python "$anchor" --perf --rr 0.051 --perf-reps 3 --no-plots --out "$out/mj.json" \
     | grep "dt=0.001 contacts=True  rollout(C)"
-for i in 1 2 3; do target/release/pipesnake bench | head -1; done
-target/release/pipesnake bench --set servo.model=Ideal --set sim.joints=Impulse | head -1
-target/release/pipesnake bench --set servo.model=Geared --set sim.joints=Multibody | head -1
+for i in 1 2 3; do target/release/pipesnake bench --seed 1 | head -1; done
+target/release/pipesnake bench --seed 1 --set servo.model=Ideal --set sim.joints=Impulse | head -1
+target/release/pipesnake bench --seed 1 --set servo.model=Geared --set sim.joints=Multibody | head -1
 rm -rf "$out"

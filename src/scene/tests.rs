@@ -26,7 +26,10 @@ fn defaults_are_the_paper_tables() {
     assert!((s.servo.resistance_ohm - 14.8 / 1.5).abs() < 1e-12);
     // The same as the family's datasheet electrics (servo::family).
     let (r, ke, _) = crate::servo::family::Family::Xh430W350.datasheet_electrics();
-    assert_eq!((s.servo.resistance_ohm, s.servo.back_emf_v_s_per_rad), (r, ke));
+    assert_eq!(
+        (s.servo.resistance_ohm, s.servo.back_emf_v_s_per_rad),
+        (r, ke)
+    );
     assert!(
         (s.servo.back_emf_v_s_per_rad - 14.8 / (37.0 * std::f64::consts::PI / 30.0)).abs() < 1e-12
     );
