@@ -395,7 +395,7 @@ fn results_table<'py>(
 /// `success_rate`, `mean_velocity_mps` (NaN where no trial succeeded), `mean_load_nm`,
 /// `mean_travel_m`.
 #[pyfunction]
-#[pyo3(signature = (set, controller="hybrid", trials=pipesnake::experiment::sweep::DEFAULT_TRIALS, seed=0, scene=None, jobs=None))]
+#[pyo3(signature = (set, controller="hybrid", trials=sw::DEFAULT_TRIALS, seed=0, scene=None, jobs=None))]
 fn sweep<'py>(
     py: Python<'py>,
     set: Vec<String>,
