@@ -402,7 +402,11 @@ fn a_remote_address_needs_allow_remote() {
         "--allow-remote",
     ]);
     let e = common::stderr(&o);
-    assert!(e.contains("can see it") && !e.contains("steer"), "{e}");
+    let warning = e.lines().find(|l| l.starts_with("warning:")).unwrap_or("");
+    assert!(
+        warning.contains("can see it") && !warning.contains("steer"),
+        "a read-only robot's warning: {e}"
+    );
 }
 
 #[test]

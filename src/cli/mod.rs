@@ -556,9 +556,12 @@ impl<'a> Live<'a> {
                     "--foxglove {addr}: serves beyond this machine, without authentication or encryption: any client that reaches the port could {what}; add --allow-remote to mean it, or serve on 127.0.0.1 and reach it through an SSH tunnel (ssh -L 8765:127.0.0.1:8765 THIS-HOST)"
                 )));
             }
+            let port = match sock.port() {
+                0 => "the port it serves on".to_string(),
+                p => format!("port {p}"),
+            };
             eprintln!(
-                "warning: --foxglove {addr} --allow-remote: anyone who can reach port {} of this machine can {what} (no authentication, no encryption)",
-                sock.port()
+                "warning: --foxglove {addr} --allow-remote: anyone who can reach {port} of this machine can {what} (no authentication, no encryption)"
             );
         }
         Ok(Some(Live { addr, control }))
