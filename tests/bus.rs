@@ -346,26 +346,34 @@ fn mirror_reads_without_touching_torque() {
     let _ = bus.wait();
 }
 
-#[test]
-fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
-    let _one = serial();
-    // The SDK is a peer the test needs: missing, the test fails (scripts/test.sh installs it
-    // into .venv-peers), unless PIPESNAKE_SKIP_PEERS=1 asks to skip it, which it says.
+/// The Python that has the official DynamixelSDK, a peer the tests need: missing, the test
+/// fails (scripts/test.sh installs it into .venv-peers), unless PIPESNAKE_SKIP_PEERS=1 asks
+/// to skip it, which it says (`None`).
+fn sdk_python(what: &str) -> Option<String> {
     let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
     let have_sdk = Command::new(&py)
         .args(["-c", "import dynamixel_sdk"])
         .status()
         .is_ok_and(|s| s.success());
-    if !have_sdk {
-        assert!(
-            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
-            "the DynamixelSDK is not installed for {py}: run scripts/test.sh (it makes .venv-peers), \
-             or set PIPESNAKE_PYTHON to a Python that has dynamixel-sdk 4.1.0 \
-             (PIPESNAKE_SKIP_PEERS=1 skips this test)"
-        );
-        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the DynamixelSDK check");
-        return;
+    if have_sdk {
+        return Some(py);
     }
+    assert!(
+        std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+        "the DynamixelSDK is not installed for {py}: run scripts/test.sh (it makes .venv-peers), \
+         or set PIPESNAKE_PYTHON to a Python that has dynamixel-sdk 4.1.0 \
+         (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+    );
+    eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): {what}");
+    None
+}
+
+#[test]
+fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
+    let _one = serial();
+    let Some(py) = sdk_python("the DynamixelSDK check") else {
+        return;
+    };
     let l = link("sdk");
     let mut bus = virtual_bus(&l, "5");
     let o = Command::new(&py)
@@ -389,19 +397,9 @@ fn the_official_dynamixel_sdk_drives_the_virtual_bus() {
 #[test]
 fn robot_writes_the_factory_p_gain_and_the_sdk_reads_it_back() {
     let _one = serial();
-    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
-    let have_sdk = Command::new(&py)
-        .args(["-c", "import dynamixel_sdk"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !have_sdk {
-        assert!(
-            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
-            "the DynamixelSDK is not installed for {py}: run scripts/test.sh (PIPESNAKE_SKIP_PEERS=1 skips this test)"
-        );
-        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the gain read-back");
+    let Some(py) = sdk_python("the gain read-back") else {
         return;
-    }
+    };
     let l = link("gains");
     let mut bus = virtual_bus(&l, "30");
     let read_back = |port: &std::path::Path| -> Vec<(u64, u64)> {

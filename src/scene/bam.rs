@@ -18,15 +18,7 @@ use serde_json::Value;
 /// `Model.set_actuator`): m2 adds Stribeck, m3 load dependence, m4 both, m5 makes the load
 /// terms directional, m6 adds their quadratic coupling.
 fn model_fields(model: &str) -> Option<Vec<&'static str>> {
-    let (stribeck, load, directional, quadratic) = match model {
-        "m1" => (false, false, false, false),
-        "m2" => (true, false, false, false),
-        "m3" => (false, true, false, false),
-        "m4" => (true, true, false, false),
-        "m5" => (true, true, true, false),
-        "m6" => (true, true, true, true),
-        _ => return None,
-    };
+    let (stribeck, load, directional, quadratic) = model_flags(model)?;
     let mut f = vec!["friction_base", "friction_viscous"];
     if stribeck {
         f.extend(["friction_stribeck", "dtheta_stribeck", "alpha"]);
@@ -46,6 +38,20 @@ fn model_fields(model: &str) -> Option<Vec<&'static str>> {
         f.extend(["load_friction_motor_quad", "load_friction_external_quad"]);
     }
     Some(f)
+}
+
+/// BAM's flags of each model (`bam/model.py`'s `models`): (Stribeck, load-dependent,
+/// directional, quadratic); `None` for a name that is not m1 … m6.
+pub fn model_flags(model: &str) -> Option<(bool, bool, bool, bool)> {
+    Some(match model {
+        "m1" => (false, false, false, false),
+        "m2" => (true, false, false, false),
+        "m3" => (false, true, false, false),
+        "m4" => (true, true, false, false),
+        "m5" => (true, true, true, false),
+        "m6" => (true, true, true, true),
+        _ => return None,
+    })
 }
 
 /// The firmware duty limit of the BAM actuators pipesnake can run (`bam/dynamixel/actuator.py`),

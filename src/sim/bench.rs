@@ -197,6 +197,50 @@ impl Pendulum {
         Self { world, joint }
     }
 
+    /// One physics step of `h` s with `servo` driving the joint towards `goal` (torque
+    /// `enable`), as the snake's joints are driven (`sim::sense` … `servo`): the load on the
+    /// shaft from the last step (none on the `first`), the servo's update on the sensed state,
+    /// its drive applied, the world stepped. `omega_before` carries the joint's rate from the
+    /// step before. Returns the sensed angle and rate the step started from, and the motor
+    /// torque.
+    pub(crate) fn servo_step(
+        &mut self,
+        servo: &mut Xh430,
+        goal: f64,
+        enable: bool,
+        h: f64,
+        omega_before: &mut f64,
+        first: bool,
+    ) -> (f64, f64, f64) {
+        let (q, dq) = self.state();
+        if !first {
+            let motor = servo.torque_nm();
+            let load =
+                self.joint
+                    .estimate_load(&self.world.impulse_joints, h, *omega_before, dq, motor);
+            servo.set_load_torque(load);
+        }
+        *omega_before = dq;
+        servo.set_torque_enabled(enable);
+        servo.set_goal(Goal {
+            position: units::rad_to_pulses(goal),
+            current: servo.current_limit_units(),
+        });
+        let motor = servo.update(q, dq, h);
+        clear_friction_torques(&mut self.world.bodies, &[self.joint]);
+        let load = servo.load_torque_nm();
+        let drive = servo.drive();
+        self.joint.apply(
+            &mut JointSets::of(&mut self.world),
+            &drive,
+            load,
+            (q, dq),
+            h,
+        );
+        self.world.step();
+        (q, dq, motor)
+    }
+
     pub(crate) fn state(&self) -> (f64, f64) {
         self.joint.state(&self.world.bodies)
     }
@@ -215,29 +259,8 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
     let mut omega_before = 0.0;
     for k in 0..steps {
         let t = k as f64 * dt;
-        let (q, dq) = p.state();
-        if k > 0 {
-            // As in the snake (`sim::sense`): the load on the shaft from the last step.
-            let motor = servo.torque_nm();
-            let load = p
-                .joint
-                .estimate_load(&p.world.impulse_joints, dt, omega_before, dq, motor);
-            servo.set_load_torque(load);
-        }
-        omega_before = dq;
         let (goal, enable) = spec.trajectory.at(t);
-        servo.set_torque_enabled(enable);
-        servo.set_goal(Goal {
-            position: units::rad_to_pulses(goal),
-            current: servo.current_limit_units(),
-        });
-        let motor = servo.update(q, dq, dt);
-        clear_friction_torques(&mut p.world.bodies, &[p.joint]);
-        let load = servo.load_torque_nm();
-        let drive = servo.drive();
-        p.joint
-            .apply(&mut JointSets::of(&mut p.world), &drive, load, (q, dq), dt);
-        p.world.step();
+        let (q, dq, motor) = p.servo_step(&mut servo, goal, enable, dt, &mut omega_before, k == 0);
         rows.push(BenchRow {
             t,
             goal_rad: goal,

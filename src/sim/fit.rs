@@ -30,15 +30,7 @@ const fn b(name: &'static str, min: f64, max: f64) -> Bound {
 /// k_t, R and armature (`XL330Actuator.initialize`; `MXActuator`'s for the MX-106), the
 /// bench's `q_offset`, then the model's friction terms (`Model.set_actuator`).
 pub fn parameters(family: Family, model: &str) -> Option<Vec<Bound>> {
-    let (stribeck, load, directional, quadratic) = match model {
-        "m1" => (false, false, false, false),
-        "m2" => (true, false, false, false),
-        "m3" => (false, true, false, false),
-        "m4" => (true, true, false, false),
-        "m5" => (true, true, true, false),
-        "m6" => (true, true, true, true),
-        _ => return None,
-    };
+    let (stribeck, load, directional, quadratic) = crate::scene::bam::model_flags(model)?;
     let mut v = match family {
         Family::Xl330M288 => vec![
             b("kt", 0.1, 3.0),

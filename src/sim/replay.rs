@@ -6,9 +6,8 @@
 //! mean absolute difference of simulated and measured angle over every entry.
 
 use super::bench::{BenchSpec, Pendulum, Trajectory};
-use super::servo_joint::{JointSets, clear_friction_torques};
 use crate::scene::{Family, Scene, ServoModel};
-use crate::servo::{Goal, OperatingMode, Xh430, units};
+use crate::servo::{OperatingMode, Xh430};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -382,30 +381,14 @@ pub fn replay(base: &Scene, log: &BamLog, q_offset: f64) -> Result<Replay, LogEr
         };
         let steps = (((next.t - e.t) / h).round() as usize).max(1);
         for _ in 0..steps {
-            let (q, dq) = p.state();
-            if stepped {
-                let load = p.joint.estimate_load(
-                    &p.world.impulse_joints,
-                    h,
-                    omega_before,
-                    dq,
-                    servo.torque_nm(),
-                );
-                servo.set_load_torque(load);
-            }
-            omega_before = dq;
-            servo.set_torque_enabled(e.torque_enable);
-            servo.set_goal(Goal {
-                position: units::rad_to_pulses(e.goal),
-                current: servo.current_limit_units(),
-            });
-            servo.update(q, dq, h);
-            clear_friction_torques(&mut p.world.bodies, &[p.joint]);
-            let load = servo.load_torque_nm();
-            let drive = servo.drive();
-            p.joint
-                .apply(&mut JointSets::of(&mut p.world), &drive, load, (q, dq), h);
-            p.world.step();
+            p.servo_step(
+                &mut servo,
+                e.goal,
+                e.torque_enable,
+                h,
+                &mut omega_before,
+                !stepped,
+            );
             stepped = true;
         }
     }
