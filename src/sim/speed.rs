@@ -16,8 +16,10 @@ pub struct SpeedBench {
     pub shape: String,
     /// Physics steps per simulated second, Hz.
     pub physics_hz: f64,
-    /// Solver iterations per step.
+    /// Solver iterations (substeps) per step.
     pub solver_iterations: usize,
+    /// PGS iterations in each substep.
+    pub pgs_iterations: usize,
     /// Simulated time, s: the scene's settle and then the `--seconds` asked for (less when
     /// the trial ended early: `end_reason`).
     pub sim_seconds: f64,
@@ -76,6 +78,7 @@ impl SpeedBench {
             shape: format!("{:?}", scene.gait.shape),
             physics_hz: scene.sim.physics_hz,
             solver_iterations: scene.sim.solver_iterations,
+            pgs_iterations: scene.sim.pgs_iterations,
             sim_seconds: r.sim_seconds,
             settle_seconds: scene.gait.settle_s,
             setup_seconds: setup,
@@ -101,7 +104,7 @@ impl std::fmt::Display for SpeedBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "bench: {:.1} s simulated ({:.1} s settle + {:.1} s of the wave{}) in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
+            "bench: {:.1} s simulated ({:.1} s settle + {:.1} s of the wave{}) in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} substep{} × {} PGS iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
             self.sim_seconds,
             self.settle_seconds,
             (self.sim_seconds - self.settle_seconds).max(0.0),
@@ -115,6 +118,8 @@ impl std::fmt::Display for SpeedBench {
             self.steps_per_second,
             self.physics_hz,
             self.solver_iterations,
+            if self.solver_iterations == 1 { "" } else { "s" },
+            self.pgs_iterations,
             self.controller,
             self.shape,
             self.end_reason,
