@@ -479,20 +479,7 @@ const JOINT_LEGEND: [&str; 7] = [
     "input (measured) torque",
 ];
 
-/// How a trial ended, in words for a title: `reached the end`, `fell out of the rack`, …
-pub fn end_words(end_reason: &str, end_detail: &str) -> String {
-    match end_reason {
-        "reached_end" => "reached the end".into(),
-        "fell_out" => "fell out of the rack".into(),
-        "time_limit" => "time limit".into(),
-        "interrupted" => "interrupted".into(),
-        "overload" => end_detail.replace("overload", "servo overload"),
-        "physics_nan" => "the physics became invalid (not finite)".into(),
-        "link_in_pipe" => end_detail.replace("link_in_pipe", "a link inside a pipe"),
-        "joint_torn" => end_detail.replace("joint_torn", "a joint pulled apart"),
-        other => other.replace('_', " "),
-    }
-}
+pub use crate::sim::trial::end_words;
 
 /// A strip of its own for torque enable: off (0) and on (1) as its only ticks.
 fn enable_strip<DB: DrawingBackend>(area: Draw<'_, DB>, t_end: f64, pts: &[(f64, f64)]) -> Res {

@@ -670,7 +670,7 @@ pub fn snapshot(
         s.drive = Some(brain.drive);
     }
     s.status = match &state.end {
-        Some(e) => format!("ended: {e}"),
+        Some(e) => format!("ended: {}", trial::end_words(&e.name(), &e.to_string())),
         None if state.held => "held in the start pose (torque off)".into(),
         None if !state.spec.external && !brain.drive.running => "wave stopped".into(),
         None => "running".into(),

@@ -104,6 +104,21 @@ impl std::fmt::Display for EndReason {
     }
 }
 
+/// How a trial ended, in words for a title or the HUD: `reached the end`, `fell out of the rack`, …
+pub fn end_words(end_reason: &str, end_detail: &str) -> String {
+    match end_reason {
+        "reached_end" => "reached the end".into(),
+        "fell_out" => "fell out of the rack".into(),
+        "time_limit" => "time limit".into(),
+        "interrupted" => "interrupted".into(),
+        "overload" => end_detail.replace("overload", "servo overload"),
+        "physics_nan" => "the physics became invalid (not finite)".into(),
+        "link_in_pipe" => end_detail.replace("link_in_pipe", "a link inside a pipe"),
+        "joint_torn" => end_detail.replace("joint_torn", "a joint pulled apart"),
+        other => other.replace('_', " "),
+    }
+}
+
 /// The outcome of one trial (`pipesnake run --json`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrialResult {
