@@ -126,17 +126,9 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
     let mut q_offset = 0.0;
     if let Some(p) = &a.params {
         let name = p.display().to_string();
-        let bad = |why: String| CliError::BadInput(format!("--params {name}: {why}"));
-        let text = std::fs::read_to_string(p).map_err(|e| bad(error::io_words(&e)))?;
-        let mut v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
-        if let Some(q) = v.as_object_mut().and_then(|o| o.remove("q_offset")) {
-            q_offset = q
-                .as_f64()
-                .filter(|q| q.is_finite())
-                .ok_or_else(|| bad("q_offset: must be a finite number".into()))?;
-        }
-        scene.apply_bam_text(&v.to_string(), &name, "--params")?;
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| CliError::BadInput(format!("--params {name}: {}", error::io_words(&e))))?;
+        q_offset = replay::apply_bench_params(&mut scene, &text, &name, "--params")?;
     }
     apply_sets(&mut scene, &a.set)?;
     let logs = BamLog::read_all(logs_path).map_err(|e| CliError::BadInput(e.to_string()))?;
@@ -280,13 +272,12 @@ fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
             what: a.out.display().to_string(),
             source: e,
         })?;
-        let mut v: serde_json::Value = serde_json::from_str(&text)?;
-        let q = v
-            .as_object_mut()
-            .and_then(|o| o.remove("q_offset"))
-            .and_then(|q| q.as_f64())
-            .unwrap_or(0.0);
-        scene.apply_bam_text(&v.to_string(), &a.out.display().to_string(), "--out")?;
+        let q = crate::sim::replay::apply_bench_params(
+            &mut scene,
+            &text,
+            &a.out.display().to_string(),
+            "--out",
+        )?;
         logs.iter()
             .map(|l| {
                 crate::sim::replay::replay(&scene, l, q)

@@ -100,22 +100,11 @@ pub fn loss(
     actuator: &str,
 ) -> f64 {
     let text = params_json(bounds, values, model, actuator);
-    let mut v: serde_json::Value = match serde_json::from_str(&text) {
-        Ok(v) => v,
-        Err(_) => return f64::INFINITY,
-    };
-    let q_offset = v
-        .as_object_mut()
-        .and_then(|o| o.remove("q_offset"))
-        .and_then(|q| q.as_f64())
-        .unwrap_or(0.0);
     let mut scene = base.clone();
-    if scene
-        .apply_bam_text(&v.to_string(), "servo-fit", "servo-fit")
-        .is_err()
-    {
+    let Ok(q_offset) = replay::apply_bench_params(&mut scene, &text, "servo-fit", "servo-fit")
+    else {
         return f64::INFINITY;
-    }
+    };
     let errors: Vec<f64> = logs
         .par_iter()
         .map(|log| replay::replay(&scene, log, q_offset).map_or(f64::INFINITY, |r| r.mae_rad))

@@ -273,6 +273,32 @@ impl BamLog {
     }
 }
 
+/// Applies a BAM params file's text (`name` in errors, `file` the flag that gave it) to the
+/// scene's servo for a bench: its `q_offset` (the identified bench's angle offset, not the
+/// actuator's) is taken out and returned (0 when absent), the rest applied as any BAM file.
+pub fn apply_bench_params(
+    scene: &mut Scene,
+    text: &str,
+    name: &str,
+    file: &str,
+) -> Result<f64, crate::scene::SceneError> {
+    let bad = |reason: String| crate::scene::SceneError::Invalid {
+        file: file.into(),
+        path: "servo.bam_params".into(),
+        reason: format!("{name}: {reason}"),
+    };
+    let mut v: Value = serde_json::from_str(text).map_err(|e| bad(format!("not JSON: {e}")))?;
+    let q_offset = match v.as_object_mut().and_then(|o| o.remove("q_offset")) {
+        None => 0.0,
+        Some(q) => q
+            .as_f64()
+            .filter(|q| q.is_finite())
+            .ok_or_else(|| bad("q_offset: must be a finite number".into()))?,
+    };
+    scene.apply_bam_text(&v.to_string(), name, file)?;
+    Ok(q_offset)
+}
+
 /// The servo of a log: the scene's servo (an actuator from a BAM params file) at the log's
 /// supply voltage and Position P Gain, in position mode with no D gain (BAM's firmware
 /// model), its overload detector off (the bench has none), on the log's family.
