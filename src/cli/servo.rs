@@ -1,0 +1,332 @@
+//! The servo bench's commands: `servo-bench` (BAM's pendulum, `--replay` of real logs) and
+//! `servo-fit`.
+
+use super::*;
+
+/// `servo-bench --replay LOGS`: each log on the simulated servo, the error per log and over
+/// all; `--out DIR` writes each log's CSV and figure.
+fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
+    use crate::sim::replay::{self, BamLog};
+    let mut scene = match a.scene.as_deref() {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    let mut q_offset = 0.0;
+    if let Some(p) = &a.params {
+        let name = p.display().to_string();
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| CliError::BadInput(format!("--params {name}: {}", error::io_words(&e))))?;
+        q_offset = replay::apply_bench_params(&mut scene, &text, &name, "--params")?;
+    }
+    apply_sets(&mut scene, &a.set)?;
+    let logs = BamLog::read_all(logs_path).map_err(|e| CliError::BadInput(e.to_string()))?;
+    // Every log is checked against the actuator before any runs.
+    for log in &logs {
+        replay::log_scene(&scene, log).map_err(|e| CliError::BadInput(e.to_string()))?;
+    }
+    if let Some(dir) = &a.out {
+        error::out_dir("--out", dir)?;
+    }
+    let started = Instant::now();
+    let mut results = Vec::with_capacity(logs.len());
+    for log in &logs {
+        let r =
+            replay::replay(&scene, log, q_offset).map_err(|e| CliError::BadInput(e.to_string()))?;
+        if let Some(dir) = &a.out {
+            let stem = log
+                .file
+                .file_stem()
+                .map_or("log".into(), |s| s.to_string_lossy().into_owned());
+            let mut csv = String::from(replay::REPLAY_CSV_HEADER) + "\n";
+            for row in &r.rows {
+                csv += &row.csv();
+                csv.push('\n');
+            }
+            write_atomic(&dir.join(format!("{stem}.csv")), &csv)?;
+            let fig = crate::experiment::figures::ReplayFigure {
+                title: format!(
+                    "{}: {}, Position P Gain {}, measured and simulated: MAE {:.1} mrad",
+                    stem,
+                    log.motor,
+                    log.kp,
+                    1000.0 * r.mae_rad
+                ),
+                rows: r.rows.clone(),
+            };
+            crate::experiment::figures::save(dir, &stem, &fig)?;
+        }
+        results.push(r);
+    }
+    let mean = results.iter().map(|r| r.mae_rad).sum::<f64>() / results.len().max(1) as f64;
+    if a.json {
+        let logs: Vec<serde_json::Value> = results
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "file": r.file.display().to_string(),
+                    "kp": r.kp,
+                    "trajectory": r.trajectory,
+                    "entries": r.rows.len(),
+                    "mae_rad": r.mae_rad,
+                    "max_error_rad": r.max_error_rad,
+                })
+            })
+            .collect();
+        outln!(
+            "{}",
+            serde_json::json!({
+                "logs": logs,
+                "mean_mae_rad": mean,
+                "params": a.params.as_ref().map(|p| p.display().to_string()),
+                "q_offset_rad": q_offset,
+                "physics_hz": scene.sim.physics_hz,
+                "joints": format!("{:?}", scene.sim.joints),
+                "wall_seconds": started.elapsed().as_secs_f64(),
+            })
+        );
+    } else {
+        for r in &results {
+            outln!(
+                "{}: mean absolute error {:.1} mrad (largest {:.1} mrad) over {} entries",
+                r.file.display(),
+                1000.0 * r.mae_rad,
+                1000.0 * r.max_error_rad,
+                r.rows.len()
+            );
+        }
+        outln!(
+            "{} logs: mean absolute error {:.1} mrad{}",
+            results.len(),
+            1000.0 * mean,
+            a.out.as_ref().map_or(String::new(), |d| format!(
+                "; wrote each log's CSV and figure to {}",
+                d.display()
+            ))
+        );
+    }
+    Ok(())
+}
+
+pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
+    use crate::sim::replay::BamLog;
+    let bad = |e: crate::sim::replay::LogError| CliError::BadInput(e.to_string());
+    if crate::sim::fit::parameters(crate::scene::Family::Xl330M288, &a.model).is_none() {
+        return Err(CliError::BadInput(format!(
+            "--model {}: not a BAM model (m1 … m6)",
+            a.model
+        )));
+    }
+    error::out_file("--out", &a.out)?;
+    if a.trials == 0 || a.particles < 2 {
+        return Err(CliError::BadInput(
+            "--trials must be at least 1 and --particles at least 2".into(),
+        ));
+    }
+    let logs = BamLog::read_all(&a.logs).map_err(bad)?;
+    if let Some(want) = &a.actuator
+        && let Some(log) = logs.iter().find(|l| &l.motor != want)
+    {
+        return Err(CliError::BadInput(format!(
+            "{}: motor: {} where --actuator {want} was asked",
+            log.file.display(),
+            log.motor
+        )));
+    }
+    let validate = match &a.validate {
+        Some(p) => BamLog::read_all(p).map_err(bad)?,
+        None => Vec::new(),
+    };
+    let iterations = (a.trials / a.particles as u64).max(1);
+    let bar = crate::experiment::progress_bar((iterations + 1) as usize * a.particles, !a.json);
+    let started = Instant::now();
+    let fitted = crate::sim::fit::fit(
+        &Scene::paper(),
+        &logs,
+        &a.model,
+        a.particles,
+        iterations,
+        a.seed,
+        &|| bar.inc(1),
+    )
+    .map_err(bad)?;
+    bar.finish_and_clear();
+    let actuator = logs[0].motor.clone();
+    let json = crate::sim::fit::params_json(&fitted.bounds, &fitted.values, &a.model, &actuator);
+    write_atomic(&a.out, &(json + "\n"))?;
+    // The written file read back as the replay reads any BAM file.
+    let replay = |logs: &[BamLog]| -> Result<Vec<(String, f64)>, CliError> {
+        let mut scene = Scene::paper();
+        let text = std::fs::read_to_string(&a.out).map_err(|e| CliError::Output {
+            what: a.out.display().to_string(),
+            source: e,
+        })?;
+        let q = crate::sim::replay::apply_bench_params(
+            &mut scene,
+            &text,
+            &a.out.display().to_string(),
+            "--out",
+        )?;
+        logs.iter()
+            .map(|l| {
+                crate::sim::replay::replay(&scene, l, q)
+                    .map(|r| (l.file.display().to_string(), r.mae_rad))
+                    .map_err(|e| CliError::BadInput(e.to_string()))
+            })
+            .collect()
+    };
+    let on_fit = replay(&logs)?;
+    let held_out = replay(&validate)?;
+    let mean = |v: &[(String, f64)]| v.iter().map(|x| x.1).sum::<f64>() / v.len().max(1) as f64;
+    if a.json {
+        let rows = |v: &[(String, f64)]| -> Vec<serde_json::Value> {
+            v.iter()
+                .map(|(f, e)| serde_json::json!({"file": f, "mae_rad": e}))
+                .collect()
+        };
+        outln!(
+            "{}",
+            serde_json::json!({
+                "model": a.model,
+                "actuator": actuator,
+                "out": a.out.display().to_string(),
+                "evaluations": fitted.evaluations,
+                "seed": a.seed,
+                "fit_mae_rad": mean(&on_fit),
+                "logs": rows(&on_fit),
+                "validate_mae_rad": (!held_out.is_empty()).then(|| mean(&held_out)),
+                "validate": rows(&held_out),
+                "wall_seconds": started.elapsed().as_secs_f64(),
+            })
+        );
+    } else {
+        outln!(
+            "servo-fit {} on {} logs ({} evaluations, {:.0} s): mean absolute error {:.1} mrad; wrote {}",
+            a.model,
+            logs.len(),
+            fitted.evaluations,
+            started.elapsed().as_secs_f64(),
+            1000.0 * mean(&on_fit),
+            a.out.display()
+        );
+        if !held_out.is_empty() {
+            outln!(
+                "on {} logs it did not see: {:.1} mrad",
+                held_out.len(),
+                1000.0 * mean(&held_out)
+            );
+        }
+    }
+    Ok(())
+}
+
+pub(super) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
+    use crate::sim::bench::{self, BenchSpec};
+    if let Some(logs) = a.replay.clone() {
+        return servo_replay(&a, &logs);
+    }
+    for (flag, v, positive) in [
+        ("--mass", a.mass, false),
+        ("--arm-mass", a.arm_mass, false),
+        ("--length", a.length, true),
+    ] {
+        if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+            return Err(CliError::BadInput(format!(
+                "{flag} {v}: must be a {} number",
+                if positive { "positive" } else { "non-negative" }
+            )));
+        }
+    }
+    if a.mass + a.arm_mass <= 0.0 {
+        return Err(CliError::BadInput(
+            "--mass and --arm-mass: the pendulum needs some mass".into(),
+        ));
+    }
+    let mut scene = match a.scene.as_deref() {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    // The bench is for the geared servo, on the scene's kind of joint (the snake's default:
+    // the rotor behind its gear row); `--set sim.joints=Multibody|Impulse` compare.
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    if let Some(p) = &a.params {
+        scene.apply_bam_params(p, "--params")?;
+    }
+    apply_sets(&mut scene, &a.set)?;
+    if let Some(dir) = &a.out {
+        error::out_dir("--out", dir)?;
+    }
+    let spec = BenchSpec {
+        mass_kg: a.mass,
+        arm_mass_kg: a.arm_mass,
+        length_m: a.length,
+        trajectory: a.trajectory,
+        mode: match a.mode {
+            BenchMode::Position => crate::servo::OperatingMode::Position,
+            BenchMode::CurrentBased => crate::servo::OperatingMode::CurrentBasedPosition,
+        },
+        scene,
+    };
+    let started = Instant::now();
+    let rows = bench::run(&spec);
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(dir) = &a.out {
+        let mut csv = String::from(bench::CSV_HEADER) + "\n";
+        for r in &rows {
+            csv += &r.csv();
+            csv.push('\n');
+        }
+        write_atomic(&dir.join("servo.csv"), &csv)?;
+        let fig = crate::experiment::figures::ServoBenchFigure {
+            title: format!(
+                "servo bench: {}, {} mode, m {} kg, arm {} kg, l {} m{}",
+                value_words(&spec.trajectory),
+                value_words(&a.mode),
+                a.mass,
+                a.arm_mass,
+                a.length,
+                a.params
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", {}", p.display()))
+            ),
+            rows: rows.clone(),
+        };
+        crate::experiment::figures::save(dir, "servo", &fig)?;
+    }
+    let last = rows.last().copied();
+    let rms_err = (rows
+        .iter()
+        .filter(|r| r.torque_enable)
+        .map(|r| (r.q_rad - r.goal_rad).powi(2))
+        .sum::<f64>()
+        / rows.iter().filter(|r| r.torque_enable).count().max(1) as f64)
+        .sqrt();
+    let summary = serde_json::json!({
+        "trajectory": spec.trajectory,
+        "mode": clap::ValueEnum::to_possible_value(&a.mode).map_or(String::new(), |v| v.get_name().to_string()),
+        "steps": rows.len(),
+        "physics_hz": spec.scene.sim.physics_hz,
+        "final_q_rad": last.map_or(0.0, |r| r.q_rad),
+        "tracking_rms_rad": rms_err,
+        "armature_kgm2": spec.scene.servo.armature_kgm2,
+        "wall_seconds": wall,
+    });
+    if a.json {
+        outln!("{summary}");
+    } else {
+        outln!(
+            "servo bench: {}, {} mode: {} steps at {} Hz, tracking rms {:.4} rad while torque on, final angle {:.4} rad{}",
+            value_words(&spec.trajectory),
+            value_words(&a.mode),
+            rows.len(),
+            spec.scene.sim.physics_hz,
+            rms_err,
+            last.map_or(0.0, |r| r.q_rad),
+            a.out.as_ref().map_or(String::new(), |d| format!(
+                "; wrote {}/servo.csv and servo.png",
+                d.display()
+            ))
+        );
+    }
+    Ok(())
+}
