@@ -4,7 +4,7 @@
 use super::protocol::{self, BROADCAST, Packet, err, inst};
 use super::table::{self, Reg, TABLE_SIZE};
 use crate::clock::{RobotClock, WallClock};
-use crate::servo::{Goal, OperatingMode, Present, Xh430, units};
+use crate::servo::{Goal, OperatingMode, Present, Xh430};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -285,9 +285,7 @@ impl VirtualChain {
             a if a == table::POSITION_P_GAIN.addr || a == table::POSITION_D_GAIN.addr => {
                 // The registers on the servo model's own torque basis, as the robot's
                 // driver writes them (`units::TorqueBasis`).
-                let e = u.params.actuator.electrics;
-                let basis =
-                    units::TorqueBasis::new(u.params.kt, e.supply_voltage_v, e.resistance_ohm);
+                let basis = u.params.torque_basis();
                 let kp = basis.kp_to_si(s.get(table::POSITION_P_GAIN) as u16);
                 let kd = basis.kd_to_si(s.get(table::POSITION_D_GAIN) as u16);
                 u.params.kp = kp;
@@ -509,6 +507,7 @@ impl VirtualChain {
 mod tests {
     use super::*;
     use crate::scene::Scene;
+    use crate::servo::units;
     use std::time::Duration;
 
     fn chain(n: usize) -> (VirtualChain, Vec<Xh430>) {
@@ -954,5 +953,27 @@ mod tests {
             "{:?}",
             u[0].params
         );
+    }
+
+    #[test]
+    fn an_xl330_reads_its_p_gain_on_its_own_divisor() {
+        // BAM's XL330: KPP = register / 256 (the XH430's e-manual: / 128). 400 at 7.4 V with
+        // BAM's m1 k_t 0.6 and R 2.4 Ω: 400/256 · (0.6·7.4/2.4)/885 · 4096/2π = 2.1293 N·m/rad.
+        let mut scene = Scene::paper();
+        scene.servo.family = crate::scene::Family::Xl330M288;
+        scene.servo.torque_constant_nm_per_a = 0.6;
+        scene.servo.resistance_ohm = 2.4;
+        scene.servo.supply_voltage_v = 7.4;
+        let mut c = VirtualChain::new(&[1]);
+        let mut u = vec![Xh430::new(scene.xh430_params())];
+        ask(
+            &mut c,
+            &mut u,
+            protocol::instruction(1, inst::WRITE, &[84, 0, 0x90, 0x01]),
+        );
+        let want =
+            400.0 / 256.0 * (0.6 * 7.4 / 2.4) / 885.0 * 4096.0 / (2.0 * std::f64::consts::PI);
+        assert!((u[0].params.kp_position_mode - want).abs() < 1e-9);
+        assert!((want - 2.1293).abs() < 1e-4, "{want}");
     }
 }

@@ -577,6 +577,7 @@ impl Scene {
             overload_time_s: s.overload_time_s,
             actuator: s.actuator(),
             ideal: s.model == ServoModel::Ideal,
+            kp_divisor: s.family.kp_divisor(),
         }
     }
 

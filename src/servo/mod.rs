@@ -99,9 +99,20 @@ pub struct Xh430Params {
     /// The ideal servo instead (see `scene::Servo::model`): a PD law clamped to its limit,
     /// no armature, friction or electrics.
     pub ideal: bool,
+    /// KPP = Position P Gain / this, the family's (`servo::family::Family::kp_divisor`):
+    /// 128 on the XH430, 256 on the XL330.
+    pub kp_divisor: f64,
 }
 
 impl Xh430Params {
+    /// The torque basis of this servo's gain registers (`units::TorqueBasis`): its k_t,
+    /// supply voltage, winding resistance and KPP divisor.
+    pub fn torque_basis(&self) -> units::TorqueBasis {
+        let e = self.actuator.electrics;
+        units::TorqueBasis::new(self.kt, e.supply_voltage_v, e.resistance_ohm)
+            .with_kp_divisor(self.kp_divisor)
+    }
+
     /// The same servo with its gains and torque constant scaled (unit-to-unit spread).
     pub fn spread(mut self, gain_factor: f64, kt_factor: f64) -> Self {
         self.kp *= gain_factor;
@@ -496,6 +507,7 @@ mod tests {
                 },
             },
             ideal: false,
+            kp_divisor: 128.0,
         }
     }
 
