@@ -4,7 +4,7 @@
 use super::protocol::{self, BROADCAST, Packet, err, inst};
 use super::table::{self, Reg, TABLE_SIZE};
 use crate::clock::{RobotClock, WallClock};
-use crate::servo::{Goal, OperatingMode, Present, Xh430};
+use crate::servo::{Goal, OperatingMode, Present, Xh430, units};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -111,6 +111,14 @@ impl VirtualChain {
             s.set(table::PRESENT_POSITION, p.position as i64);
             s.set(table::PRESENT_VELOCITY, p.velocity as i64);
             s.set(table::PRESENT_CURRENT, p.current as i64);
+            s.set(
+                table::PRESENT_PWM,
+                (u.duty() * units::PWM_FULL).round() as i64,
+            );
+            s.set(
+                table::PRESENT_INPUT_VOLTAGE,
+                (u.params.actuator.electrics.supply_voltage_v * 10.0).round() as i64,
+            );
             s.set(table::HARDWARE_ERROR_STATUS, u.hardware_error() as i64);
             s.set(table::TORQUE_ENABLE, u.torque_enabled() as i64);
             s.set(table::MOVING, (p.velocity != 0) as i64);
@@ -507,7 +515,6 @@ impl VirtualChain {
 mod tests {
     use super::*;
     use crate::scene::Scene;
-    use crate::servo::units;
     use std::time::Duration;
 
     fn chain(n: usize) -> (VirtualChain, Vec<Xh430>) {

@@ -171,6 +171,8 @@ pub struct Xh430 {
     load_torque_nm: f64,
     drive: JointDrive,
     saturation: f64,
+    /// The joint rate of the last update, rad/s.
+    omega: f64,
 }
 
 impl Xh430 {
@@ -190,6 +192,7 @@ impl Xh430 {
             load_torque_nm: 0.0,
             drive: JointDrive::FREE,
             saturation: 0.0,
+            omega: 0.0,
         }
     }
 
@@ -312,6 +315,7 @@ impl Xh430 {
     /// back-EMF, voltage and current limits, armature, gear friction), and runs the overload
     /// detector. Returns the motor torque, N·m.
     pub fn update(&mut self, theta: f64, omega: f64, dt: f64) -> f64 {
+        self.omega = omega;
         let a = self.params.actuator;
         let kt = self.params.kt;
         let b_emf = a.electrics.back_emf_damping(kt);
@@ -449,6 +453,19 @@ impl Xh430 {
     /// over the Current Limit, whichever is higher), at the last update.
     pub fn saturation(&self) -> f64 {
         self.saturation
+    }
+
+    /// The PWM duty of the last [`Xh430::update`], −1 to 1 (Present PWM / 885): the
+    /// winding's voltage over the supply's, (τ·R/k_t + k_e·ω)/V (the DC motor of
+    /// `servo::actuator`), 0 with torque off; the ideal servo has no electrics and reports 0.
+    pub fn duty(&self) -> f64 {
+        let e = self.params.actuator.electrics;
+        if self.params.ideal || self.law().is_none() || e.supply_voltage_v <= 0.0 {
+            return 0.0;
+        }
+        let volts = self.torque_nm * e.resistance_ohm / self.params.kt
+            + e.back_emf_v_s_per_rad * self.omega;
+        (volts / e.supply_voltage_v).clamp(-1.0, 1.0)
     }
 
     /// The torque computed by the last [`Xh430::update`], N·m.
@@ -691,6 +708,32 @@ mod tests {
             p.current,
             units::torque_to_current_units(s.torque_nm(), s.params.kt)
         );
+    }
+
+    #[test]
+    fn duty_is_the_windings_voltage_over_the_supplys() {
+        // Saturated at stall: full duty. A 0.01 rad goal (7 pulses, 0.010738 rad) at kp 25
+        // and rest: 0.2685 N·m, so 0.2685·R/k_t = 0.962 V of 15 V = 0.0641. Torque off: 0.
+        let mut s = enabled(OperatingMode::Position);
+        let goal = |s: &mut Xh430, rad: f64| {
+            s.set_goal(Goal {
+                position: units::rad_to_pulses(rad),
+                current: 0,
+            })
+        };
+        goal(&mut s, 1.0);
+        s.update(0.0, 0.0, 0.001);
+        assert!((s.duty() - 1.0).abs() < 1e-9, "{}", s.duty());
+        // The goal register holds whole pulses: 0.01 rad is 7 pulses, 0.010738 rad.
+        goal(&mut s, 0.01);
+        let e = units::pulses_to_rad(units::rad_to_pulses(0.01));
+        s.update(0.0, 0.0, 0.001);
+        let want = 25.0 * e * R / KT / 15.0;
+        assert!((s.duty() - want).abs() < 1e-9, "{} vs {want}", s.duty());
+        assert!((want - 0.0641).abs() < 1e-3, "{want}");
+        s.set_torque_enabled(false);
+        s.update(0.0, 1.0, 0.001);
+        assert_eq!(s.duty(), 0.0);
     }
 
     #[test]

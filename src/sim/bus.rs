@@ -5,6 +5,7 @@ use super::faults::{Faults, Injector};
 use super::{Servos, SimSet, TrialState, trial};
 use crate::dynamixel::device::VirtualChain;
 use crate::dynamixel::protocol::Parser;
+use crate::servo::{Present, Xh430};
 use bevy::prelude::*;
 use serialport::SerialPort;
 use std::io::{Read, Write};
@@ -79,13 +80,13 @@ impl VirtualBus {
     }
 
     /// Faults whose time has come: overloads latched, the port unplugged.
-    fn faults_due(&mut self, now: Instant, servos: &mut Servos) {
+    fn faults_due(&mut self, now: Instant, units_: &mut [Xh430]) {
         let Some(t) = self.first.map(|f| now - f) else {
             return;
         };
         for id in self.faults.overloads_due(t) {
             if let Some(i) = (0..self.chain.len()).find(|&i| self.chain.servo(i).id() == id) {
-                servos.units[i].trip(crate::servo::HW_ERROR_OVERLOAD);
+                units_[i].trip(crate::servo::HW_ERROR_OVERLOAD);
             }
         }
         if self.faults.faults.unplug.is_some_and(|u| t >= u) {
@@ -132,10 +133,16 @@ impl VirtualBus {
 
     /// Reads what arrived, answers every complete instruction packet (through the faults).
     pub fn serve(&mut self, servos: &mut Servos) {
+        self.serve_units(&mut servos.units, &servos.present);
+    }
+
+    /// [`VirtualBus::serve`] for any servo models and what they report (the snake's, or the
+    /// bench's one servo).
+    pub fn serve_units(&mut self, units_: &mut [Xh430], present: &[Present]) {
         let now = Instant::now();
-        self.faults_due(now, servos);
-        self.chain.refresh(&servos.units, &servos.present);
-        self.chain.watchdog(&mut servos.units);
+        self.faults_due(now, units_);
+        self.chain.refresh(units_, present);
+        self.chain.watchdog(units_);
         let Some(port) = self.port.as_mut() else {
             // Unplugged: nothing arrives, nothing is sent.
             return;
@@ -169,7 +176,7 @@ impl VirtualBus {
         }
         while let Some(pkt) = self.parser.next_packet() {
             self.first.get_or_insert(now);
-            let reply = self.chain.handle(&pkt, &mut servos.units);
+            let reply = self.chain.handle(&pkt, units_);
             if !reply.is_empty() {
                 self.queue(reply, now);
             }
