@@ -29,8 +29,15 @@ impl Port for Box<dyn serialport::SerialPort> {
         match io::Read::read(self, buf) {
             Ok(0) => Err(io::Error::new(io::ErrorKind::BrokenPipe, "the port closed")),
             Ok(n) => Ok(n),
+            // A signal (Ctrl-C, SIGTERM) that lands in the wait interrupts the system call
+            // before the handler has told anyone: the wait goes on, the caller sees the stop.
             Err(e)
-                if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock =>
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut
+                        | io::ErrorKind::WouldBlock
+                        | io::ErrorKind::Interrupted
+                ) =>
             {
                 Ok(0)
             }
