@@ -23,6 +23,10 @@ pub enum Trajectory {
     SinTimeSquare,
     /// Cubic 0 → π/2 at 3 s → 0.8·π/2 at 6 s.
     UpAndDown,
+    /// sin(t)·π/2 + sin(5t)·0.5·sin(2t).
+    SinSin,
+    /// Torque off throughout: the arm hangs (backdrive only).
+    Nothing,
 }
 
 /// BAM's `cubic_interpolate` between keyframes (t, x) with zero slope at each.
@@ -54,6 +58,22 @@ impl Trajectory {
                 cubic(&[(0.0, 0.0), (3.0, FRAC_PI_2), (6.0, 0.8 * FRAC_PI_2)], t),
                 true,
             ),
+            Trajectory::SinSin => (
+                t.sin() * FRAC_PI_2 + (5.0 * t).sin() * 0.5 * (2.0 * t).sin(),
+                true,
+            ),
+            Trajectory::Nothing => (0.0, false),
+        }
+    }
+
+    /// BAM's name of the trajectory (`bam/trajectory.py`'s registry), as its logs carry it.
+    pub fn bam_name(self) -> &'static str {
+        match self {
+            Trajectory::LiftAndDrop => "lift_and_drop",
+            Trajectory::SinTimeSquare => "sin_time_square",
+            Trajectory::UpAndDown => "up_and_down",
+            Trajectory::SinSin => "sin_sin",
+            Trajectory::Nothing => "nothing",
         }
     }
 }
@@ -212,6 +232,23 @@ impl Pendulum {
         omega_before: &mut f64,
         first: bool,
     ) -> (f64, f64, f64) {
+        servo.set_torque_enabled(enable);
+        servo.set_goal(Goal {
+            position: units::rad_to_pulses(goal),
+            current: servo.current_limit_units(),
+        });
+        self.step(servo, h, omega_before, first)
+    }
+
+    /// [`Pendulum::servo_step`] with the servo's own registers (goal, torque enable) as a bus
+    /// client left them.
+    pub(crate) fn step(
+        &mut self,
+        servo: &mut Xh430,
+        h: f64,
+        omega_before: &mut f64,
+        first: bool,
+    ) -> (f64, f64, f64) {
         let (q, dq) = self.state();
         if !first {
             let motor = servo.torque_nm();
@@ -221,11 +258,6 @@ impl Pendulum {
             servo.set_load_torque(load);
         }
         *omega_before = dq;
-        servo.set_torque_enabled(enable);
-        servo.set_goal(Goal {
-            position: units::rad_to_pulses(goal),
-            current: servo.current_limit_units(),
-        });
         let motor = servo.update(q, dq, h);
         clear_friction_torques(&mut self.world.bodies, &[self.joint]);
         let load = servo.load_torque_nm();

@@ -159,12 +159,17 @@ impl BamLog {
         };
         let mass_kg = positive(number(obj, "mass", "")?, "mass")?;
         let length_m = positive(number(obj, "length", "")?, "length")?;
-        let arm_mass_kg = match obj.get("arm_mass") {
+        // BAM's processed logs say `arm_mass`, its Dynamixel recorder `arm-mass`; `bam.logs`
+        // reads either (0 when neither is there).
+        let arm_key = ["arm_mass", "arm-mass"]
+            .into_iter()
+            .find(|k| obj.contains_key(*k));
+        let arm_mass_kg = match arm_key {
             None => 0.0,
-            Some(_) => {
-                let a = number(obj, "arm_mass", "")?;
+            Some(key) => {
+                let a = number(obj, key, "")?;
                 if a < 0.0 {
-                    return Err(bad("arm_mass", &format!("must not be negative, got {a}")));
+                    return Err(bad(key, &format!("must not be negative, got {a}")));
                 }
                 a
             }
@@ -454,6 +459,8 @@ mod tests {
         let log = BamLog::parse(&ok, p).unwrap();
         assert_eq!((log.entries.len(), log.family), (2, Family::Xl330M288));
         assert_eq!(log.arm_mass_kg, 0.0);
+        let hyphen = ok.replace(r#""mass": 0.49, "#, r#""mass": 0.49, "arm-mass": 0.1, "#);
+        assert_eq!(BamLog::parse(&hyphen, p).unwrap().arm_mass_kg, 0.1);
         for (text, says) in [
             (
                 ok.replace(r#""mass": 0.49, "#, ""),
