@@ -19,6 +19,7 @@
 //! (docs/physics.md).
 
 pub mod bench;
+pub mod bench_bus;
 pub mod bus;
 pub mod faults;
 pub mod fit;
