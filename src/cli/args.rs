@@ -39,6 +39,9 @@ pub enum Command {
     /// Identify a servo's parameters (a BAM friction model) from real bench logs; writes
     /// BAM's params JSON.
     ServoFit(ServoFitArgs),
+    /// Record BAM's identification trajectories on one real servo on a pendulum bench
+    /// through the Dynamixel bus; writes BAM's processed log (torque off on every way out).
+    ServoRecord(ServoRecordArgs),
     /// Drive the real robot over a Dynamixel Protocol 2.0 bus with the sim's controller.
     Robot(RobotArgs),
     /// Read the real robot's state live without commanding it (torque untouched).
@@ -556,6 +559,88 @@ pub struct VirtualBusArgs {
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,
+    /// Serve one servo on BAM's pendulum bench instead of the snake (the world of
+    /// `servo-bench`, in real time): for `servo-record`, BAM's recorder or any SDK client.
+    /// Needs --mass and --length; the servo is the scene's or --params'.
+    #[arg(long, requires_all = ["mass", "length"], conflicts_with_all = ["faults", "mcap", "direction"])]
+    pub bench: bool,
+    /// The bench's tip mass, kg.
+    #[arg(long, requires = "bench")]
+    pub mass: Option<f64>,
+    /// The bench's arm length, m.
+    #[arg(long, requires = "bench")]
+    pub length: Option<f64>,
+    /// The bench's arm mass, kg (default 0: a tip mass alone, as BAM's XL330 logs).
+    #[arg(long = "arm-mass", requires = "bench")]
+    pub arm_mass: Option<f64>,
+    /// The bench's servo from a BAM params file (`assets/bam/xl330/m1.json`; its `q_offset`
+    /// is the bench's angle offset).
+    #[arg(long, value_name = "FILE", requires = "bench")]
+    pub params: Option<PathBuf>,
+    /// The bench's supply voltage, V (default: the scene's servo's).
+    #[arg(long, requires = "bench")]
+    pub vin: Option<f64>,
+    /// The bench servo's ID.
+    #[arg(long, requires = "bench", value_parser = clap::value_parser!(u8).range(0..=252))]
+    pub id: Option<u8>,
+}
+
+#[derive(clap::Args, Debug)]
+/// `pipesnake servo-record`.
+pub struct ServoRecordArgs {
+    /// Serial port (U2D2/USB2Dynamixel, or a `virtual-bus --bench` pty).
+    #[arg(long, value_name = "PORT")]
+    pub port: PathBuf,
+    /// Baud rate.
+    #[arg(long, default_value_t = 1_000_000, value_parser = whole_u32)]
+    pub baud: u32,
+    /// The servo's ID.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(0..=252))]
+    pub id: u8,
+    /// Tip mass, kg (as weighed).
+    #[arg(long)]
+    pub mass: f64,
+    /// Arm length, shaft to the tip mass's centre, m.
+    #[arg(long)]
+    pub length: f64,
+    /// Arm mass, kg.
+    #[arg(long = "arm-mass", default_value_t = 0.0)]
+    pub arm_mass: f64,
+    /// Position P Gain to write (register units, 0-16383).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=16383))]
+    pub kp: u16,
+    /// BAM's trajectory (6 s).
+    #[arg(long, value_enum)]
+    pub trajectory: crate::sim::bench::Trajectory,
+    /// The servo as BAM names it in the log.
+    #[arg(long, value_name = "xl330|mx106", default_value = "xl330")]
+    pub motor: String,
+    /// The supply voltage to write in the log, V (default: the mean Present Input Voltage
+    /// read).
+    #[arg(long)]
+    pub vin: Option<f64>,
+    /// The log's sampling period, ms (BAM's process.py default: 5).
+    #[arg(long, default_value_t = 5.0)]
+    pub dt_ms: f64,
+    /// The recording cycle's period, ms (each cycle writes the goal and reads the servo).
+    #[arg(long, default_value_t = 2.0)]
+    pub cycle_ms: f64,
+    /// The largest |angle| allowed, rad (0 = hanging): beyond it torque goes off and the
+    /// recording stops, exit 1.
+    #[arg(long, default_value_t = 2.5)]
+    pub range: f64,
+    /// Bus Watchdog, ms (0 off; 20-2540): the servo holds still if the host stops talking.
+    #[arg(long, default_value_t = 100, value_parser = whole_u32)]
+    pub watchdog_ms: u32,
+    /// Reply timeout, ms.
+    #[arg(long, default_value_t = 20, value_parser = whole_u64)]
+    pub timeout_ms: u64,
+    /// Write the processed log here (BAM's JSON; written only when the recording completed).
+    #[arg(long, value_name = "LOG.json")]
+    pub out: PathBuf,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]

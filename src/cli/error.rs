@@ -49,6 +49,9 @@ pub enum CliError {
     /// The robot, its bus or a servo failed (the error names it).
     #[error("{0}")]
     Robot(#[from] crate::robot::RobotError),
+    /// A servo recording stopped without a log (torque off was tried; the error says).
+    #[error("{0}")]
+    ServoRecord(#[from] crate::robot::bench_record::RecordError),
     /// The bus failed (a reboot).
     #[error("{0}")]
     Bus(#[from] crate::dynamixel::client::BusError),
@@ -144,6 +147,10 @@ impl CliError {
             | CliError::Soak(_)
             | CliError::View(_) => 1,
             CliError::Experiment(E::Output { .. }) => 1,
+            CliError::ServoRecord(crate::robot::bench_record::RecordError::Interrupted {
+                ..
+            }) => 130,
+            CliError::ServoRecord(_) => 1,
             CliError::Experiment(E::Interrupted { .. }) | CliError::Interrupted(_) => 130,
             CliError::Record(
                 crate::state::record::RecordError::Create { .. }

@@ -45,6 +45,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "pipesnake servo-fit --logs assets/bam/xl330/logs --model m1 --trials 300 --out fit-m1.json\n  pipesnake servo-fit --logs my-logs/ --model m6 --validate held-out/ --out m6.json --json",
     ),
     (
+        "servo-record",
+        "pipesnake servo-record --port /dev/ttyUSB0 --id 1 --mass 0.49 --length 0.1 --kp 400 --trajectory sin-time-square --vin 7.4 --out logs/kp400-sin-time-square.json\n  pipesnake virtual-bus --bench --mass 0.49 --length 0.1 --params assets/bam/xl330/m1.json --vin 7.4 --link /tmp/bench &\n  pipesnake servo-record --port /tmp/bench --mass 0.49 --length 0.1 --kp 400 --trajectory up-and-down --out bench.json",
+    ),
+    (
         "robot",
         "pipesnake virtual-bus --link /tmp/pipesnake-bus &\n  pipesnake robot --port /tmp/pipesnake-bus --seconds 20 --headless\n  pipesnake robot --port /dev/ttyUSB0 --controller hybrid --r 0.8 --log drive.csv",
     ),
@@ -54,7 +58,7 @@ const EXAMPLES: &[(&str, &str)] = &[
     ),
     (
         "virtual-bus",
-        "pipesnake virtual-bus --link /tmp/pipesnake-bus --seconds 30\n  pipesnake virtual-bus --link /tmp/pipesnake-bus --faults drop=0.01,silent-id=7@10s",
+        "pipesnake virtual-bus --link /tmp/pipesnake-bus --seconds 30\n  pipesnake virtual-bus --link /tmp/pipesnake-bus --faults drop=0.01,silent-id=7@10s\n  pipesnake virtual-bus --bench --mass 0.49 --length 0.1 --params assets/bam/xl330/m1.json --vin 7.4 --link /tmp/bench",
     ),
     (
         "scene",

@@ -41,7 +41,7 @@ mod servo;
 pub use args::*;
 pub use error::CliError;
 pub use help::{command, parse, parse_from};
-use servo::{servo_bench, servo_fit};
+use servo::{servo_bench, servo_fit, servo_record, virtual_bench};
 
 /// Loads the scene (or the paper's) and applies `--set` overrides.
 pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliError> {
@@ -107,6 +107,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bench(a) => bench(a),
         Command::ServoBench(a) => servo_bench(a),
         Command::ServoFit(a) => servo_fit(a),
+        Command::ServoRecord(a) => servo_record(a, &stop),
         Command::View(a) => view(a, &stop),
         Command::Experiment(a) => experiment(a, &stop),
         Command::Sweep(a) => sweep(a, &stop),
@@ -1026,6 +1027,9 @@ fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
 }
 
 fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
+    if a.bench {
+        return virtual_bench(&a, stop);
+    }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     positive_seconds(a.seconds)?;
     let show = wants_viewer(&a.display, "virtual-bus")?;

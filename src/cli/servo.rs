@@ -330,3 +330,200 @@ pub(super) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+/// The bench's servo scene: the scene (or the paper's) with `--params`' actuator and its
+/// `q_offset`, the geared model.
+fn bench_scene(scene: Option<&Path>, params: Option<&Path>) -> Result<(Scene, f64), CliError> {
+    let mut scene = match scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::paper(),
+    };
+    scene.servo.model = crate::scene::ServoModel::Geared;
+    let mut q_offset = 0.0;
+    if let Some(p) = params {
+        let name = p.display().to_string();
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| CliError::BadInput(format!("--params {name}: {}", error::io_words(&e))))?;
+        q_offset = crate::sim::replay::apply_bench_params(&mut scene, &text, &name, "--params")?;
+    }
+    Ok((scene, q_offset))
+}
+
+/// A mass or length flag: finite, not negative (`positive`: above zero).
+fn bench_size(flag: &str, v: f64, positive: bool) -> Result<f64, CliError> {
+    if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+        return Err(CliError::BadInput(format!(
+            "{flag} {v}: must be a finite number {}",
+            if positive { "above 0" } else { "0 or more" }
+        )));
+    }
+    Ok(v)
+}
+
+/// `virtual-bus --bench`: one servo on BAM's pendulum served on a pty in real time.
+pub(super) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
+    use crate::sim::bench::{BenchSpec, Trajectory};
+    let (mut scene, q_offset) = bench_scene(a.scene.as_deref(), a.params.as_deref())?;
+    if let Some(v) = a.vin {
+        scene.servo.supply_voltage_v = bench_size("--vin", v, true)?;
+    }
+    scene
+        .validate("--vin")
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let spec = BenchSpec {
+        mass_kg: bench_size("--mass", a.mass.unwrap_or(f64::NAN), false)?,
+        arm_mass_kg: bench_size("--arm-mass", a.arm_mass.unwrap_or(0.0), false)?,
+        length_m: bench_size("--length", a.length.unwrap_or(f64::NAN), true)?,
+        trajectory: Trajectory::Nothing,
+        mode: crate::servo::OperatingMode::Position,
+        scene,
+    };
+    if spec.mass_kg + spec.arm_mass_kg <= 0.0 {
+        return Err(CliError::BadInput(
+            "--mass and --arm-mass: the bench needs some mass".into(),
+        ));
+    }
+    positive_seconds(a.seconds)?;
+    let id = a.id.unwrap_or(1);
+    let mut bus = crate::sim::bus::VirtualBus::open(&[id])?;
+    let path = bus.path.clone();
+    catch_ctrl_c(stop);
+    if let Some(link) = &a.link {
+        let _ = std::fs::remove_file(link);
+        std::os::unix::fs::symlink(&path, link).map_err(|e| CliError::Input {
+            what: format!("--link {}", link.display()),
+            source: e,
+        })?;
+    }
+    outln!(
+        "virtual bench: one {:?} servo (ID {id}) on a pendulum of {} kg at {} m (arm {} kg), {} V, on {path}{}",
+        spec.scene.servo.family,
+        spec.mass_kg,
+        spec.length_m,
+        spec.arm_mass_kg,
+        spec.scene.servo.supply_voltage_v,
+        a.link
+            .as_ref()
+            .map_or(String::new(), |l| format!(" (link {})", l.display()))
+    );
+    let _ = std::io::stdout().flush();
+    let res = crate::sim::bench_bus::serve(
+        &mut bus,
+        &spec,
+        q_offset,
+        a.seconds.unwrap_or(f64::INFINITY),
+        stop,
+    );
+    if let Some(link) = &a.link {
+        let _ = std::fs::remove_file(link);
+    }
+    let summary = res?;
+    if a.json {
+        outln!("{}", serde_json::to_string(&summary)?);
+    } else {
+        outln!("{summary}");
+    }
+    if SIGNALLED.load(Ordering::SeqCst) {
+        return Err(CliError::Interrupted("virtual-bus --bench".into()));
+    }
+    Ok(())
+}
+
+/// `servo-record`: BAM's trajectory on one servo, written as BAM's processed log.
+pub(super) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliError> {
+    use crate::robot::bench_record::{RecordSpec, record};
+    error::out_file("--out", &a.out)?;
+    let ms = |flag: &str, v: f64| {
+        if v.is_finite() && v >= 1.0 && v <= 1000.0 {
+            Ok(v / 1e3)
+        } else {
+            Err(CliError::BadInput(format!(
+                "{flag} {v}: must be 1 to 1000 ms"
+            )))
+        }
+    };
+    if !(a.range.is_finite() && a.range > 0.0 && a.range <= std::f64::consts::PI) {
+        return Err(CliError::BadInput(format!(
+            "--range {}: must be above 0 and at most π rad",
+            a.range
+        )));
+    }
+    if let Some(v) = a.vin {
+        bench_size("--vin", v, true)?;
+    }
+    if crate::scene::Family::of_bam(&a.motor).is_none() {
+        return Err(CliError::BadInput(format!(
+            "--motor {}: not a servo pipesnake replays (xl330, mx106)",
+            a.motor
+        )));
+    }
+    if a.timeout_ms == 0 {
+        return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));
+    }
+    let spec = RecordSpec {
+        id: a.id,
+        mass_kg: bench_size("--mass", a.mass, false)?,
+        arm_mass_kg: bench_size("--arm-mass", a.arm_mass, false)?,
+        length_m: bench_size("--length", a.length, true)?,
+        kp: a.kp,
+        trajectory: a.trajectory,
+        motor: a.motor.clone(),
+        vin_v: a.vin,
+        dt_s: ms("--dt-ms", a.dt_ms)?,
+        cycle_s: ms("--cycle-ms", a.cycle_ms)?,
+        range_rad: a.range,
+        watchdog: crate::robot::watchdog_units(a.watchdog_ms)?,
+    };
+    if let Some(w) = crate::robot::latency_warning(&a.port, Path::new("/sys")) {
+        eprintln!("{w}");
+    }
+    let port = serialport::new(a.port.to_string_lossy(), a.baud)
+        .timeout(std::time::Duration::from_millis(a.timeout_ms))
+        .open()
+        .map_err(|e| CliError::Port {
+            port: a.port.clone(),
+            source: e,
+        })?;
+    let mut bus =
+        crate::dynamixel::client::Bus::new(port, std::time::Duration::from_millis(a.timeout_ms));
+    catch_ctrl_c(stop);
+    eprintln!(
+        "servo-record: servo {} on {}: {} at Position P Gain {} (1 s hold, 6 s, back to 0; Ctrl-C stops with torque off)",
+        a.id,
+        a.port.display(),
+        a.trajectory.bam_name(),
+        a.kp
+    );
+    let rec = record(&mut bus, &spec, stop, &crate::clock::WallClock::new())?;
+    write_atomic(&a.out, &(rec.log.to_string() + "\n"))?;
+    let entries = rec.log["entries"].as_array().map_or(0, Vec::len);
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::json!({
+                "file": a.out.display().to_string(),
+                "entries": entries,
+                "cycles": rec.cycles,
+                "mean_cycle_ms": rec.mean_cycle_s * 1e3,
+                "max_cycle_ms": rec.max_cycle_s * 1e3,
+                "vin": rec.log["vin"],
+                "torque_off": rec.torque_off,
+            })
+        );
+    } else {
+        outln!(
+            "wrote {} ({entries} entries at {} ms from {} cycles, mean {:.2} ms, longest {:.2} ms); {}",
+            a.out.display(),
+            a.dt_ms,
+            rec.cycles,
+            rec.mean_cycle_s * 1e3,
+            rec.max_cycle_s * 1e3,
+            if rec.torque_off {
+                "torque off"
+            } else {
+                "TORQUE OFF NOT CONFIRMED: check the servo"
+            }
+        );
+    }
+    Ok(())
+}

@@ -97,7 +97,7 @@ pub fn gain_registers(s: &Scene, mode: Mode) -> (i64, i64) {
 /// A transaction tried up to three times while its reply is lost or corrupted (both read as a
 /// timeout): the check's pings, the set-up's and torque-off's writes (each idempotent) and
 /// single reads.
-fn retried<T>(mut f: impl FnMut() -> Result<T, BusError>) -> Result<T, BusError> {
+pub(crate) fn retried<T>(mut f: impl FnMut() -> Result<T, BusError>) -> Result<T, BusError> {
     let mut r = f();
     for _ in 0..2 {
         match r {

@@ -9,6 +9,7 @@
 //! from joint angles); terminal keys are `teleop::terminal`, beside the gamepad.
 
 pub mod args;
+pub mod bench_record;
 pub mod chain;
 pub mod log;
 pub mod pose;
