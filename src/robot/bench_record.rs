@@ -17,8 +17,8 @@ use crate::clock::RobotClock;
 use crate::dynamixel::client::{Bus, BusError, Port};
 use crate::dynamixel::protocol;
 use crate::dynamixel::table::{self, Reg};
+use crate::servo::trajectory::Trajectory;
 use crate::servo::units;
-use crate::sim::bench::Trajectory;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -471,9 +471,7 @@ mod tests {
         assert_eq!(en, [true, true, false]);
         assert!((log["vin"].as_f64().unwrap() - 7.4).abs() < 1e-12);
         assert_eq!(log["trajectory"], "lift_and_drop");
-        // pipesnake reads back what it wrote.
-        let back =
-            crate::sim::replay::BamLog::parse(&log.to_string(), std::path::Path::new("x")).unwrap();
-        assert_eq!(back.entries.len(), 3);
+        assert_eq!(log["arm_mass"], 0.0);
+        assert_eq!(log["dt"], 0.005);
     }
 }

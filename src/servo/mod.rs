@@ -21,6 +21,7 @@
 
 pub mod actuator;
 pub mod family;
+pub mod trajectory;
 pub mod units;
 
 pub use actuator::{Actuator, Electrics, GearFriction, JointDrive};
