@@ -169,6 +169,24 @@ fn sync_read_params(addr: u16, len: u16, ids: &[u8]) -> Vec<u8> {
     p
 }
 
+/// The bytes of the (Fast) Sync Read instruction that [`Bus::sync_read`] and
+/// [`Bus::fast_sync_read`] send (`instruction`: which of the two), for the bus's timing.
+pub(crate) fn sync_read_packet(instruction: u8, addr: u16, len: u16, ids: &[u8]) -> Vec<u8> {
+    protocol::instruction(BROADCAST, instruction, &sync_read_params(addr, len, ids))
+}
+
+/// The bytes of [`Bus::sync_write_reg`] of `reg` to `ids` (each value 0: no byte stuffing),
+/// for the bus's timing.
+pub(crate) fn sync_write_packet(reg: Reg, ids: &[u8]) -> Vec<u8> {
+    let mut p = reg.addr.to_le_bytes().to_vec();
+    p.extend_from_slice(&reg.size.to_le_bytes());
+    for &id in ids {
+        p.push(id);
+        p.extend(std::iter::repeat_n(0, reg.size as usize));
+    }
+    protocol::instruction(BROADCAST, inst::SYNC_WRITE, &p)
+}
+
 /// The parameters of a (Fast) Bulk Read: per servo its ID, address and length.
 fn bulk_read_params(reads: &[(u8, u16, u16)]) -> Vec<u8> {
     let mut p = Vec::with_capacity(reads.len() * 5);
@@ -653,6 +671,31 @@ mod tests {
         fn receive(&mut self, _: &mut [u8], _: Instant) -> io::Result<usize> {
             Ok(0)
         }
+    }
+
+    #[test]
+    fn the_timing_packets_are_the_bytes_the_bus_sends() {
+        use super::super::table;
+        let ids: Vec<u8> = (1..=24).collect();
+        let mut b = Bus::new(Recorder(Vec::new()), Duration::from_millis(1));
+        b.sync_write_reg(table::GOAL_POSITION, ids.iter().map(|&i| (i, 0)))
+            .unwrap();
+        assert_eq!(
+            b.port_ref().0,
+            sync_write_packet(table::GOAL_POSITION, &ids)
+        );
+        let mut b = Bus::new(Recorder(Vec::new()), Duration::from_millis(1));
+        let _ = b.sync_read(126, 10, &ids);
+        assert_eq!(
+            b.port_ref().0,
+            sync_read_packet(inst::SYNC_READ, 126, 10, &ids)
+        );
+        let mut b = Bus::new(Recorder(Vec::new()), Duration::from_millis(1));
+        let _ = b.fast_sync_read(126, 10, &ids);
+        assert_eq!(
+            b.port_ref().0,
+            sync_read_packet(inst::FAST_SYNC_READ, 126, 10, &ids)
+        );
     }
 
     #[test]

@@ -12,3 +12,4 @@ pub mod device;
 pub mod loopback;
 pub mod protocol;
 pub mod table;
+pub mod timing;

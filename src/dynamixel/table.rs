@@ -127,6 +127,11 @@ pub const PRESENT_VELOCITY: Reg = ro(128, 4, "Present Velocity", 0);
 pub const PRESENT_POSITION: Reg = ro(132, 4, "Present Position", 2048);
 /// Present Input Voltage: address 144, 2 bytes, read-only; initial value 150 (e-manual).
 pub const PRESENT_INPUT_VOLTAGE: Reg = ro(144, 2, "Present Input Voltage", 150);
+/// The present-state block a driver reads each cycle: Present Current, Velocity and Position
+/// (126..136), as `pipesnake robot` reads it.
+pub const PRESENT_STATE_ADDR: u16 = 126;
+/// Its length, bytes.
+pub const PRESENT_STATE_LEN: u16 = 10;
 /// Present Temperature: address 146, 1 byte, read-only; initial value 30 (e-manual).
 pub const PRESENT_TEMPERATURE: Reg = ro(146, 1, "Present Temperature", 30);
 

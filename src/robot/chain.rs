@@ -12,9 +12,9 @@ use crate::scene::Scene;
 use crate::servo::{Goal, Present, units};
 
 /// First register of the present-state sync read (current, velocity, position: 126..136).
-pub const READ_ADDR: u16 = table::PRESENT_CURRENT.addr;
+pub const READ_ADDR: u16 = table::PRESENT_STATE_ADDR;
 /// Bytes of the present-state sync read.
-pub const READ_LEN: u16 = 10;
+pub const READ_LEN: u16 = table::PRESENT_STATE_LEN;
 
 fn decode(data: &[u8]) -> (i32, i32, i32) {
     let c = i16::from_le_bytes([data[0], data[1]]) as i32;
