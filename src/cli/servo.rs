@@ -137,8 +137,13 @@ pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
         Some(p) => BamLog::read_all(p).map_err(bad)?,
         None => Vec::new(),
     };
-    let iterations = (a.trials / a.particles as u64).max(1);
-    let bar = crate::experiment::progress_bar((iterations + 1) as usize * a.particles, !a.json);
+    // Three quarters of the budget to the swarm, the rest to the Nelder–Mead polish.
+    let polish = a.trials / 4;
+    let iterations = ((a.trials - polish) / a.particles as u64).max(1);
+    let bar = crate::experiment::progress_bar(
+        (iterations + 1) as usize * a.particles + polish as usize,
+        !a.json,
+    );
     let started = Instant::now();
     let fitted = crate::sim::fit::fit(
         &Scene::paper(),
@@ -146,6 +151,7 @@ pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
         &a.model,
         a.particles,
         iterations,
+        polish,
         a.seed,
         &|| bar.inc(1),
     )

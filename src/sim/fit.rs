@@ -7,6 +7,7 @@
 use super::replay::{self, BamLog, LogError};
 use crate::scene::{Family, Scene};
 use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand::SeedableRng;
 use rayon::prelude::*;
@@ -141,20 +142,24 @@ impl CostFunction for Problem<'_> {
     }
 }
 
-/// Minimises `loss` over the box `bounds` with a particle swarm of `particles` for
-/// `iterations`, seeded by `seed` (the same seed, the same result). `progress` is called once
-/// per evaluation.
+/// Minimises `loss` over the box `bounds`: a particle swarm of `particles` for `iterations`
+/// (global), seeded by `seed` (the same seed, the same result), then `polish` iterations of
+/// Nelder–Mead from the swarm's best (local; each point clamped to the box), which walks
+/// out of the swarm's early stall along the nearly degenerate directions (k_t against R) —
+/// on the virtual bench's round trip the swarm alone stopped at 4× the known parameters'
+/// error (docs/servo-replay.md). `progress` is called once per evaluation.
 pub fn minimise(
     loss: &(dyn Fn(&[f64]) -> f64 + Sync),
     bounds: &[Bound],
     particles: usize,
     iterations: u64,
+    polish: u64,
     seed: u64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Vec<f64>, f64), String> {
     let lo: Vec<f64> = bounds.iter().map(|b| b.min).collect();
     let hi: Vec<f64> = bounds.iter().map(|b| b.max).collect();
-    let solver = ParticleSwarm::new((lo, hi), particles.max(2))
+    let solver = ParticleSwarm::new((lo.clone(), hi.clone()), particles.max(2))
         .with_rng_generator(rand::rngs::StdRng::seed_from_u64(seed));
     let res = Executor::new(Problem { loss, progress }, solver)
         .configure(|s| s.max_iters(iterations))
@@ -165,7 +170,50 @@ pub fn minimise(
         .get_best_param()
         .cloned()
         .ok_or_else(|| "the swarm found no point".to_string())?;
-    Ok((best.position, state.get_best_cost()))
+    let (mut x, mut cost) = (best.position, state.get_best_cost());
+    if polish == 0 {
+        return Ok((x, cost));
+    }
+    let clamp = |p: &[f64]| -> Vec<f64> {
+        p.iter()
+            .zip(lo.iter().zip(&hi))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect()
+    };
+    let boxed = |p: &[f64]| loss(&clamp(p));
+    // The first simplex: the swarm's best and a step of 5 % of each range from it, inwards.
+    let mut simplex = vec![x.clone()];
+    for i in 0..x.len() {
+        let step = 0.05 * (hi[i] - lo[i]);
+        let mut v = x.clone();
+        v[i] = if v[i] + step <= hi[i] {
+            v[i] + step
+        } else {
+            v[i] - step
+        };
+        simplex.push(v);
+    }
+    let nm = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-9)
+        .map_err(|e| e.to_string())?;
+    let res = Executor::new(
+        Problem {
+            loss: &boxed,
+            progress,
+        },
+        nm,
+    )
+    .configure(|s| s.max_iters(polish))
+    .run()
+    .map_err(|e| e.to_string())?;
+    let state = res.state();
+    if let Some(p) = state.get_best_param()
+        && state.get_best_cost() < cost
+    {
+        x = clamp(p);
+        cost = state.get_best_cost();
+    }
+    Ok((x, cost))
 }
 
 /// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`] does.
@@ -175,6 +223,7 @@ pub fn fit(
     model: &str,
     particles: usize,
     iterations: u64,
+    polish: u64,
     seed: u64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Fitted, LogError> {
@@ -204,13 +253,11 @@ pub fn fit(
         evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress();
     };
-    let (values, loss_rad) =
-        minimise(&l, &bounds, particles, iterations, seed, &counted).map_err(|reason| {
-            LogError::Io {
-                file: "servo-fit".into(),
-                reason,
-            }
-        })?;
+    let (values, loss_rad) = minimise(&l, &bounds, particles, iterations, polish, seed, &counted)
+        .map_err(|reason| LogError::Io {
+        file: "servo-fit".into(),
+        reason,
+    })?;
     Ok(Fitted {
         values,
         bounds,
@@ -242,13 +289,27 @@ mod tests {
             b("c", 0.0, 5.0),
             b("d", 0.0, 0.1),
         ];
-        let (x, cost) = minimise(&bowl, &bounds, 30, 200, 7, &|| {}).unwrap();
+        let (x, cost) = minimise(&bowl, &bounds, 30, 200, 0, 7, &|| {}).unwrap();
         for (x, a) in x.iter().zip(at) {
             assert!((x - a).abs() < 1e-3, "{x} vs {a}");
         }
         assert!(cost < 1e-6, "{cost}");
-        let (y, _) = minimise(&bowl, &bounds, 30, 200, 7, &|| {}).unwrap();
+        let (y, _) = minimise(&bowl, &bounds, 30, 200, 0, 7, &|| {}).unwrap();
         assert_eq!(x, y, "deterministic for a seed");
+    }
+
+    #[test]
+    fn the_polish_walks_a_narrow_valley_to_its_floor() {
+        // Rosenbrock's valley, minimum 0 at (1, 1) (by hand: both terms vanish there), in
+        // a box: a short swarm lands on the valley, Nelder–Mead follows it to the floor.
+        let valley = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
+        let bounds = [b("x", -2.0, 2.0), b("y", -1.0, 3.0)];
+        let (x, cost) = minimise(&valley, &bounds, 8, 5, 400, 3, &|| {}).unwrap();
+        assert!(cost < 1e-8, "{cost} at {x:?}");
+        assert!(
+            (x[0] - 1.0).abs() < 1e-3 && (x[1] - 1.0).abs() < 1e-3,
+            "{x:?}"
+        );
     }
 
     #[test]
