@@ -50,6 +50,8 @@ pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliErro
         None => Scene::paper(),
     };
     apply_sets(&mut scene, sets)?;
+    let file = path.map_or("the paper's scene".into(), |p| p.display().to_string());
+    crate::sim::bus_clock::check_strict(&scene, &file)?;
     Ok(scene)
 }
 

@@ -9,32 +9,7 @@
 use super::client::{sync_read_packet, sync_write_packet};
 use super::protocol::{self, inst};
 use super::table::{self, PRESENT_STATE_ADDR as READ_ADDR, PRESENT_STATE_LEN as READ_LEN};
-
-/// How the host reads the servos each cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
-pub enum ReadKind {
-    /// One Sync Read instruction, one status packet per servo, each after its Return Delay
-    /// Time (`pipesnake robot`'s default).
-    #[default]
-    SyncRead,
-    /// One Fast Sync Read instruction, one combined status packet (firmware ≥ 45;
-    /// `robot --fast-read`).
-    FastSyncRead,
-    /// One READ transaction per servo, each waiting for its reply through the adapter (the
-    /// paper's authors' public driver: `read4ByteTxRx` per joint).
-    PerServo,
-}
-
-/// How the host writes the goals each cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
-pub enum WriteKind {
-    /// Two Sync Writes (Goal Current, Goal Position), no reply (`pipesnake robot`).
-    #[default]
-    SyncWrite,
-    /// One WRITE transaction per servo and register, each waiting for its acknowledgement
-    /// through the adapter (`write4ByteTxRx` per joint).
-    PerServo,
-}
+pub use crate::scene::{ReadKind, WriteKind};
 
 /// The bus as the cycle sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +25,19 @@ pub struct BusParams {
     pub read: ReadKind,
     /// The write.
     pub write: WriteKind,
+}
+
+impl BusParams {
+    /// The scene's bus.
+    pub fn of(bus: &crate::scene::Bus) -> Self {
+        Self {
+            baud: bus.baud,
+            return_delay_s: bus.return_delay_s(),
+            latency_s: bus.latency_timer_ms * 1e-3,
+            read: bus.read,
+            write: bus.write,
+        }
+    }
 }
 
 /// One cycle's times, s from its start (the host sending its first byte).

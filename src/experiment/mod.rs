@@ -501,6 +501,11 @@ mod tests {
             sim_seconds: 10.0,
             wall_seconds: 1.0,
             physics_steps: 10_000,
+            bus: "Timed".into(),
+            control_period_s: 0.01,
+            period_stretched: false,
+            reading_age_max_ms: 6.0,
+            goal_delay_ms: 3.0,
         }
     }
 

@@ -11,12 +11,14 @@
 //! matching angular units (N·m/rad, N·m·s/rad, N·m·s²/rad) with the paper's numbers.
 
 pub mod bam;
+pub mod bus;
 pub mod urdf;
 mod validate;
 
 pub use crate::servo::actuator::GearFriction;
 use crate::servo::actuator::{Actuator, Electrics};
 pub use crate::servo::family::Family;
+pub use bus::{Bus, BusModel, ReadKind, WriteKind};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -45,6 +47,8 @@ pub struct Scene {
     pub servo: Servo,
     /// The simulator's physics.
     pub sim: Sim,
+    /// The Dynamixel bus the control loop runs on.
+    pub bus: Bus,
     /// Per-trial randomization.
     pub randomize: Randomize,
 }

@@ -298,6 +298,27 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
         ));
     }
     c.within("sim.friction", sm.friction, 0.0, 10.0)?;
+    let bus = &s.bus;
+    if !super::bus::BAUD_RATES.contains(&bus.baud) {
+        return Err(c.fail(
+            "bus.baud",
+            &format!(
+                "{} is not a baud rate the XH430 offers ({})",
+                bus.baud,
+                super::bus::BAUD_RATES.map(|b| b.to_string()).join(", ")
+            ),
+        ));
+    }
+    if bus.return_delay_time > 254 {
+        return Err(c.fail(
+            "bus.return_delay_time",
+            &format!(
+                "{} is not a Return Delay Time: 0 to 254 (2 µs units; factory 250)",
+                bus.return_delay_time
+            ),
+        ));
+    }
+    c.within("bus.latency_timer_ms", bus.latency_timer_ms, 0.0, 255.0)?;
     c.positive("sim.contact_hz", sm.contact_hz)?;
     c.non_negative("sim.skin_stiffness_npm", sm.skin_stiffness_npm)?;
     c.non_negative("sim.skin_damping_nspm", sm.skin_damping_nspm)?;

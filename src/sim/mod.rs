@@ -21,6 +21,7 @@
 pub mod bench;
 pub mod bench_bus;
 pub mod bus;
+pub mod bus_clock;
 pub mod faults;
 pub mod fit;
 pub mod replay;
@@ -69,6 +70,9 @@ pub struct Brain {
     counter: u32,
     /// True on the physics step that ran a control cycle.
     pub cycled: bool,
+    /// The loop on the bus's times (`scene.bus`); `None`: the ideal bus, every
+    /// `steps_per_control` steps on the exact state.
+    pub bus: Option<bus_clock::BusClock>,
 }
 
 /// Sensor noise.
@@ -493,6 +497,16 @@ pub fn sense(
 pub fn control(mut brain: ResMut<Brain>, mut servos: ResMut<Servos>) {
     let brain = &mut *brain;
     brain.cycled = false;
+    if let Some(bus) = brain.bus.as_mut() {
+        let servos = &mut *servos;
+        let core = &mut brain.core;
+        brain.cycled = bus.step(
+            &servos.present,
+            |present| core.cycle(present),
+            |i, goal| servos.units[i].set_goal(goal),
+        );
+        return;
+    }
     if brain.counter > 0 {
         brain.counter -= 1;
         return;

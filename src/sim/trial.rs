@@ -169,6 +169,18 @@ pub struct TrialResult {
     pub wall_seconds: f64,
     /// Physics steps run.
     pub physics_steps: u64,
+    /// The bus the loop ran on: `Ideal` or `Timed`.
+    pub bus: String,
+    /// The control loop's period, s: `controller.rate_hz`'s, or longer where the bus could
+    /// not keep it.
+    pub control_period_s: f64,
+    /// Whether the bus stretched the period beyond `controller.rate_hz`'s.
+    pub period_stretched: bool,
+    /// The oldest reading the controller saw each cycle, at the physics step's resolution,
+    /// ms (0: the ideal bus).
+    pub reading_age_max_ms: f64,
+    /// From the computation to the last goal's landing, ms (0: the ideal bus).
+    pub goal_delay_ms: f64,
 }
 
 /// The resources of a trial, built from its spec.
@@ -287,6 +299,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             steps_per_control,
             counter: 0,
             cycled: false,
+            bus: super::bus_clock::of(scene),
         },
         noise: SensorNoise::new(
             spec.seed ^ 0x005E_ED0F_5E75,
@@ -349,6 +362,10 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
     let wave_t = state.wave_time(settle);
     let (mean_load, load_std) = state.load_stats();
     let end = state.end.clone().unwrap_or(EndReason::TimeLimit);
+    let period = brain
+        .bus
+        .as_ref()
+        .map_or(brain.controller.dt(), |b| b.period_s());
     TrialResult {
         controller: state.spec.mode.name().into(),
         direction: state.spec.direction.name().into(),
@@ -369,7 +386,7 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         mean_load_nm: mean_load,
         load_std_nm: load_std,
         overloads: state.overloads,
-        chatter_sign_changes_per_s: state.chatter.sign_changes_per_s(brain.controller.dt()),
+        chatter_sign_changes_per_s: state.chatter.sign_changes_per_s(period),
         chatter_rms_nm: state.chatter.adjust_rms_nm(),
         velocity_jitter_radps: state.chatter.velocity_jitter_radps(),
         max_penetration_m: state.max_penetration_m,
@@ -377,6 +394,17 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         sim_seconds: state.sim_time,
         wall_seconds,
         physics_steps: physics.0.steps(),
+        bus: format!("{:?}", state.spec.scene.bus.model),
+        control_period_s: period,
+        period_stretched: brain
+            .bus
+            .as_ref()
+            .is_some_and(|b| b.period_steps > brain.steps_per_control),
+        reading_age_max_ms: brain
+            .bus
+            .as_ref()
+            .map_or(0.0, |b| b.reading_age_max_s() * 1e3),
+        goal_delay_ms: brain.bus.as_ref().map_or(0.0, |b| b.goal_delay_s() * 1e3),
     }
 }
 
