@@ -232,7 +232,7 @@ fn sweep_shards_merge_to_the_whole() {
     assert_eq!(a, b);
     assert_eq!(
         a.lines().next().unwrap(),
-        "point,rack.gap_m,controller.ratio_r,trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,scene_file"
+        "point,rack.gap_m,controller.ratio_r,trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,mean_chatter_sign_changes_per_s,mean_chatter_rms_nm,control_period_s,scene_file"
     );
     // The merged sweep carries every point's scene.
     for p in ["points/point-0000.ron", "points/point-0001.ron"] {

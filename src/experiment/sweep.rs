@@ -175,6 +175,13 @@ pub struct PointResult {
     pub travel_m: f64,
     /// Mean simulated time of its trials after settling, s.
     pub sim_seconds: f64,
+    /// Mean sign changes a second of the 3rd pitch joint's torque adjustment (the chatter).
+    pub chatter_per_s: f64,
+    /// Mean rms of that adjustment, N·m.
+    pub chatter_rms_nm: f64,
+    /// The control loop's period, s (longer than `controller.rate_hz`'s where the bus
+    /// stretched it).
+    pub period_s: f64,
     /// The point's resolved scene, relative to the sweep's folder (`points/point-0003.ron`):
     /// what its trials ran.
     pub scene_file: String,
@@ -186,7 +193,7 @@ pub fn point_file(p: usize) -> String {
 }
 
 /// The columns after the fields' values in `sweep.csv`.
-pub const CSV_COLUMNS: &str = "trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,scene_file";
+pub const CSV_COLUMNS: &str = "trials_both_directions,successes,success_rate,success_ci95_low,success_ci95_high,mean_velocity_mps,mean_load_nm,mean_travel_m,mean_sim_seconds,mean_chatter_sign_changes_per_s,mean_chatter_rms_nm,control_period_s,scene_file";
 
 fn csv_header(axes: &[Axis]) -> String {
     let mut h = String::from("point");
@@ -203,7 +210,7 @@ fn csv_row(p: &PointResult) -> String {
     }
     let (lo, hi) = super::stats::wilson(p.successes, p.trials, super::stats::Z95);
     r + &format!(
-        ",{},{},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.3},{}",
+        ",{},{},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{}",
         p.trials,
         p.successes,
         p.successes as f64 / p.trials.max(1) as f64,
@@ -213,6 +220,9 @@ fn csv_row(p: &PointResult) -> String {
         p.load_nm,
         p.travel_m,
         p.sim_seconds,
+        p.chatter_per_s,
+        p.chatter_rms_nm,
+        p.period_s,
         p.scene_file
     )
 }
@@ -233,6 +243,9 @@ fn aggregate(point: usize, values: Vec<String>, rs: &[&TrialResult]) -> PointRes
         load_nm: rs.iter().map(|r| r.mean_load_nm).sum::<f64>() / n,
         travel_m: rs.iter().map(|r| r.travel_m).sum::<f64>() / n,
         sim_seconds: rs.iter().map(|r| r.sim_seconds).sum::<f64>() / n,
+        chatter_per_s: rs.iter().map(|r| r.chatter_sign_changes_per_s).sum::<f64>() / n,
+        chatter_rms_nm: rs.iter().map(|r| r.chatter_rms_nm).sum::<f64>() / n,
+        period_s: rs.iter().map(|r| r.control_period_s).sum::<f64>() / n,
         scene_file: point_file(point),
     }
 }
@@ -609,7 +622,10 @@ fn parse_row(line: &str, n_axes: usize) -> Option<PointResult> {
         load_nm: f[k + 6].parse().ok()?,
         travel_m: f[k + 7].parse().ok()?,
         sim_seconds: f[k + 8].parse().ok()?,
-        scene_file: f[k + 9].to_string(),
+        chatter_per_s: f[k + 9].parse().ok()?,
+        chatter_rms_nm: f[k + 10].parse().ok()?,
+        period_s: f[k + 11].parse().ok()?,
+        scene_file: f[k + 12].to_string(),
     })
 }
 
@@ -717,13 +733,19 @@ mod tests {
             load_nm: 0.6,
             travel_m: 0.9,
             sim_seconds: 12.5,
+            chatter_per_s: 15.25,
+            chatter_rms_nm: 2.5,
+            period_s: 0.012,
             scene_file: point_file(7),
         };
         let row = csv_row(&r);
         // 3 of 4: Wilson [0.300636, 0.954413] (centre (0.75 + 0.480183)/1.960365 = 0.627532,
         // half 0.999800·√(0.046875 + 0.060023) = 0.326888).
         assert!(row.contains(",4,3,0.7500,0.3006,0.9544,"), "{row}");
-        assert!(row.ends_with(",12.500,points/point-0007.ron"), "{row}");
+        assert!(
+            row.ends_with(",12.500,15.250,2.5000,0.0120,points/point-0007.ron"),
+            "{row}"
+        );
         let back = parse_row(&row, 2).unwrap();
         assert_eq!(back.point, 7);
         assert_eq!(back.values, r.values);
@@ -769,6 +791,9 @@ mod tests {
                     load_nm: 0.7,
                     travel_m: 0.9,
                     sim_seconds: 10.0,
+                    chatter_per_s: 10.0,
+                    chatter_rms_nm: 1.0,
+                    period_s: 0.01,
                     scene_file: point_file(p),
                 }
             })
