@@ -498,3 +498,59 @@ fn bench_reports_speed() {
         stdout(&o)
     );
 }
+
+#[test]
+fn bad_bus_values_are_one_line_and_exit_2() {
+    for (set, says) in [
+        (
+            "bus.baud=250000",
+            "bus.baud: 250000 is not a baud rate the XH430 offers (9600, 57600, 115200, 1000000",
+        ),
+        (
+            "bus.return_delay_time=300",
+            "bus.return_delay_time: 300 is not a Return Delay Time: 0 to 254",
+        ),
+        (
+            "bus.latency_timer_ms=-1",
+            "bus.latency_timer_ms: must be in [0, 255], got -1",
+        ),
+        ("bus.read=Bulk", "bus.read"),
+    ] {
+        let o = pipesnake(&["run", "--seconds", "1", "--set", set]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{set}: {e}");
+        assert!(e.contains(says), "{set}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "{set}: {e}");
+    }
+    // A period the bus cannot keep: stretched, and the result says so; refused when the
+    // scene asks for it strictly.
+    let paper = [
+        "--set",
+        "bus.read=PerServo",
+        "--set",
+        "bus.write=PerServo",
+        "--set",
+        "bus.latency_timer_ms=16",
+        "--set",
+        "bus.return_delay_time=250",
+    ];
+    let mut args = vec!["run", "--seconds", "1", "--json"];
+    args.extend(paper);
+    let o = pipesnake(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["period_stretched"], true, "{v}");
+    // dynamixel::timing's hand count: 1208.88 ms of bus a cycle, at 1 kHz 1209 steps.
+    assert!(
+        (v["control_period_s"].as_f64().unwrap() - 1.209).abs() < 1e-9,
+        "{v}"
+    );
+    args.extend(["--set", "bus.strict_period=true"]);
+    let o = pipesnake(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("bus.strict_period: the bus needs 1208.88 ms a cycle for 24 servos"),
+        "{}",
+        stderr(&o)
+    );
+}
