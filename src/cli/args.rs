@@ -531,9 +531,18 @@ pub struct VirtualBusArgs {
     /// Also make a symlink to the pty here.
     #[arg(long, value_name = "PATH")]
     pub link: Option<PathBuf>,
-    /// Baud rate a client may set (a pty has no baud limit; accepted for compatibility).
-    #[arg(long, default_value_t = 1_000_000)]
+    /// The bus's baud rate the replies are paced at (a pty itself has no baud limit).
+    #[arg(long, default_value_t = 1_000_000, value_parser = whole_u32)]
     pub baud: u32,
+    /// The USB adapter's latency timer the replies wait, ms (default: the scene's
+    /// `bus.latency_timer_ms`, 1).
+    #[arg(long, value_name = "MS")]
+    pub latency_ms: Option<f64>,
+    /// Send replies at once instead of pacing them as a real bus would (the instruction's and
+    /// each reply's bytes at the baud rate, each servo's Return Delay Time, the latency
+    /// timer): for fast tests.
+    #[arg(long)]
+    pub no_pace: bool,
     /// Exit after this much simulated time, s, counted from the first torque enable: the
     /// simulated robot is held in its start pose (and its clock stands) until a client
     /// first turns a servo's torque on, so with no client it waits (default: until Ctrl-C).

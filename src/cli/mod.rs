@@ -1042,7 +1042,29 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
             .map_err(|e| CliError::BadInput(e.to_string()))?,
         None => Default::default(),
     };
-    let bus = crate::sim::bus::VirtualBus::open(&ids)?.with_faults(faults, a.seed);
+    let mut bus = crate::sim::bus::VirtualBus::open(&ids)?.with_faults(faults, a.seed);
+    if !a.no_pace {
+        let mut pacing = crate::sim::bus::Pacing::of(&scene.bus);
+        if !crate::scene::bus::BAUD_RATES.contains(&a.baud) {
+            return Err(CliError::BadInput(format!(
+                "--baud {}: not a baud rate the XH430 offers ({})",
+                a.baud,
+                crate::scene::bus::BAUD_RATES
+                    .map(|b| b.to_string())
+                    .join(", ")
+            )));
+        }
+        pacing.baud = a.baud;
+        if let Some(ms) = a.latency_ms {
+            if !(ms.is_finite() && (0.0..=255.0).contains(&ms)) {
+                return Err(CliError::BadInput(format!(
+                    "--latency-ms {ms}: must be 0 to 255 ms"
+                )));
+            }
+            pacing.latency_s = ms * 1e-3;
+        }
+        bus = bus.with_pacing(pacing);
+    }
     let path = bus.path.clone();
     let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));

@@ -36,6 +36,30 @@ pub struct VirtualBus {
     pending: std::collections::VecDeque<(Instant, Vec<u8>)>,
     /// When a fault unplugged the port, s after the first instruction.
     pub unplugged_at: Option<f64>,
+    /// Replies paced as a real bus would deliver them (`None`: at once).
+    pub pacing: Option<Pacing>,
+}
+
+/// A real bus's timing on the pty's replies (docs/bus.md, "The loop's timing"): the
+/// instruction's bytes on the wire at the baud rate, then each status packet after its
+/// servo's Return Delay Time (register 9, as the client left it) at the baud rate, the whole
+/// burst handed over the adapter's latency timer after its last byte.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pacing {
+    /// Baud rate, bit/s (10 bits a byte).
+    pub baud: u32,
+    /// The adapter's latency timer, s.
+    pub latency_s: f64,
+}
+
+impl Pacing {
+    /// The scene's bus.
+    pub fn of(bus: &crate::scene::Bus) -> Self {
+        Self {
+            baud: bus.baud,
+            latency_s: bus.latency_timer_ms * 1e-3,
+        }
+    }
 }
 
 /// Why the virtual bus could not open or stopped serving.
@@ -70,7 +94,44 @@ impl VirtualBus {
             first: None,
             pending: Default::default(),
             unplugged_at: None,
+            pacing: None,
         })
+    }
+
+    /// The same bus with its replies paced (`virtual-bus` without `--no-pace`).
+    pub fn with_pacing(mut self, pacing: Pacing) -> Self {
+        self.pacing = Some(pacing);
+        self
+    }
+
+    /// When a reply to an instruction of `asked` bytes that arrived at `now` is whole at
+    /// the host: `now` itself unpaced; paced, after the instruction's bytes, each status
+    /// packet's servo's Return Delay Time and bytes (a Fast Sync Read's one packet after the
+    /// first servo's delay), and the adapter's latency.
+    fn due(&self, now: Instant, asked: usize, reply: &[u8]) -> Instant {
+        let Some(p) = self.pacing else {
+            return now;
+        };
+        let byte = 10.0 / p.baud as f64;
+        let mut t = asked as f64 * byte;
+        let mut parser = Parser::new();
+        parser.feed(reply);
+        while let Some(pkt) = parser.next_packet() {
+            let id = if pkt.is_fast_status() {
+                pkt.params.first().copied().unwrap_or(pkt.id)
+            } else {
+                pkt.id
+            };
+            let rdt = (0..self.chain.len())
+                .find(|&i| self.chain.servo(i).id() == id)
+                .map_or(0, |i| {
+                    self.chain
+                        .servo(i)
+                        .get(crate::dynamixel::table::RETURN_DELAY_TIME)
+                });
+            t += rdt as f64 * 2e-6 + pkt.to_bytes().len() as f64 * byte;
+        }
+        now + Duration::from_secs_f64(t + p.latency_s)
     }
 
     /// The same bus with `faults` injected, their random stream from `seed`.
@@ -97,14 +158,15 @@ impl VirtualBus {
         }
     }
 
-    /// `reply` (status packets back to back) through the faults, queued for its time.
-    fn queue(&mut self, reply: Vec<u8>, now: Instant) {
+    /// `reply` (status packets back to back) through the faults, queued for its time (`at`:
+    /// when it is whole at the host).
+    fn queue(&mut self, reply: Vec<u8>, now: Instant, at: Instant) {
         if self.faults.faults.is_empty() {
-            self.pending.push_back((now, reply));
+            self.pending.push_back((at, reply));
             return;
         }
         let t = self.first.map_or(Duration::ZERO, |f| now - f);
-        let due = now + self.faults.faults.delay;
+        let due = at + self.faults.faults.delay;
         let mut p = Parser::new();
         p.feed(&reply);
         while let Some(pkt) = p.next_packet() {
@@ -178,7 +240,8 @@ impl VirtualBus {
             self.first.get_or_insert(now);
             let reply = self.chain.handle(&pkt, units_);
             if !reply.is_empty() {
-                self.queue(reply, now);
+                let at = self.due(now, pkt.to_bytes().len(), &reply);
+                self.queue(reply, now, at);
             }
         }
         let _ = self.parser.take_noise();
@@ -251,13 +314,40 @@ pub fn run_realtime(
         next += dt;
         let now = Instant::now();
         if next > now {
-            std::thread::sleep(next - now);
+            wait_serving(app, next);
         } else if now - next > Duration::from_millis(100) {
             // Fell behind (a busy machine): do not try to catch up in a burst.
             next = now;
         }
     }
     Ok(())
+}
+
+/// Sleeps until `until`, serving the bus every 100 µs meanwhile when its replies are paced
+/// (an instruction is answered, and a paced reply sent, within 0.1 ms of its time rather
+/// than at the next physics step).
+fn wait_serving(app: &mut App, until: Instant) {
+    let paced = app
+        .world()
+        .get_non_send::<VirtualBus>()
+        .is_some_and(|b| b.pacing.is_some());
+    if !paced {
+        std::thread::sleep(until.saturating_duration_since(Instant::now()));
+        return;
+    }
+    loop {
+        let now = Instant::now();
+        if now >= until {
+            return;
+        }
+        std::thread::sleep((until - now).min(Duration::from_micros(100)));
+        let world = app.world_mut();
+        world.resource_scope(|world, mut servos: Mut<Servos>| {
+            if let Some(mut bus) = world.get_non_send_mut::<VirtualBus>() {
+                bus.serve(&mut servos);
+            }
+        });
+    }
 }
 
 /// The viewer's snapshot of the virtual bus's simulated robot.
