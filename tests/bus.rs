@@ -519,10 +519,11 @@ fn terminal_keys_steer_the_robot_drive() {
 
 /// `pipesnake robot --headless --port LINK ARGS` against a virtual bus with `faults`; the
 /// robot's output, then the bus's final JSON (the bus stopped with SIGINT 0.5 s after the
-/// robot ended, so its Bus Watchdogs have had their 100 ms).
+/// robot ended, so its Bus Watchdogs have had their 100 ms). The replies are not paced: the
+/// faults bring their own delays, and these tests hold the loop's rate under them.
 fn drive_through(name: &str, faults: &str, args: &[&str]) -> (Output, serde_json::Value) {
     let l = link(name);
-    let bus = virtual_bus_with(&l, "60", &["--faults", faults]);
+    let bus = virtual_bus_with(&l, "60", &["--faults", faults, "--no-pace"]);
     let robot = Command::new(BIN)
         .args(["robot", "--headless", "--port", l.to_str().unwrap()])
         .args(args)
@@ -824,4 +825,54 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     assert_eq!(vc["controller"], "none");
     assert!(vc["goal_angle"][0].as_f64().is_some());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn robot_against_the_paced_bus_waits_as_long_as_the_simulated_loop() {
+    // The default bus: 1 Mbit/s, Return Delay Time 0 (robot writes it), a 1 ms latency
+    // timer. The simulated loop's read latency (`run --json`, from dynamixel::timing) and
+    // what `robot` measures against the paced virtual bus agree within 1 ms, for Sync Read
+    // (6.42 ms by hand: docs/bus.md) and Fast Sync Read (4.82 ms).
+    let _one = serial();
+    for (read, fast) in [("SyncRead", false), ("FastSyncRead", true)] {
+        let sim = Command::new(BIN)
+            .args(["run", "--seconds", "1", "--json", "--set"])
+            .arg(format!("bus.read={read}"))
+            .output()
+            .unwrap();
+        assert!(sim.status.success());
+        let want = last_json(&sim)["read_latency_ms"].as_f64().unwrap();
+        assert!(
+            (want - if fast { 4.82 } else { 6.42 }).abs() < 1e-9,
+            "{want}"
+        );
+        let l = link(&format!("paced-{read}"));
+        let bus = virtual_bus(&l, "8");
+        let mut args = vec![
+            "robot",
+            "--port",
+            l.to_str().unwrap(),
+            "--seconds",
+            "5",
+            "--headless",
+            "--json",
+        ];
+        if fast {
+            args.push("--fast-read");
+        }
+        let robot = Command::new(BIN).args(&args).output().unwrap();
+        let _ = bus.wait_with_output();
+        assert!(
+            robot.status.success(),
+            "{}",
+            String::from_utf8_lossy(&robot.stderr)
+        );
+        let r = last_json(&robot);
+        let p50 = r["read_latency_ms"]["p50"].as_f64().unwrap();
+        assert!(
+            (p50 - want).abs() < 1.0,
+            "{read}: robot waited {p50} ms (p50), the simulated loop {want} ms: {r}"
+        );
+        assert!(r["bus_limit_ms"].as_f64().unwrap() > want, "{r}");
+    }
 }

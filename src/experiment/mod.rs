@@ -506,6 +506,7 @@ mod tests {
             period_stretched: false,
             reading_age_max_ms: 6.0,
             goal_delay_ms: 3.0,
+            read_latency_ms: 6.42,
         }
     }
 

@@ -574,11 +574,20 @@ fn drive_loop<P: Port>(
             ),
         )
     });
+    // Each cycle's read latency and period, ms (at most a million of each: 2.8 h at 100 Hz).
+    let (mut latency_ms, mut period_ms) = (Vec::new(), Vec::new());
+    let mut last_start: Option<Duration> = None;
     let end = loop {
         let now = clock.now() - began;
         if stop.load(Ordering::SeqCst) {
             break DriveEnd::Interrupted;
         }
+        if let Some(l) = last_start
+            && period_ms.len() < 1_000_000
+        {
+            period_ms.push((now - l).as_secs_f64() * 1e3);
+        }
+        last_start = Some(now);
         if spec.seconds.is_some_and(|s| now.as_secs_f64() >= s) {
             break DriveEnd::Time;
         }
@@ -614,7 +623,12 @@ fn drive_loop<P: Port>(
             note = (msg, now);
         }
         // Sense (a servo that does not answer keeps its last reading, counted).
-        let sensed = match chain.sense(&mut present) {
+        let asked = clock.now();
+        let sensed = chain.sense(&mut present);
+        if latency_ms.len() < 1_000_000 {
+            latency_ms.push((clock.now() - asked).as_secs_f64() * 1e3);
+        }
+        let sensed = match sensed {
             Ok(s) => s,
             Err(BusError::Port(e)) => {
                 break DriveEnd::PortLost {
@@ -695,6 +709,17 @@ fn drive_loop<P: Port>(
             min_cycle_bytes(spec.ids.len())
         },
     );
+    report.read_latency_ms = report::Percentiles::of(&latency_ms);
+    report.period_ms = report::Percentiles::of(&period_ms);
+    let mut bus = crate::dynamixel::timing::BusParams::of(&s.bus);
+    bus.return_delay_s = 0.0;
+    bus.read = if chain.fast_read() {
+        crate::scene::ReadKind::FastSyncRead
+    } else {
+        crate::scene::ReadKind::SyncRead
+    };
+    bus.write = crate::scene::WriteKind::SyncWrite;
+    report.bus_limit_ms = crate::dynamixel::timing::cycle(&bus, spec.ids.len()).busy_s * 1e3;
     report.missed_readings = readings.report();
     report.reread_readings = readings.reread;
     report.fast_read = chain.fast_read();

@@ -132,6 +132,14 @@ pub struct Report {
     pub fast_read: bool,
     /// Cycles whose Fast Sync Read reply did not come whole, read again by Sync Read.
     pub fast_read_fallbacks: u64,
+    /// The read's latency each cycle, ms: from the read instruction sent to the last
+    /// reading in (what the controller's readings wait on the bus).
+    pub read_latency_ms: Percentiles,
+    /// The loop's achieved period, ms (cycle start to cycle start).
+    pub period_ms: Percentiles,
+    /// The least a cycle can take on this bus, ms (`dynamixel::timing::cycle` at the scene's
+    /// bus: the byte time, Return Delay Time 0 as `robot` writes it, the latency timer).
+    pub bus_limit_ms: f64,
 }
 
 /// One servo's missed readings.
@@ -199,6 +207,9 @@ impl Report {
             reread_readings: 0,
             fast_read: false,
             fast_read_fallbacks: 0,
+            read_latency_ms: Percentiles::default(),
+            period_ms: Percentiles::default(),
+            bus_limit_ms: 0.0,
         }
     }
 
@@ -216,8 +227,48 @@ impl Report {
     }
 }
 
+/// The median and 99th percentile of a set of times, ms (0 for none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Percentiles {
+    /// The median.
+    pub p50: f64,
+    /// The 99th percentile.
+    pub p99: f64,
+}
+
+impl Percentiles {
+    /// Of `ms` (the nearest-rank percentiles).
+    pub fn of(ms: &[f64]) -> Self {
+        if ms.is_empty() {
+            return Self::default();
+        }
+        let mut v = ms.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Self {
+            p50: rank(0.5),
+            p99: rank(0.99),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn percentiles_by_nearest_rank() {
+        // 1..=100: the 50th value is 50, the 99th is 99; one value is every percentile.
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(
+            Percentiles::of(&v),
+            Percentiles {
+                p50: 50.0,
+                p99: 99.0
+            }
+        );
+        assert_eq!(Percentiles::of(&[7.0]), Percentiles { p50: 7.0, p99: 7.0 });
+        assert_eq!(Percentiles::of(&[]), Percentiles::default());
+    }
+
     use super::*;
 
     #[test]

@@ -181,6 +181,9 @@ pub struct TrialResult {
     pub reading_age_max_ms: f64,
     /// From the computation to the last goal's landing, ms (0: the ideal bus).
     pub goal_delay_ms: f64,
+    /// From the read instruction to the host holding every reading, ms, exact (what
+    /// `robot` reports as `read_latency_ms` against the paced virtual bus; 0: the ideal bus).
+    pub read_latency_ms: f64,
 }
 
 /// The resources of a trial, built from its spec.
@@ -405,6 +408,10 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
             .as_ref()
             .map_or(0.0, |b| b.reading_age_max_s() * 1e3),
         goal_delay_ms: brain.bus.as_ref().map_or(0.0, |b| b.goal_delay_s() * 1e3),
+        read_latency_ms: brain
+            .bus
+            .as_ref()
+            .map_or(0.0, |b| b.timing.received_s * 1e3),
     }
 }
 
