@@ -393,7 +393,7 @@ pub(super) const WHOLE_FIELDS: [(&str, u64, u64, &str); 5] = [
 
 /// The unit a scene field's name ends in (the scene's SI naming: `_m`, `_nm`, `_hz`, …).
 pub fn field_unit(field: &str) -> Option<&'static str> {
-    const UNITS: [(&str, &str); 19] = [
+    const UNITS: [(&str, &str); 20] = [
         ("_nms_per_rad", "N·m·s/rad"),
         ("_nm_per_rad", "N·m/rad"),
         ("_nm_per_a", "N·m/A"),
@@ -410,6 +410,7 @@ pub fn field_unit(field: &str) -> Option<&'static str> {
         ("_kg", "kg"),
         ("_nm", "N·m"),
         ("_hz", "Hz"),
+        ("_ms", "ms"),
         ("_m", "m"),
         ("_s", "s"),
         ("_v", "V"),

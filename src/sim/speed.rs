@@ -50,6 +50,8 @@ pub struct SpeedBench {
     pub servo_model: String,
     /// `sim.joints` of the run.
     pub joints: String,
+    /// `bus.model` of the run (`Timed`: the loop on the bus's times; `Ideal`: none).
+    pub bus: String,
 }
 
 impl SpeedBench {
@@ -96,6 +98,7 @@ impl SpeedBench {
             },
             servo_model: format!("{:?}", scene.servo.model),
             joints: format!("{:?}", scene.sim.joints),
+            bus: format!("{:?}", scene.bus.model),
         }
     }
 }
@@ -104,7 +107,7 @@ impl std::fmt::Display for SpeedBench {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "bench: {:.1} s simulated ({:.1} s settle + {:.1} s of the wave{}) in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} substep{} × {} PGS iterations, {} controller, {}; ended: {}; set-up {:.3} s before)",
+            "bench: {:.1} s simulated ({:.1} s settle + {:.1} s of the wave{}) in {:.2} s wall: {:.1}× real time, {:.0} physics steps/s ({} Hz, {} substep{} × {} PGS iterations, {} controller, {}, {} bus; ended: {}; set-up {:.3} s before)",
             self.sim_seconds,
             self.settle_seconds,
             (self.sim_seconds - self.settle_seconds).max(0.0),
@@ -122,6 +125,7 @@ impl std::fmt::Display for SpeedBench {
             self.pgs_iterations,
             self.controller,
             self.shape,
+            self.bus,
             self.end_reason,
             self.setup_seconds
         )?;
