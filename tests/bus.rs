@@ -10,12 +10,7 @@ use std::time::Duration;
 
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
 
-/// The bus tests run in real time: one at a time, so they do not starve each other.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
+use common::{last_json, serial, signal};
 
 fn link(name: &str) -> PathBuf {
     let p = std::env::temp_dir().join(format!("pipesnake-bus-{}-{name}", std::process::id()));
@@ -48,16 +43,6 @@ fn virtual_bus_with(link: &std::path::Path, seconds: &str, more: &[&str]) -> Chi
         .unwrap();
     common::wait_for_link(link);
     child
-}
-
-fn last_json(o: &Output) -> serde_json::Value {
-    let s = String::from_utf8_lossy(&o.stdout);
-    let line = s
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON in {s}"));
-    serde_json::from_str(line).unwrap()
 }
 
 #[test]
@@ -167,16 +152,6 @@ fn a_killed_driver_leaves_the_servos_stopped_by_their_bus_watchdog() {
         // Stopped, not limp: torque stays on (the robot holds in the rack).
         assert_eq!(v["servos_with_torque_on"], 24, "{v}");
     }
-}
-
-/// Sends `signal` (e.g. "TERM") to `child` with kill(1).
-fn signal(child: &Child, signal: &str) {
-    let ok = Command::new("kill")
-        .args([&format!("-{signal}"), &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill -{signal} failed");
 }
 
 #[test]

@@ -12,18 +12,10 @@ use std::time::Duration;
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
 const M1: &str = "assets/bam/xl330/m1.json";
 
-/// Real-time tests: one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
+use common::{serial, signal};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-rec-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("rec", name)
 }
 
 /// The virtual bench (BAM's published XL330 m1 at 7.4 V, its 0.49 kg at 0.1 m) on `link`.
@@ -55,23 +47,7 @@ fn bench(link: &Path) -> Child {
 /// Stops the bench with SIGINT and returns its final JSON.
 fn bench_end(child: Child) -> serde_json::Value {
     signal(&child, "INT");
-    let o = child.wait_with_output().unwrap();
-    let s = String::from_utf8_lossy(&o.stdout);
-    let line = s
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON from the bench: {s}"));
-    serde_json::from_str(line).unwrap()
-}
-
-fn signal(child: &Child, signal: &str) {
-    let ok = Command::new("kill")
-        .args([&format!("-{signal}"), &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill -{signal} failed");
+    common::last_json(&child.wait_with_output().unwrap())
 }
 
 fn record(link: &Path, out: &Path, trajectory: &str, more: &[&str]) -> Command {

@@ -753,24 +753,32 @@ fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
     if let Some(f) = &a.log {
         error::out_file("--log", f)?;
     }
-    if let Some(w) = crate::robot::latency_warning(&a.port, std::path::Path::new("/sys")) {
-        eprintln!("{w}");
-    }
     positive_seconds(a.seconds)?;
-    if a.timeout_ms == 0 {
+    Ok((open_port(&a.port, a.baud, a.timeout_ms)?, ids))
+}
+
+/// The bus on serial port `port` at `baud`, each reply awaited `timeout_ms`; warns when the
+/// port is an FTDI adapter whose latency timer is not 1 ms.
+fn open_port(
+    port: &Path,
+    baud: u32,
+    timeout_ms: u64,
+) -> Result<crate::dynamixel::client::Bus<Box<dyn serialport::SerialPort>>, CliError> {
+    if timeout_ms == 0 {
         return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));
     }
-    let port = serialport::new(a.port.to_string_lossy(), a.baud)
-        .timeout(std::time::Duration::from_millis(a.timeout_ms))
+    if let Some(w) = crate::robot::latency_warning(port, Path::new("/sys")) {
+        eprintln!("{w}");
+    }
+    let timeout = std::time::Duration::from_millis(timeout_ms);
+    let serial = serialport::new(port.to_string_lossy(), baud)
+        .timeout(timeout)
         .open()
         .map_err(|e| CliError::Port {
-            port: a.port.clone(),
+            port: port.to_path_buf(),
             source: e,
         })?;
-    Ok((
-        crate::dynamixel::client::Bus::new(port, std::time::Duration::from_millis(a.timeout_ms)),
-        ids,
-    ))
+    Ok(crate::dynamixel::client::Bus::new(serial, timeout))
 }
 
 fn print_report(
@@ -1094,11 +1102,7 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
             }
             // Link only once the sim is built and about to serve, so a client never waits on it.
             if let Some(link) = &a.link {
-                let _ = std::fs::remove_file(link);
-                std::os::unix::fs::symlink(&path, link).map_err(|e| CliError::Input {
-                    what: format!("--link {}", link.display()),
-                    source: e,
-                })?;
+                make_link(&path, link)?;
             }
             outln!(
                 "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
@@ -1147,6 +1151,15 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
             Ok(())
         },
     )
+}
+
+/// `--link PATH`: a symlink to the pty at `path` (replacing what was there).
+fn make_link(path: &str, link: &Path) -> Result<(), CliError> {
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(path, link).map_err(|e| CliError::Input {
+        what: format!("--link {}", link.display()),
+        source: e,
+    })
 }
 
 fn virtual_bus_report(r: &crate::sim::bus::Summary, json: bool) -> Result<(), CliError> {

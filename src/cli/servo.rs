@@ -149,10 +149,12 @@ pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
         &Scene::paper(),
         &logs,
         &a.model,
-        a.particles,
-        iterations,
-        polish,
-        a.seed,
+        crate::sim::fit::Search {
+            particles: a.particles,
+            iterations,
+            polish,
+            seed: a.seed,
+        },
         &|| bar.inc(1),
     )
     .map_err(bad)?;
@@ -395,11 +397,7 @@ pub(super) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(), CliEr
     let path = bus.path.clone();
     catch_ctrl_c(stop);
     if let Some(link) = &a.link {
-        let _ = std::fs::remove_file(link);
-        std::os::unix::fs::symlink(&path, link).map_err(|e| CliError::Input {
-            what: format!("--link {}", link.display()),
-            source: e,
-        })?;
+        make_link(&path, link)?;
     }
     outln!(
         "virtual bench: one {:?} servo (ID {id}) on a pendulum of {} kg at {} m (arm {} kg), {} V, on {path}{}",
@@ -440,7 +438,7 @@ pub(super) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliErr
     use crate::robot::bench_record::{RecordSpec, record};
     error::out_file("--out", &a.out)?;
     let ms = |flag: &str, v: f64| {
-        if v.is_finite() && v >= 1.0 && v <= 1000.0 {
+        if v.is_finite() && (1.0..=1000.0).contains(&v) {
             Ok(v / 1e3)
         } else {
             Err(CliError::BadInput(format!(
@@ -463,9 +461,6 @@ pub(super) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliErr
             a.motor
         )));
     }
-    if a.timeout_ms == 0 {
-        return Err(CliError::BadInput("--timeout-ms must be at least 1".into()));
-    }
     let spec = RecordSpec {
         id: a.id,
         mass_kg: bench_size("--mass", a.mass, false)?,
@@ -480,18 +475,7 @@ pub(super) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliErr
         range_rad: a.range,
         watchdog: crate::robot::watchdog_units(a.watchdog_ms)?,
     };
-    if let Some(w) = crate::robot::latency_warning(&a.port, Path::new("/sys")) {
-        eprintln!("{w}");
-    }
-    let port = serialport::new(a.port.to_string_lossy(), a.baud)
-        .timeout(std::time::Duration::from_millis(a.timeout_ms))
-        .open()
-        .map_err(|e| CliError::Port {
-            port: a.port.clone(),
-            source: e,
-        })?;
-    let mut bus =
-        crate::dynamixel::client::Bus::new(port, std::time::Duration::from_millis(a.timeout_ms));
+    let mut bus = open_port(&a.port, a.baud, a.timeout_ms)?;
     catch_ctrl_c(stop);
     eprintln!(
         "servo-record: servo {} on {}: {} at Position P Gain {} (1 s hold, 6 s, back to 0; Ctrl-C stops with torque off)",

@@ -302,7 +302,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     if !super::bus::BAUD_RATES.contains(&bus.baud) {
         return Err(c.fail(
             "bus.baud",
-            &format!(
+            format!(
                 "{} is not a baud rate the XH430 offers ({})",
                 bus.baud,
                 super::bus::BAUD_RATES.map(|b| b.to_string()).join(", ")
@@ -312,7 +312,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     if bus.return_delay_time > 254 {
         return Err(c.fail(
             "bus.return_delay_time",
-            &format!(
+            format!(
                 "{} is not a Return Delay Time: 0 to 254 (2 µs units; factory 250)",
                 bus.return_delay_time
             ),

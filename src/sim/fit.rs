@@ -216,17 +216,34 @@ pub fn minimise(
     Ok((x, cost))
 }
 
+/// How long [`minimise`] searches: the swarm's particles and iterations, the polish's
+/// iterations, the seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Search {
+    /// Particles in the swarm.
+    pub particles: usize,
+    /// The swarm's iterations.
+    pub iterations: u64,
+    /// Nelder–Mead iterations after it.
+    pub polish: u64,
+    /// The swarm's seed.
+    pub seed: u64,
+}
+
 /// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`] does.
 pub fn fit(
     base: &Scene,
     logs: &[BamLog],
     model: &str,
-    particles: usize,
-    iterations: u64,
-    polish: u64,
-    seed: u64,
+    search: Search,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Fitted, LogError> {
+    let Search {
+        particles,
+        iterations,
+        polish,
+        seed,
+    } = search;
     let first = logs.first().ok_or_else(|| LogError::Io {
         file: "--logs".into(),
         reason: "no log to fit".into(),
