@@ -1,5 +1,5 @@
 //! `pipesnake virtual-bus --bench`: one simulated servo on BAM's pendulum (the world of
-//! `servo-bench`, [`Pendulum`]) served as a Dynamixel Protocol 2.0 servo on a
+//! `servo-bench`, `sim::bench::Pendulum`) served as a Dynamixel Protocol 2.0 servo on a
 //! pseudo-terminal, in real time: `pipesnake servo-record`, BAM's own recorder or any SDK
 //! client drives it as it would drive a real servo on a real bench.
 
