@@ -326,9 +326,12 @@ fn a_client_sets_r_and_the_controller_takes_it() {
     assert_eq!(value(&set, "r"), json!(0.3));
     assert_eq!(value(&set, "direction"), json!("down"));
     c.subscribe(1, "/controller");
+    // The echo says the server took the set; the sim applies it at its next physics step, so
+    // a message or two logged just before that may still carry 0.5. From the first 0.3 on,
+    // every cycle runs with 0.3.
     let deadline = Instant::now() + Duration::from_secs(10);
     let mut r = Vec::new();
-    while r.len() < 20 {
+    while r.iter().filter(|&&x| x == 0.3).count() < 20 {
         assert!(Instant::now() < deadline, "r seen: {r:?}");
         if let Some(d) = c.next()
             && d.subscription == 1
@@ -337,8 +340,9 @@ fn a_client_sets_r_and_the_controller_takes_it() {
             r.push(m["r"].as_f64().unwrap());
         }
     }
+    let first = r.iter().position(|&x| x == 0.3).unwrap_or(r.len());
     assert!(
-        r.iter().all(|&x| x == 0.3),
+        first <= 3 && r[first..].iter().all(|&x| x == 0.3) && r[..first].iter().all(|&x| x == 0.5),
         "the controller's r after the set: {r:?}"
     );
     // Subscribed to parameter updates, a client hears a change made elsewhere.
