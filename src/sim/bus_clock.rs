@@ -47,7 +47,10 @@ pub fn of(scene: &Scene) -> Option<BusClock> {
     let t = timing::cycle(&BusParams::of(&scene.bus), n);
     let h = 1.0 / scene.sim.physics_hz;
     let steps = |s: f64| (s / h).round() as u32;
-    let compute_step = steps(t.received_s);
+    let busy = (t.busy_s / h).ceil() as u32;
+    let period_steps = nominal_steps(scene).max(busy).max(1);
+    // Within the cycle's steps (rounding may put the receive on the period's last step + 1).
+    let compute_step = steps(t.received_s).min(period_steps - 1);
     let sample_step = t
         .sample_s
         .iter()
@@ -58,8 +61,6 @@ pub fn of(scene: &Scene) -> Option<BusClock> {
         .iter()
         .map(|&s| steps(s).saturating_sub(compute_step))
         .collect();
-    let busy = (t.busy_s / h).ceil() as u32;
-    let period_steps = nominal_steps(scene).max(busy).max(1);
     Some(BusClock {
         timing: t,
         sample_step,
@@ -205,6 +206,24 @@ mod tests {
         // The goal computed at step 6 acts at step 9 on every servo.
         assert!(applied.iter().filter(|a| a.2 == 6).all(|a| a.0 == 9));
         assert_eq!(applied.iter().filter(|a| a.2 == 6).count(), 24);
+    }
+
+    #[test]
+    fn a_receive_that_rounds_onto_the_next_cycle_still_computes_in_this_one() {
+        // 4.5 Mbit/s and an 8.3 ms latency timer: 542 bytes of read are 1.204 ms, the host
+        // holds them at 9.504 ms (rounds to step 10), the writes end at 9.993 ms (10 steps):
+        // the period is 10 steps, so the computation must fall on step 9, not on a step 10
+        // the cycle never reaches.
+        let mut scene = Scene::paper();
+        scene.bus.baud = 4_500_000;
+        scene.bus.latency_timer_ms = 8.3;
+        let mut c = of(&scene).unwrap();
+        assert_eq!((c.period_steps, c.compute_step), (10, 9));
+        let present = vec![Present::default(); 24];
+        let runs = (0..30)
+            .filter(|_| c.step(&present, |_| vec![Goal::default(); 24], |_, _| {}))
+            .count();
+        assert_eq!(runs, 3);
     }
 
     #[test]
