@@ -107,6 +107,8 @@ fn scene_show_prints_derived_quantities() {
         "L = 1.500 m",
         "1.11 m",
         "0.0614 m/s",
+        // The default bus by hand (docs/bus.md): 38 + 86 + 134 bytes out, 24 × 21 in.
+        "a cycle: 258 bytes out, 504 in; readings held 6.42 ms after the read starts",
     ] {
         assert!(s.contains(needle), "{needle} missing:\n{s}");
     }

@@ -88,7 +88,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Scene(SceneCommand::Show { file }) => {
             let scene = load_scene(file.as_deref(), &[])?;
-            out!("{}", gait::SceneSummary::new(&scene, file.as_deref()));
+            let mut summary = gait::SceneSummary::new(&scene, file.as_deref());
+            summary.bus_timing = crate::sim::bus_clock::of(&scene).map(|c| c.describe());
+            out!("{summary}");
             Ok(())
         }
         Command::Run(a) => run_trial(a, &stop),

@@ -10,12 +10,19 @@ use std::path::Path;
 pub struct SceneSummary<'a> {
     scene: &'a Scene,
     file: Option<&'a Path>,
+    /// What the bus makes of the loop, in words (the caller's: the timing is the bus
+    /// layer's), printed after the bus's settings.
+    pub bus_timing: Option<String>,
 }
 
 impl<'a> SceneSummary<'a> {
     /// The summary of `scene`, loaded from `file` (None: the paper's).
     pub fn new(scene: &'a Scene, file: Option<&'a Path>) -> Self {
-        Self { scene, file }
+        Self {
+            scene,
+            file,
+            bus_timing: None,
+        }
     }
 }
 
@@ -157,6 +164,25 @@ impl SceneSummary<'_> {
             scene.sim.contact_hz,
             scene.sim.time_limit_s
         );
+        let b = &scene.bus;
+        s += &format!(
+            "bus:   {:?}, {} baud, Return Delay Time {} ({} µs), latency timer {} ms, {:?} / {:?}{}\n",
+            b.model,
+            b.baud,
+            b.return_delay_time,
+            b.return_delay_time * 2,
+            b.latency_timer_ms,
+            b.read,
+            b.write,
+            if b.strict_period {
+                ", strict period"
+            } else {
+                ""
+            }
+        );
+        if let Some(t) = &self.bus_timing {
+            s += &format!("       {t}\n");
+        }
         s += "\nresolved scene (RON):\n";
         s += &scene.to_ron();
         s.push('\n');

@@ -23,6 +23,8 @@ pub struct BusClock {
     land_after: Vec<u32>,
     /// Steps from one cycle's start to the next.
     pub period_steps: u32,
+    /// The period `controller.rate_hz` asks for, steps.
+    nominal_steps: u32,
     /// The physics step.
     pub h: f64,
     phase: u32,
@@ -67,6 +69,7 @@ pub fn of(scene: &Scene) -> Option<BusClock> {
         compute_step,
         land_after,
         period_steps,
+        nominal_steps: nominal_steps(scene),
         h,
         phase: 0,
         latched: vec![Present::default(); n],
@@ -100,6 +103,33 @@ impl BusClock {
     /// The loop's period, s (stretched where the bus cannot keep the nominal one).
     pub fn period_s(&self) -> f64 {
         self.period_steps as f64 * self.h
+    }
+
+    /// The cycle in words (`scene show`): bytes, when the host holds the readings, their
+    /// ages, the goals' delay, the period.
+    pub fn describe(&self) -> String {
+        let t = &self.timing;
+        format!(
+            "a cycle: {} bytes out, {} in; readings held {:.2} ms after the read starts, {:.0}–{:.0} ms old (at the physics step); goals land {:.0} ms after the computation; period {:.0} ms{}",
+            t.bytes_out,
+            t.bytes_in,
+            t.received_s * 1e3,
+            (self.compute_step - self.sample_step.iter().max().copied().unwrap_or(0)) as f64
+                * self.h
+                * 1e3,
+            self.reading_age_max_s() * 1e3,
+            self.goal_delay_s() * 1e3,
+            self.period_s() * 1e3,
+            if self.period_steps > self.nominal_steps {
+                format!(
+                    " (stretched from the {:.0} ms of controller.rate_hz: the bus needs {:.2} ms)",
+                    self.nominal_steps as f64 * self.h * 1e3,
+                    t.busy_s * 1e3
+                )
+            } else {
+                String::new()
+            }
+        )
     }
 
     /// The oldest reading at the computation, s, on the physics steps.
