@@ -291,15 +291,10 @@ impl VirtualChain {
                 s.set(table::GOAL_CURRENT, u.goal().current as i64);
             }
             a if a == table::POSITION_P_GAIN.addr || a == table::POSITION_D_GAIN.addr => {
-                // The registers on the servo model's own torque basis, as the robot's
-                // driver writes them (`units::TorqueBasis`).
-                let basis = u.params.torque_basis();
-                let kp = basis.kp_to_si(s.get(table::POSITION_P_GAIN) as u16);
-                let kd = basis.kd_to_si(s.get(table::POSITION_D_GAIN) as u16);
-                u.params.kp = kp;
-                u.params.kp_position_mode = kp;
-                u.params.kd = kd;
-                u.params.kd_position_mode = kd;
+                u.set_gain_registers(
+                    s.get(table::POSITION_P_GAIN) as u16,
+                    s.get(table::POSITION_D_GAIN) as u16,
+                );
             }
             _ => {}
         }

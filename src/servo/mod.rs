@@ -456,6 +456,17 @@ impl Xh430 {
         self.saturation
     }
 
+    /// Position P and D Gain registers (84, 80) taken on the servo's own torque basis
+    /// (`units::TorqueBasis`), for both position modes, as a driver writes them.
+    pub fn set_gain_registers(&mut self, p_gain: u16, d_gain: u16) {
+        let basis = self.params.torque_basis();
+        let (kp, kd) = (basis.kp_to_si(p_gain), basis.kd_to_si(d_gain));
+        self.params.kp = kp;
+        self.params.kp_position_mode = kp;
+        self.params.kd = kd;
+        self.params.kd_position_mode = kd;
+    }
+
     /// The PWM duty of the last [`Xh430::update`], −1 to 1 (Present PWM / 885): the
     /// winding's voltage over the supply's, (τ·R/k_t + k_e·ω)/V (the DC motor of
     /// `servo::actuator`), 0 with torque off; the ideal servo has no electrics and reports 0.

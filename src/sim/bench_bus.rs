@@ -15,16 +15,13 @@ use std::time::{Duration, Instant};
 /// tripped it).
 pub fn bench_servo(spec: &BenchSpec) -> Xh430 {
     let mut params = spec.scene.xh430_params();
-    let basis = params.torque_basis();
-    let kp = basis.kp_to_si(crate::dynamixel::table::POSITION_P_GAIN.default as u16);
-    let kd = basis.kd_to_si(crate::dynamixel::table::POSITION_D_GAIN.default as u16);
-    params.kp = kp;
-    params.kp_position_mode = kp;
-    params.kd = kd;
-    params.kd_position_mode = kd;
     params.overload_fraction = 1.0;
     params.overload_time_s = 1e9;
     let mut servo = Xh430::new(params);
+    servo.set_gain_registers(
+        crate::dynamixel::table::POSITION_P_GAIN.default as u16,
+        crate::dynamixel::table::POSITION_D_GAIN.default as u16,
+    );
     // A fresh servo has torque off: the mode change cannot fail.
     let _ = servo.set_mode(OperatingMode::Position);
     servo
