@@ -1055,15 +1055,8 @@ fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     let mut bus = crate::sim::bus::VirtualBus::open(&ids)?.with_faults(faults, a.seed);
     if !a.no_pace {
         let mut pacing = crate::sim::bus::Pacing::of(&scene.bus);
-        if !crate::scene::bus::BAUD_RATES.contains(&a.baud) {
-            return Err(CliError::BadInput(format!(
-                "--baud {}: not a baud rate the XH430 offers ({})",
-                a.baud,
-                crate::scene::bus::BAUD_RATES
-                    .map(|b| b.to_string())
-                    .join(", ")
-            )));
-        }
+        crate::scene::bus::check_baud(a.baud)
+            .map_err(|why| CliError::BadInput(format!("--baud: {why}")))?;
         pacing.baud = a.baud;
         if let Some(ms) = a.latency_ms {
             if !(ms.is_finite() && (0.0..=255.0).contains(&ms)) {

@@ -283,7 +283,7 @@ impl<P: Port> Session<'_, P> {
             if on0 {
                 self.goal(g0)?;
             }
-            self.read_cycle(0.0, g0, on0, None)?;
+            self.read_cycle(g0, on0, None)?;
             at += cycle;
         }
         // The trajectory.
@@ -305,7 +305,7 @@ impl<P: Port> Session<'_, P> {
             if on {
                 self.goal(goal)?;
             }
-            self.read_cycle(t, goal, on, Some(start))?;
+            self.read_cycle(goal, on, Some(start))?;
             k += 1;
         }
         // Back to 0 at 1 rad/s (BAM's `return_dt` 0.01 s, 0.01 rad a step), then torque off.
@@ -330,13 +330,7 @@ impl<P: Port> Session<'_, P> {
 
     /// Reads the servo once; with `start` (the trajectory running) the reading is kept,
     /// stamped at the read's middle, and checked against the range.
-    fn read_cycle(
-        &mut self,
-        _t: f64,
-        goal: f64,
-        on: bool,
-        start: Option<Duration>,
-    ) -> Result<(), Stop> {
+    fn read_cycle(&mut self, goal: f64, on: bool, start: Option<Duration>) -> Result<(), Stop> {
         let spec = self.spec;
         let before = self.clock.now();
         let r = retried(|| self.bus.read(spec.id, READ_FROM.addr, READ_LEN))?;

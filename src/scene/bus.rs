@@ -47,6 +47,17 @@ pub const BAUD_RATES: [u32; 8] = [
     9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
 ];
 
+/// Whether `baud` is one of [`BAUD_RATES`]; else why not, in words.
+pub fn check_baud(baud: u32) -> Result<(), String> {
+    if BAUD_RATES.contains(&baud) {
+        return Ok(());
+    }
+    Err(format!(
+        "{baud} is not a baud rate the XH430 offers ({})",
+        BAUD_RATES.map(|b| b.to_string()).join(", ")
+    ))
+}
+
 /// The bus (defaults: how `pipesnake robot` sets up a real robot — 1 Mbit/s, Return Delay
 /// Time 0, Sync Read and Sync Write — through an adapter at a 1 ms latency timer, the value
 /// `robot` asks for; the control period is `controller.rate_hz`).

@@ -299,16 +299,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     }
     c.within("sim.friction", sm.friction, 0.0, 10.0)?;
     let bus = &s.bus;
-    if !super::bus::BAUD_RATES.contains(&bus.baud) {
-        return Err(c.fail(
-            "bus.baud",
-            format!(
-                "{} is not a baud rate the XH430 offers ({})",
-                bus.baud,
-                super::bus::BAUD_RATES.map(|b| b.to_string()).join(", ")
-            ),
-        ));
-    }
+    super::bus::check_baud(bus.baud).map_err(|why| c.fail("bus.baud", why))?;
     if bus.return_delay_time > 254 {
         return Err(c.fail(
             "bus.return_delay_time",

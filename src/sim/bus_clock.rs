@@ -83,7 +83,7 @@ pub fn check_strict(scene: &Scene, file: &str) -> Result<(), SceneError> {
     let Some(c) = of(scene).filter(|_| scene.bus.strict_period) else {
         return Ok(());
     };
-    if c.period_steps > nominal_steps(scene) {
+    if c.stretched() {
         return Err(SceneError::Invalid {
             file: file.into(),
             path: "bus.strict_period".into(),
@@ -120,7 +120,7 @@ impl BusClock {
             self.reading_age_max_s() * 1e3,
             self.goal_delay_s() * 1e3,
             self.period_s() * 1e3,
-            if self.period_steps > self.nominal_steps {
+            if self.stretched() {
                 format!(
                     " (stretched from the {:.0} ms of controller.rate_hz: the bus needs {:.2} ms)",
                     self.nominal_steps as f64 * self.h * 1e3,
@@ -130,6 +130,11 @@ impl BusClock {
                 String::new()
             }
         )
+    }
+
+    /// Whether the bus stretched the period beyond `controller.rate_hz`'s.
+    pub fn stretched(&self) -> bool {
+        self.period_steps > self.nominal_steps
     }
 
     /// The oldest reading at the computation, s, on the physics steps.

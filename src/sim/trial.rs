@@ -399,10 +399,7 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         physics_steps: physics.0.steps(),
         bus: format!("{:?}", state.spec.scene.bus.model),
         control_period_s: period,
-        period_stretched: brain
-            .bus
-            .as_ref()
-            .is_some_and(|b| b.period_steps > brain.steps_per_control),
+        period_stretched: brain.bus.as_ref().is_some_and(|b| b.stretched()),
         reading_age_max_ms: brain
             .bus
             .as_ref()
