@@ -142,8 +142,8 @@ impl CostFunction for Problem<'_> {
     }
 }
 
-/// Minimises `loss` over the box `bounds`: a particle swarm of `particles` for `iterations`
-/// (global), seeded by `seed` (the same seed, the same result), then `polish` iterations of
+/// Minimises `loss` over the box `bounds` as `search` says: a particle swarm of `particles`
+/// for `iterations` (global), seeded by `seed` (the same seed, the same result), then `polish` iterations of
 /// Nelder–Mead from the swarm's best (local; each point clamped to the box), which walks
 /// out of the swarm's early stall along the nearly degenerate directions (k_t against R) —
 /// on the virtual bench's round trip the swarm alone stopped at 4× the known parameters'
@@ -151,12 +151,15 @@ impl CostFunction for Problem<'_> {
 pub fn minimise(
     loss: &(dyn Fn(&[f64]) -> f64 + Sync),
     bounds: &[Bound],
-    particles: usize,
-    iterations: u64,
-    polish: u64,
-    seed: u64,
+    search: Search,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Vec<f64>, f64), String> {
+    let Search {
+        particles,
+        iterations,
+        polish,
+        seed,
+    } = search;
     let lo: Vec<f64> = bounds.iter().map(|b| b.min).collect();
     let hi: Vec<f64> = bounds.iter().map(|b| b.max).collect();
     let solver = ParticleSwarm::new((lo.clone(), hi.clone()), particles.max(2))
@@ -238,12 +241,6 @@ pub fn fit(
     search: Search,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Fitted, LogError> {
-    let Search {
-        particles,
-        iterations,
-        polish,
-        seed,
-    } = search;
     let first = logs.first().ok_or_else(|| LogError::Io {
         file: "--logs".into(),
         reason: "no log to fit".into(),
@@ -270,11 +267,11 @@ pub fn fit(
         evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress();
     };
-    let (values, loss_rad) = minimise(&l, &bounds, particles, iterations, polish, seed, &counted)
-        .map_err(|reason| LogError::Io {
-        file: "servo-fit".into(),
-        reason,
-    })?;
+    let (values, loss_rad) =
+        minimise(&l, &bounds, search, &counted).map_err(|reason| LogError::Io {
+            file: "servo-fit".into(),
+            reason,
+        })?;
     Ok(Fitted {
         values,
         bounds,
@@ -306,12 +303,34 @@ mod tests {
             b("c", 0.0, 5.0),
             b("d", 0.0, 0.1),
         ];
-        let (x, cost) = minimise(&bowl, &bounds, 30, 200, 0, 7, &|| {}).unwrap();
+        let (x, cost) = minimise(
+            &bowl,
+            &bounds,
+            Search {
+                particles: 30,
+                iterations: 200,
+                polish: 0,
+                seed: 7,
+            },
+            &|| {},
+        )
+        .unwrap();
         for (x, a) in x.iter().zip(at) {
             assert!((x - a).abs() < 1e-3, "{x} vs {a}");
         }
         assert!(cost < 1e-6, "{cost}");
-        let (y, _) = minimise(&bowl, &bounds, 30, 200, 0, 7, &|| {}).unwrap();
+        let (y, _) = minimise(
+            &bowl,
+            &bounds,
+            Search {
+                particles: 30,
+                iterations: 200,
+                polish: 0,
+                seed: 7,
+            },
+            &|| {},
+        )
+        .unwrap();
         assert_eq!(x, y, "deterministic for a seed");
     }
 
@@ -321,7 +340,18 @@ mod tests {
         // a box: a short swarm lands on the valley, Nelder–Mead follows it to the floor.
         let valley = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
         let bounds = [b("x", -2.0, 2.0), b("y", -1.0, 3.0)];
-        let (x, cost) = minimise(&valley, &bounds, 8, 5, 400, 3, &|| {}).unwrap();
+        let (x, cost) = minimise(
+            &valley,
+            &bounds,
+            Search {
+                particles: 8,
+                iterations: 5,
+                polish: 400,
+                seed: 3,
+            },
+            &|| {},
+        )
+        .unwrap();
         assert!(cost < 1e-8, "{cost} at {x:?}");
         assert!(
             (x[0] - 1.0).abs() < 1e-3 && (x[1] - 1.0).abs() < 1e-3,
