@@ -303,34 +303,18 @@ mod tests {
             b("c", 0.0, 5.0),
             b("d", 0.0, 0.1),
         ];
-        let (x, cost) = minimise(
-            &bowl,
-            &bounds,
-            Search {
-                particles: 30,
-                iterations: 200,
-                polish: 0,
-                seed: 7,
-            },
-            &|| {},
-        )
-        .unwrap();
+        let search = Search {
+            particles: 30,
+            iterations: 200,
+            polish: 0,
+            seed: 7,
+        };
+        let (x, cost) = minimise(&bowl, &bounds, search, &|| {}).unwrap();
         for (x, a) in x.iter().zip(at) {
             assert!((x - a).abs() < 1e-3, "{x} vs {a}");
         }
         assert!(cost < 1e-6, "{cost}");
-        let (y, _) = minimise(
-            &bowl,
-            &bounds,
-            Search {
-                particles: 30,
-                iterations: 200,
-                polish: 0,
-                seed: 7,
-            },
-            &|| {},
-        )
-        .unwrap();
+        let (y, _) = minimise(&bowl, &bounds, search, &|| {}).unwrap();
         assert_eq!(x, y, "deterministic for a seed");
     }
 
