@@ -188,9 +188,14 @@ impl Pendulum {
         let (q, dq) = self.state();
         if !first {
             let motor = servo.torque_nm();
-            let load =
-                self.joint
-                    .estimate_load(&self.world.impulse_joints, h, *omega_before, dq, motor);
+            let load = self.joint.estimate_load(
+                &self.world.bodies,
+                &self.world.impulse_joints,
+                h,
+                *omega_before,
+                dq,
+                motor,
+            );
             servo.set_load_torque(load);
         }
         *omega_before = dq;
@@ -307,6 +312,34 @@ mod tests {
     fn rms(a: &[f64], b: &[f64]) -> f64 {
         let n = a.len().min(b.len()).max(1);
         (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n as f64).sqrt()
+    }
+
+    #[test]
+    fn the_rotor_joint_reads_gravity_as_the_external_torque() {
+        // Torque off, no gear friction: the pendulum swings from 1 rad, and the load the
+        // joint estimates over each step is gravity's torque at the step's start,
+        // −(m + m_a/2)·g·l·sin q — BAM's external torque, the one its load-dependent friction
+        // reads (`bam/simulate.py`: `compute_bias`) — not the torque the gear passes to the
+        // rotor, which is only the armature's share of it (I_a/(I_a + I) = 0.37 here).
+        let mut s = spec(Trajectory::Nothing, 0.0, crate::scene::JointKind::Rotor);
+        s.scene.servo.friction.viscous_nms_per_rad = 0.0;
+        let mut p = Pendulum::with_start(&s, 0.0, 1.0, 0.0);
+        let mut servo = Xh430::new(s.scene.xh430_params());
+        let h = 1.0 / s.scene.sim.physics_hz;
+        let peak = s.gravity_torque_nm(-std::f64::consts::FRAC_PI_2);
+        let (mut omega, mut worst, mut before) = (0.0, 0.0_f64, None);
+        for k in 0..2000 {
+            let (q, _, _) = p.servo_step(&mut servo, 0.0, false, h, &mut omega, k == 0);
+            if let Some(q_start) = before {
+                let want = s.gravity_torque_nm(q_start);
+                worst = worst.max((servo.load_torque_nm() - want).abs());
+            }
+            before = Some(q);
+        }
+        assert!(
+            worst < 0.01 * peak,
+            "load estimate off gravity's torque by {worst} N·m (peak {peak})"
+        );
     }
 
     #[test]

@@ -199,6 +199,24 @@ fn idle_motor(joint: &mut GenericJoint) {
     joint.set_motor_max_force(JointAxis::AngX, 0.0);
 }
 
+/// The inertia of `child` about the joint's axis, kg·m²: its own about its centre of mass
+/// plus m·d², d the centre's distance from the axis through the joint's anchor (parallel
+/// axes), from the body's mass properties (its colliders and additional mass; rapier
+/// computes them at the first step). In a chain this is the child link alone; the links beyond it act
+/// on it through their joints, which count as external torque.
+fn output_inertia(bodies: &RigidBodySet, child: RigidBodyHandle, joint: &GenericJoint) -> f64 {
+    let Some(body) = bodies.get(child) else {
+        return 0.0;
+    };
+    let props = &body.mass_properties().local_mprops;
+    let axis = joint.local_frame2.rotation * Vector::X;
+    let from_anchor = props.local_com - joint.local_frame2.translation;
+    let off_axis = from_anchor - axis * from_anchor.dot(axis);
+    let own = axis.dot(props.reconstruct_inertia_matrix() * axis);
+    let inertia = f64::from(own) + f64::from(props.mass()) * f64::from(off_axis.length_squared());
+    if inertia.is_finite() { inertia } else { 0.0 }
+}
+
 fn free_motor_joint(revolute: &GenericJoint) -> GenericJoint {
     let mut j = *revolute;
     j.row_passes = 1;
@@ -518,6 +536,7 @@ impl ServoJoint {
     /// steps, which removes the period-2 ripple that lag otherwise sustains in a stuck gear.
     pub fn estimate_load(
         &mut self,
+        bodies: &RigidBodySet,
         joints: &ImpulseJointSet,
         dt: f64,
         rate_before: f64,
@@ -525,9 +544,15 @@ impl ServoJoint {
         motor_nm: f64,
     ) -> f64 {
         if let Main::Rotor(main) = self.main {
-            // Measured, not estimated: the gear passes the load to the rotor, −(the gear
-            // row's torque on the output).
-            return -Self::row_torque(joints, main, dt);
+            // The output's balance I_out·q̈ = τ_gear + τ_load, τ_gear the gear row's torque
+            // on the output (rapier's, measured): the load is what acts on the output
+            // besides the gear, BAM's external torque (gravity on its bench), not the
+            // torque the gear passes on (which carries the output's own inertial reaction).
+            let gear = Self::row_torque(joints, main, dt);
+            let inertia = joints
+                .get(main)
+                .map_or(0.0, |j| output_inertia(bodies, self.child, &j.data));
+            return inertia * (rate_after - rate_before) / dt - gear;
         }
         let raw = self.inertia_kgm2 * (rate_after - rate_before) / dt
             - motor_nm

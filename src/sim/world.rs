@@ -340,10 +340,10 @@ impl SimWorld {
         rate_after: f64,
         motor_nm: f64,
     ) -> f64 {
-        let (joints, dt) = (&self.world.impulse_joints, self.dt);
+        let (bodies, joints, dt) = (&self.world.bodies, &self.world.impulse_joints, self.dt);
         self.joints[j]
             .servo
-            .estimate_load(joints, dt, rate_before, rate_after, motor_nm)
+            .estimate_load(bodies, joints, dt, rate_before, rate_after, motor_nm)
     }
 
     /// The motor torque (with back-EMF) joint j's rows delivered in the last step under
