@@ -243,7 +243,7 @@ const XL330: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330");
 /// Real measurements: the eight XL330 bench logs replayed on the simulated servo (rotor
 /// joints, the snake's default) with BAM's published identifications, against BAM's own
 /// simulator on the same logs (`scripts/bam_replay.py`): the mean absolute error within 10 %
-/// of BAM's for each of m1, m2 and m6.
+/// of BAM's for each of m1, m2 and m6, and for the shipped m1 fit (docs/servo-replay.md).
 #[test]
 fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
     let Some(py) = bam_python() else {
@@ -256,7 +256,7 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
         return;
     };
     let logs = format!("{XL330}/logs");
-    for model in ["m1", "m2", "m6"] {
+    for model in ["m1", "m2", "m6", "pipesnake-fit-m1"] {
         let params = format!("{XL330}/{model}.json");
         let o = pipesnake(&[
             "servo-bench",
