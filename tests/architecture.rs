@@ -192,64 +192,99 @@ fn no_module_imports_in_a_circle() {
     );
 }
 
-#[test]
-fn the_edges_keep_to_their_layers() {
-    let g = src_graph();
-    // The edges: they meet only in the data layer.
-    let edges = [
-        "sim",
-        "robot",
-        "view",
-        "cli",
-        "experiment",
-        "serial",
-        "soak",
-        "foxglove_live",
-    ];
-    let with = |extra: &[&'static str]| -> Vec<&'static str> {
-        edges.iter().chain(extra).copied().collect()
+/// ARCHITECTURE.md's table "What each folder owns and may import": module → the modules it
+/// may import. A cell names modules in backticks, "—" for none, "everything", and "core" for
+/// the core the document defines above the table (its own line: "The core: `a`, `b`, …").
+fn allowed_edges(doc: &str) -> BTreeMap<String, Option<BTreeSet<String>>> {
+    let ticked = |text: &str| -> BTreeSet<String> {
+        text.split('`')
+            .skip(1)
+            .step_by(2)
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+            .collect()
     };
-    let forbidden: Vec<(&str, Vec<&str>)> = vec![
-        // The core is plain Rust: it knows no edge, nor the data layer, nor the bus.
-        ("scene", with(&["state", "dynamixel"])),
-        ("gait", with(&["state", "dynamixel"])),
-        ("control", with(&["state", "dynamixel"])),
-        ("servo", with(&["state", "dynamixel", "scene"])),
-        // The data layer sits between the core and the edges.
-        ("state", with(&["dynamixel"])),
-        (
-            "sim",
-            vec!["robot", "view", "cli", "experiment", "serial", "soak"],
-        ),
-        (
-            "robot",
-            vec!["sim", "view", "cli", "experiment", "serial", "soak"],
-        ),
-        ("view", vec!["cli", "experiment", "soak"]),
-        ("experiment", vec!["robot", "view", "cli", "serial", "soak"]),
-        // The soaks join the simulator and the robot's drive, as the command line does.
-        ("soak", vec!["view", "cli", "experiment", "serial"]),
-        // The live Foxglove view knows only the data layer and the core.
-        (
-            "foxglove_live",
-            with(&[])
-                .into_iter()
-                .filter(|m| *m != "foxglove_live")
-                .collect(),
-        ),
-        // The serial plugin knows only the live channel.
-        (
-            "serial",
-            with(&[]).into_iter().filter(|m| *m != "serial").collect(),
-        ),
-    ];
+    let core_line = doc
+        .lines()
+        .find(|l| l.starts_with("The core:"))
+        .expect("ARCHITECTURE.md defines the core (a line \"The core: `a`, `b`, …\")");
+    let core = ticked(core_line);
+    let section = doc
+        .split("## What each folder owns and may import")
+        .nth(1)
+        .expect("ARCHITECTURE.md has its section \"What each folder owns and may import\"");
+    let mut out = BTreeMap::new();
+    for line in section.lines().skip_while(|l| !l.starts_with('|')) {
+        if !line.starts_with('|') {
+            break;
+        }
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        let [module, _owns, may] = cells[..] else {
+            panic!("ARCHITECTURE.md: a row of the module table has not three cells: {line}");
+        };
+        let Some(module) = ticked(module).into_iter().next() else {
+            continue; // the header and its rule
+        };
+        let allowed = if may == "everything" {
+            None
+        } else {
+            let mut set = ticked(may);
+            if may
+                .split(|c: char| !c.is_alphanumeric())
+                .any(|w| w == "core")
+            {
+                set.extend(core.iter().cloned());
+            }
+            Some(set)
+        };
+        out.insert(module, allowed);
+    }
+    out
+}
+
+#[test]
+fn the_table_reads_its_cells() {
+    let doc = "The core: `a`, `b`.\n\n## What each folder owns and may import\n\n\
+               | module | owns | may import |\n|---|---|---|\n\
+               | `a` | x | — |\n| `b` | y | `a` |\n| `c` | z | core, `d` |\n\
+               | `d` | w | everything |\n\ntext\n";
+    let t = allowed_edges(doc);
+    let set = |v: &[&str]| Some(v.iter().map(|s| s.to_string()).collect::<BTreeSet<_>>());
+    assert_eq!(t["a"], set(&[]));
+    assert_eq!(t["b"], set(&["a"]));
+    assert_eq!(t["c"], set(&["a", "b", "d"]));
+    assert_eq!(t["d"], None);
+    assert_eq!(t.len(), 4);
+}
+
+/// Every module's imports are among those ARCHITECTURE.md's table allows it, and the table
+/// names every module of `src/` and no other: the document and the code cannot drift.
+#[test]
+fn the_edges_keep_to_architecture_md() {
+    let g = src_graph();
+    let doc =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("ARCHITECTURE.md"))
+            .expect("read ARCHITECTURE.md");
+    let table = allowed_edges(&doc);
+    let in_src: BTreeSet<&String> = g.keys().collect();
+    let in_doc: BTreeSet<&String> = table.keys().collect();
+    assert_eq!(
+        in_src, in_doc,
+        "the modules of src/ and those of ARCHITECTURE.md's table differ"
+    );
     let mut bad = Vec::new();
-    for (m, not) in forbidden {
-        for n in not {
-            if g.get(m).is_some_and(|d| d.contains(n)) {
-                bad.push(format!("{m} imports {n}"));
+    for (m, deps) in &g {
+        let Some(Some(allowed)) = table.get(m) else {
+            continue;
+        };
+        for d in deps.iter().filter(|d| g.contains_key(*d)) {
+            if !allowed.contains(d) {
+                bad.push(format!("{m} imports {d}"));
             }
         }
     }
-    assert!(bad.is_empty(), "{bad:?}");
+    assert!(
+        bad.is_empty(),
+        "imports ARCHITECTURE.md's table does not allow: {bad:?}"
+    );
 }
