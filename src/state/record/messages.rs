@@ -1,0 +1,307 @@
+//! A snapshot as messages: our own (joint states, controller, contacts, motors, bus) and
+//! Foxglove's (the links' frames, the 3D scene).
+
+use super::encoding::{Json, JsonMessage, r6};
+use super::{BusRecord, FRAME_EVERY, Recorder, link_frame};
+use crate::state::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
+use foxglove::messages::{
+    Color, CylinderPrimitive, FrameTransform, FrameTransforms, Pose, Quaternion, SceneEntity,
+    SceneUpdate, SpherePrimitive, Vector3,
+};
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub(super) struct Stamp {
+    pub(super) sec: u32,
+    pub(super) nsec: u32,
+}
+
+#[derive(Serialize)]
+pub(super) struct JointStateMsg {
+    pub(super) timestamp: Stamp,
+    pub(super) name: Vec<String>,
+    pub(super) position: Vec<f64>,
+    pub(super) velocity: Vec<f64>,
+    pub(super) effort: Vec<f64>,
+}
+impl JsonMessage for JointStateMsg {
+    const NAME: &'static str = "pipesnake.JointState";
+    const SCHEMA: &'static str = r#"{"title":"pipesnake.JointState","description":"What the servos report, SI: the fields of ROS's sensor_msgs/JointState","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"name":{"type":"array","items":{"type":"string"}},"position":{"type":"array","items":{"type":"number"},"description":"present position, rad"},"velocity":{"type":"array","items":{"type":"number"},"description":"present velocity, rad/s"},"effort":{"type":"array","items":{"type":"number"},"description":"torque from present current, N·m"}}}"#;
+}
+
+/// The controller, one array per quantity (index: the joint, as in `/joint_states`).
+#[derive(Serialize)]
+pub(super) struct ControllerMsg {
+    pub(super) timestamp: Stamp,
+    pub(super) controller: String,
+    pub(super) r: f64,
+    pub(super) nominal_angle: Vec<f64>,
+    pub(super) goal_angle: Vec<f64>,
+    pub(super) actual_angle: Vec<f64>,
+    pub(super) nominal_torque: Vec<f64>,
+    pub(super) goal_torque: Vec<f64>,
+    pub(super) input_torque: Vec<f64>,
+    pub(super) external_torque: Vec<f64>,
+}
+impl JsonMessage for ControllerMsg {
+    const NAME: &'static str = "pipesnake.Controller";
+    const SCHEMA: &'static str = r#"{"title":"pipesnake.Controller","description":"The hybrid controller (Wang & Kamegawa 2022, Eq. 1-9; Figures 7-10), SI, one array per quantity indexed by joint as in /joint_states; null where this side runs no controller (a mirror)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"controller":{"type":"string"},"r":{"type":["number","null"]},"nominal_angle":{"type":"array","items":{"type":["number","null"]},"description":"P0, rad"},"goal_angle":{"type":"array","items":{"type":["number","null"]},"description":"P_d^r, rad"},"actual_angle":{"type":"array","items":{"type":["number","null"]},"description":"P, rad"},"nominal_torque":{"type":"array","items":{"type":["number","null"]},"description":"T0, N·m"},"goal_torque":{"type":"array","items":{"type":["number","null"]},"description":"T_d^r, N·m"},"input_torque":{"type":"array","items":{"type":["number","null"]},"description":"from present current, N·m"},"external_torque":{"type":"array","items":{"type":["number","null"]},"description":"T_e (Eq. 6), N·m"}}}"#;
+}
+
+#[derive(Serialize)]
+pub(super) struct ContactMsg {
+    pub(super) point: [f64; 3],
+    pub(super) normal: [f64; 3],
+    pub(super) force_n: f64,
+}
+
+#[derive(Serialize)]
+pub(super) struct ContactsMsg {
+    pub(super) timestamp: Stamp,
+    pub(super) count: usize,
+    pub(super) total_force_n: f64,
+    pub(super) contacts: Vec<ContactMsg>,
+}
+impl JsonMessage for ContactsMsg {
+    const NAME: &'static str = "pipesnake.Contacts";
+    const SCHEMA: &'static str = r#"{"title":"pipesnake.Contacts","description":"Link-pipe contacts (world frame, m; normal from the pipe into the link; normal force, N)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"count":{"type":"integer"},"total_force_n":{"type":"number"},"contacts":{"type":"array","items":{"type":"object","properties":{"point":{"type":"array","items":{"type":"number"}},"normal":{"type":"array","items":{"type":"number"}},"force_n":{"type":"number"}}}}}}"#;
+}
+
+#[derive(Serialize)]
+pub(super) struct MotorsMsg {
+    pub(super) timestamp: Stamp,
+    pub(super) torque_nm: Vec<f64>,
+    pub(super) hardware_error: Vec<bool>,
+    pub(super) in_error: usize,
+}
+impl JsonMessage for MotorsMsg {
+    const NAME: &'static str = "pipesnake.Motors";
+    const SCHEMA: &'static str = r#"{"title":"pipesnake.Motors","description":"Per servo (index: the joint, as in /joint_states): the torque the motor applies, N·m, and whether it reports a hardware error (Hardware Error Status, the alert bit)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"torque_nm":{"type":"array","items":{"type":"number"}},"hardware_error":{"type":"array","items":{"type":"boolean"}},"in_error":{"type":"integer"}}}"#;
+}
+
+#[derive(Serialize)]
+pub(super) struct BusMsg {
+    pub(super) timestamp: Stamp,
+    #[serde(flatten)]
+    pub(super) bus: BusRecord,
+}
+impl JsonMessage for BusMsg {
+    const NAME: &'static str = "pipesnake.Bus";
+    const SCHEMA: &'static str = r#"{"title":"pipesnake.Bus","description":"The Dynamixel bus's counters since the start","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"cycles":{"type":"integer"},"failed_cycles":{"type":"integer"},"bytes_out":{"type":"integer"},"bytes_in":{"type":"integer"},"rate_hz":{"type":"number"}}}"#;
+}
+
+impl Recorder {
+    /// One control cycle, from the snapshot every world makes of itself: joint states, the
+    /// controller, the links' frames, contacts, the motors, and (once) the 3D scene.
+    pub fn snapshot(&mut self, s: &Snapshot) {
+        if !self.on() {
+            return;
+        }
+        let t = s.t;
+        let ns = self.ns(t);
+        // Clients that subscribed to the scene since the last cycle: the first cycle's scene
+        // reaches them with everyone else's.
+        let wanted = self
+            .live
+            .as_ref()
+            .map(|l| l.scene_wanted())
+            .unwrap_or_default();
+        if !self.pipes_sent {
+            self.pipes_sent = true;
+            let update = self.scene_update(&s.pipes, &s.links, t);
+            self.scene.log(&update, &mut self.buf, ns);
+            self.messages += 1;
+        } else if !wanted.is_empty() {
+            let update = self.scene_update(&s.pipes, &s.links, t);
+            for sink in wanted {
+                self.scene.log_to(&update, &mut self.buf, ns, Some(sink));
+            }
+        }
+        let js = JointStateMsg {
+            timestamp: self.stamp(t),
+            name: self.names.clone(),
+            position: s.joints.iter().map(|j| r6(j.actual_angle)).collect(),
+            velocity: s.joints.iter().map(|j| r6(j.velocity)).collect(),
+            effort: s.joints.iter().map(|j| r6(j.input_torque)).collect(),
+        };
+        self.joint_states.log(&Json(js), &mut self.buf, ns);
+        let (controller, r) = match s.controller {
+            Some((m, r)) => (m.name().to_string(), r),
+            None => ("none".to_string(), f64::NAN),
+        };
+        let col = |f: fn(&crate::control::JointTrace) -> f64| -> Vec<f64> {
+            s.joints.iter().map(|j| r6(f(j))).collect()
+        };
+        let ctl = ControllerMsg {
+            timestamp: self.stamp(t),
+            controller,
+            r: r6(r),
+            nominal_angle: col(|j| j.nominal_angle),
+            goal_angle: col(|j| j.goal_angle),
+            actual_angle: col(|j| j.actual_angle),
+            nominal_torque: col(|j| j.nominal_torque),
+            goal_torque: col(|j| j.goal_torque),
+            input_torque: col(|j| j.input_torque),
+            external_torque: col(|j| j.external_torque),
+        };
+        self.controller.log(&Json(ctl), &mut self.buf, ns);
+        // The 3D view's data every other control cycle (50 Hz at the paper's 100 Hz): a
+        // third of the recording's cost, and the 3D panel interpolates between frames.
+        if self.cycles.is_multiple_of(FRAME_EVERY) {
+            let tf = FrameTransforms {
+                transforms: s
+                    .links
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| FrameTransform {
+                        timestamp: Some(self.timestamp(t)),
+                        parent_frame_id: "world".into(),
+                        child_frame_id: self
+                            .frames
+                            .get(i)
+                            .cloned()
+                            .unwrap_or_else(|| link_frame(i)),
+                        translation: Some(vec3(l.center)),
+                        rotation: Some(Quaternion {
+                            x: l.rotation[0],
+                            y: l.rotation[1],
+                            z: l.rotation[2],
+                            w: l.rotation[3],
+                        }),
+                    })
+                    .collect(),
+            };
+            self.tf.log(&tf, &mut self.buf, ns);
+            self.messages += 1;
+            // Contacts are the physics' (a robot senses none).
+            if s.pose == PoseSource::Simulated {
+                let contacts = ContactsMsg {
+                    timestamp: self.stamp(t),
+                    count: s.contacts.len(),
+                    total_force_n: r6(s.contacts.iter().map(|c| c.force_n).sum()),
+                    contacts: s.contacts.iter().map(contact_msg).collect(),
+                };
+                self.contacts.log(&Json(contacts), &mut self.buf, ns);
+                self.messages += 1;
+            }
+        }
+        self.cycles += 1;
+        let motors = MotorsMsg {
+            timestamp: self.stamp(t),
+            torque_nm: s.torques.iter().map(|&t| r6(t)).collect(),
+            hardware_error: s.alerts.clone(),
+            in_error: s.alerts.iter().filter(|&&a| a).count(),
+        };
+        self.motors.log(&Json(motors), &mut self.buf, ns);
+        self.messages += 3;
+        self.check(t);
+        if let Some(l) = self.live.as_mut() {
+            l.show(s.controller, s.drive.as_ref());
+        }
+    }
+
+    fn scene_update(&self, pipes: &[Pipe], links: &[LinkPose], t: f64) -> SceneUpdate {
+        let stamp = Some(self.timestamp(t));
+        let grey = Color {
+            r: 0.62,
+            g: 0.64,
+            b: 0.68,
+            a: 1.0,
+        };
+        let orange = Color {
+            r: 0.95,
+            g: 0.55,
+            b: 0.15,
+            a: 1.0,
+        };
+        let q = std::f64::consts::FRAC_1_SQRT_2;
+        // A cylinder's axis is its z: the pipes' is x (a quarter turn about y), a link's is
+        // its own y (a quarter turn about x).
+        let pipes = SceneEntity {
+            timestamp: stamp,
+            frame_id: "world".into(),
+            id: "pipes".into(),
+            cylinders: pipes
+                .iter()
+                .map(|p| CylinderPrimitive {
+                    pose: Some(Pose {
+                        position: Some(vec3([0.0, p.y, p.z])),
+                        orientation: Some(Quaternion {
+                            x: 0.0,
+                            y: q,
+                            z: 0.0,
+                            w: q,
+                        }),
+                    }),
+                    size: Some(vec3([2.0 * p.radius, 2.0 * p.radius, p.length])),
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: Some(grey),
+                })
+                .collect(),
+            ..Default::default()
+        };
+        let rho = self.link_radius;
+        let mut entities = vec![pipes];
+        for (i, l) in links.iter().enumerate() {
+            let sphere = |y: f64| SpherePrimitive {
+                pose: Some(Pose {
+                    position: Some(vec3([0.0, y, 0.0])),
+                    orientation: Some(Quaternion {
+                        x: 0.0,
+                        y: 0.0,
+                        z: 0.0,
+                        w: 1.0,
+                    }),
+                }),
+                size: Some(vec3([2.0 * rho; 3])),
+                color: Some(orange),
+            };
+            entities.push(SceneEntity {
+                timestamp: stamp,
+                frame_id: link_frame(i),
+                id: link_frame(i),
+                frame_locked: true,
+                cylinders: vec![CylinderPrimitive {
+                    pose: Some(Pose {
+                        position: Some(vec3([0.0; 3])),
+                        orientation: Some(Quaternion {
+                            x: q,
+                            y: 0.0,
+                            z: 0.0,
+                            w: q,
+                        }),
+                    }),
+                    size: Some(vec3([2.0 * rho, 2.0 * rho, 2.0 * l.half_len])),
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: Some(orange),
+                }],
+                spheres: vec![sphere(-l.half_len), sphere(l.half_len)],
+                ..Default::default()
+            });
+        }
+        SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        }
+    }
+}
+
+pub(super) fn vec3(v: [f64; 3]) -> Vector3 {
+    Vector3 {
+        x: v[0],
+        y: v[1],
+        z: v[2],
+    }
+}
+
+pub(super) fn contact_msg(c: &Contact) -> ContactMsg {
+    // 0.1 mm, 10⁻⁴ and 1 mN: finer than the solver resolves a contact.
+    let r4 = |x: f64| (x * 1e4).round() / 1e4;
+    ContactMsg {
+        point: c.point.map(r4),
+        normal: c.normal.map(r4),
+        force_n: (c.force_n * 1e3).round() / 1e3,
+    }
+}
