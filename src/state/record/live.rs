@@ -6,7 +6,7 @@ use crate::teleop::Setting;
 use foxglove::SinkId;
 
 /// A live view of a recorder's channels (`--foxglove`: the `foxglove-live` feature's
-/// WebSocket server, a second sink on [`Recorder::context`]), and the way back from its
+/// WebSocket server, a second sink on [`Recorder::context`](super::Recorder::context)), and the way back from its
 /// clients to the world's control loop.
 pub trait LiveView: Send + Sync {
     /// The clients (their sinks) that subscribed to `/scene` since the last call: the scene
