@@ -1,7 +1,7 @@
 //! The servo bench's commands: `servo-bench` (BAM's pendulum, `--replay` of real logs) and
 //! `servo-fit`.
 
-use super::*;
+use crate::cli::*;
 
 /// `servo-bench --replay LOGS`: each log on the simulated servo, the error per log and over
 /// all; `--out DIR` writes each log's CSV and figure.
@@ -108,7 +108,7 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
-pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
+pub(in crate::cli) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
     use crate::sim::replay::BamLog;
     let bad = |e: crate::sim::replay::LogError| CliError::BadInput(e.to_string());
     if crate::sim::fit::parameters(crate::scene::Family::Xl330M288, &a.model).is_none() {
@@ -228,7 +228,7 @@ pub(super) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-pub(super) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
+pub(in crate::cli) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     use crate::sim::bench::{self, BenchSpec};
     if let Some(logs) = a.replay.clone() {
         return servo_replay(&a, &logs);
@@ -369,7 +369,7 @@ fn bench_size(flag: &str, v: f64, positive: bool) -> Result<f64, CliError> {
 }
 
 /// `virtual-bus --bench`: one servo on BAM's pendulum served on a pty in real time.
-pub(super) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
+pub(in crate::cli) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::sim::bench::{BenchSpec, Trajectory};
     let (mut scene, q_offset) = bench_scene(a.scene.as_deref(), a.params.as_deref())?;
     if let Some(v) = a.vin {
@@ -434,7 +434,7 @@ pub(super) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(), CliEr
 }
 
 /// `servo-record`: BAM's trajectory on one servo, written as BAM's processed log.
-pub(super) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliError> {
+pub(in crate::cli) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::robot::bench_record::{RecordSpec, record};
     error::out_file("--out", &a.out)?;
     let ms = |flag: &str, v: f64| {

@@ -1,0 +1,134 @@
+//! `virtual-bus`.
+
+use crate::cli::*;
+
+pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
+    if a.bench {
+        return virtual_bench(&a, stop);
+    }
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    positive_seconds(a.seconds)?;
+    let show = wants_viewer(&a.display, "virtual-bus")?;
+    let joints = scene.robot.joints();
+    let ids: Vec<u8> = (1..=joints as u8).collect();
+    let faults = match &a.faults {
+        Some(spec) => crate::sim::faults::Faults::parse(spec)
+            .map_err(|e| CliError::BadInput(e.to_string()))?,
+        None => Default::default(),
+    };
+    let mut bus = crate::sim::bus::VirtualBus::open(&ids)?.with_faults(faults, a.seed);
+    if !a.no_pace {
+        let mut pacing = crate::sim::bus::Pacing::of(&scene.bus);
+        crate::scene::bus::check_baud(a.baud)
+            .map_err(|why| CliError::BadInput(format!("--baud: {why}")))?;
+        pacing.baud = a.baud;
+        if let Some(ms) = a.latency_ms {
+            if !(ms.is_finite() && (0.0..=255.0).contains(&ms)) {
+                return Err(CliError::BadInput(format!(
+                    "--latency-ms {ms}: must be 0 to 255 ms"
+                )));
+            }
+            pacing.latency_s = ms * 1e-3;
+        }
+        bus = bus.with_pacing(pacing);
+    }
+    let path = bus.path.clone();
+    let mut spec = TrialSpec::new(scene.clone(), Mode::Hybrid, a.direction, a.seed);
+    spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
+    let mut info = bus_info("virtual-bus", None, Some(a.direction));
+    info.seed = Some(a.seed);
+    let recorder = open_outputs(a.mcap.as_deref(), None, &scene, info)?;
+    catch_ctrl_c(stop);
+    // The viewer's first snapshot comes from the sim thread once it is built.
+    let source = format!("virtual bus on {path}");
+    let (tx, rx) = crate::state::channel(crate::state::Snapshot::new(
+        source.clone(),
+        Vec::new(),
+        Vec::new(),
+    ));
+    let flag = stop.clone();
+    with_viewer(
+        stop,
+        rx,
+        show.then_some((scene, &a.display.window)),
+        move || {
+            let mut app = crate::sim::bus::app(&spec, bus);
+            if let Some(r) = recorder {
+                app.insert_resource(crate::sim::Recording::new(r));
+            }
+            if show {
+                tx.publish(crate::sim::bus::snapshot(&app, &source));
+            }
+            // Link only once the sim is built and about to serve, so a client never waits on it.
+            if let Some(link) = &a.link {
+                make_link(&path, link)?;
+            }
+            outln!(
+                "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
+                a.link
+                    .as_ref()
+                    .map_or(String::new(), |l| format!(" (link {})", l.display()))
+            );
+            let _ = std::io::stdout().flush();
+            let mut last = Instant::now();
+            let res = crate::sim::bus::run_realtime(
+                &mut app,
+                a.seconds.unwrap_or(f64::INFINITY),
+                &flag,
+                |app| {
+                    if show && last.elapsed() >= std::time::Duration::from_millis(33) {
+                        last = Instant::now();
+                        tx.publish(crate::sim::bus::snapshot(app, &source));
+                    }
+                },
+            );
+            if let Some(link) = &a.link {
+                let _ = std::fs::remove_file(link);
+            }
+            if show {
+                let mut s = crate::sim::bus::snapshot(&app, &source);
+                s.ended = true;
+                s.status = format!("virtual bus closed ({})", s.status);
+                tx.publish(s);
+            }
+            let recording = app
+                .world_mut()
+                .remove_resource::<crate::sim::Recording>()
+                .map(|r| r.recorder);
+            let summary = crate::sim::bus::Summary::of(&app);
+            if let Some(r) = recording {
+                let s = r
+                    .finish(summary.json().ok().map(|j| j.to_string()).as_deref())
+                    .map_err(CliError::Record)?;
+                print_recorded(s);
+            }
+            res?;
+            virtual_bus_report(&summary, a.json)?;
+            if SIGNALLED.load(Ordering::SeqCst) {
+                return Err(CliError::Interrupted("virtual-bus".into()));
+            }
+            Ok(())
+        },
+    )
+}
+
+/// `--link PATH`: a symlink to the pty at `path` (replacing what was there).
+pub(in crate::cli) fn make_link(path: &str, link: &Path) -> Result<(), CliError> {
+    let _ = std::fs::remove_file(link);
+    std::os::unix::fs::symlink(path, link).map_err(|e| CliError::Input {
+        what: format!("--link {}", link.display()),
+        source: e,
+    })
+}
+
+pub(in crate::cli) fn virtual_bus_report(
+    r: &crate::sim::bus::Summary,
+    json: bool,
+) -> Result<(), CliError> {
+    if json {
+        outln!("{}", r.json()?);
+    } else {
+        outln!("{r}");
+    }
+    Ok(())
+}
