@@ -1,0 +1,391 @@
+//! The drive: the control loop on the real servos (`drive`, `drive_on`), the operator's
+//! actions (`Teleop`, `apply_action`), and the loop itself (`drive_loop`).
+
+use super::*;
+
+/// What to drive.
+#[derive(Debug, Clone)]
+pub struct DriveSpec {
+    /// The robot, the gait and the controller's parameters.
+    pub scene: Scene,
+    /// The controller to start with.
+    pub mode: Mode,
+    /// r for the hybrid controller (None: the scene's).
+    pub r: Option<f64>,
+    /// Up or down the rack.
+    pub direction: Direction,
+    /// Servo IDs in body order (joint 0, the pitch joint next to the head, first).
+    pub ids: Vec<u8>,
+    /// Stop after this long, s (None: until Ctrl-C).
+    pub seconds: Option<f64>,
+    /// Per-cycle CSV log (the columns of `pipesnake run --out`'s timeseries.csv).
+    pub log: Option<PathBuf>,
+    /// Read teleop keys from the terminal (when stdin is one).
+    pub keyboard: bool,
+    /// Read a gamepad (feature `gamepad`).
+    pub gamepad: bool,
+    /// Bus Watchdog, ms (0: off): the servos stop by themselves (hold their position) when
+    /// no packet arrives for this long — a crashed, killed or unplugged controller.
+    pub watchdog_ms: u32,
+    /// Shuttle up and down the rack ([`crate::gait::Drive::shuttle`]): the direction turns
+    /// at each end of the course by the gait's no-slip progress (`--shuttle`, the bus soak).
+    pub shuttle: bool,
+    /// Read the present state by Fast Sync Read (`--fast-read`; XH430 firmware 45 or later):
+    /// one combined reply instead of one per servo.
+    pub fast_read: bool,
+    /// An MCAP recording of the drive (`--mcap`): every cycle, stamped with wall time.
+    pub recorder: Option<SharedRecorder>,
+}
+
+/// The operator's inputs of one cycle: terminal keys, a headless gamepad and the viewer.
+pub(super) struct Teleop {
+    keys: crate::teleop::terminal::TerminalKeys,
+    #[cfg(feature = "gamepad")]
+    pads: Option<crate::teleop::gamepad::Pads>,
+}
+
+impl Teleop {
+    fn new(keyboard: bool, _gamepad: bool) -> Self {
+        Self {
+            keys: crate::teleop::terminal::TerminalKeys::new(keyboard),
+            #[cfg(feature = "gamepad")]
+            pads: if _gamepad {
+                match crate::teleop::gamepad::Pads::new() {
+                    Ok(p) => {
+                        let names = p.connected();
+                        eprintln!(
+                            "gamepads: {}",
+                            if names.is_empty() {
+                                "none connected yet (plug one in any time)".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        );
+                        Some(p)
+                    }
+                    Err(e) => {
+                        eprintln!("note: {e}; keyboard only");
+                        None
+                    }
+                }
+            } else {
+                None
+            },
+        }
+    }
+
+    /// The actions of this cycle, and whether the operator asked to stop.
+    fn poll(&mut self, live: Option<&LiveTx>) -> (Vec<Action>, bool) {
+        let (mut actions, quit) = self.keys.poll();
+        #[cfg(feature = "gamepad")]
+        if let Some(p) = self.pads.as_mut() {
+            actions.extend(p.poll());
+        }
+        if let Some(l) = live {
+            actions.extend(l.actions());
+        }
+        (actions, quit)
+    }
+}
+
+/// Drives the robot on the wall clock: set-up, then the control loop at the scene's control
+/// rate. With `live`, the viewer sees the robot (pose estimated from the joint angles) and
+/// its teleop reaches the drive.
+pub fn drive<P: Port>(
+    bus: &mut Bus<P>,
+    spec: &DriveSpec,
+    stop: &AtomicBool,
+    live: Option<&LiveTx>,
+) -> Result<Report, RobotError> {
+    drive_on(bus, spec, stop, live, &WallClock::new())
+}
+
+/// [`drive`] on `clock` (a test's [`crate::clock::ManualClock`] runs it without sleeping).
+pub fn drive_on<P: Port>(
+    bus: &mut Bus<P>,
+    spec: &DriveSpec,
+    stop: &AtomicBool,
+    live: Option<&LiveTx>,
+    clock: &dyn RobotClock,
+) -> Result<Report, RobotError> {
+    let n = spec.ids.len();
+    if n != spec.scene.robot.joints() {
+        return Err(RobotError::IdCount {
+            ids: n,
+            joints: spec.scene.robot.joints(),
+            n: spec.scene.robot.n,
+        });
+    }
+    let watchdog = watchdog_units(spec.watchdog_ms)?;
+    let mut chain = ServoChain::check(bus, &spec.ids)?;
+    let mut log = CycleLog::open(spec.log.as_deref(), n)?;
+    let started = clock.now();
+    let res = drive_loop(&mut chain, spec, watchdog, stop, live, &mut log, clock);
+    let torque_off = chain.torque_off();
+    let end = match &res {
+        Ok(r) => r.end.to_string(),
+        Err(e) => e.to_string(),
+    };
+    mark_ended(
+        live,
+        format!(
+            "ended: {end}; {}",
+            if torque_off {
+                "torque off on every servo"
+            } else {
+                "TORQUE OFF NOT CONFIRMED: check the robot"
+            }
+        ),
+    );
+    record(spec.recorder.as_ref(), |r| {
+        let t = (clock.now() - started).as_secs_f64();
+        let clean = res.as_ref().is_ok_and(|r| r.end.is_clean());
+        r.event(
+            t,
+            !clean || !torque_off,
+            &format!(
+                "drive end: {end}; {}",
+                if torque_off {
+                    "torque off on every servo"
+                } else {
+                    "TORQUE OFF NOT CONFIRMED"
+                }
+            ),
+        );
+    });
+    let mut r = res?;
+    r.torque_off_at_end = torque_off;
+    Ok(r)
+}
+
+/// One operator action on the robot, through the control loop of every world; a change of
+/// controller that changes the operating mode switches the servos too. Returns what to tell
+/// the operator.
+pub(super) fn apply_action<P: Port>(
+    chain: &mut ServoChain<'_, P>,
+    core: &mut ControlLoop,
+    s: &Scene,
+    a: Action,
+    present: &[Present],
+) -> Result<Option<String>, RobotError> {
+    let applied = match core.apply(a) {
+        // The robot's physics cannot pause: Pause stops (or restarts) the wave.
+        Applied::Pause => core.apply(Action::ToggleWave),
+        other => other,
+    };
+    let Applied::Mode { from, to } = applied else {
+        return Ok(None);
+    };
+    Ok(Some(if to.operating_mode() != from.operating_mode() {
+        let off = chain.switch_mode(s, to, present)?;
+        format!(
+            "controller {}: operating mode {} (torque off for {off} bytes: {:.1} ms at 1 Mbit/s)",
+            to.name(),
+            to.operating_mode().register(),
+            off as f64 * 10.0 / 1e3
+        )
+    } else {
+        format!("controller {}", to.name())
+    }))
+}
+
+pub(super) fn drive_loop<P: Port>(
+    chain: &mut ServoChain<'_, P>,
+    spec: &DriveSpec,
+    watchdog: u8,
+    stop: &AtomicBool,
+    live: Option<&LiveTx>,
+    log: &mut CycleLog,
+    clock: &dyn RobotClock,
+) -> Result<Report, RobotError> {
+    let s = &spec.scene;
+    let gait = Gait::new(s, spec.direction, 0.0, 0.0);
+    let mut publisher = Publisher::new(s, gait.course.u_head_start, spec.direction.sign());
+    let period = Duration::from_secs_f64(1.0 / s.controller.rate_hz);
+    let mut present = vec![Present::default(); spec.ids.len()];
+    let mut readings = Readings::new(&spec.ids);
+    first_readings(chain, &mut present, &mut readings, clock, period)?;
+    if spec.fast_read {
+        chain
+            .use_fast_read()
+            .map_err(|firmware| RobotError::NoFastRead { firmware })?;
+    }
+    chain.set_up(s, spec.mode, gait.start_angles().as_slice(), watchdog)?;
+    // The control loop of every world: gait, clock, drive, controller.
+    let mut core = ControlLoop::new(s, spec.mode, spec.r, gait, spec.direction);
+    core.asked.shuttle = spec.shuttle;
+    // A powered robot follows what the operator asks at a bounded rate.
+    core.ramp = Some(crate::control::control_loop::ROBOT_RAMP);
+    let mut teleop = Teleop::new(spec.keyboard, spec.gamepad);
+    let mut note = (String::new(), Duration::ZERO);
+    let (mut failed, mut cycles) = (0u64, 0u64);
+    let mut hw = Vec::new();
+    let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
+    let began = clock.now();
+    let mut next = began;
+    let mut rec_snap = start_snapshot(s, spec.direction, String::new());
+    record(spec.recorder.as_ref(), |r| {
+        r.event(
+            0.0,
+            false,
+            &format!(
+                "drive start: {} {} on {} servos{}",
+                spec.mode.name(),
+                spec.direction.name(),
+                spec.ids.len(),
+                if chain.fast_read() { ", fast read" } else { "" }
+            ),
+        )
+    });
+    // Each cycle's read latency and period, ms (at most a million of each: 2.8 h at 100 Hz).
+    let (mut latency_ms, mut period_ms) = (Vec::new(), Vec::new());
+    let mut last_start: Option<Duration> = None;
+    let end = loop {
+        let now = clock.now() - began;
+        if stop.load(Ordering::SeqCst) {
+            break DriveEnd::Interrupted;
+        }
+        if let Some(l) = last_start
+            && period_ms.len() < 1_000_000
+        {
+            period_ms.push((now - l).as_secs_f64() * 1e3);
+        }
+        last_start = Some(now);
+        if spec.seconds.is_some_and(|s| now.as_secs_f64() >= s) {
+            break DriveEnd::Time;
+        }
+        // Teleop.
+        let (actions, quit) = teleop.poll(live);
+        if quit {
+            // Also closes a viewer showing this drive.
+            stop.store(true, Ordering::SeqCst);
+            break DriveEnd::Interrupted;
+        }
+        for a in actions {
+            if let Some(msg) = apply_action(chain, &mut core, s, a, &present)? {
+                record(spec.recorder.as_ref(), |r| {
+                    r.event(now.as_secs_f64(), false, &msg)
+                });
+                // (\r: the terminal may be in raw mode for the keys.)
+                eprint!("{msg}\r\n");
+                note = (msg, now);
+            }
+        }
+        // A live view's settings (`--foxglove`), as the keys' actions.
+        let mut settings = Vec::new();
+        record(spec.recorder.as_ref(), |r| {
+            settings = r.take_settings(now.as_secs_f64())
+        });
+        for setting in settings {
+            core.set(setting);
+            let msg = format!("operator (Foxglove): {}", setting.describe());
+            record(spec.recorder.as_ref(), |r| {
+                r.event(now.as_secs_f64(), false, &msg)
+            });
+            eprint!("{msg}\r\n");
+            note = (msg, now);
+        }
+        // Sense (a servo that does not answer keeps its last reading, counted).
+        let asked = clock.now();
+        let sensed = chain.sense(&mut present);
+        if latency_ms.len() < 1_000_000 {
+            latency_ms.push((clock.now() - asked).as_secs_f64() * 1e3);
+        }
+        let sensed = match sensed {
+            Ok(s) => s,
+            Err(BusError::Port(e)) => {
+                break DriveEnd::PortLost {
+                    error: e.to_string(),
+                };
+            }
+            Err(e) => return Err(e.into()),
+        };
+        readings.note(&sensed);
+        failed += u64::from(!sensed.errors.is_empty());
+        if let Some(errors) = readings.lost(&sensed) {
+            break DriveEnd::LostServos { errors };
+        }
+        // A servo with a hardware error has switched its own torque off: stop the drive.
+        hw = chain.hardware_errors(&sensed.alerts);
+        if !hw.is_empty() {
+            break DriveEnd::of_hardware(&hw);
+        }
+        // Control and act.
+        let goals = core.cycle(&present);
+        match chain.command(&goals) {
+            Ok(()) => {}
+            Err(BusError::Port(e)) => {
+                break DriveEnd::PortLost {
+                    error: e.to_string(),
+                };
+            }
+            Err(e) => return Err(e.into()),
+        }
+        cycles += 1;
+        let t = (clock.now() - began).as_secs_f64();
+        log.row(&Sample {
+            t,
+            head: [f64::NAN; 3],
+            joints: core.controller.trace().to_vec(),
+        })?;
+        if let Some(rec) = &spec.recorder {
+            let rate_hz = cycles as f64 / t.max(1e-9);
+            publisher.drive_snapshot(&mut rec_snap, &present, &core, t, rate_hz);
+            let bus = bus_record(chain.bus(), from, cycles, failed, rate_hz);
+            record(Some(rec), |r| {
+                r.snapshot(&rec_snap);
+                r.bus(t, bus);
+            });
+        }
+        if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
+            let note_text =
+                if clock.now() - began < note.1 + Duration::from_secs(4) && !note.0.is_empty() {
+                    note.0.clone()
+                } else {
+                    String::new()
+                };
+            let stats = &chain.bus().stats;
+            let detail = format!(
+                "{} cycles, {} failed   bus {:.0} bytes/cycle",
+                cycles,
+                failed,
+                (stats.bytes_out - from.0 + stats.bytes_in - from.1) as f64 / cycles as f64
+            );
+            let rate_hz = cycles as f64 / t.max(1e-9);
+            publisher.publish_drive(l, &present, &core, t, rate_hz, detail, note_text);
+        }
+        wait_for(clock, &mut next, period);
+    };
+    let stats = &chain.bus().stats;
+    let traffic = (stats.bytes_out - from.0, stats.bytes_in - from.1);
+    let mut report = Report::new(
+        end,
+        cycles,
+        (clock.now() - began).as_secs_f64(),
+        1.0 / core.dt(),
+        failed,
+        hw,
+        traffic,
+        if chain.fast_read() {
+            chain::min_cycle_bytes_fast(spec.ids.len())
+        } else {
+            min_cycle_bytes(spec.ids.len())
+        },
+    );
+    report.read_latency_ms = report::Percentiles::of(&latency_ms);
+    report.period_ms = report::Percentiles::of(&period_ms);
+    let mut bus = crate::dynamixel::timing::BusParams::of(&s.bus);
+    bus.return_delay_s = 0.0;
+    bus.read = if chain.fast_read() {
+        crate::scene::ReadKind::FastSyncRead
+    } else {
+        crate::scene::ReadKind::SyncRead
+    };
+    bus.write = crate::scene::WriteKind::SyncWrite;
+    report.bus_limit_ms = crate::dynamixel::timing::cycle(&bus, spec.ids.len()).busy_s * 1e3;
+    report.missed_readings = readings.report();
+    report.reread_readings = readings.reread;
+    report.fast_read = chain.fast_read();
+    report.fast_read_fallbacks = readings.fast_fallbacks;
+    Ok(report)
+}
