@@ -103,6 +103,9 @@ struct Rotor {
     rate: f64,
     /// Whether the rotor has been put where the output shaft is (at its first step).
     placed: bool,
+    /// The output's inertia about the axis, kg·m² ([`output_inertia`]), once rapier has
+    /// the child's mass properties (after the first step): fixed by the geometry.
+    output_inertia_kgm2: Option<f64>,
     /// The motor torque of the last step, N·m.
     motor_nm: f64,
 }
@@ -201,20 +204,25 @@ fn idle_motor(joint: &mut GenericJoint) {
 
 /// The inertia of `child` about the joint's axis, kg·m²: its own about its centre of mass
 /// plus m·d², d the centre's distance from the axis through the joint's anchor (parallel
-/// axes), from the body's mass properties (its colliders and additional mass; rapier
-/// computes them at the first step). In a chain this is the child link alone; the links beyond it act
-/// on it through their joints, which count as external torque.
-fn output_inertia(bodies: &RigidBodySet, child: RigidBodyHandle, joint: &GenericJoint) -> f64 {
-    let Some(body) = bodies.get(child) else {
-        return 0.0;
-    };
+/// axes), from the body's mass properties (its colliders and additional mass), which rapier
+/// computes at the first step: `None` before (no mass yet). In a chain this is the child
+/// link alone; the links beyond it act on it through their joints, as external torque.
+fn output_inertia(
+    bodies: &RigidBodySet,
+    child: RigidBodyHandle,
+    joint: &GenericJoint,
+) -> Option<f64> {
+    let body = bodies.get(child)?;
+    if body.mass_properties().local_mprops.mass() <= 0.0 {
+        return None;
+    }
     let props = &body.mass_properties().local_mprops;
     let axis = joint.local_frame2.rotation * Vector::X;
     let from_anchor = props.local_com - joint.local_frame2.translation;
     let off_axis = from_anchor - axis * from_anchor.dot(axis);
     let own = axis.dot(props.reconstruct_inertia_matrix() * axis);
     let inertia = f64::from(own) + f64::from(props.mass()) * f64::from(off_axis.length_squared());
-    if inertia.is_finite() { inertia } else { 0.0 }
+    inertia.is_finite().then_some(inertia)
 }
 
 fn free_motor_joint(revolute: &GenericJoint) -> GenericJoint {
@@ -549,9 +557,12 @@ impl ServoJoint {
             // besides the gear, BAM's external torque (gravity on its bench), not the
             // torque the gear passes on (which carries the output's own inertial reaction).
             let gear = Self::row_torque(joints, main, dt);
-            let inertia = joints
-                .get(main)
-                .map_or(0.0, |j| output_inertia(bodies, self.child, &j.data));
+            if self.rotor.output_inertia_kgm2.is_none() {
+                self.rotor.output_inertia_kgm2 = joints
+                    .get(main)
+                    .and_then(|j| output_inertia(bodies, self.child, &j.data));
+            }
+            let inertia = self.rotor.output_inertia_kgm2.unwrap_or(0.0);
             return inertia * (rate_after - rate_before) / dt - gear;
         }
         let raw = self.inertia_kgm2 * (rate_after - rate_before) / dt
