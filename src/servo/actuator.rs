@@ -71,23 +71,54 @@ impl GearFriction {
         Self {
             coulomb_nm,
             viscous_nms_per_rad,
-            stribeck_nm: 0.0,
-            // BAM's starting values; unused while the Stribeck terms are 0.
-            stribeck_velocity_rad_per_s: 0.2,
-            stribeck_exponent: 1.35,
-            load_motor: 0.0,
-            load_external: 0.0,
-            load_motor_stribeck: 0.0,
-            load_external_stribeck: 0.0,
-            load_motor_quadratic_per_nm: 0.0,
-            load_external_quadratic_per_nm: 0.0,
+            ..Self::NONE
         }
     }
+
+    /// No friction at all (the ideal servo's, and [`JointDrive::FREE`]'s).
+    pub const NONE: GearFriction = GearFriction {
+        coulomb_nm: 0.0,
+        viscous_nms_per_rad: 0.0,
+        stribeck_nm: 0.0,
+        // BAM's starting values; unused while the Stribeck terms are 0.
+        stribeck_velocity_rad_per_s: 0.2,
+        stribeck_exponent: 1.35,
+        load_motor: 0.0,
+        load_external: 0.0,
+        load_motor_stribeck: 0.0,
+        load_external_stribeck: 0.0,
+        load_motor_quadratic_per_nm: 0.0,
+        load_external_quadratic_per_nm: 0.0,
+    };
 
     /// The friction budget, N·m: the largest torque the gear's friction resists with at
     /// joint velocity `velocity` (rad/s) while the motor applies `motor_torque` and the load
     /// `external_torque` (N·m). BAM's `frictionloss + damping·|q̇|`.
     pub fn budget(&self, motor_torque: f64, external_torque: f64, velocity: f64) -> f64 {
+        self.budget_with_gear_rate(motor_torque, external_torque, velocity, velocity)
+    }
+
+    /// Whether any term scales with the Stribeck factor (F_s, l_ms, l_es or m6's quadratic
+    /// coupling): only then does the rate the factor is read at matter.
+    pub fn has_rest_terms(&self) -> bool {
+        self.stribeck_nm != 0.0
+            || self.load_motor_stribeck != 0.0
+            || self.load_external_stribeck != 0.0
+            || self.load_external_quadratic_per_nm != 0.0
+            || self.load_motor_quadratic_per_nm != 0.0
+    }
+
+    /// [`GearFriction::budget`] with the Stribeck factor s(·) read at `gear_rate` and the
+    /// viscous term at `velocity`, rad/s. BAM's single joint has one rate; a joint whose
+    /// gear has a rate of its own (the rotor joint: exactly 0 while the gear sticks, where
+    /// the output shaft still rings on the gear's spring) reads the stick window on it.
+    pub fn budget_with_gear_rate(
+        &self,
+        motor_torque: f64,
+        external_torque: f64,
+        velocity: f64,
+        gear_rate: f64,
+    ) -> f64 {
         let (tm, te) = (motor_torque, external_torque);
         let gear = (te * self.load_external - tm * self.load_motor).abs();
         let gear_rest = (te * self.load_external_stribeck - tm * self.load_motor_stribeck).abs();
@@ -103,7 +134,7 @@ impl GearFriction {
         {
             0.0
         } else {
-            self.stribeck_factor(velocity)
+            self.stribeck_factor(gear_rate)
         };
         // BAM m6's quadratic coupling, as `bam/model.py` writes it (note that its
         // "motor" term uses the external quadratic coefficient and vice versa), only when
@@ -233,6 +264,11 @@ pub struct JointDrive {
     /// The ideal servo's limit on the spring–damper row's torque, N·m (the row clamps it
     /// implicitly); unbounded for the geared servo, which saturates by `constant_torque`.
     pub max_torque_nm: f64,
+    /// The gear's friction model, for a joint that knows the gear's own rate and works the
+    /// budget out on it ([`GearFriction::budget_with_gear_rate`]).
+    pub friction: GearFriction,
+    /// The external torque on the output the budget was worked out with, N·m.
+    pub load_torque_nm: f64,
 }
 
 impl JointDrive {
@@ -247,6 +283,8 @@ impl JointDrive {
         velocity_before: 0.0,
         motor_torque_nm: 0.0,
         max_torque_nm: f64::INFINITY,
+        friction: GearFriction::NONE,
+        load_torque_nm: 0.0,
     };
 }
 

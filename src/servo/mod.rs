@@ -391,6 +391,8 @@ impl Xh430 {
             }
         };
         drive.friction_budget_nm = a.friction.budget(torque, self.load_torque_nm, omega);
+        drive.friction = a.friction;
+        drive.load_torque_nm = self.load_torque_nm;
         drive.motor_torque_nm = torque;
         self.saturation = saturation;
         if law.is_some() && saturation >= self.params.overload_fraction {

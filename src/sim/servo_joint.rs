@@ -147,7 +147,23 @@ impl Rotor {
         };
         let rhs = ia / h * self.rate + spring + d.constant_torque - gear_nm;
         let lhs = ia / h + d.damping.max(0.0);
-        let budget = d.friction_budget_nm.max(0.0);
+        // The gear's stick window (BAM's Stribeck factor) read at the rotor's own rate,
+        // which is exactly 0 while the gear sticks; the output shaft's rate, which the
+        // servo's budget was worked out on, still rings on the gear's spring then, and a
+        // narrow window (the m6 fit's q̇_s = 0.01 rad/s) would read that as slipping.
+        // Without Stribeck terms the two budgets are the same number.
+        let budget = if d.friction.has_rest_terms() {
+            d.friction
+                .budget_with_gear_rate(
+                    d.motor_torque_nm,
+                    d.load_torque_nm,
+                    d.velocity_before,
+                    self.rate,
+                )
+                .max(0.0)
+        } else {
+            d.friction_budget_nm.max(0.0)
+        };
         // The torque that stops the rotor within the step, clipped to the budget.
         let friction = (-rhs).clamp(-budget, budget);
         let rate = (rhs + friction) / lhs;
@@ -637,93 +653,4 @@ pub fn joint_angle_rate(parent: &RigidBody, child: &RigidBody, axis: Vector) -> 
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const H: f64 = 0.001;
-
-    fn drive(armature: f64, budget: f64) -> JointDrive {
-        JointDrive {
-            armature_kgm2: armature,
-            friction_budget_nm: budget,
-            ..JointDrive::FREE
-        }
-    }
-
-    /// The paper's armature under a PD spring of `k` towards `target` and damping `b`.
-    fn pd(k: f64, target: f64, b: f64, budget: f64) -> JointDrive {
-        JointDrive {
-            stiffness: k,
-            target_rad: target,
-            damping: b,
-            ..drive(0.007, budget)
-        }
-    }
-
-    fn rotor() -> Rotor {
-        Rotor {
-            stiffness: 3000.0,
-            ..Rotor::default()
-        }
-    }
-
-    #[test]
-    fn the_rotor_starts_on_the_shaft_and_feels_the_gear() {
-        // Torque off, no friction, I_a = 0.007, at 2 rad/s, the links pushing back with
-        // 0.5 N·m: ω⁺ = (7·2 − 0.5)/7 = 1.928571…, θ⁺ = 0.3 + h·ω⁺; the gear row aims at
-        // θ before the advance with c_g = 2·√(3000·0.007).
-        let mut r = rotor();
-        let (row, f) = r.advance(&drive(0.007, 0.0), (0.3, 2.0), 0.5, H);
-        assert_eq!(f, 0.0);
-        assert!((row.rate - 13.5 / 7.0).abs() < 1e-12, "{row:?}");
-        assert!((row.target_rad - 0.3).abs() < 1e-12);
-        assert!((r.angle - (0.3 + H * 13.5 / 7.0)).abs() < 1e-12);
-        assert!((row.damping - 2.0 * (21.0_f64).sqrt()).abs() < 1e-12);
-        assert_eq!(row.stiffness, 3000.0);
-    }
-
-    #[test]
-    fn gear_friction_sticks_within_its_budget_and_slips_beyond() {
-        // At rest under a 0.004 N·m spring (K = 0.04 N·m/rad, 0.1 rad of error): a budget
-        // of 0.006 N·m holds the rotor (friction −0.004, ω⁺ = 0).
-        let mut r = rotor();
-        let (row, f) = r.advance(&pd(0.04, 0.1, 0.0, 0.006), (0.0, 0.0), 0.0, H);
-        assert!((f + 0.004).abs() < 1e-12, "{f}");
-        assert_eq!(row.rate, 0.0);
-        // Moving at 2 rad/s with the same budget: it slips, friction −0.006 and
-        // ω⁺ = (7·2 − 0.006)/7.
-        let mut r = rotor();
-        let (row, f) = r.advance(&drive(0.007, 0.006), (0.0, 2.0), 0.0, H);
-        assert!((f + 0.006).abs() < 1e-12, "{f}");
-        assert!((row.rate - (14.0 - 0.006) / 7.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn the_drive_is_implicit_in_the_rotor_rate() {
-        // K = 21.68 N·m/rad on 0.1 rad of error, b = 1.07 N·m·s/rad, from rest:
-        // ω⁺ = 2.168 / (7 + 1.07); the motor torque is K·e − b·ω⁺.
-        let mut r = rotor();
-        let (row, _) = r.advance(&pd(21.68, 0.1, 1.07, 0.0), (0.0, 0.0), 0.0, H);
-        let w = 2.168 / 8.07;
-        assert!((row.rate - w).abs() < 1e-12, "{row:?}");
-        assert!((r.motor_nm - (2.168 - 1.07 * w)).abs() < 1e-12);
-        // A saturated drive: its constant torque, less back-EMF.
-        let mut r = rotor();
-        let d = JointDrive {
-            constant_torque: 4.19,
-            ..pd(0.0, 0.0, 1.07, 0.0)
-        };
-        let (row, _) = r.advance(&d, (0.0, 1.0), 0.0, H);
-        let w = (7.0 + 4.19) / 8.07;
-        assert!((row.rate - w).abs() < 1e-12);
-        assert!((r.motor_nm - (4.19 - 1.07 * w)).abs() < 1e-12);
-    }
-
-    #[test]
-    fn a_rotor_without_inertia_or_damping_rides_the_shaft() {
-        let mut r = rotor();
-        r.advance(&drive(0.0, 0.0), (0.2, 1.0), 0.0, H);
-        let (row, f) = r.advance(&drive(0.0, 0.0), (0.25, 1.5), 0.3, H);
-        assert_eq!((f, row.rate, r.angle, r.motor_nm), (0.0, 1.5, 0.25, 0.0));
-    }
-}
+mod tests;
