@@ -243,7 +243,9 @@ const XL330: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330");
 /// Real measurements: the eight XL330 bench logs replayed on the simulated servo (rotor
 /// joints, the snake's default) with BAM's published identifications, against BAM's own
 /// simulator on the same logs (`scripts/bam_replay.py`): the mean absolute error within 10 %
-/// of BAM's for each of m1, m2 and m6, and for the shipped m1 fit (docs/servo-replay.md).
+/// of BAM's for each of m1, m2 and m6, and for the shipped m1 fit; the shipped m6 fit within
+/// 15 % (measured 11 %, docs/servo-replay.md: the 10 % bar is not met for it; before the
+/// rotor read the stick window at its own rate the two were 35 and 115 mrad).
 #[test]
 fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
     let Some(py) = bam_python() else {
@@ -256,7 +258,13 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
         return;
     };
     let logs = format!("{XL330}/logs");
-    for model in ["m1", "m2", "m6", "pipesnake-fit-m1"] {
+    for (model, within) in [
+        ("m1", 0.10),
+        ("m2", 0.10),
+        ("m6", 0.10),
+        ("pipesnake-fit-m1", 0.10),
+        ("pipesnake-fit-m6", 0.15),
+    ] {
         let params = format!("{XL330}/{model}.json");
         let o = pipesnake(&[
             "servo-bench",
@@ -286,7 +294,7 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
             bam["mean_mae_rad"].as_f64().unwrap(),
         );
         assert!(
-            (a - e).abs() <= 0.10 * e,
+            (a - e).abs() <= within * e,
             "{model}: pipesnake {:.1} mrad, BAM {:.1} mrad",
             1000.0 * a,
             1000.0 * e
