@@ -64,6 +64,26 @@ pub struct BenchRow {
     pub torque_enable: bool,
 }
 
+/// The RMS of the tracking error q − q_goal over the rows with torque on, rad (0 when no
+/// row has torque on): what `servo-bench` reports as `tracking_rms_rad`.
+pub fn tracking_rms_rad(rows: &[BenchRow]) -> f64 {
+    let on = rows.iter().filter(|r| r.torque_enable);
+    let (sum, n) = on.fold((0.0, 0usize), |(s, n), r| {
+        (s + (r.q_rad - r.goal_rad).powi(2), n + 1)
+    });
+    (sum / n.max(1) as f64).sqrt()
+}
+
+/// `servo.csv`: the header and one line per row.
+pub fn csv(rows: &[BenchRow]) -> String {
+    let mut out = String::from(CSV_HEADER) + "\n";
+    for r in rows {
+        out += &r.csv();
+        out.push('\n');
+    }
+    out
+}
+
 /// The CSV header of `servo.csv`.
 pub const CSV_HEADER: &str =
     "t,goal_rad,q_rad,dq_rad_s,motor_torque_nm,friction_torque_nm,torque_enable";
@@ -249,6 +269,35 @@ pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_tracking_error_counts_only_rows_with_torque_on() {
+        // Errors 0.3 and −0.4 rad with torque on, 5 rad with torque off:
+        // √((0.09 + 0.16)/2) = √0.125; and the CSV has a header and one line a row.
+        let row = |q: f64, goal: f64, torque_enable: bool| super::BenchRow {
+            t: 0.0,
+            goal_rad: goal,
+            q_rad: q,
+            dq_rad_s: 0.0,
+            motor_torque_nm: 0.0,
+            friction_torque_nm: 0.0,
+            torque_enable,
+        };
+        let rows = [
+            row(0.3, 0.0, true),
+            row(0.6, 1.0, true),
+            row(5.0, 0.0, false),
+        ];
+        assert!((super::tracking_rms_rad(&rows) - 0.125_f64.sqrt()).abs() < 1e-15);
+        assert_eq!(super::tracking_rms_rad(&rows[2..]), 0.0);
+        let csv = super::csv(&rows);
+        assert_eq!(csv.lines().count(), 4);
+        assert_eq!(csv.lines().next(), Some(super::CSV_HEADER));
+        assert_eq!(
+            csv.lines().nth(3),
+            Some("0.0000,0.000000,5.000000,0.000000,0.000000,0.000000,0")
+        );
+    }
+
     use super::*;
 
     /// The same pendulum and servo as a 1-DoF ODE, written out here by hand: position mode,

@@ -346,6 +346,16 @@ pub struct ReplayRow {
 /// The CSV header of a replay's rows.
 pub const REPLAY_CSV_HEADER: &str = "t,measured_rad,simulated_rad,goal_rad,torque_enable";
 
+/// A replayed log's CSV: the header and one line per row.
+pub fn csv(rows: &[ReplayRow]) -> String {
+    let mut out = String::from(REPLAY_CSV_HEADER) + "\n";
+    for r in rows {
+        out += &r.csv();
+        out.push('\n');
+    }
+    out
+}
+
 impl ReplayRow {
     /// The row as CSV.
     pub fn csv(&self) -> String {

@@ -38,12 +38,7 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
                 .file
                 .file_stem()
                 .map_or("log".into(), |s| s.to_string_lossy().into_owned());
-            let mut csv = String::from(replay::REPLAY_CSV_HEADER) + "\n";
-            for row in &r.rows {
-                csv += &row.csv();
-                csv.push('\n');
-            }
-            write_atomic(&dir.join(format!("{stem}.csv")), &csv)?;
+            write_atomic(&dir.join(format!("{stem}.csv")), &replay::csv(&r.rows))?;
             let fig = crate::experiment::figures::ReplayFigure {
                 title: format!(
                     "{}: {}, Position P Gain {}, measured and simulated: MAE {:.1} mrad",
@@ -279,12 +274,7 @@ pub(in crate::cli) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
     let rows = bench::run(&spec);
     let wall = started.elapsed().as_secs_f64();
     if let Some(dir) = &a.out {
-        let mut csv = String::from(bench::CSV_HEADER) + "\n";
-        for r in &rows {
-            csv += &r.csv();
-            csv.push('\n');
-        }
-        write_atomic(&dir.join("servo.csv"), &csv)?;
+        write_atomic(&dir.join("servo.csv"), &bench::csv(&rows))?;
         let fig = crate::experiment::figures::ServoBenchFigure {
             title: format!(
                 "servo bench: {}, {} mode, m {} kg, arm {} kg, l {} m{}",
@@ -302,13 +292,7 @@ pub(in crate::cli) fn servo_bench(a: ServoBenchArgs) -> Result<(), CliError> {
         crate::experiment::figures::save(dir, "servo", &fig)?;
     }
     let last = rows.last().copied();
-    let rms_err = (rows
-        .iter()
-        .filter(|r| r.torque_enable)
-        .map(|r| (r.q_rad - r.goal_rad).powi(2))
-        .sum::<f64>()
-        / rows.iter().filter(|r| r.torque_enable).count().max(1) as f64)
-        .sqrt();
+    let rms_err = bench::tracking_rms_rad(&rows);
     let summary = serde_json::json!({
         "trajectory": spec.trajectory,
         "mode": clap::ValueEnum::to_possible_value(&a.mode).map_or(String::new(), |v| v.get_name().to_string()),
