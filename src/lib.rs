@@ -4,9 +4,21 @@
 //! The core — [`scene`], [`gait`], [`control`], [`servo`] — is plain Rust: no bevy, no
 //! rapier. The controller sees only what a real servo reports, so the same code runs in
 //! the simulator ([`sim`]), on the robot and against a virtual servo chain.
+//!
+//! # The library's API
+//!
+//! What a user of the library builds on: scenes ([`scene`]: load, override, validate), the
+//! gait and the controller ([`gait`], [`control`]), the servo model and its units
+//! ([`servo`]), headless trials and experiments ([`sim::trial`], [`experiment`]), the
+//! Dynamixel protocol, client and virtual servo chain ([`dynamixel`], [`serial`]), the robot
+//! driver ([`robot`]), recordings ([`state`]), the viewer's plugins ([`view`]) and the
+//! clocks ([`clock`]). The command line (`cli`) and the soak runner (`soak`) are the
+//! `pipesnake` binary's: `cli` is public only so the binary can call it, and hidden from
+//! these docs; neither is an API.
 
 #![warn(missing_docs)]
 
+#[doc(hidden)]
 pub mod cli;
 pub mod clock;
 pub mod control;
@@ -21,7 +33,7 @@ pub mod scene;
 pub mod serial;
 pub mod servo;
 pub mod sim;
-pub mod soak;
+pub(crate) mod soak;
 pub mod state;
 pub mod teleop;
 pub mod view;
