@@ -37,6 +37,9 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// Sweep any grid of scene fields beyond the paper (shardable), or merge shards.
     Sweep(SweepArgs),
+    /// Search scene fields (r, the gains, the wave) for the values that climb best; the best
+    /// re-measured on seeds the search never used.
+    Tune(TuneArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
     /// One servo of the simulator's joint code on BAM's pendulum testbench, or real bench
@@ -427,4 +430,48 @@ pub struct SweepRunArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
+}
+
+#[derive(clap::Args, Debug)]
+/// `pipesnake tune`.
+pub struct TuneArgs {
+    /// A searched field and its range: FIELD=LO:HI (repeatable, each field once).
+    #[arg(long = "param", value_name = "FIELD=LO:HI", required = true)]
+    pub param: Vec<String>,
+    /// What the search maximises: success (the lower end of the success rate's 95 % Wilson
+    /// interval, load breaking ties), load (the lowest mean load where at least half succeed),
+    /// speed (mean head velocity, a failure counting 0).
+    #[arg(long, value_enum, default_value = "success")]
+    pub objective: crate::experiment::tune::Objective,
+    /// Evaluations of the objective (each a batch of trials).
+    #[arg(long, default_value_t = 24, value_parser = whole_usize)]
+    pub budget: usize,
+    /// Trials per direction at each evaluation (the same seeds at every point).
+    #[arg(long, default_value_t = 3, value_parser = whole_usize)]
+    pub trials: usize,
+    /// Trials per direction when the best point is re-measured on seeds the search never used.
+    #[arg(long, default_value_t = 10, value_parser = whole_usize)]
+    pub check_trials: usize,
+    /// The search's seed (the same seed, the same search); the trials' seeds start here.
+    #[arg(long, default_value_t = 0, value_parser = whole_u64)]
+    pub seed: u64,
+    /// The controller.
+    #[arg(long, value_enum, default_value = "hybrid")]
+    pub controller: Mode,
+    /// Scene file the search varies (default: the paper's scene).
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Override a scene field for every evaluation (repeatable).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
+    /// Output directory: history.csv (each evaluation as it finishes), best.ron, tune.json,
+    /// figures.
+    #[arg(long, value_name = "DIR", default_value = "out/tune")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = whole_usize)]
+    pub jobs: Option<usize>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }

@@ -151,7 +151,8 @@ impl CliError {
                 ..
             }) => 130,
             CliError::ServoRecord(_) => 1,
-            CliError::Experiment(E::Interrupted { .. }) | CliError::Interrupted(_) => 130,
+            CliError::Experiment(E::Interrupted { .. } | E::SearchInterrupted { .. })
+            | CliError::Interrupted(_) => 130,
             CliError::Record(
                 crate::state::record::RecordError::Create { .. }
                 | crate::state::record::RecordError::IsDir { .. },

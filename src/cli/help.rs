@@ -33,6 +33,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "pipesnake sweep merge out/shard-0 out/shard-1 out/shard-2 out/shard-3 --out out/all",
     ),
     (
+        "tune",
+        "pipesnake tune --param controller.ratio_r=0:1 --budget 24 --trials 3 --out out/tune\n  pipesnake tune --param controller.ratio_r=0:1 --param gait.temporal_frequency_rad_per_s=0.5:1.5 --objective speed --set rack.gap_m=0.16",
+    ),
+    (
         "bench",
         "pipesnake bench --seconds 5\n  pipesnake bench --set sim.joints=Multibody --json",
     ),

@@ -115,6 +115,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::View(a) => view(a, &stop),
         Command::Experiment(a) => experiment(a, &stop),
         Command::Sweep(a) => sweep(a, &stop),
+        Command::Tune(a) => tune(a, &stop),
         Command::Robot(a) => robot(a, &stop),
         Command::Mirror(a) => mirror(a, &stop),
         Command::VirtualBus(a) => virtual_bus(a, &stop),

@@ -7,6 +7,7 @@ pub mod heatmap;
 pub mod report;
 pub mod stats;
 pub mod sweep;
+pub mod tune;
 
 use crate::control::Mode;
 use crate::gait::Direction;
@@ -43,6 +44,16 @@ pub enum ExperimentError {
         /// Trials asked for.
         total: usize,
         /// The results file.
+        csv: String,
+    },
+    #[error("interrupted after {done} of {total} evaluations; their rows are in {csv}")]
+    /// Ctrl-C during `tune`: the evaluations so far are kept.
+    SearchInterrupted {
+        /// Evaluations finished.
+        done: usize,
+        /// The budget.
+        total: usize,
+        /// The history file.
         csv: String,
     },
 }

@@ -8,6 +8,7 @@ mod robot;
 mod run;
 mod servo;
 mod soak;
+mod tune;
 mod view;
 mod virtual_bus;
 
@@ -17,5 +18,6 @@ pub(in crate::cli) use robot::*;
 pub(in crate::cli) use run::*;
 pub(in crate::cli) use servo::*;
 pub(in crate::cli) use soak::*;
+pub(in crate::cli) use tune::*;
 pub(in crate::cli) use view::*;
 pub(in crate::cli) use virtual_bus::*;

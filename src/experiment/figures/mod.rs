@@ -12,10 +12,12 @@ use std::path::Path;
 mod boxes;
 mod servo;
 mod traces;
+mod tune;
 
 pub use boxes::{BoxFigure, BoxGroup};
 pub use servo::{ReplayFigure, ServoBenchFigure};
 pub use traces::{JointFigure, VelocityFigure, experiment_figures};
+pub use tune::{TuneObjectiveFigure, TuneParamFigure};
 
 pub(crate) use crate::plot::t;
 pub use crate::plot::{DrawError, num, register_font};

@@ -1,0 +1,154 @@
+//! `pipesnake tune` as a user runs it: bad ranges refused with one line (exit 2) before
+//! anything runs; a short search writes its history, best scene, summary and figures, the
+//! same for the same seed; Ctrl-C keeps the history measured so far.
+
+mod common;
+
+use common::{pipesnake, stderr};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("tune", name)
+}
+
+#[test]
+fn bad_ranges_exit_2_with_one_line() {
+    let dir = scratch("bad");
+    for (param, extra, says) in [
+        ("controller.ratio_r=1:0.2", &[][..], "LO must be below HI"),
+        ("controller.no_such_field=0:1", &[][..], "no_such_field"),
+        (
+            "controller.ratio_r=0:1",
+            &["--controller", "position"][..],
+            "never reads",
+        ),
+        ("controller.ratio_r=0:2", &[][..], "ratio_r"),
+        ("controller.ratio_r", &[][..], "FIELD=LO:HI"),
+    ] {
+        let out = dir.join("o");
+        let mut args = vec!["tune", "--param", param, "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = pipesnake(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{param}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{param}: {err}");
+        assert!(err.contains(says), "{param}: {err}");
+        assert!(!out.exists(), "{param}: nothing is written");
+    }
+}
+
+/// A short search (2 evaluations of 1 trial each way, 3 s of climbing) on the paper's scene.
+fn search(out: &std::path::Path) -> std::process::Output {
+    pipesnake(&[
+        "tune",
+        "--param",
+        "controller.ratio_r=0.2:1",
+        "--budget",
+        "2",
+        "--trials",
+        "1",
+        "--check-trials",
+        "1",
+        "--seed",
+        "5",
+        "--set",
+        "sim.time_limit_s=3",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ])
+}
+
+#[test]
+fn a_search_writes_its_history_and_best_and_is_the_same_for_a_seed() {
+    let (a, b) = (scratch("a"), scratch("b"));
+    let o = search(&a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    assert_eq!(v["evaluations"], 2);
+    let r = v["best"]["values"][0].as_f64().unwrap();
+    assert!((0.2..=1.0).contains(&r), "{r}");
+    assert_eq!(v["held_out"]["trials"], 2);
+    let history = std::fs::read_to_string(a.join("history.csv")).unwrap();
+    let lines: Vec<&str> = history.lines().collect();
+    assert_eq!(lines.len(), 3, "{history}");
+    assert!(lines[0].starts_with("evaluation,controller.ratio_r,"));
+    for f in [
+        "best.ron",
+        "tune.json",
+        "objective.png",
+        "param-controller-ratio_r.png",
+    ] {
+        assert!(a.join(f).is_file(), "{f}");
+    }
+    // The best scene is a scene file that loads, with the best r in it.
+    let c = pipesnake(&["scene", "check", a.join("best.ron").to_str().unwrap()]);
+    assert!(c.status.success(), "{}", stderr(&c));
+    assert!(
+        std::fs::read_to_string(a.join("best.ron"))
+            .unwrap()
+            .contains(&format!("controller.ratio_r={r}"))
+    );
+    let o = search(&b);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(b.join("history.csv")).unwrap(),
+        history,
+        "the same seed, the same search"
+    );
+}
+
+#[test]
+fn ctrl_c_keeps_the_history_measured_so_far() {
+    let out = scratch("int");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "tune",
+            "--param",
+            "controller.ratio_r=0.2:1",
+            "--budget",
+            "40",
+            "--trials",
+            "1",
+            "--set",
+            "sim.time_limit_s=3",
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first evaluation's row, then SIGINT.
+    let history = out.join("history.csv");
+    let began = std::time::Instant::now();
+    while std::fs::read_to_string(&history).map_or(0, |h| h.lines().count()) < 2 {
+        assert!(
+            began.elapsed().as_secs() < 120,
+            "no evaluation in 2 minutes"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let kept = std::fs::read_to_string(&history).unwrap();
+    let rows = kept.lines().count() - 1;
+    assert!((1..40).contains(&rows), "{rows} rows kept:\n{kept}");
+    assert!(kept.lines().all(|l| l.split(',').count() == 10), "{kept}");
+    assert!(
+        !out.join("best.ron").exists(),
+        "no best of a search cut short"
+    );
+}
