@@ -9,7 +9,7 @@
 
 use numpy::{PyArray1, PyArray2};
 use pipesnake_core::control::Mode;
-use pipesnake_core::experiment::{self as exp, ExperimentSpec, sweep as sw};
+use pipesnake_core::experiment::{self as exp, ExperimentSpec, sweep as sw, tune};
 use pipesnake_core::gait::Direction;
 use pipesnake_core::scene::{Scene, SceneError};
 use pipesnake_core::servo::{Goal, OperatingMode, units};
@@ -642,6 +642,74 @@ impl Sim {
     }
 }
 
+/// evaluate(params, seeds=3, controller="hybrid", scene=None, set=None, jobs=None): one
+/// evaluation as `pipesnake tune` makes it, for an optimiser of your own (Optuna): the scene
+/// (`scene`, then `set`) with `params` set (a dict `{"controller.ratio_r": 0.8}`), one trial up
+/// and one down on each seed (`seeds`: a count from 0, or a list of seeds), run in parallel
+/// without the GIL. Returns a dict: `trials`, `successes`, `success_rate`, `success_ci95`
+/// (the 95 % Wilson interval), `mean_load_nm`, `mean_velocity_mps` (a failure counting 0) and
+/// `objective`, the three objectives of `tune` (`success`, `load`, `speed`).
+#[pyfunction]
+#[pyo3(signature = (params, seeds=None, controller="hybrid", scene=None, set=None, jobs=None))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    params: &Bound<'py, PyDict>,
+    seeds: Option<&Bound<'py, PyAny>>,
+    controller: &str,
+    scene: Option<&Bound<'py, PyAny>>,
+    set: Option<&Bound<'py, PyDict>>,
+    jobs: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut base = scene_of(scene)?;
+    apply_set(&mut base, set)?;
+    let mode = mode_of(controller)?;
+    let seeds: Vec<u64> = match seeds {
+        None => (0..3).collect(),
+        Some(s) => {
+            if let Ok(n) = s.extract::<u64>() {
+                (0..n).collect()
+            } else {
+                s.extract::<Vec<u64>>().map_err(|_| {
+                    PyTypeError::new_err("seeds: expected a count or a list of seeds (ints >= 0)")
+                })?
+            }
+        }
+    };
+    let mut values = Vec::new();
+    for (k, v) in params.iter() {
+        let field: String = k.extract().map_err(|_| {
+            PyTypeError::new_err("params: the keys are field paths, e.g. \"controller.ratio_r\"")
+        })?;
+        let text = value_text(&v, &field)?;
+        values.push((field, text));
+    }
+    let jobs = jobs_of(jobs)?;
+    let stop = AtomicBool::new(false);
+    let m = py
+        .detach(|| tune::evaluate(&base, &values, mode, &seeds, jobs, &stop))
+        .map_err(|e| match e {
+            exp::ExperimentError::BadInput(m) => PyValueError::new_err(m),
+            other => PyRuntimeError::new_err(other.to_string()),
+        })?;
+    let d = PyDict::new(py);
+    d.set_item("trials", m.trials)?;
+    d.set_item("successes", m.successes)?;
+    d.set_item("success_rate", m.successes as f64 / m.trials.max(1) as f64)?;
+    d.set_item("success_ci95", m.success_ci95)?;
+    d.set_item("mean_load_nm", m.load_nm)?;
+    d.set_item("mean_velocity_mps", m.velocity_mps)?;
+    let o = PyDict::new(py);
+    for (name, objective) in [
+        ("success", tune::Objective::Success),
+        ("load", tune::Objective::Load),
+        ("speed", tune::Objective::Speed),
+    ] {
+        o.set_item(name, objective.value(&m))?;
+    }
+    d.set_item("objective", o)?;
+    Ok(d)
+}
+
 /// The module.
 #[pymodule]
 fn pipesnake(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -649,6 +717,7 @@ fn pipesnake(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(experiment, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<PyScene>()?;
     m.add_class::<Sim>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

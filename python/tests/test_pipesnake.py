@@ -175,3 +175,29 @@ def test_sweep_returns_the_grid():
         pipesnake.sweep(["rack.gapp=1,2"], trials=1)
     with pytest.raises(ValueError, match="expected FIELD=VALUES"):
         pipesnake.sweep(["rack.gap_m"], trials=1)
+
+
+def test_evaluate_measures_what_the_trials_of_run_measure():
+    # One evaluation on seeds 4 and 5, up and down, 3 s of climbing: its successes and mean
+    # load are those of the four trials run one by one (pipesnake.run, the same scene).
+    params = {"controller.ratio_r": 0.6}
+    short = {"sim.time_limit_s": 3}
+    e = pipesnake.evaluate(params, seeds=[4, 5], set=short, jobs=2)
+    runs = [
+        pipesnake.run(seed=s, direction=d, set={**short, **params})
+        for d in ("up", "down")
+        for s in (4, 5)
+    ]
+    assert e["trials"] == 4
+    assert e["successes"] == sum(r.reached_end for r in runs)
+    assert e["mean_load_nm"] == pytest.approx(np.mean([r.mean_load_nm for r in runs]), rel=1e-12)
+    lo, hi = e["success_ci95"]
+    assert 0 <= lo <= e["success_rate"] <= hi <= 1
+    assert set(e["objective"]) == {"success", "load", "speed"}
+    assert pipesnake.evaluate(params, seeds=[4, 5], set=short, jobs=1) == e
+    with pytest.raises(ValueError, match="never reads"):
+        pipesnake.evaluate(params, seeds=1, controller="position")
+    with pytest.raises(ValueError, match="ratio_r"):
+        pipesnake.evaluate({"controller.ratio_r": 2}, seeds=1)
+    with pytest.raises(TypeError, match="seeds"):
+        pipesnake.evaluate(params, seeds="many")
