@@ -30,21 +30,22 @@ fi
 # The independent peers the tests check against, in a venv this script makes (.venv-peers):
 # the official ROBOTIS DynamixelSDK (PyPI dynamixel-sdk 4.1.0, with pyserial) for the bus
 # test, and BAM (Rhoban's "Better Actuator Models", PyPI better-actuator-models 1.0.2) for the
-# servo bench's check against BAM's own simulator. BAM declares Python 3.12 but runs on 3.11:
+# servo bench's check against BAM's own simulator, and Foxglove's mcap-ros2-support (PyPI 0.6.0)
+# that decodes the recordings' ROS 2 channels. BAM declares Python 3.12 but runs on 3.11:
 # numpy and colorama first, then BAM without its dependency resolution. A failed install
 # fails the run (the tests would fail without the peers anyway).
 peers=.venv-peers
 # The same venv takes maturin and pytest for the Python bindings (python/).
-if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, pytest" >/dev/null 2>&1 \
+if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, pytest" >/dev/null 2>&1 \
     || [ ! -x "$peers/bin/maturin" ]; then
     python3 -m venv "$peers"
     "$peers/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
-        dynamixel-sdk==4.1.0 "maturin>=1.5,<2" pytest
+        dynamixel-sdk==4.1.0 mcap-ros2-support==0.6.0 "maturin>=1.5,<2" pytest
     "$peers/bin/pip" install --quiet --disable-pip-version-check --no-deps \
         --ignore-requires-python better-actuator-models==1.0.2
-    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, pytest"
+    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, pytest"
     "$peers/bin/maturin" --version
-    echo "installed the DynamixelSDK, BAM, maturin and pytest into $peers"
+    echo "installed the DynamixelSDK, BAM, mcap-ros2-support, maturin and pytest into $peers"
 fi
 export PIPESNAKE_PYTHON="$PWD/$peers/bin/python"
 

@@ -762,7 +762,7 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     assert!((90.0..=101.0).contains(&rate), "{rate} Hz");
     let actual = common::csv_column(&csv, "j06_pitch_actual_angle_rad");
     for (k, (_, data)) in js.iter().enumerate() {
-        let p = common::json(data)["position"][6].as_f64().unwrap();
+        let p = common::joint_state(data)["position"][6].as_f64().unwrap();
         assert!(
             (p - actual[k]).abs() <= 0.6e-5,
             "row {k}: {p} vs {}",

@@ -248,7 +248,7 @@ fn a_client_subscribes_and_receives_joint_states_and_the_scene() {
         // Simulation time, one control period apart (the backlog drops none at this rate).
         assert_eq!(w[1].log_time - w[0].log_time, 10_000_000);
     }
-    let js: Value = serde_json::from_slice(&states[0].payload).unwrap();
+    let js: Value = common::joint_state(&states[0].payload);
     assert_eq!(js["name"].as_array().unwrap().len(), 24, "{js}");
     assert_eq!(js["name"][0], "j00_pitch");
     for f in ["position", "velocity", "effort"] {

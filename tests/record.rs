@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{csv_column, json, pipesnake, read, stderr};
+use common::{csv_column, joint_state, json, pipesnake, read, stderr};
 use foxglove::Decode;
 use foxglove::messages::{FrameTransforms, SceneUpdate};
 use std::path::{Path, PathBuf};
@@ -44,7 +44,7 @@ fn the_urdf_the_recording_and_the_csv_name_links_and_joints_alike() {
         .map(|t| t.child_frame_id.clone())
         .collect();
     assert_eq!(frames, links);
-    let js = json(&r.topics["/joint_states"][0].1);
+    let js = joint_state(&r.topics["/joint_states"][0].1);
     let states: Vec<String> = js["name"]
         .as_array()
         .unwrap()
@@ -84,7 +84,8 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
 
     // Channels and their schemas.
     for (topic, schema, encoding) in [
-        ("/joint_states", "pipesnake.JointState", "json"),
+        ("/joint_states", "sensor_msgs/msg/JointState", "cdr"),
+        ("/robot_description", "std_msgs/msg/String", "cdr"),
         ("/controller", "pipesnake.Controller", "json"),
         ("/tf", "foxglove.FrameTransforms", "protobuf"),
         ("/scene", "foxglove.SceneUpdate", "protobuf"),
@@ -100,10 +101,10 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
         assert_eq!(msg_enc, encoding, "{topic}");
         assert_eq!(
             schema_enc,
-            if encoding == "json" {
-                "jsonschema"
-            } else {
-                "protobuf"
+            match encoding {
+                "json" => "jsonschema",
+                "cdr" => "ros2msg",
+                _ => "protobuf",
             }
         );
     }
@@ -134,7 +135,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     let actual = csv_column(&csv, "j04_pitch_actual_angle_rad");
     let goal_t = csv_column(&csv, "j04_pitch_goal_torque_nm");
     for (k, (_, data)) in js.iter().enumerate() {
-        let m = json(data);
+        let m = joint_state(data);
         assert_eq!(m["name"].as_array().unwrap().len(), 24);
         assert_eq!(m["name"][4], "j04_pitch");
         let p = m["position"][4].as_f64().unwrap();
@@ -188,7 +189,12 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
             let path = p["value"].as_str().unwrap();
             let (topic, field) = path.split_once('.').unwrap();
             let field = field.split('[').next().unwrap();
-            let last = json(&r.topics[topic].last().unwrap().1);
+            let data = &r.topics[topic].last().unwrap().1;
+            let last = if topic == "/joint_states" {
+                joint_state(data)
+            } else {
+                json(data)
+            };
             assert!(last.get(field).is_some(), "{id}: {path} not in {last}");
             plotted += 1;
         }
@@ -414,4 +420,93 @@ fn an_experiment_records_one_file_per_trial() {
             "{line}: {n} for {sim_s} s"
         );
     }
+}
+
+/// The ROS 2 channels decode in an independent reader, Foxglove's `mcap-ros2-support`
+/// (`scripts/ros2_read.py`, its CDR decoder driven by the file's ros2msg schemas):
+/// `/joint_states` as `sensor_msgs/msg/JointState` with the URDF's joint names, one per row
+/// of `timeseries.csv` with its angles, and `/robot_description` once, the URDF that
+/// `pipesnake urdf` prints.
+#[test]
+fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = Command::new(&py)
+        .args(["-c", "import mcap_ros2.reader"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has {
+        assert!(
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "mcap-ros2-support is not installed: run scripts/test.sh (it makes .venv-peers), or \
+             set PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+        );
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the ROS 2 reader check");
+        return;
+    }
+    let dir = scratch("ros2");
+    let file = dir.join("r.mcap");
+    let o = pipesnake(&[
+        "run",
+        "--seed",
+        "2",
+        "--seconds",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+        "--mcap",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = Command::new(&py)
+        .args([
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/ros2_read.py"),
+            file.to_str().unwrap(),
+        ])
+        .output()
+        .expect("run ros2_read.py");
+    assert!(d.status.success(), "{}", stderr(&d));
+    let v: serde_json::Value = serde_json::from_slice(&d.stdout).unwrap();
+    let u = pipesnake(&["urdf"]);
+    assert!(u.status.success(), "{}", stderr(&u));
+    let urdf = String::from_utf8_lossy(&u.stdout).into_owned();
+    let robot = urdf_rs::read_from_string(&urdf).unwrap();
+    let joints: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
+
+    let js = &v["joint_states"];
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert_eq!(js["count"].as_u64().unwrap() as usize, rows);
+    let names: Vec<String> = js["name"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(names, joints);
+    // The header's stamps are the messages' log times (simulation time).
+    let r = read(&file);
+    let logged: Vec<u64> = r.topics["/joint_states"].iter().map(|m| m.0).collect();
+    let stamps: Vec<u64> = js["stamps_ns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    assert_eq!(stamps, logged);
+    let actual = csv_column(&csv, "j04_pitch_actual_angle_rad");
+    for (k, p) in js["position"].as_array().unwrap().iter().enumerate() {
+        let p = p.as_array().unwrap();
+        assert_eq!(p.len(), 24);
+        let p4 = p[4].as_f64().unwrap();
+        assert!(
+            (p4 - actual[k]).abs() <= 0.6e-5,
+            "row {k}: {p4} vs {}",
+            actual[k]
+        );
+        assert_eq!(js["velocity"][k].as_array().unwrap().len(), 24);
+        assert_eq!(js["effort"][k].as_array().unwrap().len(), 24);
+    }
+    let desc = &v["robot_description"];
+    assert_eq!(desc["count"], 1);
+    assert_eq!(desc["data"].as_str().unwrap(), urdf);
 }

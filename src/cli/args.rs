@@ -122,7 +122,7 @@ pub struct UrdfArgs {
     /// Scene file and overrides.
     pub scene: SceneArgs,
     /// The serial port in the ros2_control block (a U2D2, or `virtual-bus --link PATH`).
-    #[arg(long, default_value = "/tmp/pipesnake-bus")]
+    #[arg(long, default_value = crate::scene::urdf::DEFAULT_PORT)]
     pub port: String,
     /// Write to this file (whole or not at all) instead of printing.
     #[arg(long, value_name = "FILE")]

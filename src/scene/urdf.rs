@@ -34,6 +34,10 @@ pub fn capsule_inertia(m: f64, h: f64, r: f64) -> (f64, f64) {
     (transverse, axial)
 }
 
+/// The serial port `pipesnake urdf` names in the `ros2_control` block when none is given
+/// (and the URDF a recording carries on `/robot_description`).
+pub const DEFAULT_PORT: &str = "/tmp/pipesnake-bus";
+
 /// The name of link k, head first: `link00` … `link24` — the URDF's links and the
 /// recordings' frames (one naming across the URDF, the recordings, the CSV and the viewer).
 pub fn link_name(k: usize) -> String {

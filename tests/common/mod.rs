@@ -72,6 +72,54 @@ pub fn json(data: &[u8]) -> serde_json::Value {
     serde_json::from_slice(data).expect("a JSON message")
 }
 
+/// A `sensor_msgs/msg/JointState` in ROS 2's CDR (little-endian XCDR1), decoded by the CDR
+/// rules (each primitive aligned to its size from the payload's start after the 4-byte
+/// encapsulation header; strings with their NUL counted), as a JSON object with the
+/// message's fields: `sec`, `nanosec`, `frame_id`, `name`, `position`, `velocity`, `effort`.
+pub fn joint_state(data: &[u8]) -> serde_json::Value {
+    assert_eq!(&data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+    let p = &data[4..];
+    let mut at = 0usize;
+    let align = |at: &mut usize, n: usize| *at = at.div_ceil(n) * n;
+    let u32_at = |at: &mut usize| {
+        align(at, 4);
+        let v = u32::from_le_bytes(p[*at..*at + 4].try_into().unwrap());
+        *at += 4;
+        v
+    };
+    let string_at = |at: &mut usize| {
+        let n = u32_at(at) as usize;
+        assert_eq!(p[*at + n - 1], 0, "a string ends in NUL");
+        let s = String::from_utf8(p[*at..*at + n - 1].to_vec()).unwrap();
+        *at += n;
+        s
+    };
+    let f64s_at = |at: &mut usize| {
+        let n = u32_at(at) as usize;
+        (0..n)
+            .map(|_| {
+                align(at, 8);
+                let v = f64::from_le_bytes(p[*at..*at + 8].try_into().unwrap());
+                *at += 8;
+                v
+            })
+            .collect::<Vec<f64>>()
+    };
+    let sec = u32_at(&mut at) as i32;
+    let nanosec = u32_at(&mut at);
+    let frame_id = string_at(&mut at);
+    let names = u32_at(&mut at);
+    let name: Vec<String> = (0..names).map(|_| string_at(&mut at)).collect();
+    let position = f64s_at(&mut at);
+    let velocity = f64s_at(&mut at);
+    let effort = f64s_at(&mut at);
+    assert_eq!(at, p.len(), "nothing after the last field");
+    serde_json::json!({
+        "sec": sec, "nanosec": nanosec, "frame_id": frame_id, "name": name,
+        "position": position, "velocity": velocity, "effort": effort,
+    })
+}
+
 /// The CSV's column `name` (one value per row).
 pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
     let mut lines = csv.lines();

@@ -1,7 +1,8 @@
-//! A snapshot as messages: our own (joint states, controller, contacts, motors, bus) and
-//! Foxglove's (the links' frames, the 3D scene).
+//! A snapshot as messages: ROS 2's (joint states, the robot description), our own
+//! (controller, contacts, motors, bus) and Foxglove's (the links' frames, the 3D scene).
 
 use super::encoding::{Json, JsonMessage, r6};
+use super::ros2::{JointState, RosString};
 use super::{BusRecord, FRAME_EVERY, Recorder, link_frame};
 use crate::state::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
 use foxglove::messages::{
@@ -14,19 +15,6 @@ use serde::Serialize;
 pub(super) struct Stamp {
     pub(super) sec: u32,
     pub(super) nsec: u32,
-}
-
-#[derive(Serialize)]
-pub(super) struct JointStateMsg {
-    pub(super) timestamp: Stamp,
-    pub(super) name: Vec<String>,
-    pub(super) position: Vec<f64>,
-    pub(super) velocity: Vec<f64>,
-    pub(super) effort: Vec<f64>,
-}
-impl JsonMessage for JointStateMsg {
-    const NAME: &'static str = "pipesnake.JointState";
-    const SCHEMA: &'static str = r#"{"title":"pipesnake.JointState","description":"What the servos report, SI: the fields of ROS's sensor_msgs/JointState","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"name":{"type":"array","items":{"type":"string"}},"position":{"type":"array","items":{"type":"number"},"description":"present position, rad"},"velocity":{"type":"array","items":{"type":"number"},"description":"present velocity, rad/s"},"effort":{"type":"array","items":{"type":"number"},"description":"torque from present current, N·m"}}}"#;
 }
 
 /// The controller, one array per quantity (index: the joint, as in `/joint_states`).
@@ -108,6 +96,10 @@ impl Recorder {
             .unwrap_or_default();
         if !self.pipes_sent {
             self.pipes_sent = true;
+            // The robot model once, at the start, as `pipesnake urdf` prints it.
+            let description = RosString(std::mem::take(&mut self.urdf));
+            self.robot_description.log(&description, &mut self.buf, ns);
+            self.messages += 1;
             let update = self.scene_update(&s.pipes, &s.links, t);
             self.scene.log(&update, &mut self.buf, ns);
             self.messages += 1;
@@ -117,14 +109,17 @@ impl Recorder {
                 self.scene.log_to(&update, &mut self.buf, ns, Some(sink));
             }
         }
-        let js = JointStateMsg {
-            timestamp: self.stamp(t),
+        let stamp = self.stamp(t);
+        let js = JointState {
+            sec: stamp.sec as i32,
+            nanosec: stamp.nsec,
+            frame_id: String::new(),
             name: self.names.clone(),
             position: s.joints.iter().map(|j| r6(j.actual_angle)).collect(),
             velocity: s.joints.iter().map(|j| r6(j.velocity)).collect(),
             effort: s.joints.iter().map(|j| r6(j.input_torque)).collect(),
         };
-        self.joint_states.log(&Json(js), &mut self.buf, ns);
+        self.joint_states.log(&js, &mut self.buf, ns);
         let (controller, r) = match s.controller {
             Some((m, r)) => (m.name().to_string(), r),
             None => ("none".to_string(), f64::NAN),

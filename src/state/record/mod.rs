@@ -5,7 +5,8 @@
 //!
 //! | topic | schema (encoding) | what |
 //! |---|---|---|
-//! | `/joint_states` | `pipesnake.JointState` (JSON) | per joint: name, position, velocity, effort — what the servos report, SI (the fields of ROS's `sensor_msgs/JointState`) |
+//! | `/joint_states` | `sensor_msgs/msg/JointState` (ros2msg, CDR) | per joint: name, position, velocity, effort — what the servos report, SI |
+//! | `/robot_description` | `std_msgs/msg/String` (ros2msg, CDR) | once, at the start: the URDF of `pipesnake urdf` |
 //! | `/controller` | `pipesnake.Controller` (JSON) | controller and r; per joint the nominal, goal and actual angle, nominal, goal and input torque, the external torque of Eq. 6 (Figures 7–10) |
 //! | `/tf` | `foxglove.FrameTransforms` (protobuf) | `world` → `link00` … `linkNN` (the URDF's link names) (sim: the physics; robot: the estimated pose) |
 //! | `/scene` | `foxglove.SceneUpdate` (protobuf) | once: the pipes in `world`, each link's capsule in its own frame |
@@ -31,6 +32,7 @@ mod encoding;
 mod file;
 mod live;
 mod messages;
+mod ros2;
 
 use crate::scene::Scene;
 use crate::scene::urdf::joint_name;
@@ -41,7 +43,8 @@ use file::{Guarded, McapFile};
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate, Timestamp, log::Level};
 use foxglove::{Context, McapWriteOptions};
 pub use live::LiveView;
-use messages::{BusMsg, ContactsMsg, ControllerMsg, JointStateMsg, MotorsMsg, Stamp};
+use messages::{BusMsg, ContactsMsg, ControllerMsg, MotorsMsg, Stamp};
+use ros2::{JointState, RosString};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -175,7 +178,10 @@ pub struct Recorder {
     messages: u64,
     spent: std::time::Duration,
     buf: Vec<u8>,
-    joint_states: Topic<Json<JointStateMsg>>,
+    joint_states: Topic<JointState>,
+    robot_description: Topic<RosString>,
+    /// The URDF for `/robot_description`, until it is logged.
+    urdf: String,
     controller: Topic<Json<ControllerMsg>>,
     tf: Topic<FrameTransforms>,
     scene: Topic<SceneUpdate>,
@@ -362,6 +368,8 @@ impl Recorder {
         let frames = (0..scene.robot.joints() + 1).map(link_frame).collect();
         let r = Self {
             joint_states: Topic::new(&ctx, "/joint_states")?,
+            robot_description: Topic::new(&ctx, "/robot_description")?,
+            urdf: scene.urdf(crate::scene::urdf::DEFAULT_PORT),
             controller: Topic::new(&ctx, "/controller")?,
             tf: Topic::new(&ctx, "/tf")?,
             scene: Topic::new(&ctx, "/scene")?,
@@ -667,7 +675,6 @@ mod tests {
         assert_eq!(link_frame(7), "link07");
         // Every schema is JSON that parses, titled by its name.
         for (name, schema) in [
-            (JointStateMsg::NAME, JointStateMsg::SCHEMA),
             (ControllerMsg::NAME, ControllerMsg::SCHEMA),
             (ContactsMsg::NAME, ContactsMsg::SCHEMA),
             (MotorsMsg::NAME, MotorsMsg::SCHEMA),
