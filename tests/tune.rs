@@ -25,6 +25,21 @@ fn bad_ranges_exit_2_with_one_line() {
         ),
         ("controller.ratio_r=0:2", &[][..], "ratio_r"),
         ("controller.ratio_r", &[][..], "FIELD=LO:HI"),
+        (
+            "controller.ratio_r=0:1",
+            &["--over", "controller.ratio_r=0.2,0.4"][..],
+            "also searched",
+        ),
+        (
+            "controller.ratio_r=0:1",
+            &["--over", "rack.gap_m=0.13,0.13"][..],
+            "given twice",
+        ),
+        (
+            "controller.ratio_r=0:1",
+            &["--over", "rack.gap_m=0.13,-1"][..],
+            "gap_m",
+        ),
     ] {
         let out = dir.join("o");
         let mut args = vec!["tune", "--param", param, "--out", out.to_str().unwrap()];
@@ -38,9 +53,10 @@ fn bad_ranges_exit_2_with_one_line() {
     }
 }
 
-/// A short search (2 evaluations of 1 trial each way, 3 s of climbing) on the paper's scene.
-fn search(out: &std::path::Path) -> std::process::Output {
-    pipesnake(&[
+/// A short search (2 evaluations of 1 trial each way, 3 s of climbing) on the paper's scene,
+/// with more flags after.
+fn search_with(out: &std::path::Path, more: &[&str]) -> std::process::Output {
+    let mut args = vec![
         "tune",
         "--param",
         "controller.ratio_r=0.2:1",
@@ -57,7 +73,61 @@ fn search(out: &std::path::Path) -> std::process::Output {
         "--out",
         out.to_str().unwrap(),
         "--json",
-    ])
+    ];
+    args.extend_from_slice(more);
+    pipesnake(&args)
+}
+
+fn search(out: &std::path::Path) -> std::process::Output {
+    search_with(out, &[])
+}
+
+fn json_of(o: &std::process::Output) -> serde_json::Value {
+    serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap()
+}
+
+#[test]
+fn a_search_over_a_field_runs_at_each_value_and_each_row_says_what_ran() {
+    let out = scratch("over");
+    let o = search_with(&out, &["--over", "rack.gap_m=0.13,0.16"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json_of(&o);
+    assert_eq!(v["over"], "rack.gap_m");
+    assert_eq!(v["values"].as_array().unwrap().len(), 2, "{v}");
+    let table = std::fs::read_to_string(out.join("over.csv")).unwrap();
+    let rows = common::csv_rows(&table);
+    assert_eq!(rows.len(), 2, "{table}");
+    for f in ["over.json", "over.png", "over.svg"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    for (k, (gap, row)) in ["0.13", "0.16"].iter().zip(&rows).enumerate() {
+        assert_eq!(row["rack.gap_m"], *gap);
+        let dir = out.join(&row["dir"]);
+        assert_eq!(row["dir"], format!("at-{k:02}"));
+        // The row's best is its own search's best, and that search ran at the row's gap:
+        // its best scene holds the gap and loads as a scene file.
+        let t: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("tune.json")).unwrap())
+                .unwrap();
+        let r: f64 = row["best_controller.ratio_r"].parse().unwrap();
+        assert_eq!(t["best"]["values"][0].as_f64().unwrap(), r);
+        assert_eq!(
+            t["held_out"]["measured"]["successes"].to_string(),
+            row["held_out_successes"]
+        );
+        let best = std::fs::read_to_string(dir.join("best.ron")).unwrap();
+        assert!(best.contains(&format!("gap_m: {gap}")), "{best}");
+        let c = pipesnake(&["scene", "check", dir.join("best.ron").to_str().unwrap()]);
+        assert!(c.status.success(), "{}", stderr(&c));
+    }
+    // A value of --over runs the search that --set of the same value runs.
+    let alone = scratch("over-alone");
+    let o = search_with(&alone, &["--set", "rack.gap_m=0.16"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(alone.join("history.csv")).unwrap(),
+        std::fs::read_to_string(out.join("at-01/history.csv")).unwrap()
+    );
 }
 
 #[test]
@@ -65,8 +135,7 @@ fn a_search_writes_its_history_and_best_and_is_the_same_for_a_seed() {
     let (a, b) = (scratch("a"), scratch("b"));
     let o = search(&a);
     assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    let v = json_of(&o);
     assert_eq!(v["evaluations"], 2);
     let r = v["best"]["values"][0].as_f64().unwrap();
     assert!((0.2..=1.0).contains(&r), "{r}");

@@ -464,6 +464,11 @@ pub struct TuneArgs {
     /// Override a scene field for every evaluation (repeatable).
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     pub set: Vec<String>,
+    /// The whole search again at each value of a field it does not vary (FIELD=V1,V2,... or
+    /// FIELD=START:STOP:COUNT, e.g. rack.gap_m=0.11,0.1325,0.16): each in DIR/at-NN, the best
+    /// per value in DIR/over.csv, over.json and the figure over.png.
+    #[arg(long, value_name = "FIELD=VALUES")]
+    pub over: Option<String>,
     /// Output directory: history.csv (each evaluation as it finishes), best.ron, tune.json,
     /// figures.
     #[arg(long, value_name = "DIR", default_value = "out/tune")]

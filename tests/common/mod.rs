@@ -133,6 +133,23 @@ pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// The CSV's rows, each a map of column → text (a plain CSV: no quoted commas).
+pub fn csv_rows(csv: &str) -> Vec<BTreeMap<String, String>> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            assert_eq!(cells.len(), header.len(), "a row of another width: {l}");
+            header
+                .iter()
+                .zip(cells)
+                .map(|(h, c)| (h.to_string(), c.to_string()))
+                .collect()
+        })
+        .collect()
+}
+
 /// Runs the `pipesnake` binary of this build with `args`.
 pub fn pipesnake(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_pipesnake"))

@@ -17,7 +17,7 @@ mod tune;
 pub use boxes::{BoxFigure, BoxGroup};
 pub use servo::{ReplayFigure, ServoBenchFigure};
 pub use traces::{JointFigure, VelocityFigure, experiment_figures};
-pub use tune::{TuneObjectiveFigure, TuneParamFigure};
+pub use tune::{TuneObjectiveFigure, TuneOverFigure, TuneParamFigure};
 
 pub(crate) use crate::plot::t;
 pub use crate::plot::{DrawError, num, register_font};

@@ -19,6 +19,8 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+pub mod over;
+
 /// One searched field and its range, `FIELD=LO:HI`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamRange {
