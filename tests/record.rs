@@ -510,3 +510,92 @@ fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
     assert_eq!(desc["count"], 1);
     assert_eq!(desc["data"].as_str().unwrap(), urdf);
 }
+
+/// `compare`: a recording against itself is 0 everywhere; two seeds' recordings differ, by
+/// what their own `timeseries.csv` files say (an independent path: the CSV's columns, not
+/// the MCAP's CDR); a rosbag2 directory reads as its file; bad input is exit 2 naming it.
+#[test]
+fn compare_lines_up_two_recordings_and_agrees_with_their_timeseries() {
+    let dir = scratch("compare");
+    let mut files = Vec::new();
+    for seed in ["1", "2"] {
+        let out = dir.join(format!("s{seed}"));
+        let file = dir.join(format!("s{seed}.mcap"));
+        let o = pipesnake(&[
+            "run",
+            "--seed",
+            seed,
+            "--seconds",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+            "--mcap",
+            file.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        files.push((file, std::fs::read_to_string(out.join("timeseries.csv")).unwrap()));
+    }
+    let (a, b) = (files[0].0.to_str().unwrap(), files[1].0.to_str().unwrap());
+    let compared = |x: &str, y: &str, more: &[&str]| -> serde_json::Value {
+        let mut args = vec!["compare", x, y, "--json"];
+        args.extend_from_slice(more);
+        let o = pipesnake(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        json(&o.stdout)
+    };
+    let same = compared(a, a, &[]);
+    let joints = same["joints"].as_array().unwrap();
+    assert_eq!(joints.len(), 24, "{same}");
+    assert_eq!(same["outside_samples"], 0);
+    for j in joints {
+        for f in ["angle_max_rad", "torque_max_nm"] {
+            assert_eq!(j[f].as_f64(), Some(0.0), "{j}");
+        }
+    }
+    let figs = dir.join("figs");
+    let two = compared(a, b, &["--out", figs.to_str().unwrap()]);
+    for f in ["compare.csv", "compare.png", "compare.svg"] {
+        assert!(figs.join(f).is_file(), "{f}");
+    }
+    // The same trials' CSV rows are the same control samples as the joint states: the RMS of
+    // the actual angles' difference, column by column, is compare's figure (to the CSV's
+    // printed digits).
+    let mut differs = 0;
+    for (k, j) in two["joints"].as_array().unwrap().iter().enumerate() {
+        let name = j["joint"].as_str().unwrap();
+        assert_eq!(name, format!("j{k:02}_{}", if k % 2 == 0 { "pitch" } else { "yaw" }));
+        let col = format!("{name}_actual_angle_rad");
+        let (qa, qb) = (csv_column(&files[0].1, &col), csv_column(&files[1].1, &col));
+        assert_eq!(qa.len(), qb.len());
+        let rms = (qa.iter().zip(&qb).map(|(x, y)| (x - y).powi(2)).sum::<f64>()
+            / qa.len() as f64)
+            .sqrt();
+        let got = j["angle_rms_rad"].as_f64().unwrap();
+        assert!((got - rms).abs() <= 1e-5, "{name}: compare {got}, CSV {rms}");
+        assert_eq!(j["samples"].as_u64().unwrap() as usize, qa.len(), "{name}");
+        if got > 1e-3 {
+            differs += 1;
+        }
+    }
+    assert!(differs >= 6, "two seeds differ: {two}");
+    // A rosbag2 directory (metadata.yaml beside its MCAP) reads as the MCAP itself.
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    std::fs::copy(&files[1].0, bag.join("bag_0.mcap")).unwrap();
+    std::fs::write(bag.join("metadata.yaml"), "rosbag2_bagfile_information: {}\n").unwrap();
+    let via_bag = compared(a, bag.to_str().unwrap(), &[]);
+    assert_eq!(via_bag["joints"], two["joints"]);
+    // Bad input: one line, exit 2, naming the file.
+    let csv = dir.join("s1/timeseries.csv");
+    for (x, says) in [
+        (csv.to_str().unwrap(), "not an MCAP file"),
+        ("/nonexistent/r.mcap", "/nonexistent/r.mcap"),
+        (dir.to_str().unwrap(), "metadata.yaml"),
+    ] {
+        let o = pipesnake(&["compare", x, a]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{x}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "{x}: {e}");
+        assert!(e.contains(says) && e.contains(x), "{x}: {e}");
+    }
+}

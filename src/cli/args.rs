@@ -63,6 +63,9 @@ pub enum Command {
     /// The scene's robot as URDF (links, joints and limits, a ros2_control block for
     /// ROBOTIS's dynamixel_hardware_interface), for RViz, Foxglove and ROS 2.
     Urdf(UrdfArgs),
+    /// Line up two recordings' joint states (ours, or ROS 2 bags with sensor_msgs/msg/JointState)
+    /// and report per joint how far the angles and torques are apart.
+    Compare(CompareArgs),
     /// Long runs with memory and rate figures: the simulator, or robot <-> virtual bus.
     #[command(subcommand)]
     Soak(SoakCommand),
@@ -476,6 +479,23 @@ pub struct TuneArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+/// `pipesnake compare`.
+pub struct CompareArgs {
+    /// The first recording: an MCAP file (`--mcap`, or a ROS 2 bag's), or a rosbag2 directory.
+    #[arg(value_name = "A")]
+    pub a: PathBuf,
+    /// The second recording, lined up on A's times (interpolated between its samples).
+    #[arg(value_name = "B")]
+    pub b: PathBuf,
+    /// Write compare.csv (a row per joint) and the figure compare.png|svg into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -100,6 +100,9 @@ pub enum CliError {
     /// mid-run (a failure while running; the run's other results are written).
     #[error("{0}")]
     Record(crate::state::record::RecordError),
+    /// Two recordings could not be compared (a file that is not one, naming it).
+    #[error("compare: {0}")]
+    Compare(#[from] crate::state::compare::CompareError),
     /// No command given, in a build without the viewer (which is the default command
     /// where it is built): the usage.
     #[error("no command given (this build has no viewer, the default command)\n\n{0}")]
@@ -165,6 +168,7 @@ impl CliError {
             | CliError::Arg(_)
             | CliError::Input { .. }
             | CliError::Port { .. }
+            | CliError::Compare(_)
             | CliError::Experiment(_) => EXIT_BAD_INPUT,
         }
     }

@@ -37,6 +37,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "pipesnake tune --param controller.ratio_r=0:1 --budget 24 --trials 3 --out out/tune\n  pipesnake tune --param controller.ratio_r=0:1 --param gait.temporal_frequency_rad_per_s=0.5:1.5 --objective speed --set rack.gap_m=0.16",
     ),
     (
+        "compare",
+        "pipesnake compare out/sim.mcap out/robot.mcap --out out/compare\n  pipesnake compare out/trial.mcap ~/bags/robot_run --json",
+    ),
+    (
         "bench",
         "pipesnake bench --seconds 5\n  pipesnake bench --set sim.joints=Multibody --json",
     ),

@@ -116,6 +116,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Experiment(a) => experiment(a, &stop),
         Command::Sweep(a) => sweep(a, &stop),
         Command::Tune(a) => tune(a, &stop),
+        Command::Compare(a) => compare(a),
         Command::Robot(a) => robot(a, &stop),
         Command::Mirror(a) => mirror(a, &stop),
         Command::VirtualBus(a) => virtual_bus(a, &stop),

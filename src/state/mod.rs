@@ -6,6 +6,7 @@
 //! has to import another to hand over a pose, a sample or a snapshot.
 
 pub mod body;
+pub mod compare;
 pub mod files;
 pub mod live;
 pub mod record;

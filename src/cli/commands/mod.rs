@@ -3,6 +3,7 @@
 //! reports through `cli::error`.
 
 mod bench;
+mod compare;
 mod experiment;
 mod robot;
 mod run;
@@ -13,6 +14,7 @@ mod view;
 mod virtual_bus;
 
 pub(in crate::cli) use bench::*;
+pub(in crate::cli) use compare::*;
 pub(in crate::cli) use experiment::*;
 pub(in crate::cli) use robot::*;
 pub(in crate::cli) use run::*;

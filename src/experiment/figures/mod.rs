@@ -10,11 +10,13 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 mod boxes;
+mod compare;
 mod servo;
 mod traces;
 mod tune;
 
 pub use boxes::{BoxFigure, BoxGroup};
+pub use compare::CompareFigure;
 pub use servo::{ReplayFigure, ServoBenchFigure};
 pub use traces::{JointFigure, VelocityFigure, experiment_figures};
 pub use tune::{TuneObjectiveFigure, TuneOverFigure, TuneParamFigure};
