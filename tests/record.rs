@@ -533,7 +533,10 @@ fn compare_lines_up_two_recordings_and_agrees_with_their_timeseries() {
             file.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
-        files.push((file, std::fs::read_to_string(out.join("timeseries.csv")).unwrap()));
+        files.push((
+            file,
+            std::fs::read_to_string(out.join("timeseries.csv")).unwrap(),
+        ));
     }
     let (a, b) = (files[0].0.to_str().unwrap(), files[1].0.to_str().unwrap());
     let compared = |x: &str, y: &str, more: &[&str]| -> serde_json::Value {
@@ -563,15 +566,25 @@ fn compare_lines_up_two_recordings_and_agrees_with_their_timeseries() {
     let mut differs = 0;
     for (k, j) in two["joints"].as_array().unwrap().iter().enumerate() {
         let name = j["joint"].as_str().unwrap();
-        assert_eq!(name, format!("j{k:02}_{}", if k % 2 == 0 { "pitch" } else { "yaw" }));
+        assert_eq!(
+            name,
+            format!("j{k:02}_{}", if k % 2 == 0 { "pitch" } else { "yaw" })
+        );
         let col = format!("{name}_actual_angle_rad");
         let (qa, qb) = (csv_column(&files[0].1, &col), csv_column(&files[1].1, &col));
         assert_eq!(qa.len(), qb.len());
-        let rms = (qa.iter().zip(&qb).map(|(x, y)| (x - y).powi(2)).sum::<f64>()
+        let rms = (qa
+            .iter()
+            .zip(&qb)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
             / qa.len() as f64)
             .sqrt();
         let got = j["angle_rms_rad"].as_f64().unwrap();
-        assert!((got - rms).abs() <= 1e-5, "{name}: compare {got}, CSV {rms}");
+        assert!(
+            (got - rms).abs() <= 1e-5,
+            "{name}: compare {got}, CSV {rms}"
+        );
         assert_eq!(j["samples"].as_u64().unwrap() as usize, qa.len(), "{name}");
         if got > 1e-3 {
             differs += 1;
@@ -582,7 +595,11 @@ fn compare_lines_up_two_recordings_and_agrees_with_their_timeseries() {
     let bag = dir.join("bag");
     std::fs::create_dir_all(&bag).unwrap();
     std::fs::copy(&files[1].0, bag.join("bag_0.mcap")).unwrap();
-    std::fs::write(bag.join("metadata.yaml"), "rosbag2_bagfile_information: {}\n").unwrap();
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information: {}\n",
+    )
+    .unwrap();
     let via_bag = compared(a, bag.to_str().unwrap(), &[]);
     assert_eq!(via_bag["joints"], two["joints"]);
     // Bad input: one line, exit 2, naming the file.

@@ -107,8 +107,7 @@ fn a_search_over_a_field_runs_at_each_value_and_each_row_says_what_ran() {
         // The row's best is its own search's best, and that search ran at the row's gap:
         // its best scene holds the gap and loads as a scene file.
         let t: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("tune.json")).unwrap())
-                .unwrap();
+            serde_json::from_str(&std::fs::read_to_string(dir.join("tune.json")).unwrap()).unwrap();
         let r: f64 = row["best_controller.ratio_r"].parse().unwrap();
         assert_eq!(t["best"]["values"][0].as_f64().unwrap(), r);
         assert_eq!(

@@ -197,8 +197,8 @@ pub fn read_joint_states(path: &Path) -> Result<JointStates, CompareError> {
                 "not an MCAP file (it does not begin with MCAP's magic bytes)".into(),
             ));
         }
-        let stream = mcap::MessageStream::new(&bytes)
-            .map_err(|e| bad(format!("not an MCAP file: {e}")))?;
+        let stream =
+            mcap::MessageStream::new(&bytes).map_err(|e| bad(format!("not an MCAP file: {e}")))?;
         for m in stream {
             let m = m.map_err(|e| bad(format!("a bad record: {e}")))?;
             let is_joint_state = m.channel.message_encoding == "cdr"
@@ -348,7 +348,8 @@ pub fn compare(a: &JointStates, b: &JointStates) -> Comparison {
 
 /// `compare.csv`: a row per joint.
 pub fn csv(c: &Comparison) -> String {
-    let mut s = String::from("joint,samples,angle_rms_rad,angle_max_rad,torque_rms_nm,torque_max_nm\n");
+    let mut s =
+        String::from("joint,samples,angle_rms_rad,angle_max_rad,torque_rms_nm,torque_max_nm\n");
     for j in &c.joints {
         s += &format!(
             "{},{},{:.9},{:.9},{:.9},{:.9}\n",
@@ -366,8 +367,20 @@ mod tests {
     /// by hand from the CDR rules: stamp 7 s 5 ns, frame "", one joint "j" at 1.5 rad,
     /// −2 rad/s, no effort.
     fn hand_bytes(little: bool) -> Vec<u8> {
-        let u = |v: u32| if little { v.to_le_bytes() } else { v.to_be_bytes() };
-        let f = |v: f64| if little { v.to_le_bytes() } else { v.to_be_bytes() };
+        let u = |v: u32| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
+        let f = |v: f64| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
         let mut b = vec![0, if little { 1 } else { 0 }, 0, 0];
         b.extend_from_slice(&u(7));
         b.extend_from_slice(&u(5));
@@ -429,7 +442,12 @@ mod tests {
         // A's 1.5 s lies beyond B and is not compared. A's q: 0, 0.7, 1, 9 → differences
         // 0, 0.2, 0 → RMS √(0.04/3), max 0.2. Torques: A 1, 1, 1; B 1 → 3: B at 0.5 is 2 →
         // differences 0, 1, 2 → RMS √(5/3), max 2.
-        let a = states(&[(0.0, 0.0, 1.0), (0.5, 0.7, 1.0), (1.0, 1.0, 1.0), (1.5, 9.0, 1.0)]);
+        let a = states(&[
+            (0.0, 0.0, 1.0),
+            (0.5, 0.7, 1.0),
+            (1.0, 1.0, 1.0),
+            (1.5, 9.0, 1.0),
+        ]);
         let b = states(&[(0.0, 0.0, 1.0), (1.0, 1.0, 3.0)]);
         let c = compare(&a, &b);
         assert_eq!((c.compared_samples, c.outside_samples), (3, 1));
@@ -442,7 +460,11 @@ mod tests {
         assert_eq!(c.joints[1].angle_max_rad, 0.0);
         // A recording against itself: every difference 0.
         let same = compare(&a, &a);
-        assert!(same.joints.iter().all(|j| j.angle_max_rad == 0.0 && j.torque_max_nm == 0.0));
+        assert!(
+            same.joints
+                .iter()
+                .all(|j| j.angle_max_rad == 0.0 && j.torque_max_nm == 0.0)
+        );
         assert_eq!(same.outside_samples, 0);
         assert_eq!(csv(&same).lines().count(), 3);
     }

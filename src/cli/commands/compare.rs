@@ -72,6 +72,8 @@ pub(in crate::cli) fn compare(a: CompareArgs) -> Result<(), CliError> {
 }
 
 fn name_of(p: &std::path::Path) -> String {
-    p.file_name()
-        .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned())
+    p.file_name().map_or_else(
+        || p.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }

@@ -28,12 +28,18 @@ impl Figure for CompareFigure {
             .collect();
         type Pick = fn(&crate::state::compare::JointDifference) -> (f64, f64);
         let panels: [(&_, &str, f64, Pick); 2] = [
-            (&top, "angle difference [mrad] (bar: RMS, line: largest)", 1000.0, |j| {
-                (j.angle_rms_rad, j.angle_max_rad)
-            }),
-            (&bottom, "torque difference [N·m] (bar: RMS, line: largest)", 1.0, |j| {
-                (j.torque_rms_nm, j.torque_max_nm)
-            }),
+            (
+                &top,
+                "angle difference [mrad] (bar: RMS, line: largest)",
+                1000.0,
+                |j| (j.angle_rms_rad, j.angle_max_rad),
+            ),
+            (
+                &bottom,
+                "torque difference [N·m] (bar: RMS, line: largest)",
+                1.0,
+                |j| (j.torque_rms_nm, j.torque_max_nm),
+            ),
         ];
         for (area, label, scale, pick) in panels {
             let values: Vec<f64> = joints

@@ -161,7 +161,10 @@ impl Figure for TuneOverFigure {
     }
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
         let root = t!(root.titled(
-            &format!("tune over {}: the best point and its success rate", self.field),
+            &format!(
+                "tune over {}: the best point and its success rate",
+                self.field
+            ),
             ("sans-serif", 20)
         ));
         let (xs, numeric) = self.positions();
@@ -222,7 +225,10 @@ impl Figure for TuneOverFigure {
         let dx = 0.012 * (x1 - x0);
         let green = RGBColor(26, 150, 65);
         for (&x, (_, _, search, held)) in xs.iter().zip(&self.points) {
-            for (m, x, colour) in [(search, x - dx, green.mix(0.35)), (held, x + dx, green.mix(1.0))] {
+            for (m, x, colour) in [
+                (search, x - dx, green.mix(0.35)),
+                (held, x + dx, green.mix(1.0)),
+            ] {
                 let rate = m.successes as f64 / m.trials.max(1) as f64;
                 t!(chart.draw_series(std::iter::once(PathElement::new(
                     [(x, m.success_ci95.0), (x, m.success_ci95.1)],

@@ -56,13 +56,12 @@ pub fn check_over(base: &Scene, spec: &TuneSpec, axis: &Axis) -> Result<(), Expe
             axis.field
         )));
     }
-    check_axes(std::slice::from_ref(axis), spec.controller)
-        .map_err(|e| match e {
-            ExperimentError::BadInput(m) => {
-                ExperimentError::BadInput(m.replacen("--set ", "--over ", 1))
-            }
-            other => other,
-        })?;
+    check_axes(std::slice::from_ref(axis), spec.controller).map_err(|e| match e {
+        ExperimentError::BadInput(m) => {
+            ExperimentError::BadInput(m.replacen("--set ", "--over ", 1))
+        }
+        other => other,
+    })?;
     for v in &axis.values {
         check(&scene_at(base, axis, v)?, spec)?;
     }
@@ -129,7 +128,9 @@ pub fn run_over(
     for (k, value) in axis.values.iter().enumerate() {
         let dir = format!("at-{k:02}");
         let scene = scene_at(base, axis, value)?;
-        let tuned = super::run(&scene, spec, &out.join(&dir), jobs, stop, &|e| progress(k, e))?;
+        let tuned = super::run(&scene, spec, &out.join(&dir), jobs, stop, &|e| {
+            progress(k, e)
+        })?;
         let row = OverRow {
             value: value.clone(),
             dir,
@@ -169,7 +170,11 @@ pub fn run_over(
         "over",
         &crate::experiment::figures::TuneOverFigure {
             field: axis.field.clone(),
-            params: spec.params.iter().map(|p| (p.field.clone(), p.lo, p.hi)).collect(),
+            params: spec
+                .params
+                .iter()
+                .map(|p| (p.field.clone(), p.lo, p.hi))
+                .collect(),
             points: rows
                 .iter()
                 .map(|r| {
