@@ -127,13 +127,7 @@ fn tune_over(
             serde_json::json!({
                 "over": axis.field,
                 "objective": spec.objective,
-                "values": rows.iter().map(|r| serde_json::json!({
-                    "value": r.value,
-                    "dir": r.dir,
-                    "best": r.tuned.history[r.tuned.best],
-                    "held_out": r.tuned.held_out,
-                    "held_out_objective": r.tuned.held_out_objective,
-                })).collect::<Vec<_>>(),
+                "values": rows.iter().map(tune::over::OverRow::summary).collect::<Vec<_>>(),
                 "out": a.out,
             })
         );

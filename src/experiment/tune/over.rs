@@ -28,6 +28,20 @@ pub struct OverRow {
     pub tuned: Tuned,
 }
 
+impl OverRow {
+    /// The row as `over.json` and `tune --over --json` give it: the value, its folder, the
+    /// best evaluation, the held-out measurement and objective.
+    pub fn summary(&self) -> serde_json::Value {
+        serde_json::json!({
+            "value": self.value,
+            "dir": self.dir,
+            "best": self.tuned.history[self.tuned.best],
+            "held_out": self.tuned.held_out,
+            "held_out_objective": self.tuned.held_out_objective,
+        })
+    }
+}
+
 /// Parses `--over FIELD=V1,V2,…` (or `FIELD=START:STOP:COUNT`), as `sweep --set` does.
 pub fn parse_over(arg: &str) -> Result<Axis, ExperimentError> {
     parse_axis(arg).map_err(|e| match e {
@@ -151,13 +165,7 @@ pub fn run_over(
         "seed": spec.seed,
         "held_out_seeds_from": spec.seed + super::HELD_OUT_SEEDS,
         "held_out_trials_per_direction": spec.check_trials,
-        "values": rows.iter().map(|r| serde_json::json!({
-            "value": r.value,
-            "dir": r.dir,
-            "best": r.tuned.history[r.tuned.best],
-            "held_out": r.tuned.held_out,
-            "held_out_objective": r.tuned.held_out_objective,
-        })).collect::<Vec<_>>(),
+        "values": rows.iter().map(OverRow::summary).collect::<Vec<_>>(),
     });
     write_atomic(
         &out.join("over.json"),
