@@ -2,7 +2,7 @@
 # The cost of `--mcap`: `pipesnake run --seed 1` with and without a recording, alternated
 # N times (default 7) on the release binary; prints the fastest and the median wall time of
 # each, the slowdown, the recorder's own time, and the bytes per simulated second.
-# Then `experiment` with and without `--mcap` (once each, unless EXPERIMENT=0).
+# Then `experiment` with and without `--mcap-dir` (once each, unless EXPERIMENT=0).
 # Usage: scripts/bench_mcap.sh [N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,8 +30,8 @@ echo "  with --mcap:    $(stats "${rec[@]}")"
 echo "  recorder's own time: $(stats "${spent[@]}")"
 echo "  recording: $bytes bytes, $(calc "$bytes / $sim / 1000" | xargs printf '%.1f') kB per simulated second"
 if [ "${EXPERIMENT:-1}" != 0 ]; then
-  for flag in "" "--mcap"; do
-    s=$(date +%s.%N); "$bin" experiment --out "$tmp/exp" $flag >/dev/null 2>&1; e=$(date +%s.%N)
+  for flag in "" "--mcap-dir"; do
+    s=$(date +%s.%N); "$bin" experiment --out "$tmp/exp" ${flag:+$flag "$tmp/exp/mcap"} >/dev/null 2>&1; e=$(date +%s.%N)
     echo "experiment $flag: $(calc "$e - $s" | xargs printf '%.1f') s$( [ -n "$flag" ] && echo ", $(du -sb "$tmp/exp/mcap" | cut -f1) bytes in $(ls "$tmp/exp/mcap" | wc -l) files")"
     rm -rf "$tmp/exp"
   done
