@@ -239,7 +239,7 @@ pub struct JointDifference {
     pub joint: String,
     /// The samples compared.
     pub samples: usize,
-    /// RMS and largest |Δ angle|, rad.
+    /// RMS of |Δ angle|, rad.
     pub angle_rms_rad: f64,
     /// Largest |Δ angle|, rad.
     pub angle_max_rad: f64,
@@ -254,7 +254,7 @@ pub struct JointDifference {
 pub struct Comparison {
     /// Per joint in both, in A's order.
     pub joints: Vec<JointDifference>,
-    /// A's samples inside B's span (compared) and outside it (not).
+    /// A's samples inside B's span (compared).
     pub compared_samples: usize,
     /// A's samples outside B's time span.
     pub outside_samples: usize,

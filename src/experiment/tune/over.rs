@@ -42,14 +42,19 @@ impl OverRow {
     }
 }
 
-/// Parses `--over FIELD=V1,V2,…` (or `FIELD=START:STOP:COUNT`), as `sweep --set` does.
-pub fn parse_over(arg: &str) -> Result<Axis, ExperimentError> {
-    parse_axis(arg).map_err(|e| match e {
+/// The sweep's refusal of an axis, worded for the flag the user gave (`--over`, not `--set`).
+fn as_over(e: ExperimentError) -> ExperimentError {
+    match e {
         ExperimentError::BadInput(m) => {
             ExperimentError::BadInput(m.replacen("--set ", "--over ", 1))
         }
         other => other,
-    })
+    }
+}
+
+/// Parses `--over FIELD=V1,V2,…` (or `FIELD=START:STOP:COUNT`), as `sweep --set` does.
+pub fn parse_over(arg: &str) -> Result<Axis, ExperimentError> {
+    parse_axis(arg).map_err(as_over)
 }
 
 /// The base scene with `axis.field` set to `value`.
@@ -70,12 +75,7 @@ pub fn check_over(base: &Scene, spec: &TuneSpec, axis: &Axis) -> Result<(), Expe
             axis.field
         )));
     }
-    check_axes(std::slice::from_ref(axis), spec.controller).map_err(|e| match e {
-        ExperimentError::BadInput(m) => {
-            ExperimentError::BadInput(m.replacen("--set ", "--over ", 1))
-        }
-        other => other,
-    })?;
+    check_axes(std::slice::from_ref(axis), spec.controller).map_err(as_over)?;
     for v in &axis.values {
         check(&scene_at(base, axis, v)?, spec)?;
     }
