@@ -328,6 +328,7 @@ fn experiment<'py>(
         out: std::path::PathBuf::new(),
         modes,
         mcap: None,
+        rosbag: false,
     };
     let mut specs = exp::trial_specs(&spec);
     for s in &mut specs {

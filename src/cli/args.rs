@@ -224,6 +224,11 @@ pub struct ViewArgs {
     /// Record the trial shown as MCAP (as `run --mcap`); written when the viewer closes.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
+    /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
+    /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
+    #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
+    pub rosbag: Option<PathBuf>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
     /// direction as parameters a client can set. Needs the `foxglove-live` build.
@@ -339,6 +344,11 @@ pub struct RunArgs {
     /// the links' frames, the 3D scene, contacts, events; stamped with simulation time.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
+    /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
+    /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
+    #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
+    pub rosbag: Option<PathBuf>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
     /// direction as parameters a client can set. The trial then runs at real time. Needs the
@@ -376,6 +386,10 @@ pub struct ExperimentArgs {
     /// DIR/CONTROLLER-DIRECTION-seedN.mcap.
     #[arg(long, value_name = "DIR")]
     pub mcap_dir: Option<PathBuf>,
+    /// Also record every trial as a ROS 2 bag (as `run --rosbag`), one directory each in
+    /// DIR: DIR/CONTROLLER-DIRECTION-seedN/.
+    #[arg(long, value_name = "DIR", conflicts_with = "mcap_dir")]
+    pub rosbag_dir: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]

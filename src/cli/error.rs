@@ -158,7 +158,8 @@ impl CliError {
             | CliError::Interrupted(_) => 130,
             CliError::Record(
                 crate::state::record::RecordError::Create { .. }
-                | crate::state::record::RecordError::IsDir { .. },
+                | crate::state::record::RecordError::IsDir { .. }
+                | crate::state::record::RecordError::Exists { .. },
             ) => EXIT_BAD_INPUT,
             CliError::Record(_) => 1,
             CliError::Scene(_)

@@ -18,7 +18,7 @@ const EXAMPLES: &[(&str, &str)] = &[
     ),
     (
         "run",
-        "pipesnake run --seed 3 --json\n  pipesnake run --controller impedance --set rack.gap_m=0.15 --out out/run --mcap out/run.mcap",
+        "pipesnake run --seed 3 --json\n  pipesnake run --controller impedance --set rack.gap_m=0.15 --out out/run --mcap out/run.mcap\n  pipesnake run --seed 3 --rosbag out/run-bag   # a ROS 2 bag: ros2 bag info out/run-bag",
     ),
     (
         "experiment",

@@ -108,8 +108,11 @@ pub struct ExperimentSpec {
     /// The controllers to run.
     pub modes: Vec<Mode>,
     /// Record every trial as MCAP into this folder (`experiment --mcap-dir DIR`), one file
-    /// each ([`trial_mcap_name`]).
+    /// each ([`trial_mcap_name`]); or, with `rosbag`, one ROS 2 bag directory each
+    /// (`--rosbag-dir DIR`: the name without `.mcap`).
     pub mcap: Option<PathBuf>,
+    /// The recordings in `mcap` are ROS 2 bags.
+    pub rosbag: bool,
 }
 
 /// The recording of a trial in an experiment's `mcap/` folder: `hybrid-up-seed3.mcap`.
@@ -295,16 +298,19 @@ pub fn run_parallel(
     stop: &AtomicBool,
     done: &(dyn Fn(usize, &TrialResult) + Sync),
 ) -> Result<Vec<(usize, TrialResult, Vec<Sample>)>, ExperimentError> {
-    run_parallel_recorded(specs, jobs, stop, None, done, &|_| {})
+    run_parallel_recorded(specs, jobs, stop, None, false, done, &|_| {})
 }
 
-/// [`run_parallel`], recording each trial as MCAP into `mcap_dir` ([`trial_mcap_name`]);
-/// a recording that cannot be made or finished goes to `failed` (the trial's result is kept).
+/// [`run_parallel`], recording each trial as MCAP into `mcap_dir` ([`trial_mcap_name`]), or
+/// as a ROS 2 bag directory there (`rosbag`); a recording that cannot be made or finished
+/// goes to `failed` (the trial's result is kept).
+#[allow(clippy::too_many_arguments)]
 pub fn run_parallel_recorded(
     specs: &[TrialSpec],
     jobs: usize,
     stop: &AtomicBool,
     mcap_dir: Option<&Path>,
+    rosbag: bool,
     done: &(dyn Fn(usize, &TrialResult) + Sync),
     failed: &(dyn Fn(crate::state::record::RecordError) + Sync),
 ) -> Result<Vec<(usize, TrialResult, Vec<Sample>)>, ExperimentError> {
@@ -328,7 +334,17 @@ pub fn run_parallel_recorded(
                     direction: Some(s.direction.name().into()),
                     clock: crate::state::record::RecordClock::Simulation,
                 };
-                crate::state::record::Recorder::create(&d.join(trial_mcap_name(s)), &s.scene, &info)
+                let name = trial_mcap_name(s);
+                let path = match name.strip_suffix(".mcap") {
+                    Some(stem) if rosbag => d.join(stem),
+                    _ => d.join(&name),
+                };
+                let to = if rosbag {
+                    crate::state::record::RecordTo::Rosbag(&path)
+                } else {
+                    crate::state::record::RecordTo::Mcap(&path)
+                };
+                crate::state::record::Recorder::open_to(Some(to), &s.scene, &info)
                     .map_err(failed)
                     .ok()
             });
@@ -378,7 +394,12 @@ pub fn run(
     if let Some(mcap_dir) = &spec.mcap {
         std::fs::create_dir_all(mcap_dir).map_err(|e| {
             ExperimentError::BadInput(format!(
-                "--mcap-dir {}: cannot create the folder: {e}",
+                "{} {}: cannot create the folder: {e}",
+                if spec.rosbag {
+                    "--rosbag-dir"
+                } else {
+                    "--mcap-dir"
+                },
                 mcap_dir.display()
             ))
         })?;
@@ -391,6 +412,7 @@ pub fn run(
         spec.jobs,
         stop,
         spec.mcap.as_deref(),
+        spec.rosbag,
         &|_, r| {
             let line = result_row(r) + "\n";
             let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
@@ -557,6 +579,7 @@ mod tests {
             out: PathBuf::from("/tmp"),
             modes: Mode::ALL.to_vec(),
             mcap: None,
+            rosbag: false,
         };
         let v = trial_specs(&spec);
         assert_eq!(v.len(), 4 * 2 * 3);

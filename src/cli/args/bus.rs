@@ -30,6 +30,11 @@ pub struct BusArgs {
     /// statistics, events), stamped with wall time; the report is attached at the end.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
+    /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
+    /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
+    #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
+    pub rosbag: Option<PathBuf>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, read-only (robot:
     /// --foxglove-control lets clients set r, wave_speed and direction). Needs the
@@ -144,13 +149,18 @@ pub struct VirtualBusArgs {
     /// the physics' frames, contacts, motors, events), stamped with wall time.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
+    /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
+    /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
+    #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
+    pub rosbag: Option<PathBuf>,
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,
     /// Serve one servo on BAM's pendulum bench instead of the snake (the world of
     /// `servo-bench`, in real time): for `servo-record`, BAM's recorder or any SDK client.
     /// Needs --mass and --length; the servo is the scene's or --params'.
-    #[arg(long, requires_all = ["mass", "length"], conflicts_with_all = ["faults", "mcap", "direction"])]
+    #[arg(long, requires_all = ["mass", "length"], conflicts_with_all = ["faults", "mcap", "rosbag", "direction"])]
     pub bench: bool,
     /// The bench's tip mass, kg.
     #[arg(long, requires = "bench")]

@@ -14,7 +14,8 @@ pub(in crate::cli) fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), C
         jobs: jobs(a.jobs)?,
         out: a.out.clone(),
         modes: Mode::ALL.to_vec(),
-        mcap: a.mcap_dir.clone(),
+        mcap: a.mcap_dir.clone().or_else(|| a.rosbag_dir.clone()),
+        rosbag: a.rosbag_dir.is_some(),
     };
     catch_ctrl_c(stop);
     eprintln!(

@@ -1,6 +1,7 @@
 //! `robot` and `mirror`: the bus, the report, the shared recorder.
 
 use crate::cli::*;
+use crate::state::record::RecordTo;
 
 /// A serial-port bus and the IDs on it.
 pub(in crate::cli) type SerialBus = (
@@ -98,7 +99,7 @@ pub(in crate::cli) fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
     let live = Live::new(a.bus.foxglove.as_deref(), a.bus.allow_remote, control)?;
     let recorder = match a.reboot {
         None => open_outputs(
-            a.bus.mcap.as_deref(),
+            RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
             live,
             &scene,
             bus_info(
@@ -240,7 +241,7 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
         LiveControl::Mirror,
     )?;
     let recorder = open_outputs(
-        a.bus.mcap.as_deref(),
+        RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
         live,
         &scene,
         bus_info("mirror", None, Some(a.direction)),

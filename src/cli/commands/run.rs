@@ -1,6 +1,7 @@
 //! `run`: one trial, its outputs (CSV, JSON, MCAP) and the live view on it.
 
 use crate::cli::*;
+use crate::state::record::RecordTo;
 
 pub(in crate::cli) fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;
@@ -14,7 +15,7 @@ pub(in crate::cli) fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError>
     spec.record = a.out.is_some();
     let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
     let recorder = open_outputs(
-        a.mcap.as_deref(),
+        RecordTo::from_flags(a.mcap.as_deref(), a.rosbag.as_deref()),
         live,
         &spec.scene,
         trial_info("run", &spec),
@@ -119,18 +120,19 @@ impl<'a> Live<'a> {
     }
 }
 
-/// The recorder of `--mcap FILE` and/or `--foxglove [ADDR]` (None: neither), opened before
-/// anything runs.
+/// The recorder of `--mcap FILE` or `--rosbag DIR` and/or `--foxglove [ADDR]` (None:
+/// neither), opened before anything runs.
 pub(in crate::cli) fn open_outputs(
-    mcap: Option<&Path>,
+    to: Option<RecordTo<'_>>,
     live: Option<Live<'_>>,
     scene: &Scene,
     info: crate::state::record::RecordInfo,
 ) -> Result<Option<crate::state::record::Recorder>, CliError> {
-    if mcap.is_none() && live.is_none() {
+    if to.is_none() && live.is_none() {
         return Ok(None);
     }
-    let rec = crate::state::record::Recorder::open(mcap, scene, &info).map_err(CliError::Record)?;
+    let rec =
+        crate::state::record::Recorder::open_to(to, scene, &info).map_err(CliError::Record)?;
     serve_live(rec, live).map(Some)
 }
 

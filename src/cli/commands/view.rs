@@ -1,6 +1,7 @@
 //! `view`, and the viewer as the other commands open it (`--view`, `--screenshot`).
 
 use crate::cli::*;
+use crate::state::record::RecordTo;
 
 /// Parses `WxH`.
 pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
@@ -32,7 +33,7 @@ pub(in crate::cli) fn view(a: ViewArgs, stop: &Stop) -> Result<(), CliError> {
     spec.r = a.control.r;
     let live = Live::new(a.foxglove.as_deref(), a.allow_remote, LiveControl::Settable)?;
     let recorder = open_outputs(
-        a.mcap.as_deref(),
+        RecordTo::from_flags(a.mcap.as_deref(), a.rosbag.as_deref()),
         live,
         &spec.scene,
         trial_info("view", &spec),

@@ -1,6 +1,7 @@
 //! `virtual-bus`.
 
 use crate::cli::*;
+use crate::state::record::RecordTo;
 
 pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     if a.bench {
@@ -37,7 +38,12 @@ pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), 
     spec.seconds = Some(a.seconds.unwrap_or(f64::INFINITY));
     let mut info = bus_info("virtual-bus", None, Some(a.direction));
     info.seed = Some(a.seed);
-    let recorder = open_outputs(a.mcap.as_deref(), None, &scene, info)?;
+    let recorder = open_outputs(
+        RecordTo::from_flags(a.mcap.as_deref(), a.rosbag.as_deref()),
+        None,
+        &scene,
+        info,
+    )?;
     catch_ctrl_c(stop);
     // The viewer's first snapshot comes from the sim thread once it is built.
     let source = format!("virtual bus on {path}");

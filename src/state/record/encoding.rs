@@ -35,6 +35,20 @@ impl<T: JsonMessage> Encode for Json<T> {
 pub(super) struct Topic<T> {
     pub(super) raw: Arc<foxglove::RawChannel>,
     pub(super) _type: std::marker::PhantomData<fn(T)>,
+    /// Messages logged to every sink so far, and the first and last one's log time (ns).
+    count: u64,
+    first_ns: u64,
+    last_ns: u64,
+}
+
+/// A channel's topic, message type and messages so far: a bag's `metadata.yaml`.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct TopicStats {
+    pub(super) topic: String,
+    pub(super) type_name: String,
+    pub(super) count: u64,
+    pub(super) first_ns: u64,
+    pub(super) last_ns: u64,
 }
 
 /// How a message goes into the buffer: JSON straight into the `Vec` (serde_json's fast
@@ -119,6 +133,19 @@ macro_rules! protobuf_payload {
 protobuf_payload!(FrameTransforms, SceneUpdate, Log);
 
 impl<T: Payload> Topic<T> {
+    /// The channel's topic, type and messages so far.
+    pub(super) fn stats(&self) -> TopicStats {
+        TopicStats {
+            topic: self.raw.topic().to_string(),
+            type_name: T::get_schema().map(|s| s.name).unwrap_or_default(),
+            count: self.count,
+            first_ns: self.first_ns,
+            last_ns: self.last_ns,
+        }
+    }
+}
+
+impl<T: Payload> Topic<T> {
     pub(super) fn new(ctx: &Arc<Context>, topic: &str) -> Result<Self, foxglove::FoxgloveError> {
         Ok(Self {
             raw: ctx
@@ -127,20 +154,30 @@ impl<T: Payload> Topic<T> {
                 .message_encoding(T::get_message_encoding())
                 .build_raw()?,
             _type: std::marker::PhantomData,
+            count: 0,
+            first_ns: 0,
+            last_ns: 0,
         })
     }
 
-    pub(super) fn log(&self, msg: &T, buf: &mut Vec<u8>, ns: u64) {
+    pub(super) fn log(&mut self, msg: &T, buf: &mut Vec<u8>, ns: u64) {
         self.log_to(msg, buf, ns, None);
     }
 
     /// To one sink only (`Some`: a live client), or to all.
-    pub(super) fn log_to(&self, msg: &T, buf: &mut Vec<u8>, ns: u64, sink: Option<SinkId>) {
+    pub(super) fn log_to(&mut self, msg: &T, buf: &mut Vec<u8>, ns: u64, sink: Option<SinkId>) {
         buf.clear();
         // Our messages (numbers, strings, arrays) always encode into a growing Vec.
         if msg.write_to(buf) {
             self.raw
                 .log_with_meta_to_sink(buf, foxglove::PartialMetadata::with_log_time(ns), sink);
+            if sink.is_none() {
+                if self.count == 0 {
+                    self.first_ns = ns;
+                }
+                self.count += 1;
+                self.last_ns = ns;
+            }
         }
     }
 }

@@ -1,15 +1,62 @@
 //! A snapshot as messages: ROS 2's (joint states, the robot description), our own
 //! (controller, contacts, motors, bus) and Foxglove's (the links' frames, the 3D scene).
 
-use super::encoding::{Json, JsonMessage, r6};
-use super::ros2::{JointState, RosString};
+use super::encoding::{JsonMessage, Topic, TopicStats, r6};
+use super::ros2::{JointState, RosLog, RosString, TfMessage, Transform};
 use super::{BusRecord, FRAME_EVERY, Recorder, link_frame};
 use crate::state::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
 use foxglove::messages::{
-    Color, CylinderPrimitive, FrameTransform, FrameTransforms, Pose, Quaternion, SceneEntity,
+    Color, CylinderPrimitive, FrameTransform, FrameTransforms, Log, Pose, Quaternion, SceneEntity,
     SceneUpdate, SpherePrimitive, Vector3,
 };
+use foxglove::{Context, FoxgloveError};
 use serde::Serialize;
+use std::sync::Arc;
+
+/// `/tf` in the recording's encoding: Foxglove's `FrameTransforms` (an MCAP file) or
+/// `tf2_msgs/msg/TFMessage` (a ROS 2 bag).
+pub(super) enum Frames {
+    Foxglove(Topic<FrameTransforms>),
+    Ros(Topic<TfMessage>),
+}
+
+impl Frames {
+    pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
+        Ok(if ros {
+            Frames::Ros(Topic::new(ctx, "/tf")?)
+        } else {
+            Frames::Foxglove(Topic::new(ctx, "/tf")?)
+        })
+    }
+    pub(super) fn stats(&self) -> TopicStats {
+        match self {
+            Frames::Foxglove(t) => t.stats(),
+            Frames::Ros(t) => t.stats(),
+        }
+    }
+}
+
+/// `/events` in the recording's encoding: Foxglove's `Log` or `rcl_interfaces/msg/Log`.
+pub(super) enum Events {
+    Foxglove(Topic<Log>),
+    Ros(Topic<RosLog>),
+}
+
+impl Events {
+    pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
+        Ok(if ros {
+            Events::Ros(Topic::new(ctx, "/events")?)
+        } else {
+            Events::Foxglove(Topic::new(ctx, "/events")?)
+        })
+    }
+    pub(super) fn stats(&self) -> TopicStats {
+        match self {
+            Events::Foxglove(t) => t.stats(),
+            Events::Ros(t) => t.stats(),
+        }
+    }
+}
 
 #[derive(Serialize)]
 pub(super) struct Stamp {
@@ -100,13 +147,19 @@ impl Recorder {
             let description = RosString(std::mem::take(&mut self.urdf));
             self.robot_description.log(&description, &mut self.buf, ns);
             self.messages += 1;
+            if self.scene.is_some() {
+                let update = self.scene_update(&s.pipes, &s.links, t);
+                if let Some(scene) = self.scene.as_mut() {
+                    scene.log(&update, &mut self.buf, ns);
+                    self.messages += 1;
+                }
+            }
+        } else if !wanted.is_empty() && self.scene.is_some() {
             let update = self.scene_update(&s.pipes, &s.links, t);
-            self.scene.log(&update, &mut self.buf, ns);
-            self.messages += 1;
-        } else if !wanted.is_empty() {
-            let update = self.scene_update(&s.pipes, &s.links, t);
-            for sink in wanted {
-                self.scene.log_to(&update, &mut self.buf, ns, Some(sink));
+            if let Some(scene) = self.scene.as_mut() {
+                for sink in wanted {
+                    scene.log_to(&update, &mut self.buf, ns, Some(sink));
+                }
             }
         }
         let stamp = self.stamp(t);
@@ -139,34 +192,58 @@ impl Recorder {
             input_torque: col(|j| j.input_torque),
             external_torque: col(|j| j.external_torque),
         };
-        self.controller.log(&Json(ctl), &mut self.buf, ns);
+        self.controller.log(ctl, &mut self.buf, ns);
         // The 3D view's data every other control cycle (50 Hz at the paper's 100 Hz): a
         // third of the recording's cost, and the 3D panel interpolates between frames.
         if self.cycles.is_multiple_of(FRAME_EVERY) {
-            let tf = FrameTransforms {
-                transforms: s
-                    .links
-                    .iter()
-                    .enumerate()
-                    .map(|(i, l)| FrameTransform {
-                        timestamp: Some(self.timestamp(t)),
-                        parent_frame_id: "world".into(),
-                        child_frame_id: self
-                            .frames
-                            .get(i)
-                            .cloned()
-                            .unwrap_or_else(|| link_frame(i)),
-                        translation: Some(vec3(l.center)),
-                        rotation: Some(Quaternion {
-                            x: l.rotation[0],
-                            y: l.rotation[1],
-                            z: l.rotation[2],
-                            w: l.rotation[3],
-                        }),
-                    })
-                    .collect(),
-            };
-            self.tf.log(&tf, &mut self.buf, ns);
+            let child = |i: usize| self.frames.get(i).cloned().unwrap_or_else(|| link_frame(i));
+            let stamp = self.stamp(t);
+            match &self.tf {
+                Frames::Foxglove(_) => {
+                    let tf = FrameTransforms {
+                        transforms: s
+                            .links
+                            .iter()
+                            .enumerate()
+                            .map(|(i, l)| FrameTransform {
+                                timestamp: Some(self.timestamp(t)),
+                                parent_frame_id: "world".into(),
+                                child_frame_id: child(i),
+                                translation: Some(vec3(l.center)),
+                                rotation: Some(Quaternion {
+                                    x: l.rotation[0],
+                                    y: l.rotation[1],
+                                    z: l.rotation[2],
+                                    w: l.rotation[3],
+                                }),
+                            })
+                            .collect(),
+                    };
+                    if let Frames::Foxglove(topic) = &mut self.tf {
+                        topic.log(&tf, &mut self.buf, ns);
+                    }
+                }
+                Frames::Ros(_) => {
+                    let tf = TfMessage {
+                        sec: stamp.sec as i32,
+                        nanosec: stamp.nsec,
+                        transforms: s
+                            .links
+                            .iter()
+                            .enumerate()
+                            .map(|(i, l)| Transform {
+                                parent: "world".into(),
+                                child: child(i),
+                                translation: l.center,
+                                rotation: l.rotation,
+                            })
+                            .collect(),
+                    };
+                    if let Frames::Ros(topic) = &mut self.tf {
+                        topic.log(&tf, &mut self.buf, ns);
+                    }
+                }
+            }
             self.messages += 1;
             // Contacts are the physics' (a robot senses none).
             if s.pose == PoseSource::Simulated {
@@ -176,7 +253,7 @@ impl Recorder {
                     total_force_n: r6(s.contacts.iter().map(|c| c.force_n).sum()),
                     contacts: s.contacts.iter().map(contact_msg).collect(),
                 };
-                self.contacts.log(&Json(contacts), &mut self.buf, ns);
+                self.contacts.log(contacts, &mut self.buf, ns);
                 self.messages += 1;
             }
         }
@@ -187,7 +264,7 @@ impl Recorder {
             hardware_error: s.alerts.clone(),
             in_error: s.alerts.iter().filter(|&&a| a).count(),
         };
-        self.motors.log(&Json(motors), &mut self.buf, ns);
+        self.motors.log(motors, &mut self.buf, ns);
         self.messages += 3;
         self.check(t);
         if let Some(l) = self.live.as_mut() {

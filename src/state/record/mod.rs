@@ -15,6 +15,13 @@
 //! | `/bus` | `pipesnake.Bus` (JSON) | cycles, failed cycles, bytes out and in, rate (robot, mirror) |
 //! | `/events` | `foxglove.Log` (protobuf) | start, operator actions, the end and its reason |
 //!
+//! A ROS 2 bag (`--rosbag DIR`, [`RecordTo::Rosbag`]) holds the same channels as ROS 2
+//! messages in CDR, as rosbag2's MCAP storage requires: `/tf` as `tf2_msgs/msg/TFMessage`,
+//! `/events` as `rcl_interfaces/msg/Log`, `/controller`, `/contacts`, `/motors` and `/bus` as
+//! the `pipesnake_msgs` messages of `assets/ros/pipesnake_msgs/`; no `/scene` (no ROS 2
+//! type: the pipes are in `scene.ron`). Rerun decodes every one of them; in an MCAP file our
+//! JSON channels stay opaque bytes to Rerun (Foxglove plots both): docs/recordings.md.
+//!
 //! Metadata record `pipesnake` (program version, command, seed, controller, direction, which
 //! clock stamps the messages); attachments `scene.ron` (the scene as run) and, at the end,
 //! `result.json` where there is one.
@@ -28,27 +35,27 @@
 //! the part file and is reported by [`Recorder::finish`]; the run itself goes on, so its own
 //! CSV and JSON results are never lost to it.
 
+mod bag;
 mod encoding;
 mod file;
 mod live;
 mod messages;
+mod pipesnake_msgs;
 mod ros2;
 
 use crate::scene::Scene;
 use crate::scene::urdf::joint_name;
 use crate::teleop::Setting;
-use encoding::{Json, Topic};
+use encoding::{Topic, TopicStats};
 pub use file::FULL_AFTER_ENV;
-use file::{Guarded, McapFile};
-use foxglove::messages::{FrameTransforms, Log, SceneUpdate, Timestamp, log::Level};
-use foxglove::{Context, McapWriteOptions};
+use file::McapFile;
+use foxglove::Context;
+use foxglove::messages::{Log, SceneUpdate, Timestamp, log::Level};
 pub use live::LiveView;
-use messages::{BusMsg, ContactsMsg, ControllerMsg, MotorsMsg, Stamp};
-use ros2::{JointState, RosString};
+use messages::{BusMsg, ContactsMsg, ControllerMsg, Events, Frames, MotorsMsg, Stamp};
+use pipesnake_msgs::Own;
+use ros2::{JointState, RosLog, RosString};
 use serde::Serialize;
-use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -56,8 +63,10 @@ use std::sync::{Arc, Mutex};
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// The file cannot be created (checked before anything runs).
-    #[error("--mcap {path}: cannot create the recording: {source}")]
+    #[error("{flag} {path}: cannot create the recording: {source}")]
     Create {
+        /// The option that named it: `--mcap` or `--rosbag`.
+        flag: &'static str,
         /// The recording's path.
         path: PathBuf,
         /// Why.
@@ -70,11 +79,22 @@ pub enum RecordError {
         /// The path given.
         path: PathBuf,
     },
+    /// `--rosbag` names a directory that exists (or its `.part` is left from an interrupted
+    /// recording).
+    #[error("--rosbag {path}: {what}")]
+    Exists {
+        /// The path at fault.
+        path: PathBuf,
+        /// What is wrong with it.
+        what: String,
+    },
     /// Writing failed mid-run; the recording was stopped and its part file removed.
     #[error(
-        "--mcap {path}: the recording stopped at t = {t:.2} s: {reason}; {path} was not written"
+        "{flag} {path}: the recording stopped at t = {t:.2} s: {reason}; {path} was not written"
     )]
     Write {
+        /// The option that named it: `--mcap` or `--rosbag`.
+        flag: &'static str,
         /// The recording's path.
         path: PathBuf,
         /// The time of the first message that could not be written, s.
@@ -83,13 +103,34 @@ pub enum RecordError {
         reason: String,
     },
     /// The MCAP writer refused (set-up or the final summary).
-    #[error("--mcap {path}: {reason}")]
+    #[error("{flag} {path}: {reason}")]
     Mcap {
+        /// The option that named it: `--mcap` or `--rosbag`.
+        flag: &'static str,
         /// The recording's path.
         path: PathBuf,
         /// The writer's error.
         reason: String,
     },
+}
+
+/// Where a recording goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecordTo<'a> {
+    /// One MCAP file (`--mcap FILE`): ROS 2 joint states and robot description, Foxglove's
+    /// frames, scene and log, our own channels as JSON.
+    Mcap(&'a Path),
+    /// A ROS 2 bag directory (`--rosbag DIR`): every channel a ROS 2 message in CDR
+    /// (`tf2_msgs/msg/TFMessage`, `rcl_interfaces/msg/Log`, our own as `pipesnake_msgs`),
+    /// no 3D scene (the pipes are in the `scene.ron` attachment).
+    Rosbag(&'a Path),
+}
+
+impl<'a> RecordTo<'a> {
+    /// `--mcap FILE` or `--rosbag DIR`, whichever is given (clap makes them exclusive).
+    pub fn from_flags(mcap: Option<&'a Path>, rosbag: Option<&'a Path>) -> Option<Self> {
+        mcap.map(RecordTo::Mcap).or(rosbag.map(RecordTo::Rosbag))
+    }
 }
 
 /// Which clock stamps the messages.
@@ -182,13 +223,14 @@ pub struct Recorder {
     robot_description: Topic<RosString>,
     /// The URDF for `/robot_description`, until it is logged.
     urdf: String,
-    controller: Topic<Json<ControllerMsg>>,
-    tf: Topic<FrameTransforms>,
-    scene: Topic<SceneUpdate>,
-    contacts: Topic<Json<ContactsMsg>>,
-    motors: Topic<Json<MotorsMsg>>,
-    bus: Topic<Json<BusMsg>>,
-    events: Topic<Log>,
+    controller: Own<ControllerMsg>,
+    tf: Frames,
+    /// The 3D scene (none in a ROS 2 bag: Foxglove's `SceneUpdate` is no ROS 2 type).
+    scene: Option<Topic<SceneUpdate>>,
+    contacts: Own<ContactsMsg>,
+    motors: Own<MotorsMsg>,
+    bus: Own<BusMsg>,
+    events: Events,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -218,7 +260,7 @@ impl Recorder {
     /// Opens `path` (as `path.part`) and writes the metadata and `scene.ron`. Fails here,
     /// before anything runs, when the file cannot be created.
     pub fn create(path: &Path, scene: &Scene, info: &RecordInfo) -> Result<Self, RecordError> {
-        Self::open(Some(path), scene, info)
+        Self::open_to(Some(RecordTo::Mcap(path)), scene, info)
     }
 
     /// The channels without a file (a live view only, [`Recorder::attach_live`]).
@@ -229,7 +271,7 @@ impl Recorder {
             RecordClock::Wall => unix_ns_now(),
         };
         // A context without a file: the builder fails only on a duplicate topic (none).
-        Self::with_channels(ctx, None, epoch_ns, scene, info)
+        Self::with_channels(ctx, None, epoch_ns, false, scene, info)
             .expect("the channels of a recorder have distinct topics")
     }
 
@@ -239,128 +281,49 @@ impl Recorder {
         scene: &Scene,
         info: &RecordInfo,
     ) -> Result<Self, RecordError> {
-        let Some(path) = path else {
-            return Ok(Self::unrecorded(scene, info));
-        };
-        if path.is_dir() {
-            return Err(RecordError::IsDir {
-                path: path.to_path_buf(),
-            });
-        }
-        // A device or other non-regular file (`/dev/full`) is written in place: it cannot
-        // be renamed onto.
-        let special = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
-        let part = if special {
-            path.to_path_buf()
-        } else {
-            part_path(path)
-        };
-        let file = File::create(&part).map_err(|source| RecordError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let failure = Arc::new(Mutex::new(None));
-        let writer = Guarded {
-            inner: BufWriter::new(file),
-            failure: failure.clone(),
-            written: 0,
-            full_after: std::env::var(FULL_AFTER_ENV)
-                .ok()
-                .and_then(|v| v.parse().ok()),
-        };
-        let ctx = Context::new();
-        // While setting up, a write the file refused (a full disk, `/dev/full`) is the
-        // reason, named as the OS does; the writer's own message hides it.
-        let mcap_err = |e: foxglove::FoxgloveError| {
-            if !special {
-                let _ = std::fs::remove_file(&part);
-            }
-            match failure.lock().ok().and_then(|f| f.clone()) {
-                Some(reason) => RecordError::Create {
-                    path: path.to_path_buf(),
-                    source: std::io::Error::other(reason),
-                },
-                None => RecordError::Mcap {
-                    path: path.to_path_buf(),
-                    reason: e.to_string(),
-                },
-            }
-        };
-        let handle = ctx
-            .mcap_writer_with_options(
-                McapWriteOptions::new()
-                    .compression(Some(foxglove::McapCompression::Zstd))
-                    // zstd's fastest level: a third of the time of its default for a few
-                    // per cent more bytes (docs/recordings.md).
-                    .compression_level(1)
-                    // On this thread: an experiment already runs a trial on every core.
-                    .compression_threads(0),
-            )
-            .create(writer)
-            .map_err(mcap_err)?;
-        let epoch_ns = match info.clock {
-            RecordClock::Simulation => 0,
-            RecordClock::Wall => unix_ns_now(),
-        };
-        let mut meta = BTreeMap::new();
-        meta.insert("program".into(), "pipesnake".into());
-        meta.insert("version".into(), env!("CARGO_PKG_VERSION").into());
-        meta.insert("command".into(), info.command.clone());
-        meta.insert("clock".into(), info.clock.name().into());
-        meta.insert("log_time_zero_unix_ns".into(), epoch_ns.to_string());
-        if let Some(s) = info.seed {
-            meta.insert("seed".into(), s.to_string());
-        }
-        if let Some(c) = &info.controller {
-            meta.insert("controller".into(), c.clone());
-        }
-        if let Some(d) = &info.direction {
-            meta.insert("direction".into(), d.clone());
-        }
-        meta.insert("joints".into(), scene.robot.joints().to_string());
-        meta.insert(
-            "control_rate_hz".into(),
-            scene.controller.rate_hz.to_string(),
-        );
-        handle.write_metadata("pipesnake", meta).map_err(mcap_err)?;
-        handle
-            .attach(&foxglove::McapAttachment {
-                log_time: epoch_ns,
-                create_time: epoch_ns,
-                name: "scene.ron".into(),
-                media_type: "text/plain".into(),
-                data: std::borrow::Cow::Owned(scene.to_ron().into_bytes()),
-            })
-            .map_err(mcap_err)?;
-        // The header, metadata and scene reach the file now: a path that cannot take them
-        // (a full disk, `/dev/full`) fails here, before anything runs.
-        let flushed = handle.flush();
-        let failed = failure.lock().ok().and_then(|f| f.clone());
-        if let Some(reason) = failed {
-            let _ = handle.close();
-            if !special {
-                let _ = std::fs::remove_file(&part);
-            }
-            return Err(RecordError::Create {
-                path: path.to_path_buf(),
-                source: std::io::Error::other(reason),
-            });
-        }
-        flushed.map_err(mcap_err)?;
-        let file = McapFile {
-            handle: Some(handle),
-            failure: failure.clone(),
-            failed_at: None,
-            path: path.to_path_buf(),
-            part: part.clone(),
-        };
-        Self::with_channels(ctx, Some(file), epoch_ns, scene, info).map_err(mcap_err)
+        Self::open_to(path.map(RecordTo::Mcap), scene, info)
     }
 
+    /// A recording to an MCAP file or a ROS 2 bag directory ([`RecordTo`]), or
+    /// [`Recorder::unrecorded`] for `None`. Fails here, before anything runs, when the file
+    /// or directory cannot be created.
+    pub fn open_to(
+        to: Option<RecordTo<'_>>,
+        scene: &Scene,
+        info: &RecordInfo,
+    ) -> Result<Self, RecordError> {
+        match to {
+            None => Ok(Self::unrecorded(scene, info)),
+            Some(RecordTo::Mcap(path)) => {
+                if path.is_dir() {
+                    return Err(RecordError::IsDir {
+                        path: path.to_path_buf(),
+                    });
+                }
+                // A device or other non-regular file (`/dev/full`) is written in place: it
+                // cannot be renamed onto.
+                let special = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
+                let part = if special {
+                    path.to_path_buf()
+                } else {
+                    part_path(path)
+                };
+                Self::write_file(path, part, None, scene, info)
+            }
+            Some(RecordTo::Rosbag(dir)) => {
+                let bag = bag::Bag::create(dir)?;
+                let file = bag.file();
+                Self::write_file(dir, file, Some(bag), scene, info)
+            }
+        }
+    }
+
+    /// The channels on `ctx`; `ros`: every one a ROS 2 message in CDR (a bag).
     fn with_channels(
         ctx: Arc<Context>,
         file: Option<McapFile>,
         epoch_ns: u64,
+        ros: bool,
         scene: &Scene,
         info: &RecordInfo,
     ) -> Result<Self, foxglove::FoxgloveError> {
@@ -370,13 +333,17 @@ impl Recorder {
             joint_states: Topic::new(&ctx, "/joint_states")?,
             robot_description: Topic::new(&ctx, "/robot_description")?,
             urdf: scene.urdf(crate::scene::urdf::DEFAULT_PORT),
-            controller: Topic::new(&ctx, "/controller")?,
-            tf: Topic::new(&ctx, "/tf")?,
-            scene: Topic::new(&ctx, "/scene")?,
-            contacts: Topic::new(&ctx, "/contacts")?,
-            motors: Topic::new(&ctx, "/motors")?,
-            bus: Topic::new(&ctx, "/bus")?,
-            events: Topic::new(&ctx, "/events")?,
+            controller: Own::new(&ctx, "/controller", ros)?,
+            tf: Frames::new(&ctx, ros)?,
+            scene: if ros {
+                None
+            } else {
+                Some(Topic::new(&ctx, "/scene")?)
+            },
+            contacts: Own::new(&ctx, "/contacts", ros)?,
+            motors: Own::new(&ctx, "/motors", ros)?,
+            bus: Own::new(&ctx, "/bus", ros)?,
+            events: Events::new(&ctx, ros)?,
             ctx,
             file,
             live: None,
@@ -418,6 +385,24 @@ impl Recorder {
             self.event(t, true, &format!("refused: {why}"));
         }
         settings
+    }
+
+    /// Every channel's topic, type and messages so far (a bag's `metadata.yaml`).
+    fn topic_stats(&self) -> Vec<TopicStats> {
+        let mut v = vec![
+            self.joint_states.stats(),
+            self.robot_description.stats(),
+            self.controller.stats(),
+            self.tf.stats(),
+        ];
+        v.extend(self.scene.as_ref().map(|s| s.stats()));
+        v.extend([
+            self.contacts.stats(),
+            self.motors.stats(),
+            self.bus.stats(),
+            self.events.stats(),
+        ]);
+        v
     }
 
     /// The file is still being written.
@@ -486,7 +471,7 @@ impl Recorder {
             bus,
         };
         let ns = self.ns(t);
-        self.bus.log(&Json(msg), &mut self.buf, ns);
+        self.bus.log(msg, &mut self.buf, ns);
         self.messages += 1;
         self.check(t);
     }
@@ -496,103 +481,33 @@ impl Recorder {
         if !self.on() {
             return;
         }
-        let log = Log {
-            timestamp: Some(self.timestamp(t)),
-            level: if warning { Level::Warning } else { Level::Info } as i32,
-            message: text.into(),
-            name: "pipesnake".into(),
-            file: String::new(),
-            line: 0,
-        };
         let ns = self.ns(t);
-        self.events.log(&log, &mut self.buf, ns);
+        let s = self.stamp(t);
+        match &mut self.events {
+            Events::Foxglove(topic) => {
+                let log = Log {
+                    timestamp: Some(Timestamp::new(s.sec, s.nsec)),
+                    level: if warning { Level::Warning } else { Level::Info } as i32,
+                    message: text.into(),
+                    name: "pipesnake".into(),
+                    file: String::new(),
+                    line: 0,
+                };
+                topic.log(&log, &mut self.buf, ns);
+            }
+            Events::Ros(topic) => {
+                let log = RosLog {
+                    sec: s.sec as i32,
+                    nanosec: s.nsec,
+                    level: if warning { RosLog::WARN } else { RosLog::INFO },
+                    name: "pipesnake".into(),
+                    msg: text.into(),
+                };
+                topic.log(&log, &mut self.buf, ns);
+            }
+        }
         self.messages += 1;
         self.check(t);
-    }
-
-    /// Ends the recording: stops the live view, attaches `result` (the trial's or drive's
-    /// JSON) where given, writes the summary and renames `FILE.part` to `FILE`. `None`: there
-    /// was no file (a live view only). A write that failed during the run is reported here
-    /// (the part file is already gone).
-    pub fn finish(mut self, result: Option<&str>) -> Result<Option<RecordSummary>, RecordError> {
-        let began = std::time::Instant::now();
-        if let Some(l) = self.live.take() {
-            l.stop();
-        }
-        let Some(mut file) = self.file.take() else {
-            return Ok(None);
-        };
-        let Some(handle) = file.handle.take() else {
-            return Err(file.write_error());
-        };
-        let mcap_err = |path: &Path, e: foxglove::FoxgloveError| RecordError::Mcap {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        };
-        if let Some(json) = result {
-            let ns = self.epoch_ns;
-            if let Err(e) = handle.attach(&foxglove::McapAttachment {
-                log_time: ns,
-                create_time: ns,
-                name: "result.json".into(),
-                media_type: "application/json".into(),
-                data: std::borrow::Cow::Owned(json.as_bytes().to_vec()),
-            }) {
-                let _ = handle.close();
-                file.remove_part();
-                return Err(mcap_err(&file.path, e));
-            }
-        }
-        let closed = handle.close();
-        let failed = file.failure.lock().ok().and_then(|f| f.clone());
-        let written = match (closed, failed) {
-            (_, Some(reason)) => {
-                file.remove_part();
-                return Err(RecordError::Write {
-                    path: file.path.clone(),
-                    t: file.failed_at.unwrap_or(f64::NAN),
-                    reason,
-                });
-            }
-            (Err(e), None) => {
-                file.remove_part();
-                return Err(mcap_err(&file.path, e));
-            }
-            (Ok(w), None) => w,
-        };
-        let synced = written
-            .inner
-            .into_inner()
-            .map_err(|e| e.into_error())
-            .and_then(|f| {
-                if file.part != file.path {
-                    f.sync_all()
-                } else {
-                    Ok(())
-                }
-            });
-        let renamed = synced.and_then(|_| {
-            if file.part != file.path {
-                std::fs::rename(&file.part, &file.path)
-            } else {
-                Ok(())
-            }
-        });
-        if let Err(e) = renamed {
-            file.remove_part();
-            return Err(RecordError::Write {
-                path: file.path.clone(),
-                t: f64::NAN,
-                reason: e.to_string(),
-            });
-        }
-        let bytes = std::fs::metadata(&file.path).map(|m| m.len()).unwrap_or(0);
-        Ok(Some(RecordSummary {
-            path: file.path,
-            messages: self.messages,
-            bytes,
-            seconds: (self.spent + began.elapsed()).as_secs_f64(),
-        }))
     }
 }
 
@@ -621,7 +536,7 @@ fn unix_ns_now() -> u64 {
 }
 #[cfg(test)]
 mod tests {
-    use super::encoding::{JsonMessage, Payload, write_fixed6};
+    use super::encoding::{Json, JsonMessage, Payload, write_fixed6};
     use super::*;
 
     fn fixed(v: f64) -> String {
