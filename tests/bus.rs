@@ -802,6 +802,98 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--rosbag` on the bus: the robot's, the mirror's and the virtual bus's bags of one session
+/// read whole by `rosbags` (scripts/rosbag_read.py), every channel a ROS 2 message.
+#[test]
+fn robot_mirror_and_virtual_bus_write_ros2_bags() {
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = Command::new(&py)
+        .args(["-c", "import rosbags.rosbag2"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has {
+        assert!(
+            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+            "rosbags is not installed: run scripts/test.sh (it makes .venv-peers), or set \
+             PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+        );
+        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the rosbags check");
+        return;
+    }
+    let _one = serial();
+    let l = link("bag");
+    let dir = std::env::temp_dir().join(format!("pipesnake-bus-{}-bag-out", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rb, mb, vb) = (dir.join("robot"), dir.join("mirror"), dir.join("bus"));
+    let bus = virtual_bus_with(&l, "7", &["--rosbag", vb.to_str().unwrap()]);
+    for (command, seconds, bag) in [("robot", "2", &rb), ("mirror", "1", &mb)] {
+        let o = Command::new(BIN)
+            .args([command, "--headless", "--seconds", seconds, "--json"])
+            .args([
+                "--port",
+                l.to_str().unwrap(),
+                "--rosbag",
+                bag.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{command}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let b = bus.wait_with_output().unwrap();
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let read = |bag: &std::path::Path| -> serde_json::Value {
+        let o = Command::new(&py)
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/scripts/rosbag_read.py"
+            ))
+            .arg(bag)
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/assets/ros/pipesnake_msgs/msg"
+            ))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    for (name, bag, contacts, bus_counters) in [
+        ("robot", &rb, false, true),
+        ("mirror", &mb, false, true),
+        ("virtual bus", &vb, true, false),
+    ] {
+        let v = read(bag);
+        let t = &v["topics"];
+        let n = |topic: &str| t[topic]["read"].as_u64().unwrap_or(0);
+        assert!(n("/joint_states") >= 40, "{name}: {t}");
+        assert_eq!(n("/robot_description"), 1, "{name}: {t}");
+        assert!(n("/tf") >= 20, "{name}: {t}");
+        assert_eq!(n("/contacts") > 0, contacts, "{name}: {t}");
+        assert_eq!(n("/bus") > 0, bus_counters, "{name}: {t}");
+        for (k, c) in t.as_object().unwrap() {
+            assert_eq!(c["metadata_count"], c["read"], "{name} {k}");
+        }
+        assert_eq!(
+            v["joint_states"]["name"].as_array().unwrap().len(),
+            24,
+            "{name}"
+        );
+    }
+    // The robot's bag ends as its drive does: torque off, said on /events.
+    let r = read(&rb);
+    let end = r["events"].as_array().unwrap().last().unwrap()["msg"].clone();
+    assert!(
+        end.as_str().unwrap().contains("torque off on every servo"),
+        "{end}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn robot_against_the_paced_bus_waits_as_long_as_the_simulated_loop() {
     // The default bus: 1 Mbit/s, Return Delay Time 0 (robot writes it), a 1 ms latency
