@@ -30,24 +30,30 @@ fi
 # The independent peers the tests check against, in a venv this script makes (.venv-peers):
 # the official ROBOTIS DynamixelSDK (PyPI dynamixel-sdk 4.1.0, with pyserial) for the bus
 # test, and BAM (Rhoban's "Better Actuator Models", PyPI better-actuator-models 1.0.2) for the
-# servo bench's check against BAM's own simulator, and Foxglove's mcap-ros2-support (PyPI 0.6.0)
-# that decodes the recordings' ROS 2 channels. BAM declares Python 3.12 but runs on 3.11:
+# servo bench's check against BAM's own simulator, Foxglove's mcap-ros2-support (PyPI 0.6.0)
+# that decodes the recordings' ROS 2 channels, rosbags (PyPI 0.11.9: a rosbag2 reader) that
+# reads the `--rosbag` directories, and Rerun's SDK and command line (PyPI rerun-sdk 0.47.0)
+# that converts the recordings. BAM declares Python 3.12 but runs on 3.11:
 # numpy and colorama first, then BAM without its dependency resolution. A failed install
 # fails the run (the tests would fail without the peers anyway).
 peers=.venv-peers
 # The same venv takes maturin and pytest for the Python bindings (python/).
-if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, pytest" >/dev/null 2>&1 \
-    || [ ! -x "$peers/bin/maturin" ]; then
+if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, pytest" >/dev/null 2>&1 \
+    || [ ! -x "$peers/bin/maturin" ] || [ ! -x "$peers/bin/rerun" ]; then
     python3 -m venv "$peers"
     "$peers/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
-        dynamixel-sdk==4.1.0 mcap-ros2-support==0.6.0 "maturin>=1.5,<2" pytest
+        dynamixel-sdk==4.1.0 mcap-ros2-support==0.6.0 rosbags==0.11.9 rerun-sdk==0.47.0 \
+        "maturin>=1.5,<2" pytest
     "$peers/bin/pip" install --quiet --disable-pip-version-check --no-deps \
         --ignore-requires-python better-actuator-models==1.0.2
-    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, pytest"
+    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, pytest"
     "$peers/bin/maturin" --version
-    echo "installed the DynamixelSDK, BAM, mcap-ros2-support, maturin and pytest into $peers"
+    RERUN_ANALYTICS=0 "$peers/bin/rerun" --version
+    echo "installed the DynamixelSDK, BAM, mcap-ros2-support, rosbags, rerun-sdk, maturin and pytest into $peers"
 fi
 export PIPESNAKE_PYTHON="$PWD/$peers/bin/python"
+# Rerun's command line asks nothing and sends nothing from the tests.
+export RERUN_ANALYTICS=0
 
 step() { echo "== $*"; "$@"; }
 step cargo fmt --all --check
