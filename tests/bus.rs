@@ -769,10 +769,10 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
             actual[k]
         );
     }
-    let last_bus = common::json(&r.topics["/bus"].last().unwrap().1);
+    let last_bus = r.last_ros2("/bus");
     assert_eq!(last_bus["cycles"].as_u64().unwrap() as usize, rows);
     assert!(last_bus["bytes_out"].as_u64().unwrap() >= 258 * rows as u64);
-    let ctl = common::json(&r.topics["/controller"].last().unwrap().1);
+    let ctl = r.last_ros2("/controller");
     assert_eq!(ctl["controller"], "hybrid");
     let events = &r.topics["/events"];
     let end = foxglove::messages::Log::decode(&events.last().unwrap().1[..]).unwrap();
@@ -796,7 +796,7 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
         v.topics["/joint_states"].len()
     );
     assert!(v.topics.contains_key("/contacts"));
-    let vc = common::json(&v.topics["/controller"].last().unwrap().1);
+    let vc = v.last_ros2("/controller");
     assert_eq!(vc["controller"], "none");
     assert!(vc["goal_angle"][0].as_f64().is_some());
     let _ = std::fs::remove_dir_all(&dir);

@@ -66,6 +66,8 @@ struct FoxgloveClient {
     ws: WebSocket<TcpStream>,
     /// topic → channel id, from `advertise`.
     channels: std::collections::BTreeMap<String, u64>,
+    /// topic → (schema name, schema text), from `advertise`.
+    schemas: std::collections::BTreeMap<String, (String, String)>,
     /// The server's other JSON messages, in order.
     said: Vec<Value>,
 }
@@ -95,6 +97,7 @@ impl FoxgloveClient {
         let mut c = FoxgloveClient {
             ws,
             channels: Default::default(),
+            schemas: Default::default(),
             said: Vec::new(),
         };
         // serverInfo, then the advertised channels.
@@ -126,6 +129,13 @@ impl FoxgloveClient {
                         self.channels.insert(
                             ch["topic"].as_str().unwrap().into(),
                             ch["id"].as_u64().unwrap(),
+                        );
+                        self.schemas.insert(
+                            ch["topic"].as_str().unwrap().into(),
+                            (
+                                ch["schemaName"].as_str().unwrap_or_default().into(),
+                                ch["schema"].as_str().unwrap_or_default().into(),
+                            ),
                         );
                     }
                 }
@@ -336,7 +346,8 @@ fn a_client_sets_r_and_the_controller_takes_it() {
         if let Some(d) = c.next()
             && d.subscription == 1
         {
-            let m: Value = serde_json::from_slice(&d.payload).unwrap();
+            let (name, schema) = &c.schemas["/controller"];
+            let m = common::ros2(name, schema, &d.payload);
             r.push(m["r"].as_f64().unwrap());
         }
     }

@@ -86,11 +86,11 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     for (topic, schema, encoding) in [
         ("/joint_states", "sensor_msgs/msg/JointState", "cdr"),
         ("/robot_description", "std_msgs/msg/String", "cdr"),
-        ("/controller", "pipesnake.Controller", "json"),
+        ("/controller", "pipesnake_msgs/msg/Controller", "cdr"),
         ("/tf", "foxglove.FrameTransforms", "protobuf"),
         ("/scene", "foxglove.SceneUpdate", "protobuf"),
-        ("/contacts", "pipesnake.Contacts", "json"),
-        ("/motors", "pipesnake.Motors", "json"),
+        ("/contacts", "pipesnake_msgs/msg/Contacts", "cdr"),
+        ("/motors", "pipesnake_msgs/msg/Motors", "cdr"),
         ("/events", "foxglove.Log", "protobuf"),
     ] {
         let (name, schema_enc, msg_enc) = r
@@ -102,7 +102,6 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
         assert_eq!(
             schema_enc,
             match encoding {
-                "json" => "jsonschema",
                 "cdr" => "ros2msg",
                 _ => "protobuf",
             }
@@ -145,8 +144,10 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
             actual[k]
         );
     }
+    // Our own channels decode by the schema the file carries (common::ros2: driven by the
+    // ros2msg text alone), to the values of timeseries.csv.
     for (k, (_, data)) in r.topics["/controller"].iter().enumerate() {
-        let m = json(data);
+        let m = r.ros2("/controller", data);
         assert_eq!(m["controller"], "hybrid");
         assert!((m["r"].as_f64().unwrap() - 0.8).abs() < 1e-12);
         let g = m["goal_torque"][4].as_f64().unwrap();
@@ -172,7 +173,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
     let (x, r_pipe) = (&su.entities[0].cylinders[0], 0.04455);
     assert!((x.size.unwrap().x - 2.0 * r_pipe).abs() < 1e-9);
     // Contacts: the body touches the pipes once it is released (after the 1 s settle).
-    let last = json(&r.topics["/contacts"].last().unwrap().1);
+    let last = r.last_ros2("/contacts");
     assert!(last["count"].as_u64().unwrap() > 0, "{last}");
     assert!(last["total_force_n"].as_f64().unwrap() > 0.0);
 
@@ -193,7 +194,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
             let last = if topic == "/joint_states" {
                 joint_state(data)
             } else {
-                json(data)
+                r.ros2(topic, data)
             };
             assert!(last.get(field).is_some(), "{id}: {path} not in {last}");
             plotted += 1;
@@ -425,8 +426,8 @@ fn an_experiment_records_one_file_per_trial() {
 /// The ROS 2 channels decode in an independent reader, Foxglove's `mcap-ros2-support`
 /// (`scripts/ros2_read.py`, its CDR decoder driven by the file's ros2msg schemas):
 /// `/joint_states` as `sensor_msgs/msg/JointState` with the URDF's joint names, one per row
-/// of `timeseries.csv` with its angles, and `/robot_description` once, the URDF that
-/// `pipesnake urdf` prints.
+/// of `timeseries.csv` with its angles, `/robot_description` once, the URDF that
+/// `pipesnake urdf` prints, and `/controller` as `pipesnake_msgs/msg/Controller`.
 #[test]
 fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
     let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -509,6 +510,10 @@ fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
     let desc = &v["robot_description"];
     assert_eq!(desc["count"], 1);
     assert_eq!(desc["data"].as_str().unwrap(), urdf);
+    // Our own channels decode by the schema they carry (pipesnake_msgs).
+    assert_eq!(v["controller"]["count"].as_u64().unwrap() as usize, rows);
+    assert_eq!(v["controller"]["controller"], "hybrid");
+    assert_eq!(v["controller"]["r"], 0.8);
 }
 
 /// `compare`: a recording against itself is 0 everywhere; two seeds' recordings differ, by

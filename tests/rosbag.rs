@@ -161,6 +161,14 @@ fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
     assert_eq!(strings(&v["tf"]["children"]), links);
     let u = pipesnake(&["urdf"]);
     assert_eq!(v["robot_description_len"], u.stdout.len() as u64);
+    // Foxglove's mcap-ros2-support decodes the bag's file too, /tf included.
+    if let Some(py) = peer("mcap_ros2.reader") {
+        let f = script(&py, "ros2_read.py", &[&bag.join("trial_0.mcap")]);
+        assert_eq!(f["joint_states"]["count"], rows as u64);
+        assert_eq!(f["tf"]["count"], rows.div_ceil(2) as u64);
+        assert_eq!(strings(&f["tf"]["children"]), links);
+        assert_eq!(f["controller"]["count"], rows as u64);
+    }
     // The end of the trial, a warning (it ran out of time), as rcl_interfaces' Log.WARN.
     let last = v["events"].as_array().unwrap().last().unwrap().clone();
     assert_eq!(last["level"], 30, "{last}");
@@ -196,13 +204,9 @@ fn rerun_decodes_joint_states_transforms_and_the_robot_of_both_recordings() {
     let rows = csv.lines().count() - 1;
     let first = csv_column(&csv, "j04_pitch_actual_angle_rad")[0];
     let (links, _) = urdf_names();
-    for (name, mcap, own) in [
-        ("the MCAP file", file.clone(), None),
-        (
-            "the bag",
-            bag.join("b_0.mcap"),
-            Some("pipesnake_msgs.msg.Controller:message"),
-        ),
+    for (name, mcap) in [
+        ("the MCAP file", file.clone()),
+        ("the bag", bag.join("b_0.mcap")),
     ] {
         let v = script(&py, "rerun_read.py", &[&mcap, &dir.join("out.rrd")]);
         let e = &v["entities"];
@@ -226,9 +230,13 @@ fn rerun_decodes_joint_states_transforms_and_the_robot_of_both_recordings() {
             strings(&e["/events"]).contains(&"TextLog:text".into()),
             "{name}: {e}"
         );
-        // In the bag our own channels decode too (pipesnake_msgs, by the schema it carries).
-        if let Some(col) = own {
-            assert_eq!(strings(&e["/controller"]), [col], "{name}: {e}");
+        // Our own channels decode too (pipesnake_msgs, by the schema the file carries).
+        for (topic, col) in [
+            ("/controller", "pipesnake_msgs.msg.Controller:message"),
+            ("/motors", "pipesnake_msgs.msg.Motors:message"),
+            ("/contacts", "pipesnake_msgs.msg.Contacts:message"),
+        ] {
+            assert_eq!(strings(&e[topic]), [col], "{name}: {e}");
         }
     }
 }

@@ -11,6 +11,8 @@ pub struct Recording {
     pub topics: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
     /// Topic → (schema name, schema encoding, message encoding).
     pub schemas: BTreeMap<String, (String, String, String)>,
+    /// Topic → the schema's text (a `ros2msg` definition, a JSON Schema, …).
+    pub schema_text: BTreeMap<String, String>,
     /// The `pipesnake` metadata record.
     pub meta: BTreeMap<String, String>,
     /// Attachments: name → bytes.
@@ -26,6 +28,7 @@ pub fn read(path: &Path) -> Recording {
         .expect("a finished recording has a summary");
     let mut topics: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
     let mut schemas = BTreeMap::new();
+    let mut schema_text = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).expect("messages") {
         let m = m.expect("a whole message");
         let s = m
@@ -40,6 +43,10 @@ pub fn read(path: &Path) -> Recording {
                 s.encoding.clone(),
                 m.channel.message_encoding.clone(),
             ),
+        );
+        schema_text.insert(
+            m.channel.topic.clone(),
+            String::from_utf8_lossy(&s.data).into_owned(),
         );
         topics
             .entry(m.channel.topic.clone())
@@ -61,10 +68,140 @@ pub fn read(path: &Path) -> Recording {
     Recording {
         topics,
         schemas,
+        schema_text,
         meta,
         attachments,
         message_count: summary.stats.map_or(0, |s| s.message_count),
     }
+}
+
+impl Recording {
+    /// A message of `topic` (a ROS 2 one, in CDR) decoded by the schema the file carries for
+    /// it ([`ros2`]).
+    pub fn ros2(&self, topic: &str, data: &[u8]) -> serde_json::Value {
+        let (name, enc, msg_enc) = &self.schemas[topic];
+        assert_eq!(
+            (enc.as_str(), msg_enc.as_str()),
+            ("ros2msg", "cdr"),
+            "{topic}"
+        );
+        ros2(name, &self.schema_text[topic], data)
+    }
+
+    /// The last message of `topic`, decoded ([`Recording::ros2`]).
+    pub fn last_ros2(&self, topic: &str) -> serde_json::Value {
+        self.ros2(topic, &self.topics[topic].last().expect("a message").1)
+    }
+}
+
+/// A ROS 2 message in CDR (little-endian XCDR1) decoded by its `ros2msg` schema — the
+/// definition of `type_name` (`pkg/msg/Type`), then its dependencies in `MSG: pkg/Type`
+/// sections (MCAP's ros2msg profile) — into a JSON object of its fields. Driven by the
+/// schema text alone, as Foxglove's and ROS 2's readers are: the primitives (aligned to
+/// their size from the payload's start), strings (length with the NUL), `T[]` sequences
+/// and nested messages; constants are skipped; NaN is null.
+pub fn ros2(type_name: &str, schema: &str, data: &[u8]) -> serde_json::Value {
+    use serde_json::{Map, Value};
+    let norm = |n: &str| n.replacen("/msg/", "/", 1);
+    let mut defs: BTreeMap<String, String> = BTreeMap::new();
+    let mut current = norm(type_name);
+    let mut text = String::new();
+    for line in schema.lines() {
+        if line.starts_with("=====") {
+            defs.insert(std::mem::take(&mut current), std::mem::take(&mut text));
+        } else if let Some(name) = line.strip_prefix("MSG: ") {
+            current = norm(name.trim());
+        } else {
+            text.push_str(line);
+            text.push('\n');
+        }
+    }
+    defs.insert(current, text);
+    assert_eq!(&data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+    struct R<'a> {
+        p: &'a [u8],
+        at: usize,
+    }
+    impl R<'_> {
+        fn take(&mut self, n: usize) -> &[u8] {
+            self.at = self.at.div_ceil(n) * n;
+            let b = &self.p[self.at..self.at + n];
+            self.at += n;
+            b
+        }
+    }
+    fn field(
+        defs: &BTreeMap<String, String>,
+        pkg: &str,
+        ty: &str,
+        r: &mut R<'_>,
+    ) -> serde_json::Value {
+        let num = |x: f64| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number);
+        if let Some(elem) = ty.strip_suffix("[]") {
+            let n = u32::from_le_bytes(r.take(4).try_into().unwrap());
+            return Value::Array((0..n).map(|_| field(defs, pkg, elem, r)).collect());
+        }
+        match ty {
+            "bool" => Value::Bool(r.take(1)[0] != 0),
+            "byte" | "uint8" | "char" => Value::from(r.take(1)[0]),
+            "int8" => Value::from(r.take(1)[0] as i8),
+            "int16" => Value::from(i16::from_le_bytes(r.take(2).try_into().unwrap())),
+            "uint16" => Value::from(u16::from_le_bytes(r.take(2).try_into().unwrap())),
+            "int32" => Value::from(i32::from_le_bytes(r.take(4).try_into().unwrap())),
+            "uint32" => Value::from(u32::from_le_bytes(r.take(4).try_into().unwrap())),
+            "int64" => Value::from(i64::from_le_bytes(r.take(8).try_into().unwrap())),
+            "uint64" => Value::from(u64::from_le_bytes(r.take(8).try_into().unwrap())),
+            "float32" => num(f32::from_le_bytes(r.take(4).try_into().unwrap()) as f64),
+            "float64" => num(f64::from_le_bytes(r.take(8).try_into().unwrap())),
+            "string" => {
+                let n = u32::from_le_bytes(r.take(4).try_into().unwrap()) as usize;
+                let s = &r.p[r.at..r.at + n];
+                assert_eq!(s.last(), Some(&0), "a string ends in NUL");
+                r.at += n;
+                Value::String(String::from_utf8(s[..n - 1].to_vec()).unwrap())
+            }
+            _ => {
+                let full = if ty == "Header" {
+                    "std_msgs/Header".to_string()
+                } else if ty.contains('/') {
+                    ty.replacen("/msg/", "/", 1)
+                } else {
+                    format!("{pkg}/{ty}")
+                };
+                message(defs, &full, r)
+            }
+        }
+    }
+    fn message(defs: &BTreeMap<String, String>, name: &str, r: &mut R<'_>) -> serde_json::Value {
+        let def = defs
+            .get(name)
+            .unwrap_or_else(|| panic!("{name} is not defined in the schema"));
+        let pkg = name.split('/').next().unwrap();
+        let mut out = Map::new();
+        for line in def.lines() {
+            let line = line.split('#').next().unwrap().trim();
+            let mut words = line.split_whitespace();
+            let (Some(ty), Some(name)) = (words.next(), words.next()) else {
+                continue;
+            };
+            if name.contains('=') {
+                continue; // a constant
+            }
+            out.insert(name.to_string(), field(defs, pkg, ty, r));
+        }
+        Value::Object(out)
+    }
+    let mut r = R {
+        p: &data[4..],
+        at: 0,
+    };
+    let v = message(&defs, &norm(type_name), &mut r);
+    assert!(
+        r.p.len() - r.at < 8,
+        "{} bytes left after {type_name}",
+        r.p.len() - r.at
+    );
+    v
 }
 
 /// A JSON message.

@@ -1,33 +1,10 @@
-//! The encoding of our own channels: JSON with a JSON Schema, numbers to 10⁻⁶ (`FixedPoint`),
-//! a channel and its encoder (`Topic`).
+//! A channel and its encoder (`Topic`): each message written into a buffer of ours
+//! (`Payload`: CDR for the ROS 2 messages, protobuf for Foxglove's), values rounded to 10⁻⁶
+//! (`r6`).
 
-use foxglove::bytes::BufMut;
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
-use foxglove::{Context, Encode, Schema, SinkId};
-use serde::Serialize;
+use foxglove::{Context, Encode, SinkId};
 use std::sync::Arc;
-
-/// A message type of ours: a JSON object with a JSON Schema.
-pub(super) trait JsonMessage: Serialize {
-    const NAME: &'static str;
-    const SCHEMA: &'static str;
-}
-
-/// A JSON message, for a Foxglove channel.
-pub(super) struct Json<T>(pub(super) T);
-
-impl<T: JsonMessage> Encode for Json<T> {
-    type Error = serde_json::Error;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(T::NAME, "jsonschema", T::SCHEMA.as_bytes()))
-    }
-    fn get_message_encoding() -> String {
-        "json".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        serde_json::to_writer(buf.writer(), &self.0)
-    }
-}
 
 /// A channel of messages of type `T`, logged through a buffer of our own: the SDK's typed
 /// [`foxglove::Channel::log`] builds a 256 KiB stack buffer per message, whose copy cost
@@ -51,74 +28,9 @@ pub(super) struct TopicStats {
     pub(super) last_ns: u64,
 }
 
-/// How a message goes into the buffer: JSON straight into the `Vec` (serde_json's fast
-/// path; through [`BufMut`]'s writer every comma is a call), protobuf by prost.
+/// How a message goes into the buffer: CDR by our writer, protobuf by prost.
 pub(super) trait Payload: Encode {
     fn write_to(&self, buf: &mut Vec<u8>) -> bool;
-}
-
-impl<T: JsonMessage> Payload for Json<T> {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        let mut ser = serde_json::Serializer::with_formatter(buf, FixedPoint);
-        self.0.serialize(&mut ser).is_ok()
-    }
-}
-
-/// JSON numbers in fixed point, at most six decimals, trailing zeros dropped: the values are
-/// rounded to 10⁻⁶ (or coarser) before, so this is exact for them, and it is several times
-/// faster than the shortest round-trip form of every double (which dominated the cost of a
-/// recording, measured with perf: docs/recordings.md).
-pub(super) struct FixedPoint;
-
-impl serde_json::ser::Formatter for FixedPoint {
-    fn write_f64<W: ?Sized + std::io::Write>(&mut self, w: &mut W, v: f64) -> std::io::Result<()> {
-        write_fixed6(w, v)
-    }
-}
-
-/// `v` with six decimals, trailing zeros and a bare point dropped (`-0.25`, `3`, `1e-6` as
-/// `0.000001`). Beyond ±9·10¹² (never a joint or contact value) it falls back to the
-/// shortest form.
-pub(super) fn write_fixed6<W: ?Sized + std::io::Write>(w: &mut W, v: f64) -> std::io::Result<()> {
-    let scaled = (v * 1e6).round();
-    if !scaled.is_finite() || scaled.abs() > 9e18 {
-        return write!(w, "{v}");
-    }
-    let n = scaled as i64;
-    let mut out = [0u8; 32];
-    let mut i = out.len();
-    let neg = n < 0;
-    let mut u = n.unsigned_abs();
-    let frac = u % 1_000_000;
-    u /= 1_000_000;
-    if frac != 0 {
-        let mut f = frac;
-        let mut digits = 6;
-        while f.is_multiple_of(10) {
-            f /= 10;
-            digits -= 1;
-        }
-        for _ in 0..digits {
-            i -= 1;
-            out[i] = b'0' + (f % 10) as u8;
-            f /= 10;
-        }
-        i -= 1;
-        out[i] = b'.';
-    }
-    loop {
-        i -= 1;
-        out[i] = b'0' + (u % 10) as u8;
-        u /= 10;
-        if u == 0 {
-            break;
-        }
-    }
-    if neg {
-        i -= 1;
-        out[i] = b'-';
-    }
-    w.write_all(&out[i..])
 }
 
 macro_rules! protobuf_payload {
@@ -183,8 +95,8 @@ impl<T: Payload> Topic<T> {
 }
 
 /// A value as logged: rounded to 10⁻⁶ of its unit (finer than the encoder's 0.0015 rad, the
-/// current's 2.69 mA and the CSV's 10⁻⁵); short numbers compress far better. Not finite
-/// (nothing to report, as a mirror's goals): `null`.
+/// current's 2.69 mA and the CSV's 10⁻⁵), as the CSV files are; not finite (nothing to
+/// report, as a mirror's goals) stays NaN.
 pub(super) fn r6(x: f64) -> f64 {
     (x * 1e6).round() / 1e6
 }

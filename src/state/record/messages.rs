@@ -1,7 +1,9 @@
 //! A snapshot as messages: ROS 2's (joint states, the robot description), our own
-//! (controller, contacts, motors, bus) and Foxglove's (the links' frames, the 3D scene).
+//! (controller, contacts, motors, bus: `pipesnake_msgs`) and the frames and the 3D scene
+//! (Foxglove's in an MCAP file; `tf2_msgs` in a bag, which has no scene).
 
-use super::encoding::{JsonMessage, Topic, TopicStats, r6};
+use super::encoding::{Topic, TopicStats, r6};
+use super::pipesnake_msgs::Ros;
 use super::ros2::{JointState, RosLog, RosString, TfMessage, Transform};
 use super::{BusRecord, FRAME_EVERY, Recorder, link_frame};
 use crate::state::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
@@ -10,7 +12,6 @@ use foxglove::messages::{
     SceneUpdate, SpherePrimitive, Vector3,
 };
 use foxglove::{Context, FoxgloveError};
-use serde::Serialize;
 use std::sync::Arc;
 
 /// `/tf` in the recording's encoding: Foxglove's `FrameTransforms` (an MCAP file) or
@@ -58,14 +59,12 @@ impl Events {
     }
 }
 
-#[derive(Serialize)]
 pub(super) struct Stamp {
     pub(super) sec: u32,
     pub(super) nsec: u32,
 }
 
 /// The controller, one array per quantity (index: the joint, as in `/joint_states`).
-#[derive(Serialize)]
 pub(super) struct ControllerMsg {
     pub(super) timestamp: Stamp,
     pub(super) controller: String,
@@ -78,51 +77,30 @@ pub(super) struct ControllerMsg {
     pub(super) input_torque: Vec<f64>,
     pub(super) external_torque: Vec<f64>,
 }
-impl JsonMessage for ControllerMsg {
-    const NAME: &'static str = "pipesnake.Controller";
-    const SCHEMA: &'static str = r#"{"title":"pipesnake.Controller","description":"The hybrid controller (Wang & Kamegawa 2022, Eq. 1-9; Figures 7-10), SI, one array per quantity indexed by joint as in /joint_states; null where this side runs no controller (a mirror)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"controller":{"type":"string"},"r":{"type":["number","null"]},"nominal_angle":{"type":"array","items":{"type":["number","null"]},"description":"P0, rad"},"goal_angle":{"type":"array","items":{"type":["number","null"]},"description":"P_d^r, rad"},"actual_angle":{"type":"array","items":{"type":["number","null"]},"description":"P, rad"},"nominal_torque":{"type":"array","items":{"type":["number","null"]},"description":"T0, N·m"},"goal_torque":{"type":"array","items":{"type":["number","null"]},"description":"T_d^r, N·m"},"input_torque":{"type":"array","items":{"type":["number","null"]},"description":"from present current, N·m"},"external_torque":{"type":"array","items":{"type":["number","null"]},"description":"T_e (Eq. 6), N·m"}}}"#;
-}
 
-#[derive(Serialize)]
 pub(super) struct ContactMsg {
     pub(super) point: [f64; 3],
     pub(super) normal: [f64; 3],
     pub(super) force_n: f64,
 }
 
-#[derive(Serialize)]
 pub(super) struct ContactsMsg {
     pub(super) timestamp: Stamp,
     pub(super) count: usize,
     pub(super) total_force_n: f64,
     pub(super) contacts: Vec<ContactMsg>,
 }
-impl JsonMessage for ContactsMsg {
-    const NAME: &'static str = "pipesnake.Contacts";
-    const SCHEMA: &'static str = r#"{"title":"pipesnake.Contacts","description":"Link-pipe contacts (world frame, m; normal from the pipe into the link; normal force, N)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"count":{"type":"integer"},"total_force_n":{"type":"number"},"contacts":{"type":"array","items":{"type":"object","properties":{"point":{"type":"array","items":{"type":"number"}},"normal":{"type":"array","items":{"type":"number"}},"force_n":{"type":"number"}}}}}}"#;
-}
 
-#[derive(Serialize)]
 pub(super) struct MotorsMsg {
     pub(super) timestamp: Stamp,
     pub(super) torque_nm: Vec<f64>,
     pub(super) hardware_error: Vec<bool>,
     pub(super) in_error: usize,
 }
-impl JsonMessage for MotorsMsg {
-    const NAME: &'static str = "pipesnake.Motors";
-    const SCHEMA: &'static str = r#"{"title":"pipesnake.Motors","description":"Per servo (index: the joint, as in /joint_states): the torque the motor applies, N·m, and whether it reports a hardware error (Hardware Error Status, the alert bit)","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"torque_nm":{"type":"array","items":{"type":"number"}},"hardware_error":{"type":"array","items":{"type":"boolean"}},"in_error":{"type":"integer"}}}"#;
-}
 
-#[derive(Serialize)]
 pub(super) struct BusMsg {
     pub(super) timestamp: Stamp,
-    #[serde(flatten)]
     pub(super) bus: BusRecord,
-}
-impl JsonMessage for BusMsg {
-    const NAME: &'static str = "pipesnake.Bus";
-    const SCHEMA: &'static str = r#"{"title":"pipesnake.Bus","description":"The Dynamixel bus's counters since the start","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"cycles":{"type":"integer"},"failed_cycles":{"type":"integer"},"bytes_out":{"type":"integer"},"bytes_in":{"type":"integer"},"rate_hz":{"type":"number"}}}"#;
 }
 
 impl Recorder {
@@ -192,7 +170,7 @@ impl Recorder {
             input_torque: col(|j| j.input_torque),
             external_torque: col(|j| j.external_torque),
         };
-        self.controller.log(ctl, &mut self.buf, ns);
+        self.controller.log(&Ros(ctl), &mut self.buf, ns);
         // The 3D view's data every other control cycle (50 Hz at the paper's 100 Hz): a
         // third of the recording's cost, and the 3D panel interpolates between frames.
         if self.cycles.is_multiple_of(FRAME_EVERY) {
@@ -253,7 +231,7 @@ impl Recorder {
                     total_force_n: r6(s.contacts.iter().map(|c| c.force_n).sum()),
                     contacts: s.contacts.iter().map(contact_msg).collect(),
                 };
-                self.contacts.log(contacts, &mut self.buf, ns);
+                self.contacts.log(&Ros(contacts), &mut self.buf, ns);
                 self.messages += 1;
             }
         }
@@ -264,7 +242,7 @@ impl Recorder {
             hardware_error: s.alerts.clone(),
             in_error: s.alerts.iter().filter(|&&a| a).count(),
         };
-        self.motors.log(motors, &mut self.buf, ns);
+        self.motors.log(&Ros(motors), &mut self.buf, ns);
         self.messages += 3;
         self.check(t);
         if let Some(l) = self.live.as_mut() {

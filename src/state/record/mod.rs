@@ -7,20 +7,20 @@
 //! |---|---|---|
 //! | `/joint_states` | `sensor_msgs/msg/JointState` (ros2msg, CDR) | per joint: name, position, velocity, effort — what the servos report, SI |
 //! | `/robot_description` | `std_msgs/msg/String` (ros2msg, CDR) | once, at the start: the URDF of `pipesnake urdf` |
-//! | `/controller` | `pipesnake.Controller` (JSON) | controller and r; per joint the nominal, goal and actual angle, nominal, goal and input torque, the external torque of Eq. 6 (Figures 7–10) |
+//! | `/controller` | `pipesnake_msgs/msg/Controller` (ros2msg, CDR) | controller and r; per joint the nominal, goal and actual angle, nominal, goal and input torque, the external torque of Eq. 6 (Figures 7–10) |
 //! | `/tf` | `foxglove.FrameTransforms` (protobuf) | `world` → `link00` … `linkNN` (the URDF's link names) (sim: the physics; robot: the estimated pose) |
 //! | `/scene` | `foxglove.SceneUpdate` (protobuf) | once: the pipes in `world`, each link's capsule in its own frame |
-//! | `/contacts` | `pipesnake.Contacts` (JSON) | link–pipe contacts: point, normal, force (sim) |
-//! | `/motors` | `pipesnake.Motors` (JSON) | per servo: the torque it applies and whether it reports a hardware error |
-//! | `/bus` | `pipesnake.Bus` (JSON) | cycles, failed cycles, bytes out and in, rate (robot, mirror) |
+//! | `/contacts` | `pipesnake_msgs/msg/Contacts` (ros2msg, CDR) | link–pipe contacts: point, normal, force (sim) |
+//! | `/motors` | `pipesnake_msgs/msg/Motors` (ros2msg, CDR) | per servo: the torque it applies and whether it reports a hardware error |
+//! | `/bus` | `pipesnake_msgs/msg/Bus` (ros2msg, CDR) | cycles, failed cycles, bytes out and in, rate (robot, mirror) |
 //! | `/events` | `foxglove.Log` (protobuf) | start, operator actions, the end and its reason |
 //!
-//! A ROS 2 bag (`--rosbag DIR`, [`RecordTo::Rosbag`]) holds the same channels as ROS 2
+//! Our own channels are the messages of `assets/ros/pipesnake_msgs/` (an ament package). A
+//! ROS 2 bag (`--rosbag DIR`, [`RecordTo::Rosbag`]) holds the same channels all as ROS 2
 //! messages in CDR, as rosbag2's MCAP storage requires: `/tf` as `tf2_msgs/msg/TFMessage`,
-//! `/events` as `rcl_interfaces/msg/Log`, `/controller`, `/contacts`, `/motors` and `/bus` as
-//! the `pipesnake_msgs` messages of `assets/ros/pipesnake_msgs/`; no `/scene` (no ROS 2
-//! type: the pipes are in `scene.ron`). Rerun decodes every one of them; in an MCAP file our
-//! JSON channels stay opaque bytes to Rerun (Foxglove plots both): docs/recordings.md.
+//! `/events` as `rcl_interfaces/msg/Log`, and no `/scene` (no ROS 2 type: the pipes are in
+//! `scene.ron`). Foxglove, Rerun and ROS 2's readers decode every channel of both
+//! (docs/recordings.md).
 //!
 //! Metadata record `pipesnake` (program version, command, seed, controller, direction, which
 //! clock stamps the messages); attachments `scene.ron` (the scene as run) and, at the end,
@@ -53,7 +53,7 @@ use foxglove::Context;
 use foxglove::messages::{Log, SceneUpdate, Timestamp, log::Level};
 pub use live::LiveView;
 use messages::{BusMsg, ContactsMsg, ControllerMsg, Events, Frames, MotorsMsg, Stamp};
-use pipesnake_msgs::Own;
+use pipesnake_msgs::Ros;
 use ros2::{JointState, RosLog, RosString};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -195,8 +195,6 @@ pub struct RecordSummary {
     pub seconds: f64,
 }
 
-// ---------------------------------------------------------------------------------------
-// Messages of our own, as JSON with a JSON schema (Foxglove plots them by field path).
 /// `/tf` and `/contacts` are written on every this many control cycles (the first included).
 pub const FRAME_EVERY: u64 = 2;
 
@@ -223,13 +221,13 @@ pub struct Recorder {
     robot_description: Topic<RosString>,
     /// The URDF for `/robot_description`, until it is logged.
     urdf: String,
-    controller: Own<ControllerMsg>,
+    controller: Topic<Ros<ControllerMsg>>,
     tf: Frames,
     /// The 3D scene (none in a ROS 2 bag: Foxglove's `SceneUpdate` is no ROS 2 type).
     scene: Option<Topic<SceneUpdate>>,
-    contacts: Own<ContactsMsg>,
-    motors: Own<MotorsMsg>,
-    bus: Own<BusMsg>,
+    contacts: Topic<Ros<ContactsMsg>>,
+    motors: Topic<Ros<MotorsMsg>>,
+    bus: Topic<Ros<BusMsg>>,
     events: Events,
 }
 
@@ -333,16 +331,16 @@ impl Recorder {
             joint_states: Topic::new(&ctx, "/joint_states")?,
             robot_description: Topic::new(&ctx, "/robot_description")?,
             urdf: scene.urdf(crate::scene::urdf::DEFAULT_PORT),
-            controller: Own::new(&ctx, "/controller", ros)?,
+            controller: Topic::new(&ctx, "/controller")?,
             tf: Frames::new(&ctx, ros)?,
             scene: if ros {
                 None
             } else {
                 Some(Topic::new(&ctx, "/scene")?)
             },
-            contacts: Own::new(&ctx, "/contacts", ros)?,
-            motors: Own::new(&ctx, "/motors", ros)?,
-            bus: Own::new(&ctx, "/bus", ros)?,
+            contacts: Topic::new(&ctx, "/contacts")?,
+            motors: Topic::new(&ctx, "/motors")?,
+            bus: Topic::new(&ctx, "/bus")?,
             events: Events::new(&ctx, ros)?,
             ctx,
             file,
@@ -471,7 +469,7 @@ impl Recorder {
             bus,
         };
         let ns = self.ns(t);
-        self.bus.log(msg, &mut self.buf, ns);
+        self.bus.log(&Ros(msg), &mut self.buf, ns);
         self.messages += 1;
         self.check(t);
     }
@@ -536,50 +534,7 @@ fn unix_ns_now() -> u64 {
 }
 #[cfg(test)]
 mod tests {
-    use super::encoding::{Json, JsonMessage, Payload, write_fixed6};
     use super::*;
-
-    fn fixed(v: f64) -> String {
-        let mut out = Vec::new();
-        write_fixed6(&mut out, v).unwrap();
-        String::from_utf8(out).unwrap()
-    }
-
-    #[test]
-    fn numbers_are_written_in_fixed_point_as_by_hand() {
-        for (v, s) in [
-            (0.25, "0.25"),
-            (-1.5, "-1.5"),
-            (3.0, "3"),
-            (0.0, "0"),
-            (-0.0, "0"),
-            (1e-6, "0.000001"),
-            (-4e-7, "0"),
-            (123.456_789_1, "123.456789"),
-            (-0.000_012_5, "-0.000013"),
-            (4.8, "4.8"),
-            (1e13, "10000000000000"),
-        ] {
-            assert_eq!(fixed(v), s, "{v}");
-        }
-        // The JSON of a message: NaN (nothing to report) is null.
-        let mut buf = Vec::new();
-        let msg = Json(BusMsg {
-            timestamp: Stamp { sec: 1, nsec: 5 },
-            bus: BusRecord {
-                cycles: 3,
-                failed_cycles: 0,
-                bytes_out: 10,
-                bytes_in: 20,
-                rate_hz: f64::NAN,
-            },
-        });
-        assert!(msg.write_to(&mut buf));
-        assert_eq!(
-            String::from_utf8(buf).unwrap(),
-            r#"{"timestamp":{"sec":1,"nsec":5},"cycles":3,"failed_cycles":0,"bytes_out":10,"bytes_in":20,"rate_hz":null}"#
-        );
-    }
 
     #[test]
     fn a_recording_is_written_beside_its_name_until_finished() {
@@ -588,15 +543,5 @@ mod tests {
             PathBuf::from("/tmp/a/t.mcap.part")
         );
         assert_eq!(link_frame(7), "link07");
-        // Every schema is JSON that parses, titled by its name.
-        for (name, schema) in [
-            (ControllerMsg::NAME, ControllerMsg::SCHEMA),
-            (ContactsMsg::NAME, ContactsMsg::SCHEMA),
-            (MotorsMsg::NAME, MotorsMsg::SCHEMA),
-            (BusMsg::NAME, BusMsg::SCHEMA),
-        ] {
-            let v: serde_json::Value = serde_json::from_str(schema).expect(name);
-            assert_eq!(v["title"], name);
-        }
     }
 }

@@ -1,15 +1,15 @@
 //! Our own channels as ROS 2 messages of the `pipesnake_msgs` package
 //! (`assets/ros/pipesnake_msgs/`, an ament package a ROS 2 user builds so that `ros2 bag play`
-//! publishes them): what a ROS 2 bag (`--rosbag`) carries on `/controller`, `/contacts`,
-//! `/motors` and `/bus`, where every channel must be CDR. The schemas are the package's
-//! `.msg` files themselves (`include_str!`), so the two cannot drift.
+//! publishes them): `/controller`, `/contacts`, `/motors` and `/bus` of every recording, in
+//! CDR with their `ros2msg` schemas, which Foxglove, Rerun (its ROS 2 reflection) and ROS 2's
+//! readers decode from the schema the file carries. The schemas are the package's `.msg`
+//! files themselves (`include_str!`), so the two cannot drift.
 
-use super::encoding::{JsonMessage, Payload, Topic};
+use super::encoding::Payload;
 use super::messages::{BusMsg, ContactsMsg, ControllerMsg, MotorsMsg, Stamp};
 use super::ros2::{Cdr, SEPARATOR, header_definitions, put};
 use foxglove::bytes::BufMut;
-use foxglove::{Context, Encode, Schema};
-use std::sync::Arc;
+use foxglove::{Encode, Schema};
 
 /// A message of `pipesnake_msgs`: its type name, its `ros2msg` schema, its CDR payload.
 pub(super) trait RosMessage {
@@ -141,42 +141,6 @@ impl RosMessage for BusMsg {
             c.u64(v);
         }
         c.f64(b.rate_hz);
-    }
-}
-
-/// One of our channels, in the recording's encoding: JSON with its JSON Schema (an MCAP
-/// file: Foxglove plots it by field path) or `pipesnake_msgs` in CDR (a ROS 2 bag).
-pub(super) enum Own<T: JsonMessage + RosMessage> {
-    Json(Topic<super::encoding::Json<T>>),
-    Ros(Topic<Ros<T>>),
-}
-
-impl<T: JsonMessage + RosMessage> Own<T> {
-    pub(super) fn new(
-        ctx: &Arc<Context>,
-        topic: &str,
-        ros: bool,
-    ) -> Result<Self, foxglove::FoxgloveError> {
-        Ok(if ros {
-            Own::Ros(Topic::new(ctx, topic)?)
-        } else {
-            Own::Json(Topic::new(ctx, topic)?)
-        })
-    }
-
-    pub(super) fn log(&mut self, msg: T, buf: &mut Vec<u8>, ns: u64) {
-        match self {
-            Own::Json(t) => t.log(&super::encoding::Json(msg), buf, ns),
-            Own::Ros(t) => t.log(&Ros(msg), buf, ns),
-        }
-    }
-
-    /// The channel's topic, type and message count so far (a bag's `metadata.yaml`).
-    pub(super) fn stats(&self) -> super::encoding::TopicStats {
-        match self {
-            Own::Json(t) => t.stats(),
-            Own::Ros(t) => t.stats(),
-        }
     }
 }
 
