@@ -300,6 +300,51 @@ fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
     assert!(orange_pixels(&px) > 50, "no robot in view");
 }
 
+/// `mirror --from`: a trial's recording played back into the viewer as if it were the bus
+/// shows the recorded robot.
+#[test]
+fn a_recording_played_back_is_shown() {
+    let _one = serial();
+    let dir = std::env::temp_dir().join(format!("pipesnake-render-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (file, out) = (dir.join("t.mcap"), dir.join("replay.png"));
+    // 20 s of a climb: longer than the viewer takes for its frames, even on lavapipe.
+    let o = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(["run", "--seed", "1", "--seconds", "20", "--mcap"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = on_x(
+        env!("CARGO_BIN_EXE_pipesnake"),
+        &[
+            "mirror",
+            "--from",
+            file.to_str().unwrap(),
+            "--screenshot",
+            out.to_str().unwrap(),
+            "--size",
+            "640x360",
+            "--frames",
+            "30",
+        ],
+    )
+    .output()
+    .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("ended: interrupted"), "{stdout}");
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (640, 360));
+    assert!(orange_pixels(&px) > 50, "no robot in view");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
     let _one = serial();

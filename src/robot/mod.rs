@@ -1,10 +1,11 @@
 //! The real robot over a Dynamixel bus: [`drive`] runs the control loop of every world
 //! ([`ControlLoop`]: the same gait and controller as the sim, seeing the same servo units),
-//! [`mirror`] only reads. Torque is switched off on every servo at the end of a drive,
+//! [`mirror`] only reads, [`replay`] plays a recording back as if it were the bus. Torque is switched off on every servo at the end of a drive,
 //! whatever ends it: done, Ctrl-C, a lost servo, a timeout streak, an overload, an error or a
 //! panic ([`chain::ServoChain`]'s `Drop`).
 //!
 //! By responsibility: `drive` (the loop that commands), `mirror` (the loop that only reads),
+//! `replay` (a recording's joint states as the servos' readings),
 //! `publish` (snapshots for the viewer and the recording), [`chain`] (the servos on the bus),
 //! [`report`] (how it went, the typed
 //! end), [`log`] (the CSV log), [`args`] (ID lists, watchdog), [`pose`] (the body placed
@@ -20,6 +21,7 @@ pub mod report;
 mod drive;
 mod mirror;
 mod publish;
+mod replay;
 
 pub use args::{ArgError, parse_ids, watchdog_units};
 pub use chain::{ServoChain, min_cycle_bytes};
@@ -28,6 +30,7 @@ pub use report::{DriveEnd, HardwareError, MissedReadings, Report};
 pub use drive::{DriveSpec, drive, drive_on};
 pub use mirror::{MirrorSpec, mirror, mirror_on};
 use publish::Publisher;
+pub use replay::{ReplaySpec, joint_order, present_of, replay};
 
 use crate::clock::{RobotClock, WallClock, wait_for};
 use crate::control::{Applied, ControlLoop, JointTrace, Mode};

@@ -29,13 +29,18 @@ pub enum DriveEnd {
         /// The port's error, in words.
         error: String,
     },
+    /// A recording played back (`mirror --from`) reached its last joint state.
+    RecordingEnd,
 }
 
 impl DriveEnd {
     /// A drive that ended as asked (its time ran out, or the operator stopped it), not on a
     /// fault.
     pub fn is_clean(&self) -> bool {
-        matches!(self, DriveEnd::Time | DriveEnd::Interrupted)
+        matches!(
+            self,
+            DriveEnd::Time | DriveEnd::Interrupted | DriveEnd::RecordingEnd
+        )
     }
 
     /// The end for the hardware errors `hw` (not empty): an overload where every servo
@@ -79,6 +84,7 @@ impl std::fmt::Display for DriveEnd {
                 write!(f, "hardware error ({})", e.join("; "))
             }
             DriveEnd::PortLost { error } => write!(f, "port lost ({error})"),
+            DriveEnd::RecordingEnd => write!(f, "end of the recording"),
         }
     }
 }

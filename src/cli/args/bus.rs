@@ -1,13 +1,24 @@
 //! The arguments of the commands on a Dynamixel bus: `robot`, `mirror`, `virtual-bus`.
 
 use super::*;
+use std::path::Path;
+
+impl BusArgs {
+    /// `--port`, which every command on a bus needs.
+    pub fn port(&self) -> Result<&Path, CliError> {
+        self.port
+            .as_deref()
+            .ok_or_else(|| CliError::BadInput("--port PORT is required: the serial port of the bus (a U2D2, or a `pipesnake virtual-bus` pty)".into()))
+    }
+}
 
 #[derive(clap::Args, Debug)]
 /// The serial bus: port, baud, IDs, timing, log.
 pub struct BusArgs {
-    /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty).
+    /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty). Required, but for
+    /// `mirror --from`.
     #[arg(long, value_name = "PORT")]
-    pub port: PathBuf,
+    pub port: Option<PathBuf>,
     /// Baud rate.
     #[arg(long, default_value_t = 1_000_000, value_parser = whole_u32)]
     pub baud: u32,
@@ -101,6 +112,14 @@ pub struct MirrorArgs {
     /// the top (down).
     #[arg(long, value_enum, default_value = "up")]
     pub direction: Direction,
+    /// Play a recording back instead of reading a bus: its sensor_msgs/JointState messages
+    /// (a `--mcap` file of ours, a ROS 2 bag's .mcap or its directory) as the servos'
+    /// readings, at the recording's pace × --speed. No port is opened.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["ids", "baud", "rate"])]
+    pub from: Option<PathBuf>,
+    /// With --from: × the recording's pace (1: real time; 10: ten times faster).
+    #[arg(long, default_value_t = 1.0, requires = "from")]
+    pub speed: f64,
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,

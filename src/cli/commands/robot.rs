@@ -15,7 +15,7 @@ pub(in crate::cli) fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
         error::out_file("--log", f)?;
     }
     positive_seconds(a.seconds)?;
-    Ok((open_port(&a.port, a.baud, a.timeout_ms)?, ids))
+    Ok((open_port(a.port()?, a.baud, a.timeout_ms)?, ids))
 }
 
 /// The bus on serial port `port` at `baud`, each reply awaited `timeout_ms`; warns when the
@@ -124,7 +124,11 @@ pub(in crate::cli) fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
             "keys: Space/P start or stop the wave, Up/Down direction, +/- speed, ]/[ r, M controller, q/Esc/Ctrl-C stop (torque off)"
         );
     }
-    let source = format!("robot on {} ({} servos)", a.bus.port.display(), ids.len());
+    let source = format!(
+        "robot on {} ({} servos)",
+        a.bus.port()?.display(),
+        ids.len()
+    );
     let spec = crate::robot::DriveSpec {
         scene: scene.clone(),
         mode: a.control.controller,
@@ -227,6 +231,9 @@ pub(in crate::cli) fn finish_shared(
 }
 
 pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError> {
+    if let Some(from) = a.from.clone() {
+        return mirror_from(a, &from, stop);
+    }
     if !(a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1000.0) {
         return Err(CliError::BadInput(format!(
             "--rate {}: must be in (0, 1000] Hz",
@@ -251,7 +258,7 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
     catch_ctrl_c(stop);
     let source = format!(
         "mirror of {} ({} servos, read only)",
-        a.bus.port.display(),
+        a.bus.port()?.display(),
         ids.len()
     );
     let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(&scene, a.direction, source));
@@ -292,6 +299,88 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
                     }
                 })?;
             print_report(&report, json, &bus.stats)?;
+            Ok(report)
+        },
+    );
+    finish_shared(recorder, report.as_ref().ok())?;
+    report.map(|_| ())
+}
+
+/// `mirror --from FILE`: a recording's joint states played back as the servos' readings
+/// (`robot::replay`), into the viewer, the pose estimate, `--log` and a recording.
+fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> {
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1000.0) {
+        return Err(CliError::BadInput(format!(
+            "--speed {}: must be in (0, 1000] (1: the recording's own pace)",
+            a.speed
+        )));
+    }
+    positive_seconds(a.bus.seconds)?;
+    if let Some(f) = &a.bus.log {
+        error::out_file("--log", f)?;
+    }
+    let scene = load_scene(a.scene.as_deref(), &[])?;
+    let states = crate::state::compare::read_joint_states(from).map_err(CliError::Compare)?;
+    let order = crate::robot::joint_order(&states, &scene)
+        .map_err(|e| CliError::BadInput(format!("--from {}: {e}", from.display())))?;
+    let show = wants_viewer(&a.display, "mirror")?;
+    let live = Live::new(
+        a.bus.foxglove.as_deref(),
+        a.bus.allow_remote,
+        LiveControl::Mirror,
+    )?;
+    let recorder = open_outputs(
+        RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
+        live,
+        &scene,
+        bus_info("mirror", None, Some(a.direction)),
+    )?
+    .map(shared);
+    catch_ctrl_c(stop);
+    let source = format!(
+        "replay of {} ({} joint states, {}x)",
+        from.display(),
+        states.len(),
+        a.speed
+    );
+    let (tx, rx) = crate::state::channel(crate::robot::start_snapshot(&scene, a.direction, source));
+    let json = a.bus.json;
+    let spec = crate::robot::ReplaySpec {
+        scene: scene.clone(),
+        start: a.direction,
+        speed: a.speed,
+        seconds: a.bus.seconds,
+        log: a.bus.log.clone(),
+        recorder: recorder.clone(),
+    };
+    let flag = stop.clone();
+    let report = with_viewer(
+        stop,
+        rx,
+        show.then_some((scene, &a.display.window)),
+        move || {
+            let clock = crate::clock::WallClock::new();
+            let report = crate::robot::replay(
+                &states,
+                &order,
+                &spec,
+                &flag,
+                show.then_some(&tx),
+                |_| {},
+                &clock,
+            )?;
+            if json {
+                outln!("{}", serde_json::to_string(&report)?);
+            } else {
+                outln!(
+                    "ended: {} after {:.1} s; {} joint states at {:.1} Hz (the recording's pace x {})",
+                    report.end,
+                    report.seconds,
+                    report.cycles,
+                    report.rate_hz,
+                    spec.speed
+                );
+            }
             Ok(report)
         },
     );

@@ -1,0 +1,272 @@
+//! A recording played back as if it were the bus (`mirror --from FILE`): its joint states, as
+//! the servos would report them (the recorded angle, velocity and torque turned back into
+//! Present Position, Velocity and Current), go into the same pose estimate, viewer, CSV log
+//! and recording as a mirror's readings, at the recording's own pace × `speed`.
+
+use super::*;
+use crate::scene::urdf::joint_name;
+use crate::state::compare::JointStates;
+
+/// What to play back.
+#[derive(Debug, Clone)]
+pub struct ReplaySpec {
+    /// The robot's and the rack's geometry (the 3D pose), the torque constant.
+    pub scene: Scene,
+    /// Where the robot was placed: the pose starts tracking where a trial in this direction
+    /// starts.
+    pub start: Direction,
+    /// × the recording's pace (1: real time).
+    pub speed: f64,
+    /// Stop after this long (wall time), s (None: at the recording's end).
+    pub seconds: Option<f64>,
+    /// Per-message CSV log, as the mirror's.
+    pub log: Option<PathBuf>,
+    /// A recording of the playback (`--mcap`, `--rosbag`), stamped with wall time.
+    pub recorder: Option<SharedRecorder>,
+}
+
+/// For each of the scene's joints (in body order, named as the URDF's), its index in the
+/// recording's joint states; an error names the joints the recording lacks.
+pub fn joint_order(states: &JointStates, scene: &Scene) -> Result<Vec<usize>, String> {
+    let Some((_, first)) = states.first() else {
+        return Err("no joint states".into());
+    };
+    let joints = scene.robot.joints();
+    let mut order = Vec::with_capacity(joints);
+    let mut missing = Vec::new();
+    for i in 0..joints {
+        let name = joint_name(i);
+        match first.name.iter().position(|n| *n == name) {
+            Some(k) => order.push(k),
+            None => missing.push(name),
+        }
+    }
+    if !missing.is_empty() {
+        return Err(format!(
+            "the recording has no joint {} (the scene's robot has {joints} joints, {}…; the recording's: {})",
+            missing.join(", "),
+            joint_name(0),
+            if first.name.is_empty() {
+                "none".to_string()
+            } else {
+                first.name.join(", ")
+            }
+        ));
+    }
+    // Every message must carry a position for each of them.
+    for (t, m) in states {
+        if let Some(&k) = order.iter().find(|&&k| k >= m.position.len()) {
+            return Err(format!(
+                "the joint state at t = {t:.3} s has {} positions, none for {}",
+                m.position.len(),
+                first.name.get(k).map_or("?", String::as_str)
+            ));
+        }
+    }
+    Ok(order)
+}
+
+/// Plays `states` back: each message, at its time ÷ `speed` after the start, is what the
+/// servos report (`order`: [`joint_order`]); `each` sees every one.
+pub fn replay(
+    states: &JointStates,
+    order: &[usize],
+    spec: &ReplaySpec,
+    stop: &AtomicBool,
+    live: Option<&LiveTx>,
+    mut each: impl FnMut(&[Present]),
+    clock: &dyn RobotClock,
+) -> Result<Report, RobotError> {
+    let res = replay_loop(states, order, spec, stop, live, &mut each, clock);
+    let end = match &res {
+        Ok(r) => r.end.to_string(),
+        Err(e) => e.to_string(),
+    };
+    mark_ended(live, format!("ended: {end}"));
+    res
+}
+
+/// What a servo would report for the recorded angle (rad), velocity (rad/s) and torque (N·m):
+/// the units the bus carries, rounded as the servo rounds (a missing velocity or effort is 0).
+pub fn present_of(position: f64, velocity: Option<f64>, effort: Option<f64>, kt: f64) -> Present {
+    Present {
+        position: units::rad_to_pulses(position),
+        velocity: units::radps_to_units(velocity.filter(|v| v.is_finite()).unwrap_or(0.0)),
+        current: units::torque_to_current_units(
+            effort.filter(|e| e.is_finite()).unwrap_or(0.0),
+            kt,
+        ),
+        hardware_error: 0,
+    }
+}
+
+fn replay_loop(
+    states: &JointStates,
+    order: &[usize],
+    spec: &ReplaySpec,
+    stop: &AtomicBool,
+    live: Option<&LiveTx>,
+    each: &mut impl FnMut(&[Present]),
+    clock: &dyn RobotClock,
+) -> Result<Report, RobotError> {
+    let ReplaySpec {
+        scene,
+        start,
+        speed,
+        seconds,
+        log,
+        recorder,
+    } = spec;
+    let kt = scene.servo.torque_constant_nm_per_a;
+    let mut file = CycleLog::open(log.as_deref(), order.len())?;
+    let mut present = vec![Present::default(); order.len()];
+    let mut publisher = Publisher::new(scene, crate::gait::course(scene, *start).u_head_start, 1.0);
+    let mut rec_snap = start_snapshot(scene, *start, String::new());
+    let span = states.last().map_or(0.0, |(t, _)| *t);
+    record(recorder.as_ref(), |r| {
+        r.event(
+            0.0,
+            false,
+            &format!(
+                "replay start: {} joint states over {span:.2} s at {speed}× their pace",
+                states.len()
+            ),
+        )
+    });
+    let began = clock.now();
+    let mut cycles = 0u64;
+    let mut end = DriveEnd::RecordingEnd;
+    for (t_rec, m) in states {
+        let due = began + Duration::from_secs_f64(t_rec / speed);
+        if seconds.is_some_and(|s| (due - began).as_secs_f64() > s) {
+            end = DriveEnd::Time;
+            break;
+        }
+        clock.sleep_until(due);
+        if stop.load(Ordering::SeqCst) {
+            end = DriveEnd::Interrupted;
+            break;
+        }
+        for (p, &k) in present.iter_mut().zip(order) {
+            *p = present_of(
+                m.position[k],
+                m.velocity.get(k).copied(),
+                m.effort.get(k).copied(),
+                kt,
+            );
+        }
+        cycles += 1;
+        each(&present);
+        let joints: Vec<_> = present
+            .iter()
+            .map(|p| JointTrace {
+                actual_angle: units::pulses_to_rad(p.position),
+                input_torque: units::current_units_to_torque(p.current, kt),
+                nominal_angle: f64::NAN,
+                goal_angle: f64::NAN,
+                nominal_torque: f64::NAN,
+                goal_torque: f64::NAN,
+                velocity: units::units_to_radps(p.velocity),
+                external_torque: f64::NAN,
+            })
+            .collect();
+        let t = *t_rec;
+        let rate = if t > 0.0 {
+            (cycles - 1) as f64 / t
+        } else {
+            0.0
+        };
+        if let Some(rec) = recorder {
+            publisher.fill(&mut rec_snap, &present, None, t, rate);
+            rec_snap.joints = joints.clone();
+            rec_snap.status = "replaying".into();
+            record(Some(rec), |r| r.snapshot(&rec_snap));
+        }
+        if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
+            let trace = joints.clone();
+            let detail = format!("{cycles} of {} joint states", states.len());
+            publisher.publish(l, &present, None, t, rate, |snap| {
+                snap.joints = trace;
+                snap.status = "replaying".into();
+                snap.detail = detail;
+            });
+        }
+        file.row(&Sample {
+            t,
+            head: [f64::NAN; 3],
+            joints,
+        })?;
+    }
+    let seconds_run = (clock.now() - began).as_secs_f64();
+    let recorded_hz = if span > 0.0 {
+        (states.len() - 1) as f64 / span
+    } else {
+        0.0
+    };
+    let report = Report::new(
+        end,
+        cycles,
+        seconds_run,
+        recorded_hz * speed,
+        0,
+        Vec::new(),
+        (0, 0),
+        0,
+    );
+    record(recorder.as_ref(), |r| {
+        r.event(
+            seconds_run,
+            !report.end.is_clean(),
+            &format!("replay end: {}", report.end),
+        );
+    });
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::compare::JointStateMsg;
+
+    #[test]
+    fn a_recorded_state_is_what_the_servo_reports_in_its_units() {
+        // By hand: 1 rad × 4096 / 2π = 651.9 → 652 pulses past 2048; −0.5 rad → −325.9 →
+        // 1722; 1 rad/s × 60 / 2π / 0.229 = 41.70 → 42; 1 N·m / 1.5 N·m/A / 2.69 mA = 247.8
+        // → 248; a NaN or missing velocity or effort is 0.
+        let p = present_of(1.0, Some(1.0), Some(1.0), 1.5);
+        assert_eq!(
+            (p.position, p.velocity, p.current, p.hardware_error),
+            (2700, 42, 248, 0)
+        );
+        let q = present_of(-0.5, Some(f64::NAN), None, 1.5);
+        assert_eq!((q.position, q.velocity, q.current), (1722, 0, 0));
+    }
+
+    fn states(names: &[&str], positions: usize) -> JointStates {
+        vec![(
+            0.0,
+            JointStateMsg {
+                stamp_s: 0.0,
+                name: names.iter().map(|n| n.to_string()).collect(),
+                position: vec![0.0; positions],
+                velocity: vec![],
+                effort: vec![],
+            },
+        )]
+    }
+
+    #[test]
+    fn joints_are_matched_by_name_and_a_missing_one_is_named() {
+        let mut scene = Scene::paper();
+        scene.robot.n = 1; // two joints: j00_pitch, j01_yaw
+        let order = joint_order(&states(&["j01_yaw", "x", "j00_pitch"], 3), &scene).unwrap();
+        assert_eq!(order, [2, 0]);
+        let e = joint_order(&states(&["j00_pitch"], 1), &scene).unwrap_err();
+        assert!(
+            e.contains("no joint j01_yaw") && e.contains("recording's: j00_pitch"),
+            "{e}"
+        );
+        let e = joint_order(&states(&["j00_pitch", "j01_yaw"], 1), &scene).unwrap_err();
+        assert!(e.contains("has 1 positions, none for j01_yaw"), "{e}");
+    }
+}
