@@ -204,9 +204,20 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
                 assert!(r.topics.contains_key(t), "{id}: {t}");
             }
         }
+        // A 3D layer fed by a topic (the URDF of /robot_description) has it recorded.
+        for (name, layer) in panel["layers"].as_object().into_iter().flatten() {
+            if let Some(t) = layer["topic"].as_str() {
+                assert!(r.topics.contains_key(t), "{id} layer {name}: {t}");
+                assert_eq!(layer["sourceType"], "topic", "{id} layer {name}");
+            }
+        }
     }
     assert_eq!(plotted, 8);
     assert!(r.topics.contains_key("/scene"));
+    assert_eq!(
+        layout["configById"]["3D!pipesnake"]["layers"]["urdf"]["topic"],
+        "/robot_description"
+    );
 
     // Events: the start and the end with its reason.
     let events = &r.topics["/events"];
