@@ -11,6 +11,7 @@ usage: rerun_read.py FILE.mcap OUT.rrd
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -19,6 +20,17 @@ from pathlib import Path
 from rerun.chunk import RrdReader
 
 SKIP = ("rerun.controls", "message_log_time", "message_publish_time", "ros2_timestamp")
+
+
+def clean(v):
+    """For JSON: NaN and infinities (nothing to report, as a mirror's controller) are null."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [clean(x) for x in v]
+    return v
 
 
 def main() -> int:
@@ -57,12 +69,15 @@ def main() -> int:
         return 2
     print(
         json.dumps(
-            {
-                "entities": {k: sorted(v) for k, v in sorted(entities.items())},
-                "joint_position_rows": position_rows,
-                "joint_position_first": position_first,
-                "tf_children": sorted(children),
-            }
+            clean(
+                {
+                    "entities": {k: sorted(v) for k, v in sorted(entities.items())},
+                    "joint_position_rows": position_rows,
+                    "joint_position_first": position_first,
+                    "tf_children": sorted(children),
+                }
+            ),
+            allow_nan=False,
         )
     )
     return 0

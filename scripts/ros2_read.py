@@ -8,15 +8,27 @@ in a ROS 2 bag's file, `/tf` (tf2_msgs/msg/TFMessage). Prints one JSON object: f
 states, how many, their stamps (ns), the first message's names, and every message's position,
 velocity and effort; the robot description's text and how many times it was sent; how many
 controller messages and the first one's controller and r; how many /tf messages and the first
-one's child frames. Exit 2 on a file it cannot read.
+one's child frames. NaN is null. Exit 2 on a file it cannot read.
 
 usage: ros2_read.py FILE.mcap
 """
 
 import json
+import math
 import sys
 
 from mcap_ros2.reader import read_ros2_messages
+
+
+def clean(v):
+    """For JSON: NaN and infinities (nothing to report, as a mirror's controller) are null."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [clean(x) for x in v]
+    return v
 
 
 def main() -> int:
@@ -64,7 +76,8 @@ def main() -> int:
         return 2
     print(
         json.dumps(
-            {"joint_states": states, "robot_description": description, "controller": controller, "tf": tf}
+            clean({"joint_states": states, "robot_description": description, "controller": controller, "tf": tf}),
+            allow_nan=False,
         )
     )
     return 0

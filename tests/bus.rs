@@ -884,6 +884,13 @@ fn robot_mirror_and_virtual_bus_write_ros2_bags() {
             "{name}"
         );
     }
+    // Foxglove's and Rerun's readers decode each bag's file whole.
+    for (bag, name) in [(&rb, "robot"), (&mb, "mirror"), (&vb, "bus")] {
+        let n = read(bag)["topics"]["/joint_states"]["read"]
+            .as_u64()
+            .unwrap() as usize;
+        common::peers_decode(&bag.join(format!("{name}_0.mcap")), n);
+    }
     // The robot's bag ends as its drive does: torque off, said on /events.
     let r = read(&rb);
     let end = r["events"].as_array().unwrap().last().unwrap()["msg"].clone();

@@ -432,6 +432,9 @@ fn an_experiment_records_one_file_per_trial() {
             "{line}: {n} for {sim_s} s"
         );
     }
+    // Foxglove's and Rerun's readers decode a trial's file whole.
+    let one = dir.join("mcap/hybrid-up-seed4.mcap");
+    common::peers_decode(&one, read(&one).topics["/joint_states"].len());
 }
 
 /// The ROS 2 channels decode in an independent reader, Foxglove's `mcap-ros2-support`

@@ -150,6 +150,8 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     assert_eq!(rec.topics["/scene"].len(), 1);
     let result = common::json(&rec.attachments["result.json"]);
     assert_eq!(result["controller"], "hybrid", "{result}");
+    // The independent readers decode it whole.
+    common::peers_decode(&mcap, states);
     assert!(
         stderr.contains(&format!("recorded {}", mcap.display())),
         "{stderr}"

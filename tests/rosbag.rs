@@ -7,46 +7,11 @@
 
 mod common;
 
-use common::{csv_column, pipesnake, stderr};
+use common::{csv_column, peer, pipesnake, script, stderr};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("bag", name)
-}
-
-/// The peers' Python (scripts/test.sh's venv) when it has `module`; a missing peer fails the
-/// test unless PIPESNAKE_SKIP_PEERS=1 says to skip it (then `None`, said on stderr).
-fn peer(module: &str) -> Option<String> {
-    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
-    let has = Command::new(&py)
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if has {
-        return Some(py);
-    }
-    assert!(
-        std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
-        "{module} is not installed: run scripts/test.sh (it makes .venv-peers), or set \
-         PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
-    );
-    eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the {module} check");
-    None
-}
-
-fn script(py: &str, name: &str, args: &[&Path]) -> serde_json::Value {
-    let o = Command::new(py)
-        .arg(
-            Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("scripts")
-                .join(name),
-        )
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("run {name}: {e}"));
-    assert!(o.status.success(), "{name}: {}", stderr(&o));
-    serde_json::from_slice(&o.stdout).unwrap()
 }
 
 fn msg_dir() -> PathBuf {

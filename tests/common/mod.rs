@@ -348,3 +348,84 @@ pub fn last_json(o: &std::process::Output) -> serde_json::Value {
         .unwrap_or_else(|| panic!("no JSON in {s}"));
     serde_json::from_str(line).unwrap()
 }
+
+/// The peers' Python (scripts/test.sh's venv, `PIPESNAKE_PYTHON`) when it has `module`; a
+/// missing peer fails the test unless PIPESNAKE_SKIP_PEERS=1 says to skip it (then `None`,
+/// said on stderr).
+pub fn peer(module: &str) -> Option<String> {
+    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let has = std::process::Command::new(&py)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if has {
+        return Some(py);
+    }
+    assert!(
+        std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
+        "{module} is not installed: run scripts/test.sh (it makes .venv-peers), or set \
+         PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
+    );
+    eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the {module} check");
+    None
+}
+
+/// `scripts/NAME ARGS…` run by the peers' Python `py`; its stdout as JSON.
+pub fn script(py: &str, name: &str, args: &[&Path]) -> serde_json::Value {
+    let o = std::process::Command::new(py)
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("scripts")
+                .join(name),
+        )
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("run {name}: {e}"));
+    assert!(
+        o.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// A recording through both independent MCAP readers, Foxglove's `mcap-ros2-support`
+/// (`scripts/ros2_read.py`) and Rerun's command line (`scripts/rerun_read.py`): each decodes
+/// `joint_states` joint states, the URDF once, and (Rerun) the links' 25 frames and our
+/// channels as structs.
+pub fn peers_decode(mcap: &Path, joint_states: usize) {
+    if let Some(py) = peer("mcap_ros2.reader") {
+        let v = script(&py, "ros2_read.py", &[mcap]);
+        assert_eq!(
+            v["joint_states"]["count"],
+            joint_states as u64,
+            "{}",
+            mcap.display()
+        );
+        assert_eq!(v["robot_description"]["count"], 1, "{}", mcap.display());
+        assert_eq!(
+            v["controller"]["count"],
+            joint_states as u64,
+            "{}",
+            mcap.display()
+        );
+    }
+    if let Some(py) = peer("rerun.chunk") {
+        let rrd = mcap.with_extension("rrd");
+        let v = script(&py, "rerun_read.py", &[mcap, &rrd]);
+        let _ = std::fs::remove_file(&rrd);
+        assert_eq!(
+            v["joint_position_rows"],
+            joint_states as u64,
+            "{}",
+            mcap.display()
+        );
+        assert_eq!(v["tf_children"].as_array().unwrap().len(), 25, "{v}");
+        assert_eq!(
+            v["entities"]["/controller"],
+            serde_json::json!(["pipesnake_msgs.msg.Controller:message"]),
+            "{}",
+            mcap.display()
+        );
+    }
+}
