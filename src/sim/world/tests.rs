@@ -1,5 +1,5 @@
 //! The world's tests: contacts and the skin, the multibody mass matrix, wide joint rows,
-//! the start pose.
+//! the start pose; the vendored rapier's patches (1, 3, 6–10) each held by a test here.
 
 use super::*;
 use crate::gait::{Direction, Gait};
@@ -527,4 +527,119 @@ fn built_on_the_start_pose_with_matching_joint_angles() {
     assert!(depth < 0.006, "{depth}");
     // The head is the body's front: above the tail for the up start.
     assert!(w.head()[2] > w.tail()[2] + 0.8);
+}
+
+/// A pendulum (0.1 m, 1 kg at its tip) on one revolute joint with a velocity motor whose
+/// target changes every step, set through `motors_mut` (the vendored rapier's patch 1: no
+/// re-stage) or through `get_mut` (rapier's own way, which re-stages every joint), or held
+/// at its first value: the tip's angle after each of `steps` steps (on a multibody joint,
+/// a servo's position motor instead: the link's rate of turn).
+fn motor_driven(how: &str, multibody: bool, steps: usize) -> Vec<f32> {
+    let mut w = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -9.81),
+        ..PhysicsWorld::default()
+    };
+    w.integration_parameters.dt = 0.001;
+    let base = w.bodies.insert(RigidBodyBuilder::fixed());
+    let link = w
+        .bodies
+        .insert(RigidBodyBuilder::dynamic().translation(Vector::new(0.1, 0.0, 0.0)));
+    w.colliders
+        .insert_with_parent(ColliderBuilder::ball(0.01).mass(1.0), link, &mut w.bodies);
+    let joint = |target_vel: f32| -> GenericJoint {
+        RevoluteJointBuilder::new(Vector::Y)
+            .local_anchor2(Vector::X * -0.1)
+            .motor_model(MotorModel::ForceBased)
+            .motor_velocity(target_vel, 5.0)
+            .motor_max_force(10.0)
+            .contacts_enabled(false)
+            .build()
+            .into()
+    };
+    let target = |step: usize| 2.0 * ((step as f32) * 0.01).sin();
+    if multibody {
+        // A servo's spring–damper: soft, as pipesnake's gear motors are.
+        let servo: GenericJoint = RevoluteJointBuilder::new(Vector::Y)
+            .local_anchor2(Vector::X * -0.1)
+            .motor_model(MotorModel::ForceBased)
+            .motor_position(0.0, 0.5, 0.02)
+            .motor_max_force(1000.0)
+            .contacts_enabled(false)
+            .build()
+            .into();
+        // Several PGS iterations a step, as the scenes' (`sim.pgs_iterations`).
+        w.integration_parameters.num_internal_pgs_iterations = 4;
+        w.multibody_joints
+            .insert(base, link, servo, true)
+            .expect("a one-link multibody");
+    } else {
+        let h = w.impulse_joints.insert(base, link, joint(target(0)), true);
+        return (0..steps)
+            .map(|step| {
+                match how {
+                    "motors_mut" => {
+                        if let Some(m) = w.impulse_joints.motors_mut(h) {
+                            m[JointAxis::AngX as usize].target_vel = target(step);
+                        }
+                    }
+                    "get_mut" => {
+                        if let Some(j) = w.impulse_joints.get_mut(h, false) {
+                            j.data.motors[JointAxis::AngX as usize].target_vel = target(step);
+                        }
+                    }
+                    _ => {}
+                }
+                w.step();
+                let p = w.bodies[link].translation();
+                p.z.atan2(p.x)
+            })
+            .collect();
+    }
+    // The multibody pendulum: its rate of turn, rad/s.
+    (0..steps)
+        .map(|_| {
+            w.step();
+            w.bodies[link].angvel().length()
+        })
+        .collect()
+}
+
+/// The vendored rapier's patch 1: a motor changed through `motors_mut` acts from the next
+/// step, exactly as one changed through `get_mut` (which re-stages the solver's joints):
+/// the same trajectory bit for bit, and not the one of a motor left at its first target
+/// (without the patch's refresh of the recycled builders it is that one: measured with the
+/// refresh removed).
+#[test]
+fn motors_changed_without_a_restage_act_from_the_next_step() {
+    let (fast, slow, held) = (
+        motor_driven("motors_mut", false, 800),
+        motor_driven("get_mut", false, 800),
+        motor_driven("held", false, 800),
+    );
+    assert_eq!(fast, slow);
+    let apart = fast
+        .iter()
+        .zip(&held)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    assert!(
+        apart > 0.05,
+        "the changed motor made no difference: {apart} rad"
+    );
+}
+
+/// The vendored rapier's patch 3: a soft (force-based) motor on a multibody joint — a
+/// servo's spring–damper (0.5 N·m/rad, 0.02 N·m·s/rad: its softness 1/(h²k + hc) ≈ 4.9·10⁴
+/// against the row's effective mass 1/I = 100) — is solved as a soft row: the pendulum let
+/// go level swings no faster than a free fall allows. Without the patch each PGS iteration
+/// multiplied the motor's impulse by 1 − cfm/lhs ≈ −487 (clamped only by its bound) and the
+/// link spun at 26 rad/s (measured with the patch reverted).
+#[test]
+fn a_soft_motor_on_a_multibody_joint_stays_bounded() {
+    // Let go level, it falls and swings: no faster than a free fall from level gives,
+    // √(2g/L) = 14 rad/s.
+    let rates = motor_driven("held", true, 2000);
+    let fastest = rates.iter().fold(0.0f32, |m, r| m.max(*r));
+    assert!(fastest.is_finite() && fastest < 14.1, "{fastest} rad/s");
+    assert!(fastest > 1.0, "it did not swing: {fastest} rad/s");
 }
