@@ -73,19 +73,17 @@ pub(super) fn mirror_loop<P: Port>(
     } = spec;
     let (rate_hz, start, seconds) = (*rate_hz, *start, *seconds);
     let mut chain = ServoChain::check(bus, ids)?;
-    let kt = scene.servo.torque_constant_nm_per_a;
     let mut file = CycleLog::open(log.as_deref(), ids.len())?;
     let period = Duration::from_secs_f64(1.0 / rate_hz);
     let mut present = vec![Present::default(); ids.len()];
     let mut readings = Readings::new(ids);
     first_readings(&mut chain, &mut present, &mut readings, clock, period)?;
     let (mut failed, mut cycles) = (0u64, 0u64);
-    let mut publisher = Publisher::new(scene, crate::gait::course(scene, start).u_head_start, 1.0);
+    let mut out = ReadOnlyOut::new(scene, start, "mirroring", recorder.clone());
     let mut last_alerts = Vec::new();
     let from = (chain.bus().stats.bytes_out, chain.bus().stats.bytes_in);
     let began = clock.now();
     let mut next = began;
-    let mut rec_snap = start_snapshot(scene, start, String::new());
     record(recorder.as_ref(), |r| {
         r.event(
             0.0,
@@ -112,40 +110,19 @@ pub(super) fn mirror_loop<P: Port>(
         last_alerts = sensed.alerts;
         cycles += 1;
         each(&present);
-        let joints: Vec<_> = present
-            .iter()
-            .map(|p| JointTrace {
-                actual_angle: units::pulses_to_rad(p.position),
-                input_torque: units::current_units_to_torque(p.current, kt),
-                nominal_angle: f64::NAN,
-                goal_angle: f64::NAN,
-                nominal_torque: f64::NAN,
-                goal_torque: f64::NAN,
-                velocity: units::units_to_radps(p.velocity),
-                external_torque: f64::NAN,
-            })
-            .collect();
         let t = (clock.now() - began).as_secs_f64();
-        if let Some(rec) = recorder {
-            let rate = cycles as f64 / t.max(1e-9);
-            publisher.fill(&mut rec_snap, &present, None, t, rate);
-            rec_snap.joints = joints.clone();
-            rec_snap.status = "mirroring".into();
-            let bus = bus_record(chain.bus(), from, cycles, failed, rate);
-            record(Some(rec), |r| {
-                r.snapshot(&rec_snap);
-                r.bus(t, bus);
-            });
-        }
-        if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
-            let trace = joints.clone();
-            let detail = format!("{cycles} reads, {failed} failed   torque untouched (read only)");
-            publisher.publish(l, &present, None, t, cycles as f64 / t.max(1e-9), |snap| {
-                snap.joints = trace;
-                snap.status = "mirroring".into();
-                snap.detail = detail;
-            });
-        }
+        let rate = cycles as f64 / t.max(1e-9);
+        let bus = recorder
+            .as_ref()
+            .map(|_| bus_record(chain.bus(), from, cycles, failed, rate));
+        let joints = out.reading(
+            &present,
+            t,
+            rate,
+            bus,
+            live.map(|l| (l, clock.now())),
+            || format!("{cycles} reads, {failed} failed   torque untouched (read only)"),
+        );
         file.row(&Sample {
             t,
             head: [f64::NAN; 3],

@@ -134,3 +134,85 @@ pub(super) fn drive_fields(snap: &mut Snapshot, core: &ControlLoop) {
     };
     snap.noslip_mps = core.gait.noslip_velocity_mps() * drive.speed;
 }
+
+/// What a read-only side (a mirror's readings, a replay's) knows of each joint: what the
+/// servo reports, SI; no controller (NaN).
+pub(super) fn read_traces(present: &[Present], kt: f64) -> Vec<JointTrace> {
+    present
+        .iter()
+        .map(|p| JointTrace {
+            actual_angle: units::pulses_to_rad(p.position),
+            input_torque: units::current_units_to_torque(p.current, kt),
+            nominal_angle: f64::NAN,
+            goal_angle: f64::NAN,
+            nominal_torque: f64::NAN,
+            goal_torque: f64::NAN,
+            velocity: units::units_to_radps(p.velocity),
+            external_torque: f64::NAN,
+        })
+        .collect()
+}
+
+/// Where a read-only side's readings go: every one to the recording (with the bus's
+/// counters where there is a bus), the viewer's snapshot when one is due.
+pub(super) struct ReadOnlyOut {
+    publisher: Publisher,
+    snap: Snapshot,
+    kt: f64,
+    status: &'static str,
+    recorder: Option<SharedRecorder>,
+}
+
+impl ReadOnlyOut {
+    pub(super) fn new(
+        scene: &Scene,
+        start: Direction,
+        status: &'static str,
+        recorder: Option<SharedRecorder>,
+    ) -> Self {
+        Self {
+            publisher: Publisher::new(scene, crate::gait::course(scene, start).u_head_start, 1.0),
+            snap: super::start_snapshot(scene, start, String::new()),
+            kt: scene.servo.torque_constant_nm_per_a,
+            status,
+            recorder,
+        }
+    }
+
+    /// One reading at `t` (s), `rate_hz` so far: to the recording and (`live`: the viewer,
+    /// the clock's now) the viewer, `detail` its HUD line. Returns its joint traces.
+    pub(super) fn reading(
+        &mut self,
+        present: &[Present],
+        t: f64,
+        rate_hz: f64,
+        bus: Option<BusRecord>,
+        live: Option<(&LiveTx, Duration)>,
+        detail: impl FnOnce() -> String,
+    ) -> Vec<JointTrace> {
+        let joints = read_traces(present, self.kt);
+        if let Some(rec) = &self.recorder {
+            self.publisher
+                .fill(&mut self.snap, present, None, t, rate_hz);
+            self.snap.joints = joints.clone();
+            self.snap.status = self.status.into();
+            let snap = &self.snap;
+            super::record(Some(rec), |r| {
+                r.snapshot(snap);
+                if let Some(b) = bus {
+                    r.bus(t, b);
+                }
+            });
+        }
+        if let Some((l, _)) = live.filter(|(_, now)| self.publisher.due(*now)) {
+            let (trace, status) = (joints.clone(), self.status);
+            self.publisher
+                .publish(l, present, None, t, rate_hz, |snap| {
+                    snap.joints = trace;
+                    snap.status = status.into();
+                    snap.detail = detail();
+                });
+        }
+        joints
+    }
+}

@@ -120,8 +120,7 @@ fn replay_loop(
     let kt = scene.servo.torque_constant_nm_per_a;
     let mut file = CycleLog::open(log.as_deref(), order.len())?;
     let mut present = vec![Present::default(); order.len()];
-    let mut publisher = Publisher::new(scene, crate::gait::course(scene, *start).u_head_start, 1.0);
-    let mut rec_snap = start_snapshot(scene, *start, String::new());
+    let mut out = ReadOnlyOut::new(scene, *start, "replaying", recorder.clone());
     let span = states.last().map_or(0.0, |(t, _)| *t);
     record(recorder.as_ref(), |r| {
         r.event(
@@ -157,40 +156,20 @@ fn replay_loop(
         }
         cycles += 1;
         each(&present);
-        let joints: Vec<_> = present
-            .iter()
-            .map(|p| JointTrace {
-                actual_angle: units::pulses_to_rad(p.position),
-                input_torque: units::current_units_to_torque(p.current, kt),
-                nominal_angle: f64::NAN,
-                goal_angle: f64::NAN,
-                nominal_torque: f64::NAN,
-                goal_torque: f64::NAN,
-                velocity: units::units_to_radps(p.velocity),
-                external_torque: f64::NAN,
-            })
-            .collect();
         let t = *t_rec;
         let rate = if t > 0.0 {
             (cycles - 1) as f64 / t
         } else {
             0.0
         };
-        if let Some(rec) = recorder {
-            publisher.fill(&mut rec_snap, &present, None, t, rate);
-            rec_snap.joints = joints.clone();
-            rec_snap.status = "replaying".into();
-            record(Some(rec), |r| r.snapshot(&rec_snap));
-        }
-        if let Some(l) = live.filter(|_| publisher.due(clock.now())) {
-            let trace = joints.clone();
-            let detail = format!("{cycles} of {} joint states", states.len());
-            publisher.publish(l, &present, None, t, rate, |snap| {
-                snap.joints = trace;
-                snap.status = "replaying".into();
-                snap.detail = detail;
-            });
-        }
+        let joints = out.reading(
+            &present,
+            t,
+            rate,
+            None,
+            live.map(|l| (l, clock.now())),
+            || format!("{cycles} of {} joint states", states.len()),
+        );
         file.row(&Sample {
             t,
             head: [f64::NAN; 3],
