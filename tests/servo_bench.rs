@@ -244,8 +244,10 @@ const XL330: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330");
 /// joints, the snake's default) with BAM's published identifications, against BAM's own
 /// simulator on the same logs (`scripts/bam_replay.py`): the mean absolute error within 10 %
 /// of BAM's for each of m1, m2 and m6, and for the shipped m1 fit; the shipped m6 fit within
-/// 15 % (measured 11 %, docs/servo-replay.md: the 10 % bar is not met for it; before the
-/// rotor read the stick window at its own rate the two were 35 and 115 mrad).
+/// 10 % on multibody joints (a rigid gear, as BAM's one inertia: measured 3 % apart) and
+/// within 15 % on rotor joints (measured 11 %, docs/servo-replay.md: there the 10 % bar is
+/// not met; before the rotor read the stick window at its own rate the two were 35 and 115
+/// mrad).
 #[test]
 fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
     let Some(py) = bam_python() else {
@@ -258,20 +260,24 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
         return;
     };
     let logs = format!("{XL330}/logs");
-    for (model, within) in [
-        ("m1", 0.10),
-        ("m2", 0.10),
-        ("m6", 0.10),
-        ("pipesnake-fit-m1", 0.10),
-        ("pipesnake-fit-m6", 0.15),
+    for (model, joints, within) in [
+        ("m1", "Rotor", 0.10),
+        ("m2", "Rotor", 0.10),
+        ("m6", "Rotor", 0.10),
+        ("pipesnake-fit-m1", "Rotor", 0.10),
+        ("pipesnake-fit-m6", "Rotor", 0.15),
+        ("pipesnake-fit-m6", "Multibody", 0.10),
     ] {
         let params = format!("{XL330}/{model}.json");
+        let joints = format!("sim.joints={joints}");
         let o = pipesnake(&[
             "servo-bench",
             "--replay",
             &logs,
             "--params",
             &params,
+            "--set",
+            &joints,
             "--json",
         ]);
         assert!(o.status.success(), "{model}: {}", stderr(&o));
@@ -295,7 +301,7 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
         );
         assert!(
             (a - e).abs() <= within * e,
-            "{model}: pipesnake {:.1} mrad, BAM {:.1} mrad",
+            "{model} ({joints}): pipesnake {:.1} mrad, BAM {:.1} mrad",
             1000.0 * a,
             1000.0 * e
         );
