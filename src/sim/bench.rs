@@ -36,7 +36,8 @@ impl BenchSpec {
     pub fn inertia_kgm2(&self) -> f64 {
         (self.mass_kg + self.arm_mass_kg / 3.0) * self.length_m.powi(2)
     }
-    /// The gravity torque at angle q, N·m.
+    /// The gravity torque at angle q, N·m (the tests' closed-form reference).
+    #[cfg(test)]
     pub fn gravity_torque_nm(&self, q: f64) -> f64 {
         -(self.mass_kg + self.arm_mass_kg / 2.0)
             * self.scene.sim.gravity_mps2

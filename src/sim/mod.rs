@@ -18,18 +18,18 @@
 //! ECS synchronisation costs more than the whole physics budget of a 25× real-time trial
 //! (docs/physics.md).
 
-pub mod bench;
-pub mod bench_bus;
+pub(crate) mod bench;
+pub(crate) mod bench_bus;
 pub mod bus;
-pub mod bus_clock;
+pub(crate) mod bus_clock;
 pub mod faults;
 pub mod fit;
 mod publish;
 pub mod replay;
-pub mod servo_joint;
-pub mod speed;
+pub(crate) mod servo_joint;
+pub(crate) mod speed;
 pub mod trial;
-pub mod world;
+pub(crate) mod world;
 
 use crate::control::{ControlLoop, JointTrace};
 use crate::servo::{Present, Xh430};

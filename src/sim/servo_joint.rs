@@ -589,11 +589,6 @@ impl ServoJoint {
         load
     }
 
-    /// The joint-space inertia the last step used, kg·m² (see the field).
-    pub fn inertia_kgm2(&self) -> f64 {
-        self.inertia_kgm2
-    }
-
     /// The joint's angle and rate: what the servo's encoder sees.
     pub fn state(&self, bodies: &RigidBodySet) -> (f64, f64) {
         joint_angle_rate(&bodies[self.parent], &bodies[self.child], self.axis)

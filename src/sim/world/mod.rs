@@ -25,7 +25,7 @@ use crate::servo::JointDrive;
 pub use crate::state::{Contact, LinkPose, Pipe};
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
-pub use health::{Health, Invalid};
+pub use health::Invalid;
 
 const SNAKE_GROUP: Group = Group::GROUP_1;
 const PIPE_GROUP: Group = Group::GROUP_2;
@@ -127,7 +127,7 @@ impl SimWorld {
     }
 
     /// Hands each joint its servo's drive for the coming step (every step: see
-    /// [`ServoJoint`]), with the load on its shaft the servo last estimated, N·m, and the
+    /// `ServoJoint`), with the load on its shaft the servo last estimated, N·m, and the
     /// joint's state now ([`SimWorld::joint_state`], read since the last step); one per
     /// joint, in order.
     pub fn set_drives(&mut self, drives: impl Iterator<Item = (JointDrive, f64, (f64, f64))>) {
@@ -139,7 +139,7 @@ impl SimWorld {
         }
     }
 
-    /// The load on joint j's shaft over the step just taken ([`ServoJoint::estimate_load`]),
+    /// The load on joint j's shaft over the step just taken (`ServoJoint::estimate_load`),
     /// from its rates before and after it ([`SimWorld::joint_state`]).
     pub fn estimate_load(
         &mut self,
@@ -155,7 +155,7 @@ impl SimWorld {
     }
 
     /// The motor torque (with back-EMF) joint j's rows delivered in the last step under
-    /// `drive`, N·m ([`ServoJoint::delivered_torque`]), the joint now in `state` (its
+    /// `drive`, N·m (`ServoJoint::delivered_torque`), the joint now in `state` (its
     /// [`SimWorld::joint_state`]).
     pub fn delivered_torque(&self, j: usize, drive: &JointDrive, state: (f64, f64)) -> f64 {
         self.joints[j]
