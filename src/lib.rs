@@ -12,9 +12,12 @@
 //! ([`servo`]), headless trials and experiments ([`sim::trial`], [`experiment`]), the
 //! Dynamixel protocol, client and virtual servo chain ([`dynamixel`], [`serial`]), the robot
 //! driver ([`robot`]), recordings ([`state`]), the viewer's plugins ([`view`]) and the
-//! clocks ([`clock`]). The command line (`cli`) and the soak runner (`soak`) are the
-//! `pipesnake` binary's: `cli` is public only so the binary can call it, and hidden from
-//! these docs; neither is an API.
+//! clocks ([`clock`]); the keyboard's and gamepad's actions ([`teleop`]), which the live
+//! view and the viewer hand to a world. The command line (`cli`) and the soak runner
+//! (`soak`) are the `pipesnake` binary's: `cli` is public only so the binary can call it, and
+//! hidden from these docs; neither is an API. Crate-private as well: the figures' drawing
+//! (`plot`) and the simulator's internals (`sim::world`, its servo joints and bus clock; the
+//! world itself is [`sim::SimWorld`]).
 
 #![warn(missing_docs)]
 
@@ -27,7 +30,7 @@ pub mod experiment;
 #[cfg(feature = "foxglove-live")]
 pub mod foxglove_live;
 pub mod gait;
-pub mod plot;
+pub(crate) mod plot;
 pub mod robot;
 pub mod scene;
 pub mod serial;
