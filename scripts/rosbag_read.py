@@ -4,7 +4,7 @@
 Opens BAG (its metadata.yaml and MCAP file) with `rosbags.rosbag2.Reader`, registers the
 `pipesnake_msgs` types from the package's own `.msg` files in MSG_DIR (not from the bag) on
 the ROS 2 Humble type store, deserializes every message and prints one JSON object: per
-topic its type, the count metadata.yaml gives and the count read; `/joint_states`' names,
+topic its type, the count metadata.yaml gives and the count read, its offered QoS; `/joint_states`' names,
 stamps (ns) and positions; `/controller`'s r and nominal angles; the child frames of the
 first `/tf` message and their parent; `/events`' texts and levels; the robot description's
 length. NaN (a mirror runs no controller) is null. Exit 2 on a bag it cannot read.
@@ -48,7 +48,11 @@ def main() -> int:
     try:
         with Reader(bag) as r:
             for c in r.connections:
-                out["topics"][c.topic] = {"type": c.msgtype, "metadata_count": c.msgcount, "read": 0}
+                qos = [
+                    {"durability": q.durability.name, "reliability": q.reliability.name, "depth": q.depth}
+                    for q in c.ext.offered_qos_profiles
+                ]
+                out["topics"][c.topic] = {"type": c.msgtype, "metadata_count": c.msgcount, "read": 0, "qos": qos}
             for c, t, raw in r.messages():
                 m = store.deserialize_cdr(raw, c.msgtype)
                 out["topics"][c.topic]["read"] += 1

@@ -84,9 +84,17 @@ fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
             ("/tf", "tf2_msgs/msg/TFMessage"),
         ]
     );
-    // metadata.yaml's counts are what the file holds.
+    // metadata.yaml's counts are what the file holds; the robot model is offered latched
+    // (transient local, as robot_state_publisher offers it), the rest with the player's
+    // defaults.
     for (k, t) in topics {
         assert_eq!(t["metadata_count"], t["read"], "{k}");
+        let want = if k == "/robot_description" {
+            serde_json::json!([{"durability": "TRANSIENT_LOCAL", "reliability": "RELIABLE", "depth": 1}])
+        } else {
+            serde_json::json!([])
+        };
+        assert_eq!(t["qos"], want, "{k}");
     }
     let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
     let rows = csv.lines().count() - 1;

@@ -4,9 +4,11 @@
 //! it is.
 //!
 //! `metadata.yaml` is rosbag2's version 5 (Humble's; Iron, Jazzy and Kilted read it too:
-//! a reader takes every version up to its own): storage `mcap`, every topic `cdr` with no
-//! offered QoS (the player's defaults; `--qos-profile-overrides-path` sets others), no
-//! compression of the bag's files (the MCAP's chunks are zstd, which the MCAP storage
+//! a reader takes every version up to its own): storage `mcap`, every topic `cdr`; no
+//! offered QoS (the player's defaults: reliable, volatile) but for `/robot_description`,
+//! offered as `robot_state_publisher` offers it — reliable, transient local, keep last 1 —
+//! so that a subscriber that joins after the start of `ros2 bag play` still gets the model;
+//! no compression of the bag's files (the MCAP's chunks are zstd, which the MCAP storage
 //! reads itself). The directory is written as `DIR.part` and renamed to `DIR` when it is
 //! finished, as a `--mcap` file is.
 
@@ -88,6 +90,20 @@ fn quoted(s: &str) -> String {
     serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into())
 }
 
+/// The QoS a topic is offered with in the bag (rosbag2's YAML of a list of profiles, as a
+/// string; empty: the player's defaults). `/robot_description` as `robot_state_publisher`
+/// publishes it: history keep last (1), depth 1, reliable (1), transient local (1), the
+/// durations infinite as rmw writes them (2147483647 s, 4294967295 ns), liveliness
+/// automatic (1).
+pub(super) fn offered_qos(topic: &str) -> &'static str {
+    match topic {
+        "/robot_description" => {
+            "- history: 1\n  depth: 1\n  reliability: 1\n  durability: 1\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false"
+        }
+        _ => "",
+    }
+}
+
 /// rosbag2's `metadata.yaml` (version 5) of one MCAP file holding `topics`.
 pub(super) fn metadata_yaml(file_name: &str, topics: &[TopicStats]) -> String {
     let logged: Vec<&TopicStats> = topics.iter().filter(|t| t.count > 0).collect();
@@ -107,10 +123,11 @@ pub(super) fn metadata_yaml(file_name: &str, topics: &[TopicStats]) -> String {
         let _ = write!(
             y,
             "    - topic_metadata:\n        name: {}\n        type: {}\n        \
-             serialization_format: cdr\n        offered_qos_profiles: \"\"\n      \
+             serialization_format: cdr\n        offered_qos_profiles: {}\n      \
              message_count: {}\n",
             quoted(&t.topic),
             quoted(&t.type_name),
+            quoted(offered_qos(&t.topic)),
             t.count
         );
     }
@@ -185,5 +202,14 @@ mod tests {
       message_count: 3
 "#;
         assert_eq!(y, want);
+        // The robot model is offered latched, in rosbag2's quoted YAML (JSON's escapes).
+        let y = metadata_yaml(
+            "b_0.mcap",
+            &[t("/robot_description", "std_msgs/msg/String", 1, 0, 0)],
+        );
+        assert!(
+            y.contains("offered_qos_profiles: \"- history: 1\\n  depth: 1\\n  reliability: 1\\n  durability: 1\\n"),
+            "{y}"
+        );
     }
 }

@@ -59,12 +59,26 @@ impl<T: Payload> Topic<T> {
 
 impl<T: Payload> Topic<T> {
     pub(super) fn new(ctx: &Arc<Context>, topic: &str) -> Result<Self, foxglove::FoxgloveError> {
+        Self::with_qos(ctx, topic, None)
+    }
+
+    /// The channel in a ROS 2 bag: `qos` its offered QoS (rosbag2's YAML, the channel's
+    /// `offered_qos_profiles` metadata, as `ros2 bag record` writes it), or an MCAP file's
+    /// channel (`None`: no metadata).
+    pub(super) fn with_qos(
+        ctx: &Arc<Context>,
+        topic: &str,
+        qos: Option<&str>,
+    ) -> Result<Self, foxglove::FoxgloveError> {
+        let mut b = ctx
+            .channel_builder(topic)
+            .schema(T::get_schema())
+            .message_encoding(T::get_message_encoding());
+        if let Some(q) = qos {
+            b = b.add_metadata("offered_qos_profiles", q);
+        }
         Ok(Self {
-            raw: ctx
-                .channel_builder(topic)
-                .schema(T::get_schema())
-                .message_encoding(T::get_message_encoding())
-                .build_raw()?,
+            raw: b.build_raw()?,
             _type: std::marker::PhantomData,
             count: 0,
             first_ns: 0,

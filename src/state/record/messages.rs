@@ -24,7 +24,11 @@ pub(super) enum Frames {
 impl Frames {
     pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
         Ok(if ros {
-            Frames::Ros(Topic::new(ctx, "/tf")?)
+            Frames::Ros(Topic::with_qos(
+                ctx,
+                "/tf",
+                Some(super::bag::offered_qos("/tf")),
+            )?)
         } else {
             Frames::Foxglove(Topic::new(ctx, "/tf")?)
         })
@@ -46,7 +50,11 @@ pub(super) enum Events {
 impl Events {
     pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
         Ok(if ros {
-            Events::Ros(Topic::new(ctx, "/events")?)
+            Events::Ros(Topic::with_qos(
+                ctx,
+                "/events",
+                Some(super::bag::offered_qos("/events")),
+            )?)
         } else {
             Events::Foxglove(Topic::new(ctx, "/events")?)
         })

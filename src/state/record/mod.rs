@@ -327,20 +327,27 @@ impl Recorder {
     ) -> Result<Self, foxglove::FoxgloveError> {
         let names = (0..scene.robot.joints()).map(joint_name).collect();
         let frames = (0..scene.robot.joints() + 1).map(link_frame).collect();
+        // In a bag every channel says its offered QoS, as rosbag2 writes them (readers match
+        // the file's channels to metadata.yaml's topics by it).
+        let qos = |topic: &str| ros.then(|| bag::offered_qos(topic));
         let r = Self {
-            joint_states: Topic::new(&ctx, "/joint_states")?,
-            robot_description: Topic::new(&ctx, "/robot_description")?,
+            joint_states: Topic::with_qos(&ctx, "/joint_states", qos("/joint_states"))?,
+            robot_description: Topic::with_qos(
+                &ctx,
+                "/robot_description",
+                qos("/robot_description"),
+            )?,
             urdf: scene.urdf(crate::scene::urdf::DEFAULT_PORT),
-            controller: Topic::new(&ctx, "/controller")?,
+            controller: Topic::with_qos(&ctx, "/controller", qos("/controller"))?,
             tf: Frames::new(&ctx, ros)?,
             scene: if ros {
                 None
             } else {
                 Some(Topic::new(&ctx, "/scene")?)
             },
-            contacts: Topic::new(&ctx, "/contacts")?,
-            motors: Topic::new(&ctx, "/motors")?,
-            bus: Topic::new(&ctx, "/bus")?,
+            contacts: Topic::with_qos(&ctx, "/contacts", qos("/contacts"))?,
+            motors: Topic::with_qos(&ctx, "/motors", qos("/motors"))?,
+            bus: Topic::with_qos(&ctx, "/bus", qos("/bus"))?,
             events: Events::new(&ctx, ros)?,
             ctx,
             file,
