@@ -242,18 +242,7 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     let show = wants_viewer(&a.display, "mirror")?;
-    let live = Live::new(
-        a.bus.foxglove.as_deref(),
-        a.bus.allow_remote,
-        LiveControl::Mirror,
-    )?;
-    let recorder = open_outputs(
-        RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
-        live,
-        &scene,
-        bus_info("mirror", None, Some(a.direction)),
-    )?
-    .map(shared);
+    let recorder = mirror_outputs(&a, &scene)?;
     let (mut bus, ids) = open_bus(&a.bus)?;
     catch_ctrl_c(stop);
     let source = format!(
@@ -306,6 +295,26 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
     report.map(|_| ())
 }
 
+/// A mirror's recording (`--mcap`, `--rosbag`) and live view (`--foxglove`, read-only),
+/// opened before anything runs; the bus thread shares the recording.
+fn mirror_outputs(
+    a: &MirrorArgs,
+    scene: &Scene,
+) -> Result<Option<crate::state::record::SharedRecorder>, CliError> {
+    let live = Live::new(
+        a.bus.foxglove.as_deref(),
+        a.bus.allow_remote,
+        LiveControl::Mirror,
+    )?;
+    Ok(open_outputs(
+        RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
+        live,
+        scene,
+        bus_info("mirror", None, Some(a.direction)),
+    )?
+    .map(shared))
+}
+
 /// `mirror --from FILE`: a recording's joint states played back as the servos' readings
 /// (`robot::replay`), into the viewer, the pose estimate, `--log` and a recording.
 fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> {
@@ -324,18 +333,7 @@ fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> 
     let order = crate::robot::joint_order(&states, &scene)
         .map_err(|e| CliError::BadInput(format!("--from {}: {e}", from.display())))?;
     let show = wants_viewer(&a.display, "mirror")?;
-    let live = Live::new(
-        a.bus.foxglove.as_deref(),
-        a.bus.allow_remote,
-        LiveControl::Mirror,
-    )?;
-    let recorder = open_outputs(
-        RecordTo::from_flags(a.bus.mcap.as_deref(), a.bus.rosbag.as_deref()),
-        live,
-        &scene,
-        bus_info("mirror", None, Some(a.direction)),
-    )?
-    .map(shared);
+    let recorder = mirror_outputs(&a, &scene)?;
     catch_ctrl_c(stop);
     let source = format!(
         "replay of {} ({} joint states, {}x)",
