@@ -303,14 +303,14 @@ fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
 }
 
 /// `mirror --from`: a trial's recording played back into the viewer as if it were the bus
-/// shows the recorded robot.
+/// shows the recorded robot, and records what it showed as a ROS 2 bag.
 #[test]
 fn a_recording_played_back_is_shown() {
     let _one = serial();
     let dir = std::env::temp_dir().join(format!("pipesnake-render-replay-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let (file, out) = (dir.join("t.mcap"), dir.join("replay.png"));
+    let (file, out, bag) = (dir.join("t.mcap"), dir.join("replay.png"), dir.join("bag"));
     // 20 s of a climb: longer than the viewer takes for its frames, even on lavapipe.
     let o = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
         .args(["run", "--seed", "1", "--seconds", "20", "--mcap"])
@@ -330,6 +330,8 @@ fn a_recording_played_back_is_shown() {
             "640x360",
             "--frames",
             "30",
+            "--rosbag",
+            bag.to_str().unwrap(),
         ],
     )
     .output()
@@ -341,6 +343,19 @@ fn a_recording_played_back_is_shown() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
+    // What the viewer showed is recorded as a ROS 2 bag, which rosbags reads whole.
+    if let Some(py) = common::peer("rosbags.rosbag2") {
+        let msgs =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/ros/pipesnake_msgs/msg");
+        let v = common::script(&py, "rosbag_read.py", &[&bag, &msgs]);
+        let t = &v["topics"];
+        assert!(t["/joint_states"]["read"].as_u64().unwrap() > 10, "{t}");
+        assert_eq!(
+            t["/joint_states"]["read"],
+            t["/joint_states"]["metadata_count"]
+        );
+        assert_eq!(t["/robot_description"]["read"], 1, "{t}");
+    }
     let (w, h, px) = decode(&out);
     assert_eq!((w, h), (640, 360));
     assert!(orange_pixels(&px) > 50, "no robot in view");
