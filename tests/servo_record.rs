@@ -155,7 +155,11 @@ fn ctrl_c_and_sigterm_stop_with_torque_off_and_no_log() {
         let link = d.join("bench");
         let b = bench(&link);
         let out = d.join("log.json");
-        let child = record(&link, &out, "up-and-down", &[]).spawn().unwrap();
+        // A reply waited 200 ms, not 20: this test is of the signals, and a loaded machine
+        // (a build beside it) once made the bench miss a 20 ms reply before the signal came.
+        let child = record(&link, &out, "up-and-down", &["--timeout-ms", "200"])
+            .spawn()
+            .unwrap();
         // Into the trajectory (1 s hold, then up to π/2 over 3 s): torque is on.
         std::thread::sleep(Duration::from_millis(2500));
         signal(&child, sig);
