@@ -2,9 +2,8 @@
 //! (controller, contacts, motors, bus: `pipesnake_msgs`) and the frames and the 3D scene
 //! (Foxglove's in an MCAP file; `tf2_msgs` in a bag, which has no scene).
 
-use super::encoding::{Topic, TopicStats, r6};
-use super::pipesnake_msgs::Ros;
-use super::ros2::{JointState, RosLog, RosString, TfMessage, Transform};
+use super::encoding::{Payload, Topic, TopicStats, r6};
+use super::ros2::{JointState, Ros, RosLog, RosString, TfMessage, Transform};
 use super::{BusRecord, FRAME_EVERY, Recorder, link_frame};
 use crate::state::{Contact, LinkPose, Pipe, PoseSource, Snapshot};
 use foxglove::messages::{
@@ -14,58 +13,38 @@ use foxglove::messages::{
 use foxglove::{Context, FoxgloveError};
 use std::sync::Arc;
 
-/// `/tf` in the recording's encoding: Foxglove's `FrameTransforms` (an MCAP file) or
-/// `tf2_msgs/msg/TFMessage` (a ROS 2 bag).
-pub(super) enum Frames {
-    Foxglove(Topic<FrameTransforms>),
-    Ros(Topic<TfMessage>),
+/// A channel in the recording's encoding: Foxglove's message `F` in an MCAP file, the ROS 2
+/// message `R` in a bag, where every channel must be CDR.
+pub(super) enum Alt<F, R> {
+    Foxglove(Topic<F>),
+    Ros(Topic<R>),
 }
 
-impl Frames {
-    pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
+impl<F: Payload, R: Payload> Alt<F, R> {
+    /// `topic` as `R` (`ros`: in a bag, with its offered QoS) or as `F`.
+    pub(super) fn new(ctx: &Arc<Context>, topic: &str, ros: bool) -> Result<Self, FoxgloveError> {
         Ok(if ros {
-            Frames::Ros(Topic::with_qos(
+            Alt::Ros(Topic::with_qos(
                 ctx,
-                "/tf",
-                Some(super::bag::offered_qos("/tf")),
+                topic,
+                Some(super::bag::offered_qos(topic)),
             )?)
         } else {
-            Frames::Foxglove(Topic::new(ctx, "/tf")?)
+            Alt::Foxglove(Topic::new(ctx, topic)?)
         })
     }
     pub(super) fn stats(&self) -> TopicStats {
         match self {
-            Frames::Foxglove(t) => t.stats(),
-            Frames::Ros(t) => t.stats(),
+            Alt::Foxglove(t) => t.stats(),
+            Alt::Ros(t) => t.stats(),
         }
     }
 }
 
-/// `/events` in the recording's encoding: Foxglove's `Log` or `rcl_interfaces/msg/Log`.
-pub(super) enum Events {
-    Foxglove(Topic<Log>),
-    Ros(Topic<RosLog>),
-}
-
-impl Events {
-    pub(super) fn new(ctx: &Arc<Context>, ros: bool) -> Result<Self, FoxgloveError> {
-        Ok(if ros {
-            Events::Ros(Topic::with_qos(
-                ctx,
-                "/events",
-                Some(super::bag::offered_qos("/events")),
-            )?)
-        } else {
-            Events::Foxglove(Topic::new(ctx, "/events")?)
-        })
-    }
-    pub(super) fn stats(&self) -> TopicStats {
-        match self {
-            Events::Foxglove(t) => t.stats(),
-            Events::Ros(t) => t.stats(),
-        }
-    }
-}
+/// `/tf`: Foxglove's `FrameTransforms` or `tf2_msgs/msg/TFMessage`.
+pub(super) type Frames = Alt<FrameTransforms, Ros<TfMessage>>;
+/// `/events`: Foxglove's `Log` or `rcl_interfaces/msg/Log`.
+pub(super) type Events = Alt<Log, Ros<RosLog>>;
 
 pub(super) struct Stamp {
     pub(super) sec: u32,
@@ -131,7 +110,8 @@ impl Recorder {
             self.pipes_sent = true;
             // The robot model once, at the start, as `pipesnake urdf` prints it.
             let description = RosString(std::mem::take(&mut self.urdf));
-            self.robot_description.log(&description, &mut self.buf, ns);
+            self.robot_description
+                .log(&Ros(description), &mut self.buf, ns);
             self.messages += 1;
             if self.scene.is_some() {
                 let update = self.scene_update(&s.pipes, &s.links, t);
@@ -158,7 +138,7 @@ impl Recorder {
             velocity: s.joints.iter().map(|j| r6(j.velocity)).collect(),
             effort: s.joints.iter().map(|j| r6(j.input_torque)).collect(),
         };
-        self.joint_states.log(&js, &mut self.buf, ns);
+        self.joint_states.log(&Ros(js), &mut self.buf, ns);
         let (controller, r) = match s.controller {
             Some((m, r)) => (m.name().to_string(), r),
             None => ("none".to_string(), f64::NAN),
@@ -226,7 +206,7 @@ impl Recorder {
                             .collect(),
                     };
                     if let Frames::Ros(topic) = &mut self.tf {
-                        topic.log(&tf, &mut self.buf, ns);
+                        topic.log(&Ros(tf), &mut self.buf, ns);
                     }
                 }
             }

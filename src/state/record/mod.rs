@@ -53,8 +53,7 @@ use foxglove::Context;
 use foxglove::messages::{Log, SceneUpdate, Timestamp, log::Level};
 pub use live::LiveView;
 use messages::{BusMsg, ContactsMsg, ControllerMsg, Events, Frames, MotorsMsg, Stamp};
-use pipesnake_msgs::Ros;
-use ros2::{JointState, RosLog, RosString};
+use ros2::{JointState, Ros, RosLog, RosString};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -217,8 +216,8 @@ pub struct Recorder {
     messages: u64,
     spent: std::time::Duration,
     buf: Vec<u8>,
-    joint_states: Topic<JointState>,
-    robot_description: Topic<RosString>,
+    joint_states: Topic<Ros<JointState>>,
+    robot_description: Topic<Ros<RosString>>,
     /// The URDF for `/robot_description`, until it is logged.
     urdf: String,
     controller: Topic<Ros<ControllerMsg>>,
@@ -339,7 +338,7 @@ impl Recorder {
             )?,
             urdf: scene.urdf(crate::scene::urdf::DEFAULT_PORT),
             controller: Topic::with_qos(&ctx, "/controller", qos("/controller"))?,
-            tf: Frames::new(&ctx, ros)?,
+            tf: Frames::new(&ctx, "/tf", ros)?,
             scene: if ros {
                 None
             } else {
@@ -348,7 +347,7 @@ impl Recorder {
             contacts: Topic::with_qos(&ctx, "/contacts", qos("/contacts"))?,
             motors: Topic::with_qos(&ctx, "/motors", qos("/motors"))?,
             bus: Topic::with_qos(&ctx, "/bus", qos("/bus"))?,
-            events: Events::new(&ctx, ros)?,
+            events: Events::new(&ctx, "/events", ros)?,
             ctx,
             file,
             live: None,
@@ -508,7 +507,7 @@ impl Recorder {
                     name: "pipesnake".into(),
                     msg: text.into(),
                 };
-                topic.log(&log, &mut self.buf, ns);
+                topic.log(&Ros(log), &mut self.buf, ns);
             }
         }
         self.messages += 1;

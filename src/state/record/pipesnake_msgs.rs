@@ -5,48 +5,8 @@
 //! readers decode from the schema the file carries. The schemas are the package's `.msg`
 //! files themselves (`include_str!`), so the two cannot drift.
 
-use super::encoding::Payload;
 use super::messages::{BusMsg, ContactsMsg, ControllerMsg, MotorsMsg, Stamp};
-use super::ros2::{Cdr, SEPARATOR, header_definitions, put};
-use foxglove::bytes::BufMut;
-use foxglove::{Encode, Schema};
-
-/// A message of `pipesnake_msgs`: its type name, its `ros2msg` schema, its CDR payload.
-pub(super) trait RosMessage {
-    /// The ROS 2 type, e.g. `pipesnake_msgs/msg/Controller`.
-    const ROS_NAME: &'static str;
-    /// The `.msg` definition with its dependencies, as MCAP's `ros2msg` schema text.
-    fn definition() -> String;
-    /// The fields after the encapsulation header.
-    fn write_cdr(&self, c: &mut Cdr<'_>);
-}
-
-/// A `pipesnake_msgs` message, for a CDR channel.
-pub(super) struct Ros<T>(pub(super) T);
-
-impl<T: RosMessage> Encode for Ros<T> {
-    type Error = std::convert::Infallible;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(
-            T::ROS_NAME,
-            "ros2msg",
-            T::definition().into_bytes(),
-        ))
-    }
-    fn get_message_encoding() -> String {
-        "cdr".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        put(self, buf)
-    }
-}
-
-impl<T: RosMessage> Payload for Ros<T> {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        self.0.write_cdr(&mut Cdr::new(buf));
-        true
-    }
-}
+use super::ros2::{Cdr, RosMessage, SEPARATOR, header_definitions};
 
 /// The `.msg` files of `assets/ros/pipesnake_msgs/msg/`.
 pub(super) mod msg {
@@ -147,6 +107,8 @@ impl RosMessage for BusMsg {
 #[cfg(test)]
 mod tests {
     use super::super::BusRecord;
+    use super::super::encoding::Payload;
+    use super::super::ros2::Ros;
     use super::*;
 
     #[test]

@@ -38,15 +38,46 @@ pub(super) fn joint_state_schema() -> String {
     )
 }
 
-/// The SDK's typed path ([`Encode::encode`]): the payload as [`Payload`] writes it.
-pub(super) fn put(
-    msg: &impl Payload,
-    buf: &mut impl BufMut,
-) -> Result<(), std::convert::Infallible> {
-    let mut v = Vec::new();
-    msg.write_to(&mut v);
-    buf.put_slice(&v);
-    Ok(())
+/// A ROS 2 message: its type name, its `ros2msg` schema (the definition and its
+/// dependencies), its CDR fields. [`Ros`] makes it a channel's message.
+pub(super) trait RosMessage {
+    /// The ROS 2 type, e.g. `sensor_msgs/msg/JointState`.
+    const ROS_NAME: &'static str;
+    /// The definition with its dependencies, as MCAP's `ros2msg` schema text.
+    fn definition() -> String;
+    /// The fields after the encapsulation header.
+    fn write_cdr(&self, c: &mut Cdr<'_>);
+}
+
+/// A ROS 2 message, for a CDR channel.
+pub(super) struct Ros<T>(pub(super) T);
+
+impl<T: RosMessage> Encode for Ros<T> {
+    type Error = std::convert::Infallible;
+    fn get_schema() -> Option<Schema> {
+        Some(Schema::new(
+            T::ROS_NAME,
+            "ros2msg",
+            T::definition().into_bytes(),
+        ))
+    }
+    fn get_message_encoding() -> String {
+        "cdr".into()
+    }
+    /// The SDK's typed path: the payload as [`Payload`] writes it.
+    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
+        let mut v = Vec::new();
+        self.write_to(&mut v);
+        buf.put_slice(&v);
+        Ok(())
+    }
+}
+
+impl<T: RosMessage> Payload for Ros<T> {
+    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
+        self.0.write_cdr(&mut Cdr::new(buf));
+        true
+    }
 }
 
 /// A CDR payload being written (little-endian, after the encapsulation header).
@@ -128,9 +159,12 @@ pub(super) struct JointState {
     pub(super) effort: Vec<f64>,
 }
 
-impl JointState {
-    fn write(&self, buf: &mut Vec<u8>) {
-        let mut c = Cdr::new(buf);
+impl RosMessage for JointState {
+    const ROS_NAME: &'static str = "sensor_msgs/msg/JointState";
+    fn definition() -> String {
+        joint_state_schema()
+    }
+    fn write_cdr(&self, c: &mut Cdr<'_>) {
         c.header(self.sec, self.nanosec, &self.frame_id);
         c.u32(self.name.len() as u32);
         for n in &self.name {
@@ -142,55 +176,17 @@ impl JointState {
     }
 }
 
-impl Encode for JointState {
-    type Error = std::convert::Infallible;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(
-            "sensor_msgs/msg/JointState",
-            "ros2msg",
-            joint_state_schema().into_bytes(),
-        ))
-    }
-    fn get_message_encoding() -> String {
-        "cdr".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        put(self, buf)
-    }
-}
-
-impl Payload for JointState {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        self.write(buf);
-        true
-    }
-}
-
 /// `std_msgs/msg/String` (the robot's URDF on `/robot_description`).
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct RosString(pub(super) String);
 
-impl Encode for RosString {
-    type Error = std::convert::Infallible;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(
-            "std_msgs/msg/String",
-            "ros2msg",
-            b"string data\n".to_vec(),
-        ))
+impl RosMessage for RosString {
+    const ROS_NAME: &'static str = "std_msgs/msg/String";
+    fn definition() -> String {
+        "string data\n".into()
     }
-    fn get_message_encoding() -> String {
-        "cdr".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        put(self, buf)
-    }
-}
-
-impl Payload for RosString {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        Cdr::new(buf).string(&self.0);
-        true
+    fn write_cdr(&self, c: &mut Cdr<'_>) {
+        c.string(&self.0);
     }
 }
 
@@ -211,34 +207,19 @@ pub(super) struct TfMessage {
     pub(super) transforms: Vec<Transform>,
 }
 
-impl Encode for TfMessage {
-    type Error = std::convert::Infallible;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(
-            "tf2_msgs/msg/TFMessage",
-            "ros2msg",
-            format!(
-                "geometry_msgs/TransformStamped[] transforms\n\
-                 {SEPARATOR}\nMSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform\n\
-                 {SEPARATOR}\nMSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n\
-                 {SEPARATOR}\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n\
-                 {SEPARATOR}\nMSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n{}",
-                header_definitions()
-            )
-            .into_bytes(),
-        ))
+impl RosMessage for TfMessage {
+    const ROS_NAME: &'static str = "tf2_msgs/msg/TFMessage";
+    fn definition() -> String {
+        format!(
+            "geometry_msgs/TransformStamped[] transforms\n\
+             {SEPARATOR}\nMSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform\n\
+             {SEPARATOR}\nMSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n\
+             {SEPARATOR}\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n\
+             {SEPARATOR}\nMSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n{}",
+            header_definitions()
+        )
     }
-    fn get_message_encoding() -> String {
-        "cdr".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        put(self, buf)
-    }
-}
-
-impl Payload for TfMessage {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        let mut c = Cdr::new(buf);
+    fn write_cdr(&self, c: &mut Cdr<'_>) {
         c.u32(self.transforms.len() as u32);
         for t in &self.transforms {
             c.header(self.sec, self.nanosec, &t.parent);
@@ -247,7 +228,6 @@ impl Payload for TfMessage {
                 c.f64(*x);
             }
         }
-        true
     }
 }
 
@@ -269,31 +249,16 @@ impl RosLog {
     pub(super) const WARN: u8 = 30;
 }
 
-impl Encode for RosLog {
-    type Error = std::convert::Infallible;
-    fn get_schema() -> Option<Schema> {
-        Some(Schema::new(
-            "rcl_interfaces/msg/Log",
-            "ros2msg",
-            format!(
-                "byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n\
-                 builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\nstring file\nstring function\nuint32 line\n\
-                 {SEPARATOR}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
-            )
-            .into_bytes(),
-        ))
+impl RosMessage for RosLog {
+    const ROS_NAME: &'static str = "rcl_interfaces/msg/Log";
+    fn definition() -> String {
+        format!(
+            "byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n\
+             builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\nstring file\nstring function\nuint32 line\n\
+             {SEPARATOR}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+        )
     }
-    fn get_message_encoding() -> String {
-        "cdr".into()
-    }
-    fn encode(&self, buf: &mut impl BufMut) -> Result<(), Self::Error> {
-        put(self, buf)
-    }
-}
-
-impl Payload for RosLog {
-    fn write_to(&self, buf: &mut Vec<u8>) -> bool {
-        let mut c = Cdr::new(buf);
+    fn write_cdr(&self, c: &mut Cdr<'_>) {
         c.i32(self.sec);
         c.u32(self.nanosec);
         c.u8(self.level);
@@ -302,7 +267,6 @@ impl Payload for RosLog {
         c.string("");
         c.string("");
         c.u32(0);
-        true
     }
 }
 
@@ -327,7 +291,7 @@ mod tests {
             effort: vec![],
         };
         let mut b = Vec::new();
-        m.write(&mut b);
+        assert!(Ros(m).write_to(&mut b));
         let mut want = vec![0, 1, 0, 0];
         want.extend_from_slice(&7i32.to_le_bytes());
         want.extend_from_slice(&5u32.to_le_bytes());
@@ -344,7 +308,7 @@ mod tests {
     #[test]
     fn a_string_is_its_length_with_the_nul_then_the_bytes() {
         let mut b = Vec::new();
-        RosString("<robot/>".into()).write_to(&mut b);
+        assert!(Ros(RosString("<robot/>".into())).write_to(&mut b));
         let mut want = vec![0, 1, 0, 0, 9, 0, 0, 0];
         want.extend_from_slice(b"<robot/>\0");
         assert_eq!(b, want);
@@ -366,7 +330,7 @@ mod tests {
             }],
         };
         let mut b = Vec::new();
-        assert!(m.write_to(&mut b));
+        assert!(Ros(m).write_to(&mut b));
         let mut want = vec![0, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0];
         want.extend_from_slice(&[2, 0, 0, 0, b'w', 0, 0, 0]);
         want.extend_from_slice(&[2, 0, 0, 0, b'c', 0, 0, 0, 0, 0, 0, 0]);
@@ -389,7 +353,7 @@ mod tests {
             msg: "hi".into(),
         };
         let mut b = Vec::new();
-        assert!(m.write_to(&mut b));
+        assert!(Ros(m).write_to(&mut b));
         let mut want = vec![0, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 30, 0, 0, 0];
         want.extend_from_slice(&[2, 0, 0, 0, b'n', 0, 0, 0]);
         want.extend_from_slice(&[3, 0, 0, 0, b'h', b'i', 0, 0]);
