@@ -806,20 +806,9 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
 /// read whole by `rosbags` (scripts/rosbag_read.py), every channel a ROS 2 message.
 #[test]
 fn robot_mirror_and_virtual_bus_write_ros2_bags() {
-    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
-    let has = Command::new(&py)
-        .args(["-c", "import rosbags.rosbag2"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has {
-        assert!(
-            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
-            "rosbags is not installed: run scripts/test.sh (it makes .venv-peers), or set \
-             PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
-        );
-        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the rosbags check");
+    let Some(py) = common::peer("rosbags.rosbag2") else {
         return;
-    }
+    };
     let _one = serial();
     let l = link("bag");
     let dir = std::env::temp_dir().join(format!("pipesnake-bus-{}-bag-out", std::process::id()));
@@ -846,22 +835,7 @@ fn robot_mirror_and_virtual_bus_write_ros2_bags() {
     }
     let b = bus.wait_with_output().unwrap();
     assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
-    let read = |bag: &std::path::Path| -> serde_json::Value {
-        let o = Command::new(&py)
-            .arg(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/scripts/rosbag_read.py"
-            ))
-            .arg(bag)
-            .arg(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/assets/ros/pipesnake_msgs/msg"
-            ))
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        serde_json::from_slice(&o.stdout).unwrap()
-    };
+    let read = |bag: &std::path::Path| common::rosbag_read(&py, bag);
     for (name, bag, contacts, bus_counters) in [
         ("robot", &rb, false, true),
         ("mirror", &mb, false, true),

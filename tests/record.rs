@@ -444,20 +444,9 @@ fn an_experiment_records_one_file_per_trial() {
 /// `pipesnake urdf` prints, and `/controller` as `pipesnake_msgs/msg/Controller`.
 #[test]
 fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
-    let py = std::env::var("PIPESNAKE_PYTHON").unwrap_or_else(|_| "python3".into());
-    let has = Command::new(&py)
-        .args(["-c", "import mcap_ros2.reader"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has {
-        assert!(
-            std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
-            "mcap-ros2-support is not installed: run scripts/test.sh (it makes .venv-peers), or \
-             set PIPESNAKE_PYTHON to a Python that has it (PIPESNAKE_SKIP_PEERS=1 skips this test)"
-        );
-        eprintln!("SKIPPED (PIPESNAKE_SKIP_PEERS=1): the ROS 2 reader check");
+    let Some(py) = common::peer("mcap_ros2.reader") else {
         return;
-    }
+    };
     let dir = scratch("ros2");
     let file = dir.join("r.mcap");
     let o = pipesnake(&[
@@ -472,15 +461,7 @@ fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
         file.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let d = Command::new(&py)
-        .args([
-            concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/ros2_read.py"),
-            file.to_str().unwrap(),
-        ])
-        .output()
-        .expect("run ros2_read.py");
-    assert!(d.status.success(), "{}", stderr(&d));
-    let v: serde_json::Value = serde_json::from_slice(&d.stdout).unwrap();
+    let v = common::script(&py, "ros2_read.py", &[&file]);
     let u = pipesnake(&["urdf"]);
     assert!(u.status.success(), "{}", stderr(&u));
     let urdf = String::from_utf8_lossy(&u.stdout).into_owned();

@@ -345,9 +345,7 @@ fn a_recording_played_back_is_shown() {
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     // What the viewer showed is recorded as a ROS 2 bag, which rosbags reads whole.
     if let Some(py) = common::peer("rosbags.rosbag2") {
-        let msgs =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/ros/pipesnake_msgs/msg");
-        let v = common::script(&py, "rosbag_read.py", &[&bag, &msgs]);
+        let v = common::rosbag_read(&py, &bag);
         let t = &v["topics"];
         assert!(t["/joint_states"]["read"].as_u64().unwrap() > 10, "{t}");
         assert_eq!(

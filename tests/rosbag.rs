@@ -8,14 +8,10 @@
 mod common;
 
 use common::{csv_column, peer, pipesnake, script, stderr};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("bag", name)
-}
-
-fn msg_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/ros/pipesnake_msgs/msg")
 }
 
 /// The URDF of `pipesnake urdf`: its link and joint names.
@@ -65,7 +61,7 @@ fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
     assert_eq!(files, ["metadata.yaml", "trial_0.mcap"]);
     assert!(!dir.join("trial.part").exists());
 
-    let v = script(&py, "rosbag_read.py", &[&bag, &msg_dir()]);
+    let v = common::rosbag_read(&py, &bag);
     let topics = v["topics"].as_object().unwrap();
     let types: Vec<(&str, &str)> = topics
         .iter()
@@ -241,11 +237,7 @@ fn an_experiment_writes_one_bag_per_trial() {
     bags.sort();
     assert_eq!(bags.len(), 8, "{bags:?}");
     assert_eq!(bags[0], "admittance-down-seed4");
-    let v = script(
-        &py,
-        "rosbag_read.py",
-        &[&dir.join("bags/hybrid-up-seed4"), &msg_dir()],
-    );
+    let v = common::rosbag_read(&py, &dir.join("bags/hybrid-up-seed4"));
     // One joint state per control cycle of the trial's simulated time (results.csv's).
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     let row = common::csv_rows(&results)

@@ -389,6 +389,17 @@ pub fn script(py: &str, name: &str, args: &[&Path]) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
+/// `assets/ros/pipesnake_msgs/msg`: the shipped `.msg` files of our own messages.
+pub fn msg_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/ros/pipesnake_msgs/msg")
+}
+
+/// A ROS 2 bag read whole by `rosbags` (`scripts/rosbag_read.py`, our types registered from
+/// the shipped `.msg` files), with the peers' Python `py`.
+pub fn rosbag_read(py: &str, bag: &Path) -> serde_json::Value {
+    script(py, "rosbag_read.py", &[bag, &msg_dir()])
+}
+
 /// A recording through both independent MCAP readers, Foxglove's `mcap-ros2-support`
 /// (`scripts/ros2_read.py`) and Rerun's command line (`scripts/rerun_read.py`): each decodes
 /// `joint_states` joint states, the URDF once, and (Rerun) the links' 25 frames and our
