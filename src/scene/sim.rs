@@ -29,10 +29,6 @@ pub struct Sim {
     pub pgs_iterations: usize,
     /// Impulse or multibody joints.
     pub joints: JointKind,
-    /// Passes over each servo joint's own rows per PGS iteration (the vendored rapier's
-    /// `num_joint_row_passes`; 1 = plain rapier). The armature makes the drive row stiff,
-    /// and a stiff row converges slowly against the joint's locked rows (docs/physics.md).
-    pub joint_row_passes: usize,
     /// The gear's stiffness in `joints: Rotor`, N·m/rad. Not from a source (ROBOTIS
     /// publishes none): a numerical choice, stiff enough that the geared servo's stall
     /// torque (4.19 N·m) winds the gear by less than one encoder count (0.088°, so
@@ -66,7 +62,6 @@ impl Default for Sim {
             solver_iterations: 1,
             pgs_iterations: 4,
             joints: JointKind::Rotor,
-            joint_row_passes: 1,
             gear_stiffness_nm_per_rad: 3000.0,
             friction: 0.5,
             contact_hz: 240.0,

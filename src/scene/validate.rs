@@ -280,7 +280,6 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     c.within("sim.physics_hz", sm.physics_hz, 50.0, 20000.0)?;
     c.whole("sim.solver_iterations", sm.solver_iterations)?;
     c.whole("sim.pgs_iterations", sm.pgs_iterations)?;
-    c.whole("sim.joint_row_passes", sm.joint_row_passes)?;
     if ct.rate_hz > sm.physics_hz {
         return Err(c.fail("controller.rate_hz", "must not exceed sim.physics_hz"));
     }
@@ -374,12 +373,11 @@ fn parse_value(text: &str) -> Option<serde_json::Value> {
 
 /// The whole-number fields, their ranges and what they count: `check` enforces them and
 /// `--set` names them in its message.
-pub(super) const WHOLE_FIELDS: [(&str, u64, u64, &str); 5] = [
+pub(super) const WHOLE_FIELDS: [(&str, u64, u64, &str); 4] = [
     ("robot.n", 1, 64, "pitch joints"),
     ("rack.pipes", 2, 100, "pipes"),
     ("sim.solver_iterations", 1, 64, "substeps"),
     ("sim.pgs_iterations", 1, 64, "PGS iterations"),
-    ("sim.joint_row_passes", 1, 64, "passes"),
 ];
 
 /// The unit a scene field's name ends in (the scene's SI naming: `_m`, `_nm`, `_hz`, …).

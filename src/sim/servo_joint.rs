@@ -243,7 +243,6 @@ fn output_inertia(
 
 fn free_motor_joint(revolute: &GenericJoint) -> GenericJoint {
     let mut j = *revolute;
-    j.row_passes = 1;
     j.locked_axes = JointAxesMask::empty();
     j.limit_axes = JointAxesMask::empty();
     j.coupled_axes = JointAxesMask::empty();
@@ -278,21 +277,18 @@ fn set_motor(m: &mut JointMotor, d: &JointDrive, damping: f64, target_velocity: 
 impl ServoJoint {
     /// Inserts the servo joint `revolute` (a revolute joint about its local AngX axis,
     /// `axis` in the parent's frame) between `parent` and `child` as an impulse joint with
-    /// its torque and friction rows, all idle. The revolute joint's rows are solved
-    /// `row_passes` times in each PGS iteration (`sim.joint_row_passes`). Without `geared`
-    /// (the ideal servo) the torque and friction rows are left out.
+    /// its torque and friction rows, all idle. Without `geared` (the ideal servo) the torque
+    /// and friction rows are left out.
     pub fn insert(
         sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
         child: RigidBodyHandle,
         revolute: GenericJoint,
         axis: Vector,
-        row_passes: usize,
         geared: bool,
     ) -> Self {
         let mut main = revolute;
         idle_motor(&mut main);
-        main.row_passes = row_passes.clamp(1, u8::MAX as usize) as u8;
         let torque = free_motor_joint(&main);
         let friction = free_motor_joint(&main);
         let main = sets.impulse.insert(parent, child, main, true);
@@ -342,7 +338,6 @@ impl ServoJoint {
     ) -> Self {
         let mut main = revolute;
         idle_motor(&mut main);
-        main.row_passes = 1;
         // The servo joints' rows in SIMD lanes, four joints at a time (the vendored rapier's
         // patch 10: the snake's 24 joints make two colors of 12, which rapier would solve
         // one joint at a time; the same rows, 30-37 % faster steps, docs/performance.md).
@@ -369,7 +364,7 @@ impl ServoJoint {
     }
 
     /// Inserts a servo joint as the scene asks: a multibody or an impulse joint
-    /// (`sim.joints`, with `sim.joint_row_passes`), with the geared servo's rows or not
+    /// (`sim.joints`), with the geared servo's rows or not
     /// (`servo.model`). Where rapier refuses a multibody joint (the bodies would close a
     /// loop) it becomes an impulse joint.
     pub fn insert_for(
@@ -381,7 +376,6 @@ impl ServoJoint {
         axis: Vector,
     ) -> Self {
         let geared = scene.servo.model == crate::scene::ServoModel::Geared;
-        let passes = scene.sim.joint_row_passes;
         if geared && scene.sim.joints == crate::scene::JointKind::Rotor {
             let k = scene.sim.gear_stiffness_nm_per_rad;
             return Self::insert_rotor(sets, parent, child, revolute, axis, k);
@@ -391,7 +385,7 @@ impl ServoJoint {
         {
             return j;
         }
-        Self::insert(sets, parent, child, revolute, axis, passes, geared)
+        Self::insert(sets, parent, child, revolute, axis, geared)
     }
 
     /// A multibody joint's handle (None for an impulse joint).
