@@ -27,7 +27,7 @@
 //!
 //! The rows change every physics step, which rapier's `ImpulseJointSet::get_mut` would pay
 //! for with a full re-stage of the joint assembly; the vendored rapier's `motors_mut`
-//! changes motor parameters without one (`vendor/rapier3d/PIPESNAKE-PATCH.md`).
+//! changes motor parameters without one (`vendor/rapier3d-patches/`).
 
 use crate::servo::JointDrive;
 use bevy_rapier3d::rapier::math::{Real, Rotation, Vector};

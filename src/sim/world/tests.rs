@@ -62,7 +62,7 @@ fn resting_depth(spring: Option<(f32, f32)>, multibody: bool) -> f32 {
     depths(spring, multibody, 3000)[2999]
 }
 
-/// The vendored rapier's patches 7 and 8 (`vendor/rapier3d/PIPESNAKE-PATCH.md`): the
+/// The vendored rapier's patches 7 and 8 (`vendor/rapier3d-patches/`): the
 /// joint-space mass matrix M that rapier now forms by the composite rigid-body algorithm,
 /// and its explicit inverse, checked against the kinetic energy summed body by body
 /// (½·Σ mᵢ|vᵢ|² + ωᵢ·Iᵢωᵢ with each body's velocity Jᵢ·q̇ from its body Jacobian — the
@@ -357,7 +357,7 @@ fn wide_joint_rows_match_rapiers_scalar_rows() {
     assert!(differs, "bit-identical: the SIMD chunk was not used");
 }
 
-/// The vendored rapier's patch 9 (`vendor/rapier3d/PIPESNAKE-PATCH.md`): solving the rows
+/// The vendored rapier's patch 9 (`vendor/rapier3d-patches/`): solving the rows
 /// of body-disjoint joints in turn gives exactly rapier's own order's results, bit for
 /// bit, on a chain whose motors saturate and whose limits engage.
 #[test]
