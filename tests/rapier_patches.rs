@@ -18,7 +18,10 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 /// files cargo writes (the series' first patch drops the tests from `Cargo.toml`).
 fn not_vendored(path: &str) -> bool {
     path.starts_with("tests/")
-        || matches!(path, "Cargo.lock" | "Cargo.toml.orig" | ".cargo_vcs_info.json")
+        || matches!(
+            path,
+            "Cargo.lock" | "Cargo.toml.orig" | ".cargo_vcs_info.json"
+        )
 }
 
 fn copy_tree(from: &Path, to: &Path) {
@@ -115,7 +118,9 @@ fn the_vendored_rapier_is_the_published_crate_plus_the_series() {
     for (path, digest) in &digests {
         match published.get(path) {
             None => wrong.push(format!("{path}: not in the published crate")),
-            Some(p) if p != digest => wrong.push(format!("{path}: differs from the published file")),
+            Some(p) if p != digest => {
+                wrong.push(format!("{path}: differs from the published file"))
+            }
             Some(_) => {}
         }
     }
