@@ -20,6 +20,7 @@
 //! world itself is [`sim::SimWorld`]).
 
 #![warn(missing_docs)]
+#![warn(unreachable_pub)]
 
 #[doc(hidden)]
 pub mod cli;

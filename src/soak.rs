@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 
 /// The process's resident set size, KiB (`VmRSS` in `/proc/self/status`; None where there
 /// is no such file).
-pub fn rss_kib() -> Option<u64> {
+pub(crate) fn rss_kib() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     parse_vm_rss(&status)
 }
@@ -44,7 +44,7 @@ fn parse_vm_rss(status: &str) -> Option<u64> {
 
 /// A trial of the sim soak that ended before the soak did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Restart {
+pub(crate) struct Restart {
     /// When, in the soak's simulated time, s.
     pub at_s: f64,
     /// Why (`fell_out`, `overload`, `link_in_pipe`, …).
@@ -53,7 +53,7 @@ pub struct Restart {
 
 /// What `pipesnake soak sim` measured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SimSoak {
+pub(crate) struct SimSoak {
     /// The controller.
     pub controller: String,
     /// The first trial's seed (each restart takes the next).
@@ -155,7 +155,7 @@ struct Mark {
 
 /// Runs the sim soak: `mode` on `scene` from `seed` for `seconds` of simulated time, or until
 /// `stop` is set.
-pub fn sim(
+pub(crate) fn sim(
     scene: &Scene,
     mode: crate::control::Mode,
     seed: u64,
@@ -273,7 +273,7 @@ pub fn sim(
 
 /// What `pipesnake soak bus` measured.
 #[derive(Debug, Clone, Serialize)]
-pub struct BusSoak {
+pub(crate) struct BusSoak {
     /// The drive's report (cycles, failed cycles, rate, bytes per cycle, torque off).
     pub drive: Report,
     /// Bytes the drive sent over the whole soak.
@@ -340,7 +340,7 @@ impl std::fmt::Display for BusSoak {
 
 /// Why the bus soak could not run.
 #[derive(Debug, thiserror::Error)]
-pub enum BusSoakError {
+pub(crate) enum BusSoakError {
     /// The virtual bus could not open its pseudo-terminal.
     #[error("virtual bus: {0}")]
     VirtualBus(#[from] crate::sim::bus::VirtualBusError),
@@ -362,7 +362,7 @@ pub enum BusSoakError {
 
 /// Runs the bus soak: the drive (hybrid, shuttling, `scene`'s rate) against the virtual bus
 /// for `seconds` of wall time, or until `stop` is set.
-pub fn bus(
+pub(crate) fn bus(
     scene: &Scene,
     seed: u64,
     seconds: f64,

@@ -9,14 +9,14 @@
 
 use super::servo_joint::{JointSets, ServoJoint, clear_friction_torques};
 use crate::scene::Scene;
-pub use crate::servo::trajectory::Trajectory;
+pub(crate) use crate::servo::trajectory::Trajectory;
 use crate::servo::{Goal, OperatingMode, Xh430, units};
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
 
 /// The pendulum and how to drive it.
 #[derive(Debug, Clone, PartialEq)]
-pub struct BenchSpec {
+pub(crate) struct BenchSpec {
     /// The tip mass, kg.
     pub mass_kg: f64,
     /// The arm's mass, kg.
@@ -33,12 +33,12 @@ pub struct BenchSpec {
 
 impl BenchSpec {
     /// The pendulum's inertia about the shaft, kg·m².
-    pub fn inertia_kgm2(&self) -> f64 {
+    pub(crate) fn inertia_kgm2(&self) -> f64 {
         (self.mass_kg + self.arm_mass_kg / 3.0) * self.length_m.powi(2)
     }
     /// The gravity torque at angle q, N·m (the tests' closed-form reference).
     #[cfg(test)]
-    pub fn gravity_torque_nm(&self, q: f64) -> f64 {
+    pub(crate) fn gravity_torque_nm(&self, q: f64) -> f64 {
         -(self.mass_kg + self.arm_mass_kg / 2.0)
             * self.scene.sim.gravity_mps2
             * self.length_m
@@ -67,7 +67,7 @@ pub struct BenchRow {
 
 /// The RMS of the tracking error q − q_goal over the rows with torque on, rad (0 when no
 /// row has torque on): what `servo-bench` reports as `tracking_rms_rad`.
-pub fn tracking_rms_rad(rows: &[BenchRow]) -> f64 {
+pub(crate) fn tracking_rms_rad(rows: &[BenchRow]) -> f64 {
     let on = rows.iter().filter(|r| r.torque_enable);
     let (sum, n) = on.fold((0.0, 0usize), |(s, n), r| {
         (s + (r.q_rad - r.goal_rad).powi(2), n + 1)
@@ -76,7 +76,7 @@ pub fn tracking_rms_rad(rows: &[BenchRow]) -> f64 {
 }
 
 /// `servo.csv`: the header and one line per row.
-pub fn csv(rows: &[BenchRow]) -> String {
+pub(crate) fn csv(rows: &[BenchRow]) -> String {
     let mut out = String::from(CSV_HEADER) + "\n";
     for r in rows {
         out += &r.csv();
@@ -86,7 +86,7 @@ pub fn csv(rows: &[BenchRow]) -> String {
 }
 
 /// The CSV header of `servo.csv`.
-pub const CSV_HEADER: &str =
+pub(crate) const CSV_HEADER: &str =
     "t,goal_rad,q_rad,dq_rad_s,motor_torque_nm,friction_torque_nm,torque_enable";
 
 impl BenchRow {
@@ -106,7 +106,7 @@ impl BenchRow {
 }
 
 /// The radius of the ball the tip mass is taken as, for its own inertia, m.
-pub const TIP_RADIUS_M: f64 = 0.025;
+pub(crate) const TIP_RADIUS_M: f64 = 0.025;
 
 /// The pendulum world: a fixed base and the arm, joined by one servo joint about x.
 pub(crate) struct Pendulum {
@@ -241,7 +241,7 @@ impl Pendulum {
 }
 
 /// Runs the bench over the trajectory's 6 s; one row per physics step.
-pub fn run(spec: &BenchSpec) -> Vec<BenchRow> {
+pub(crate) fn run(spec: &BenchSpec) -> Vec<BenchRow> {
     let mut p = Pendulum::new(spec);
     let params = spec.scene.xh430_params();
     let mut servo = Xh430::new(params);

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 /// Gain 900, D 0 on the family's torque basis, as a fresh servo reads them), position mode,
 /// torque off, the overload detector off (as in `servo-bench --replay`: BAM's bench never
 /// tripped it).
-pub fn bench_servo(spec: &BenchSpec) -> Xh430 {
+pub(crate) fn bench_servo(spec: &BenchSpec) -> Xh430 {
     let mut params = spec.scene.xh430_params();
     params.overload_fraction = 1.0;
     params.overload_time_s = 1e9;
@@ -29,7 +29,7 @@ pub fn bench_servo(spec: &BenchSpec) -> Xh430 {
 
 /// What the bench did by its end.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct BenchBusSummary {
+pub(crate) struct BenchBusSummary {
     /// Simulated time since the first torque enable, s.
     pub sim_seconds: f64,
     /// Whether the servo's torque is on at the end.
@@ -52,7 +52,7 @@ pub struct BenchBusSummary {
 /// time, until `seconds` of simulated time have passed since a client first turned the
 /// torque on (the arm hangs at rest until then and the clock stands), or `stop` is set;
 /// `q_offset` is the bench's angle offset (gravity acts at q + q_offset).
-pub fn serve(
+pub(crate) fn serve(
     bus: &mut VirtualBus,
     spec: &BenchSpec,
     q_offset: f64,

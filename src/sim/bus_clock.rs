@@ -34,14 +34,14 @@ pub struct BusClock {
 }
 
 /// The nominal control period in physics steps.
-pub fn nominal_steps(scene: &Scene) -> u32 {
+pub(crate) fn nominal_steps(scene: &Scene) -> u32 {
     (scene.sim.physics_hz / scene.controller.rate_hz)
         .round()
         .max(1.0) as u32
 }
 
 /// The scene's cycle (`None`: `bus.model: Ideal`).
-pub fn of(scene: &Scene) -> Option<BusClock> {
+pub(crate) fn of(scene: &Scene) -> Option<BusClock> {
     if scene.bus.model == BusModel::Ideal {
         return None;
     }
@@ -79,7 +79,7 @@ pub fn of(scene: &Scene) -> Option<BusClock> {
 
 /// A scene whose bus cannot keep `controller.rate_hz` while it asks `bus.strict_period`:
 /// refused, naming the two.
-pub fn check_strict(scene: &Scene, file: &str) -> Result<(), SceneError> {
+pub(crate) fn check_strict(scene: &Scene, file: &str) -> Result<(), SceneError> {
     let Some(c) = of(scene).filter(|_| scene.bus.strict_period) else {
         return Ok(());
     };

@@ -39,7 +39,7 @@ const FAR_VELOCITY: f32 = 1.0e4;
 const UNBOUNDED: f32 = 1.0e9;
 
 /// The rapier sets a servo joint touches.
-pub struct JointSets<'a> {
+pub(crate) struct JointSets<'a> {
     /// The rigid bodies.
     pub bodies: &'a mut RigidBodySet,
     /// The impulse joints.
@@ -50,7 +50,7 @@ pub struct JointSets<'a> {
 
 impl<'a> JointSets<'a> {
     /// The sets of a rapier world.
-    pub fn of(world: &'a mut PhysicsWorld) -> Self {
+    pub(crate) fn of(world: &'a mut PhysicsWorld) -> Self {
         Self {
             bodies: &mut world.bodies,
             impulse: &mut world.impulse_joints,
@@ -195,7 +195,7 @@ impl Rotor {
 
 /// One servo joint.
 #[derive(Debug, Clone, Copy)]
-pub struct ServoJoint {
+pub(crate) struct ServoJoint {
     main: Main,
     parent: RigidBodyHandle,
     child: RigidBodyHandle,
@@ -279,7 +279,7 @@ impl ServoJoint {
     /// `axis` in the parent's frame) between `parent` and `child` as an impulse joint with
     /// its torque and friction rows, all idle. Without `geared` (the ideal servo) the torque
     /// and friction rows are left out.
-    pub fn insert(
+    pub(crate) fn insert(
         sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
         child: RigidBodyHandle,
@@ -328,7 +328,7 @@ impl ServoJoint {
 
     /// The same as an impulse joint with the rotor as its own state behind a gear spring of
     /// `gear_stiffness` N·m/rad (`Rotor`): one motor row, the gear.
-    pub fn insert_rotor(
+    pub(crate) fn insert_rotor(
         sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
         child: RigidBodyHandle,
@@ -350,7 +350,7 @@ impl ServoJoint {
 
     /// The same as a multibody joint (`child` becomes a link of `parent`'s multibody).
     /// `None` when rapier refuses the joint (it would close a loop).
-    pub fn insert_multibody(
+    pub(crate) fn insert_multibody(
         sets: &mut JointSets<'_>,
         parent: RigidBodyHandle,
         child: RigidBodyHandle,
@@ -367,7 +367,7 @@ impl ServoJoint {
     /// (`sim.joints`), with the geared servo's rows or not
     /// (`servo.model`). Where rapier refuses a multibody joint (the bodies would close a
     /// loop) it becomes an impulse joint.
-    pub fn insert_for(
+    pub(crate) fn insert_for(
         sets: &mut JointSets<'_>,
         scene: &crate::scene::Scene,
         parent: RigidBodyHandle,
@@ -389,7 +389,7 @@ impl ServoJoint {
     }
 
     /// A multibody joint's handle (None for an impulse joint).
-    pub fn multibody_handle(&self) -> Option<MultibodyJointHandle> {
+    pub(crate) fn multibody_handle(&self) -> Option<MultibodyJointHandle> {
         match self.main {
             Main::Multibody(h) => Some(h),
             Main::Impulse { .. } | Main::Rotor(_) => None,
@@ -400,7 +400,7 @@ impl ServoJoint {
     /// `load_nm` is the load on the output shaft the servo last estimated (for the
     /// stopping torque of the multibody friction); `(q, dq)` the joint's angle and rate now
     /// ([`joint_angle_rate`] of its bodies as they are), which the rotor is integrated against.
-    pub fn apply(
+    pub(crate) fn apply(
         &mut self,
         sets: &mut JointSets<'_>,
         d: &JointDrive,
@@ -512,7 +512,7 @@ impl ServoJoint {
     /// armature's −I_a·(ω' − ω)/dt that the drive row also carries). A multibody joint's
     /// motor does not report its impulse (rapier 0.35), so there the law the motor and
     /// damping solve is evaluated at the state after the step.
-    pub fn delivered_torque(
+    pub(crate) fn delivered_torque(
         &self,
         joints: &ImpulseJointSet,
         dt: f64,
@@ -540,7 +540,7 @@ impl ServoJoint {
     }
 
     /// The gear friction torque applied in the last step, N·m.
-    pub fn friction_torque(&self, joints: &ImpulseJointSet, dt: f64) -> f64 {
+    pub(crate) fn friction_torque(&self, joints: &ImpulseJointSet, dt: f64) -> f64 {
         match self.main {
             Main::Impulse { friction, .. } => Self::row_torque(joints, friction, dt),
             Main::Multibody(_) | Main::Rotor(_) => self.friction_nm,
@@ -552,7 +552,7 @@ impl ServoJoint {
     /// the rates before and after the step, τ_m the servo's motor torque). The estimate
     /// feeds the next step's friction, so it lags by a step; averaged over the last two
     /// steps, which removes the period-2 ripple that lag otherwise sustains in a stuck gear.
-    pub fn estimate_load(
+    pub(crate) fn estimate_load(
         &mut self,
         bodies: &RigidBodySet,
         joints: &ImpulseJointSet,
@@ -584,14 +584,14 @@ impl ServoJoint {
     }
 
     /// The joint's angle and rate: what the servo's encoder sees.
-    pub fn state(&self, bodies: &RigidBodySet) -> (f64, f64) {
+    pub(crate) fn state(&self, bodies: &RigidBodySet) -> (f64, f64) {
         joint_angle_rate(&bodies[self.parent], &bodies[self.child], self.axis)
     }
 }
 
 /// Clears the torques [`ServoJoint::apply`] put on the bodies in the last step (multibody
 /// friction); call before applying the drives of a new step.
-pub fn clear_friction_torques<'a>(
+pub(crate) fn clear_friction_torques<'a>(
     bodies: &mut RigidBodySet,
     joints: impl IntoIterator<Item = &'a ServoJoint>,
 ) {
@@ -611,7 +611,7 @@ pub fn clear_friction_torques<'a>(
 /// every multibody joint at coordinate 0, so each joint is displaced to `angles[j]` (the
 /// angle its bodies had), the default damping rapier gives angular DoFs (0.1 N·m·s/rad,
 /// not part of any servo) is removed, and the bodies are placed by forward kinematics.
-pub fn place_multibody(sets: &mut JointSets<'_>, joints: &[ServoJoint], angles: &[f64]) {
+pub(crate) fn place_multibody(sets: &mut JointSets<'_>, joints: &[ServoJoint], angles: &[f64]) {
     let Some(first) = joints.iter().find_map(|j| j.multibody_handle()) else {
         return;
     };
@@ -632,7 +632,7 @@ pub fn place_multibody(sets: &mut JointSets<'_>, joints: &[ServoJoint], angles: 
 
 /// The angle (rad, wrapped to ±π) and rate (rad/s) of `child` relative to `parent` about
 /// `axis` (in the parent's frame): what the servo's encoder sees.
-pub fn joint_angle_rate(parent: &RigidBody, child: &RigidBody, axis: Vector) -> (f64, f64) {
+pub(crate) fn joint_angle_rate(parent: &RigidBody, child: &RigidBody, axis: Vector) -> (f64, f64) {
     let rel: Rotation = parent.rotation().inverse() * *child.rotation();
     let s = rel.x * axis.x + rel.y * axis.y + rel.z * axis.z;
     let angle = crate::gait::woven::wrap(2.0 * (s as f64).atan2(rel.w as f64));

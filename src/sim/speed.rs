@@ -9,7 +9,7 @@ use std::time::Instant;
 
 /// One timed trial.
 #[derive(Debug, Clone, serde::Serialize)]
-pub struct SpeedBench {
+pub(crate) struct SpeedBench {
     /// The controller run.
     pub controller: String,
     /// The gait's shape.
@@ -57,7 +57,7 @@ pub struct SpeedBench {
 impl SpeedBench {
     /// Times `seconds` of a trial of `controller` upwards with `seed`, on a rack made long
     /// enough (60 pipes at least) that reaching the top does not cut the run short.
-    pub fn run(scene: &Scene, controller: Mode, seed: u64, seconds: f64) -> Self {
+    pub(crate) fn run(scene: &Scene, controller: Mode, seed: u64, seconds: f64) -> Self {
         let mut scene = scene.clone();
         scene.rack.pipes = scene.rack.pipes.max(60);
         let mut spec = TrialSpec::new(scene.clone(), controller, Direction::Up, seed);

@@ -4,7 +4,7 @@ use crate::cli::*;
 use crate::state::record::RecordTo;
 
 /// Parses `WxH`.
-pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
     let bad = || {
         CliError::BadInput(format!(
             "--size {s}: expected WxH, e.g. 1280x720, each 64 to 8192"

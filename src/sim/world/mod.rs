@@ -22,10 +22,10 @@ use super::servo_joint::{JointSets, ServoJoint};
 use crate::gait::woven::P2;
 use crate::scene::Scene;
 use crate::servo::JointDrive;
-pub use crate::state::{Contact, LinkPose, Pipe};
+pub(crate) use crate::state::{Contact, LinkPose, Pipe};
 use bevy_rapier3d::rapier::math::Vector;
 use bevy_rapier3d::rapier::prelude::*;
-pub use health::Invalid;
+pub(crate) use health::Invalid;
 
 const SNAKE_GROUP: Group = Group::GROUP_1;
 const PIPE_GROUP: Group = Group::GROUP_2;
