@@ -14,16 +14,15 @@
 //! driver ([`robot`]), recordings ([`state`]), the viewer's plugins ([`view`]) and the
 //! clocks ([`clock`]); the keyboard's and gamepad's actions ([`teleop`]), which the live
 //! view and the viewer hand to a world. The command line (`cli`) and the soak runner
-//! (`soak`) are the `pipesnake` binary's: `cli` is public only so the binary can call it, and
-//! hidden from these docs; neither is an API. Crate-private as well: the figures' drawing
+//! (`soak`) are the `pipesnake` binary's and crate-private (the binary enters through a
+//! hidden `cli_main`); neither is an API. Crate-private as well: the figures' drawing
 //! (`plot`) and the simulator's internals (`sim::world`, its servo joints and bus clock; the
 //! world itself is [`sim::SimWorld`]).
 
 #![warn(missing_docs)]
 #![warn(unreachable_pub)]
 
-#[doc(hidden)]
-pub mod cli;
+pub(crate) mod cli;
 pub mod clock;
 pub mod control;
 pub mod dynamixel;
@@ -41,3 +40,11 @@ pub(crate) mod soak;
 pub mod state;
 pub mod teleop;
 pub mod view;
+
+/// The `pipesnake` binary's entry point: parses the command line, runs the command and returns
+/// its exit status (the README's exit codes). The command line is the binary's, not part of
+/// the library's API; this is public only so that the binary can call it.
+#[doc(hidden)]
+pub fn cli_main() -> std::process::ExitCode {
+    cli::main()
+}

@@ -10,8 +10,8 @@ use std::path::PathBuf;
 mod bus;
 mod servo;
 
-pub use bus::*;
-pub use servo::*;
+pub(crate) use bus::*;
+pub(crate) use servo::*;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -20,7 +20,7 @@ pub use servo::*;
     about = "Snake robot climbing crowded pipes with hybrid impedance/admittance control (Wang & Kamegawa, Sensors 2022): simulator and robot driver"
 )]
 /// The command line.
-pub struct Cli {
+pub(crate) struct Cli {
     /// What to do (default: `view`).
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -28,7 +28,7 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 /// The commands.
-pub enum Command {
+pub(crate) enum Command {
     /// 3D viewer with HUD and keyboard/gamepad teleoperation (the default command).
     View(ViewArgs),
     /// Run one headless trial and report it.
@@ -73,7 +73,7 @@ pub enum Command {
 
 /// `pipesnake soak sim|bus`.
 #[derive(Subcommand, Debug)]
-pub enum SoakCommand {
+pub(crate) enum SoakCommand {
     /// The controller shuttling up and down the rack headless for a simulated time: invalid
     /// physics, trials that ended early, memory (RSS) and steps/s at 1 minute and the end.
     Sim(SoakSimArgs),
@@ -84,7 +84,7 @@ pub enum SoakCommand {
 
 /// A scene file and `--set` overrides, for the commands that take nothing else of a trial.
 #[derive(clap::Args, Debug)]
-pub struct SceneArgs {
+pub(crate) struct SceneArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
@@ -95,32 +95,32 @@ pub struct SceneArgs {
 
 /// A seed, a count or a time in whole units: a whole number, 0 or more (a negative or
 /// fractional value gets this message, not clap's "invalid digit").
-pub fn whole_u64(s: &str) -> Result<u64, String> {
+pub(crate) fn whole_u64(s: &str) -> Result<u64, String> {
     s.trim()
         .parse()
         .map_err(|_| format!("must be a whole number, 0 or more (got {s})"))
 }
 
 /// [`whole_u64`] for counts held as `usize`.
-pub fn whole_usize(s: &str) -> Result<usize, String> {
+pub(crate) fn whole_usize(s: &str) -> Result<usize, String> {
     whole_u64(s).and_then(|v| usize::try_from(v).map_err(|_| format!("{s} is too large")))
 }
 
 /// [`whole_u64`] for values held as `u32`.
-pub fn whole_u32(s: &str) -> Result<u32, String> {
+pub(crate) fn whole_u32(s: &str) -> Result<u32, String> {
     whole_u64(s).and_then(|v| u32::try_from(v).map_err(|_| format!("{s} is too large")))
 }
 
 impl SceneArgs {
     /// The scene with its overrides.
-    pub fn load(&self) -> Result<Scene, CliError> {
+    pub(crate) fn load(&self) -> Result<Scene, CliError> {
         load_scene(self.scene.as_deref(), &self.set)
     }
 }
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake urdf`.
-pub struct UrdfArgs {
+pub(crate) struct UrdfArgs {
     #[command(flatten)]
     /// Scene file and overrides.
     pub scene: SceneArgs,
@@ -134,7 +134,7 @@ pub struct UrdfArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake soak sim`.
-pub struct SoakSimArgs {
+pub(crate) struct SoakSimArgs {
     #[command(flatten)]
     /// Scene file and overrides.
     pub scene: SceneArgs,
@@ -154,7 +154,7 @@ pub struct SoakSimArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake soak bus`.
-pub struct SoakBusArgs {
+pub(crate) struct SoakBusArgs {
     #[command(flatten)]
     /// Scene file and overrides (the scene's `controller.rate_hz` is the drive's rate).
     pub scene: SceneArgs,
@@ -171,7 +171,7 @@ pub struct SoakBusArgs {
 
 /// The scene and controller of a trial, a drive or the viewer.
 #[derive(clap::Args, Debug)]
-pub struct ControlArgs {
+pub(crate) struct ControlArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
@@ -192,7 +192,7 @@ pub struct ControlArgs {
 
 impl ControlArgs {
     /// The scene with its overrides, after checking `--r`.
-    pub fn scene(&self) -> Result<Scene, CliError> {
+    pub(crate) fn scene(&self) -> Result<Scene, CliError> {
         if let Some(r) = self.r {
             if self.controller != Mode::Hybrid {
                 return Err(CliError::BadInput(format!(
@@ -211,7 +211,7 @@ impl ControlArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake view`.
-pub struct ViewArgs {
+pub(crate) struct ViewArgs {
     #[command(flatten)]
     /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
@@ -245,7 +245,7 @@ pub struct ViewArgs {
 
 /// The viewer's window.
 #[derive(clap::Args, Debug, Clone)]
-pub struct WindowArgs {
+pub(crate) struct WindowArgs {
     /// Render --frames frames, save the last as this PNG and close the viewer (needs an X
     /// server; use xvfb-run on a machine without a screen).
     #[arg(long, value_name = "FILE.png")]
@@ -263,7 +263,7 @@ pub struct WindowArgs {
 
 impl WindowArgs {
     /// Checks the flags; returns the window size.
-    pub fn check(&self) -> Result<(u32, u32), CliError> {
+    pub(crate) fn check(&self) -> Result<(u32, u32), CliError> {
         let size = parse_size(&self.size)?;
         if self.frames == 0 {
             return Err(CliError::BadInput("--frames must be at least 1".into()));
@@ -293,7 +293,7 @@ impl WindowArgs {
 
 /// Whether a robot, mirror or virtual bus is shown in the viewer.
 #[derive(clap::Args, Debug, Clone)]
-pub struct DisplayArgs {
+pub(crate) struct DisplayArgs {
     /// Run without the 3D viewer (the default where the build has no viewer or there is no
     /// display).
     #[arg(long, conflicts_with_all = ["view", "screenshot"])]
@@ -309,7 +309,7 @@ pub struct DisplayArgs {
 
 #[derive(Subcommand, Debug)]
 /// `pipesnake scene …`.
-pub enum SceneCommand {
+pub(crate) enum SceneCommand {
     /// Validate a scene file: prints `ok: FILE` (exit 0) or the error (exit 2).
     Check {
         /// The scene file.
@@ -324,7 +324,7 @@ pub enum SceneCommand {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake run`.
-pub struct RunArgs {
+pub(crate) struct RunArgs {
     #[command(flatten)]
     /// Scene, controller, r, direction, --set.
     pub control: ControlArgs,
@@ -363,7 +363,7 @@ pub struct RunArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake experiment`.
-pub struct ExperimentArgs {
+pub(crate) struct ExperimentArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
@@ -395,7 +395,7 @@ pub struct ExperimentArgs {
 #[derive(clap::Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
 /// `pipesnake sweep` (or `sweep merge`).
-pub struct SweepArgs {
+pub(crate) struct SweepArgs {
     #[command(subcommand)]
     /// `sweep merge DIR… --out DIR`.
     pub merge: Option<SweepCommand>,
@@ -406,7 +406,7 @@ pub struct SweepArgs {
 
 #[derive(Subcommand, Debug)]
 /// `pipesnake sweep`'s subcommand.
-pub enum SweepCommand {
+pub(crate) enum SweepCommand {
     /// Join the outputs of a sweep's shards.
     Merge {
         /// The shards' output directories.
@@ -420,7 +420,7 @@ pub enum SweepCommand {
 
 #[derive(clap::Args, Debug)]
 /// The grid, trials and output of a sweep.
-pub struct SweepRunArgs {
+pub(crate) struct SweepRunArgs {
     /// A swept field: FIELD=START:STOP:COUNT or FIELD=V1,V2,... (repeatable, each field
     /// once).
     #[arg(long = "set", value_name = "FIELD=VALUES")]
@@ -451,7 +451,7 @@ pub struct SweepRunArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake tune`.
-pub struct TuneArgs {
+pub(crate) struct TuneArgs {
     /// A searched field and its range: FIELD=LO:HI (repeatable, each field once).
     #[arg(long = "param", value_name = "FIELD=LO:HI", required = true)]
     pub param: Vec<String>,
@@ -500,7 +500,7 @@ pub struct TuneArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake compare`.
-pub struct CompareArgs {
+pub(crate) struct CompareArgs {
     /// The first recording: an MCAP file (`--mcap`, or a ROS 2 bag's), or a rosbag2 directory.
     #[arg(value_name = "A")]
     pub a: PathBuf,

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 /// A command's failure: what to print and the exit status.
 #[derive(Debug, thiserror::Error)]
-pub enum CliError {
+pub(crate) enum CliError {
     /// A scene file or `--set` is bad (the error names the file and field).
     #[error("{0}")]
     Scene(#[from] SceneError),
@@ -86,8 +86,10 @@ pub enum CliError {
     #[error(
         "--foxglove: this binary was built without the live Foxglove view; build it with `cargo build --release --features foxglove-live` (docs/recordings.md)"
     )]
+    #[cfg_attr(feature = "foxglove-live", allow(dead_code))]
     NoLiveView,
     /// `--foxglove ADDR` cannot be served (not an address, the port is taken).
+    #[cfg_attr(not(feature = "foxglove-live"), allow(dead_code))]
     #[error("{0}")]
     Live(String),
     /// An experiment or sweep failed or was interrupted.
@@ -119,7 +121,7 @@ pub enum CliError {
 impl CliError {
     /// Maps a failed write to stdout: a closed pipe is [`CliError::StdoutClosed`], anything
     /// else an output error naming stdout.
-    pub fn stdout(e: std::io::Error) -> CliError {
+    pub(crate) fn stdout(e: std::io::Error) -> CliError {
         if e.kind() == std::io::ErrorKind::BrokenPipe {
             CliError::StdoutClosed
         } else {
@@ -132,7 +134,7 @@ impl CliError {
 
     /// The process exit status: 2 for bad input, 3 where the build or machine lacks the
     /// viewer, 130 for an interrupted experiment, 1 for failures while running.
-    pub fn exit_code(&self) -> u8 {
+    pub(crate) fn exit_code(&self) -> u8 {
         use crate::experiment::ExperimentError as E;
         match self {
             CliError::NotBuilt(_) | CliError::NoDisplay(_) | CliError::NoLiveView => EXIT_NOT_BUILT,

@@ -87,18 +87,18 @@ const EXAMPLES: &[(&str, &str)] = &[
 ];
 
 /// The command line: clap's, from [`Cli`], shaped for a user (see the module docs).
-pub fn command() -> clap::Command {
+pub(crate) fn command() -> clap::Command {
     shape(Cli::command(), &Scene::paper(), "")
 }
 
 /// Parses `std::env::args` with [`command`]; on bad flags clap prints the error and exits
 /// with status 2 (`--help` and `--version` exit 0).
-pub fn parse() -> Cli {
+pub(crate) fn parse() -> Cli {
     parse_from(std::env::args_os())
 }
 
 /// [`parse`] of the given arguments (the first is the program's name).
-pub fn parse_from<I, T>(args: I) -> Cli
+pub(crate) fn parse_from<I, T>(args: I) -> Cli
 where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,

@@ -15,9 +15,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Exit status for bad input (a scene, a flag, a path).
-pub const EXIT_BAD_INPUT: u8 = 2;
+pub(crate) const EXIT_BAD_INPUT: u8 = 2;
 /// Exit status for a command that is not built yet.
-pub const EXIT_NOT_BUILT: u8 = 3;
+pub(crate) const EXIT_NOT_BUILT: u8 = 3;
 
 /// `println!` that returns [`CliError::StdoutClosed`] when the reader has gone instead of
 /// panicking (Rust ignores SIGPIPE, so `println!` panics on a closed pipe).
@@ -38,13 +38,13 @@ mod args;
 mod commands;
 mod error;
 mod help;
-pub use args::*;
+pub(crate) use args::*;
 use commands::*;
-pub use error::CliError;
-pub use help::{command, parse, parse_from};
+pub(crate) use error::CliError;
+pub(crate) use help::{parse, parse_from};
 
 /// Loads the scene (or the paper's) and applies `--set` overrides.
-pub fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliError> {
+pub(crate) fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, CliError> {
     let mut scene = match path {
         Some(p) => Scene::load(p)?,
         None => Scene::paper(),
@@ -68,8 +68,22 @@ fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The `pipesnake` binary: parses the command line, runs the command and turns its result
+/// into the exit status (the README's exit codes).
+pub(crate) fn main() -> std::process::ExitCode {
+    match run(parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader of stdout has gone (`| head`): nothing to say, to nobody.
+        Err(CliError::StdoutClosed) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::from(e.exit_code())
+        }
+    }
+}
+
 /// Runs one parsed command line (no command: the viewer).
-pub fn run(cli: Cli) -> Result<(), CliError> {
+pub(crate) fn run(cli: Cli) -> Result<(), CliError> {
     let Some(command) = cli.command else {
         // No command: the viewer, with its defaults, where the build has one; else the usage.
         if cfg!(feature = "render") {
@@ -148,7 +162,7 @@ fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
 }
 
 /// The time series as CSV (see [`crate::state::Sample::csv_header`]).
-pub fn timeseries_csv(samples: &[Sample]) -> String {
+pub(crate) fn timeseries_csv(samples: &[Sample]) -> String {
     let joints = samples.first().map_or(0, |s| s.joints.len());
     let mut out = Sample::csv_header(joints);
     for s in samples {

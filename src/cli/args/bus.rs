@@ -5,7 +5,7 @@ use std::path::Path;
 
 impl BusArgs {
     /// `--port`, which every command on a bus needs.
-    pub fn port(&self) -> Result<&Path, CliError> {
+    pub(crate) fn port(&self) -> Result<&Path, CliError> {
         self.port
             .as_deref()
             .ok_or_else(|| CliError::BadInput("--port PORT is required: the serial port of the bus (a U2D2, or a `pipesnake virtual-bus` pty)".into()))
@@ -14,7 +14,7 @@ impl BusArgs {
 
 #[derive(clap::Args, Debug)]
 /// The serial bus: port, baud, IDs, timing, log.
-pub struct BusArgs {
+pub(crate) struct BusArgs {
     /// Serial port (USB2Dynamixel/U2D2, or a `pipesnake virtual-bus` pty). Required, but for
     /// `mirror --from`.
     #[arg(long, value_name = "PORT")]
@@ -60,7 +60,7 @@ pub struct BusArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake robot`.
-pub struct RobotArgs {
+pub(crate) struct RobotArgs {
     #[command(flatten)]
     /// The serial bus.
     pub bus: BusArgs,
@@ -97,7 +97,7 @@ pub struct RobotArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake mirror`.
-pub struct MirrorArgs {
+pub(crate) struct MirrorArgs {
     #[command(flatten)]
     /// The serial bus.
     pub bus: BusArgs,
@@ -127,7 +127,7 @@ pub struct MirrorArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake virtual-bus`.
-pub struct VirtualBusArgs {
+pub(crate) struct VirtualBusArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,

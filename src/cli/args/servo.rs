@@ -5,7 +5,7 @@ use super::*;
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake servo-record`.
-pub struct ServoRecordArgs {
+pub(crate) struct ServoRecordArgs {
     /// Serial port (U2D2/USB2Dynamixel, or a `virtual-bus --bench` pty).
     #[arg(long, value_name = "PORT")]
     pub port: PathBuf,
@@ -63,7 +63,7 @@ pub struct ServoRecordArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake bench`.
-pub struct BenchArgs {
+pub(crate) struct BenchArgs {
     /// Scene file (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
@@ -87,7 +87,7 @@ pub struct BenchArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake servo-bench`.
-pub struct ServoBenchArgs {
+pub(crate) struct ServoBenchArgs {
     /// Tip mass, kg.
     #[arg(long, default_value_t = 0.5)]
     pub mass: f64,
@@ -128,7 +128,7 @@ pub struct ServoBenchArgs {
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake servo-fit`.
-pub struct ServoFitArgs {
+pub(crate) struct ServoFitArgs {
     /// The bench logs to fit (BAM's processed-log JSON, a file or a folder).
     #[arg(long, value_name = "LOG.json|DIR")]
     pub logs: PathBuf,
@@ -161,7 +161,7 @@ pub struct ServoFitArgs {
 
 /// The servo bench's operating modes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum BenchMode {
+pub(crate) enum BenchMode {
     /// Position control mode (3): PWM-driven, back-EMF damps it.
     Position,
     /// Current-based position control mode (5): current held to |Goal Current|.
