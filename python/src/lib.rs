@@ -59,18 +59,30 @@ fn value_text(v: &Bound<'_, PyAny>, field: &str) -> PyResult<String> {
     )))
 }
 
-/// Applies `set` (a dict `{"rack.gap_m": 0.15}`) to `scene`.
+/// Applies `set` (a dict `{"rack.gap_m": 0.15}`) to `scene`, the scene checked once after
+/// every field is set (fields that only hold together are accepted in any order).
 fn apply_set(scene: &mut Scene, set: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
     if let Some(d) = set {
+        let mut fields = Vec::new();
         for (k, v) in d.iter() {
             let field: String = k.extract().map_err(|_| {
                 PyTypeError::new_err("set: the keys are field paths, e.g. \"rack.gap_m\"")
             })?;
             let text = value_text(&v, &field)?;
-            scene.set_field(&field, &text, "set").map_err(scene_err)?;
+            fields.push((field, text));
         }
+        set_fields(scene, &fields, "set")?;
     }
     Ok(())
+}
+
+/// `Scene::set_fields` on owned (field, text) pairs.
+fn set_fields(scene: &mut Scene, fields: &[(String, String)], file: &str) -> PyResult<()> {
+    let fields: Vec<(&str, &str)> = fields
+        .iter()
+        .map(|(f, t)| (f.as_str(), t.as_str()))
+        .collect();
+    scene.set_fields(&fields, file).map_err(scene_err)
 }
 
 /// The scene a call names: None (the paper's), a path (str or os.PathLike) or a `Scene`.
@@ -193,14 +205,14 @@ fn load_scene(
         None => Scene::paper(),
     };
     if let Some(d) = overrides {
+        let mut fields = Vec::new();
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
             let field = key.replace("__", ".");
             let text = value_text(&v, &field)?;
-            scene
-                .set_field(&field, &text, "load_scene")
-                .map_err(scene_err)?;
+            fields.push((field, text));
         }
+        set_fields(&mut scene, &fields, "load_scene")?;
     }
     Ok(PyScene { inner: scene })
 }

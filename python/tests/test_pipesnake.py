@@ -63,6 +63,11 @@ def test_scenes_load_with_overrides_and_bad_input_raises_with_the_message():
         pipesnake.run(set={"rack.gap_m": -1.0})
     with pytest.raises(ValueError, match="not a finite number"):
         pipesnake.load_scene(rack__gap_m=float("nan"))
+    # Overrides are checked together: an armature of 0 needs non-rotor joints, in either order.
+    s = pipesnake.load_scene(servo__armature_kgm2=0.0, sim__joints="Multibody")
+    assert "joints: Multibody" in s.to_ron()
+    with pytest.raises(ValueError, match=r"servo\.armature_kgm2"):
+        pipesnake.load_scene(servo__armature_kgm2=0.0)
     with pytest.raises(TypeError, match="rack.gap_m: expected a str, bool, int or float"):
         pipesnake.run(set={"rack.gap_m": [0.1]})
     with pytest.raises(TypeError):

@@ -55,16 +55,14 @@ pub(crate) fn load_scene(path: Option<&Path>, sets: &[String]) -> Result<Scene, 
     Ok(scene)
 }
 
-/// Applies `--set FIELD=VALUE` overrides in order.
+/// Applies `--set FIELD=VALUE` overrides in order, the scene checked once after all of them.
 fn apply_sets(scene: &mut Scene, sets: &[String]) -> Result<(), CliError> {
-    for s in sets {
-        if !s.contains('=') {
-            return Err(CliError::BadInput(format!(
-                "--set {s}: expected FIELD=VALUE"
-            )));
-        }
-        scene.apply_set(s, "--set")?;
+    if let Some(s) = sets.iter().find(|s| !s.contains('=')) {
+        return Err(CliError::BadInput(format!(
+            "--set {s}: expected FIELD=VALUE"
+        )));
     }
+    scene.apply_sets(sets, "--set")?;
     Ok(())
 }
 

@@ -149,10 +149,13 @@ pub fn grid(axes: &[Axis]) -> Vec<Vec<usize>> {
 /// The scene of one grid point.
 pub fn point_scene(base: &Scene, axes: &[Axis], point: &[usize]) -> Result<Scene, ExperimentError> {
     let mut s = base.clone();
-    for (a, &i) in axes.iter().zip(point) {
-        s.set_field(&a.field, &a.values[i], "--set")
-            .map_err(|e| ExperimentError::BadInput(e.to_string()))?;
-    }
+    let fields: Vec<(&str, &str)> = axes
+        .iter()
+        .zip(point)
+        .map(|(a, &i)| (a.field.as_str(), a.values[i].as_str()))
+        .collect();
+    s.set_fields(&fields, "--set")
+        .map_err(|e| ExperimentError::BadInput(e.to_string()))?;
     Ok(s)
 }
 

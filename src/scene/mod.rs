@@ -182,6 +182,34 @@ impl Scene {
         self.set_field(field.trim(), value, file)
     }
 
+    /// Applies several `FIELD=VALUE` assignments (the texts of `--set`s) in order, each
+    /// checked against its field, then checks the scene once, so that fields which only hold
+    /// together (`servo.armature_kgm2=0` with `sim.joints=Multibody`) are accepted in either
+    /// order; the scene is unchanged when one is refused.
+    pub fn apply_sets<S: AsRef<str>>(
+        &mut self,
+        assignments: &[S],
+        file: &str,
+    ) -> Result<(), SceneError> {
+        let mut fields = Vec::with_capacity(assignments.len());
+        for a in assignments {
+            let a = a.as_ref();
+            let (field, value) = a.split_once('=').ok_or_else(|| SceneError::Invalid {
+                file: file.to_string(),
+                path: a.trim().to_string(),
+                reason: "expected FIELD=VALUE".into(),
+            })?;
+            fields.push((field.trim(), value));
+        }
+        self.set_fields(&fields, file)
+    }
+
+    /// Sets several fields from text, by their dotted paths, in order, then re-validates
+    /// once (see [`Scene::apply_sets`]). Used by sweeps for a grid point's values.
+    pub fn set_fields(&mut self, fields: &[(&str, &str)], file: &str) -> Result<(), SceneError> {
+        validate::set_fields(self, fields, file)
+    }
+
     /// Sets one field from text, by its dotted path (`rack.gap_m`, `controller.ratio_r`),
     /// then re-validates. Used by command-line overrides and sweeps.
     pub fn set_field(&mut self, path: &str, value: &str, file: &str) -> Result<(), SceneError> {

@@ -326,3 +326,33 @@ fn a_file_without_end_is_refused_not_read_into_memory() {
     assert!(e.to_string().contains("larger than 4 MiB"), "{e}");
     assert_eq!(e.field(), "servo.bam_params");
 }
+
+#[test]
+fn overrides_that_hold_only_together_are_accepted_in_either_order() {
+    // An armature of 0 is refused on rotor joints (the default) and allowed on multibody
+    // joints: the scene is checked once, after every override.
+    for sets in [
+        ["servo.armature_kgm2=0", "sim.joints=Multibody"],
+        ["sim.joints=Multibody", "servo.armature_kgm2=0"],
+    ] {
+        let mut s = Scene::paper();
+        s.apply_sets(&sets, "--set").unwrap();
+        assert_eq!(s.servo.armature_kgm2, 0.0);
+        assert_eq!(s.sim.joints, JointKind::Multibody);
+    }
+    // Alone, the armature is refused, naming its field; so is a bad value among good ones,
+    // and either way the scene is left as it was.
+    let mut s = Scene::paper();
+    let before = s.clone();
+    let e = s
+        .apply_sets(&["servo.armature_kgm2=0"], "--set")
+        .unwrap_err();
+    assert_eq!(e.field(), "servo.armature_kgm2");
+    let e = s
+        .apply_sets(&["sim.joints=Multibody", "rack.gap_m=wide"], "--set")
+        .unwrap_err();
+    assert_eq!(e.field(), "rack.gap_m");
+    let e = s.apply_sets(&["rack.gap_m"], "--set").unwrap_err();
+    assert_eq!(e.to_string(), "--set: rack.gap_m: expected FIELD=VALUE");
+    assert_eq!(s, before);
+}

@@ -488,6 +488,37 @@ pub(super) fn set_field(
     value: &str,
     file: &str,
 ) -> Result<(), SceneError> {
+    let mut updated = scene.clone();
+    set_field_unvalidated(&mut updated, path, value, file)?;
+    updated.validate(file)?;
+    *scene = updated;
+    Ok(())
+}
+
+/// Sets several fields in order, each checked against its own field's type and range, then
+/// checks the whole scene once: fields that only hold together (an armature of 0 with
+/// multibody joints) are accepted in any order. The scene is unchanged when one is refused.
+pub(super) fn set_fields(
+    scene: &mut Scene,
+    fields: &[(&str, &str)],
+    file: &str,
+) -> Result<(), SceneError> {
+    let mut updated = scene.clone();
+    for (path, value) in fields {
+        set_field_unvalidated(&mut updated, path, value, file)?;
+    }
+    updated.validate(file)?;
+    *scene = updated;
+    Ok(())
+}
+
+/// [`set_field`] without the whole scene's check at the end.
+fn set_field_unvalidated(
+    scene: &mut Scene,
+    path: &str,
+    value: &str,
+    file: &str,
+) -> Result<(), SceneError> {
     let invalid = |reason: String| SceneError::Invalid {
         file: file.to_string(),
         path: path.to_string(),
@@ -565,7 +596,6 @@ pub(super) fn set_field(
             }
         }
     };
-    updated.validate(file)?;
     *scene = updated;
     Ok(())
 }

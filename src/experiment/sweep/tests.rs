@@ -89,6 +89,15 @@ fn bad_points_are_caught_before_running() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("unknown field"), "{e}");
+    // A point's values are checked together: an armature of 0 on multibody joints is a valid
+    // point whichever axis comes first; on the default rotor joints it is not.
+    let zero = parse_axis("servo.armature_kgm2=0").unwrap();
+    let multibody = parse_axis("sim.joints=Multibody").unwrap();
+    let s = point_scene(&base, &[zero.clone(), multibody.clone()], &[0, 0]).unwrap();
+    assert_eq!(s.sim.joints, crate::scene::JointKind::Multibody);
+    assert!(point_scene(&base, &[multibody, zero.clone()], &[0, 0]).is_ok());
+    let e = point_scene(&base, &[zero], &[0]).unwrap_err().to_string();
+    assert!(e.contains("servo.armature_kgm2"), "{e}");
 }
 
 #[test]
