@@ -81,6 +81,17 @@ fn the_vendored_rapier_is_the_published_crate_plus_the_series() {
     let patches = Path::new(ROOT).join("vendor/rapier3d-patches");
     let series = series(&patches);
     assert!(series.len() >= 2, "a series: {series:?}");
+    // Every patch file of the folder is in the series (none lies there unapplied).
+    for entry in std::fs::read_dir(&patches).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "patch") {
+            assert!(
+                series.contains(&path),
+                "{} is not in `series`",
+                path.display()
+            );
+        }
+    }
     let work = common::scratch("rapier", "published");
     copy_tree(&Path::new(ROOT).join("vendor/rapier3d"), &work);
     for patch in series.iter().rev() {
