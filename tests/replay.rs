@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{csv_column, last_json, pipesnake, stderr};
+use common::{csv_column, last_json, pipesnake, record_trial, stderr};
 use std::path::PathBuf;
 
 fn scratch(name: &str) -> PathBuf {
@@ -19,21 +19,7 @@ const PULSE: f64 = std::f64::consts::TAU / 4096.0;
 fn a_trials_recording_replays_its_own_angles() {
     let dir = scratch("trial");
     let (file, bag) = (dir.join("t.mcap"), dir.join("bag"));
-    for (flag, path) in [("--mcap", &file), ("--rosbag", &bag)] {
-        let o = pipesnake(&[
-            "run",
-            "--seed",
-            "2",
-            "--seconds",
-            "2",
-            "--out",
-            dir.to_str().unwrap(),
-            flag,
-            path.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-    }
-    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let csv = record_trial(&dir, "2", "2", &[("--mcap", &file), ("--rosbag", &bag)]);
     let rows = csv.lines().count() - 1;
     for (name, from) in [("the file", &file), ("the bag", &bag)] {
         let log = dir.join("replayed.csv");

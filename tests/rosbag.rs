@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{csv_column, peer, pipesnake, script, stderr};
+use common::{csv_column, peer, pipesnake, record_trial, script, stderr};
 use std::path::PathBuf;
 
 fn scratch(name: &str) -> PathBuf {
@@ -155,21 +155,7 @@ fn rerun_decodes_joint_states_transforms_and_the_robot_of_both_recordings() {
     let dir = scratch("rerun");
     let file = dir.join("r.mcap");
     let bag = dir.join("b");
-    for (flag, path) in [("--mcap", &file), ("--rosbag", &bag)] {
-        let o = pipesnake(&[
-            "run",
-            "--seed",
-            "3",
-            "--seconds",
-            "0.5",
-            "--out",
-            dir.to_str().unwrap(),
-            flag,
-            path.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-    }
-    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let csv = record_trial(&dir, "3", "0.5", &[("--mcap", &file), ("--rosbag", &bag)]);
     let rows = csv.lines().count() - 1;
     let first = csv_column(&csv, "j04_pitch_actual_angle_rad")[0];
     let (links, _) = urdf_names();

@@ -295,6 +295,27 @@ pub fn pipesnake(args: &[&str]) -> std::process::Output {
         .expect("run pipesnake")
 }
 
+/// `pipesnake run --seed SEED --seconds SECONDS --out DIR` once per `(flag, path)` (the same
+/// trial recorded each way: `("--mcap", file)`, `("--rosbag", dir)`), each required to
+/// succeed; the trial's `timeseries.csv`.
+pub fn record_trial(dir: &Path, seed: &str, seconds: &str, recordings: &[(&str, &Path)]) -> String {
+    for (flag, path) in recordings {
+        let o = pipesnake(&[
+            "run",
+            "--seed",
+            seed,
+            "--seconds",
+            seconds,
+            "--out",
+            dir.to_str().unwrap(),
+            flag,
+            path.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    std::fs::read_to_string(dir.join("timeseries.csv")).unwrap()
+}
+
 /// A command's stderr as text.
 pub fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
