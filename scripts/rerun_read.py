@@ -11,7 +11,6 @@ usage: rerun_read.py FILE.mcap OUT.rrd
 """
 
 import json
-import math
 import os
 import subprocess
 import sys
@@ -19,18 +18,9 @@ from pathlib import Path
 
 from rerun.chunk import RrdReader
 
+from peer_json import clean  # scripts/peer_json.py, beside this file
+
 SKIP = ("rerun.controls", "message_log_time", "message_publish_time", "ros2_timestamp")
-
-
-def clean(v):
-    """For JSON: NaN and infinities (nothing to report, as a mirror's controller) are null."""
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {k: clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [clean(x) for x in v]
-    return v
 
 
 def main() -> int:

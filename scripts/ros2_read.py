@@ -14,21 +14,11 @@ usage: ros2_read.py FILE.mcap
 """
 
 import json
-import math
 import sys
 
 from mcap_ros2.reader import read_ros2_messages
 
-
-def clean(v):
-    """For JSON: NaN and infinities (nothing to report, as a mirror's controller) are null."""
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {k: clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [clean(x) for x in v]
-    return v
+from peer_json import clean  # scripts/peer_json.py, beside this file
 
 
 def main() -> int:
