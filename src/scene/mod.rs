@@ -172,14 +172,7 @@ impl Scene {
     /// Applies one `FIELD=VALUE` assignment (the text of a `--set`), as [`Scene::set_field`];
     /// the scene is unchanged when it is refused.
     pub fn apply_set(&mut self, assignment: &str, file: &str) -> Result<(), SceneError> {
-        let (field, value) = assignment
-            .split_once('=')
-            .ok_or_else(|| SceneError::Invalid {
-                file: file.to_string(),
-                path: assignment.trim().to_string(),
-                reason: "expected FIELD=VALUE".into(),
-            })?;
-        self.set_field(field.trim(), value, file)
+        self.apply_sets(&[assignment], file)
     }
 
     /// Applies several `FIELD=VALUE` assignments (the texts of `--set`s) in order, each

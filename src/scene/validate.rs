@@ -488,11 +488,7 @@ pub(super) fn set_field(
     value: &str,
     file: &str,
 ) -> Result<(), SceneError> {
-    let mut updated = scene.clone();
-    set_field_unvalidated(&mut updated, path, value, file)?;
-    updated.validate(file)?;
-    *scene = updated;
-    Ok(())
+    set_fields(scene, &[(path, value)], file)
 }
 
 /// Sets several fields in order, each checked against its own field's type and range, then
