@@ -13,6 +13,6 @@ pub mod record;
 pub mod sample;
 
 pub use body::{Contact, LinkPose, Pipe, rack_pipes};
-pub use files::write_atomic;
+pub use files::{OutputKind, OutputPathError, check_output, create_output, write_atomic};
 pub use live::{LiveRx, LiveTx, PoseSource, Snapshot, channel};
 pub use sample::Sample;

@@ -292,20 +292,37 @@ impl Recorder {
         match to {
             None => Ok(Self::unrecorded(scene, info)),
             Some(RecordTo::Mcap(path)) => {
-                if path.is_dir() {
-                    return Err(RecordError::IsDir {
-                        path: path.to_path_buf(),
-                    });
-                }
-                // A device or other non-regular file (`/dev/full`) is written in place: it
-                // cannot be renamed onto.
-                let special = std::fs::metadata(path).is_ok_and(|m| !m.is_file());
-                let part = if special {
-                    path.to_path_buf()
-                } else {
-                    part_path(path)
+                // The output rule (`state::files`): a directory, device, FIFO or socket is
+                // refused; a symbolic link is written through (its target replaced).
+                let target = match crate::state::files::check_output(
+                    path,
+                    crate::state::files::OutputKind::File,
+                ) {
+                    Err(crate::state::files::OutputPathError::IsDir) => {
+                        return Err(RecordError::IsDir {
+                            path: path.to_path_buf(),
+                        });
+                    }
+                    Err(e) => {
+                        return Err(RecordError::Create {
+                            flag: "--mcap",
+                            path: path.to_path_buf(),
+                            source: std::io::Error::new(
+                                std::io::ErrorKind::InvalidInput,
+                                e.to_string(),
+                            ),
+                        });
+                    }
+                    Ok(()) => crate::state::files::write_target(path).map_err(|source| {
+                        RecordError::Create {
+                            flag: "--mcap",
+                            path: path.to_path_buf(),
+                            source,
+                        }
+                    })?,
                 };
-                Self::write_file(path, part, None, scene, info)
+                let part = part_path(&target);
+                Self::write_file(&target, part, None, scene, info)
             }
             Some(RecordTo::Rosbag(dir)) => {
                 let bag = bag::Bag::create(dir)?;
