@@ -8,9 +8,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 mod bus;
+mod out;
 mod servo;
 
 pub(crate) use bus::*;
+pub(crate) use out::{LinkPath, OutDir, OutFile};
 pub(crate) use servo::*;
 
 #[derive(Parser, Debug)]
@@ -96,9 +98,14 @@ pub(crate) struct SceneArgs {
 /// A seed, a count or a time in whole units: a whole number, 0 or more (a negative or
 /// fractional value gets this message, not clap's "invalid digit").
 pub(crate) fn whole_u64(s: &str) -> Result<u64, String> {
-    s.trim()
-        .parse()
-        .map_err(|_| format!("must be a whole number, 0 or more (got {s})"))
+    let t = s.trim();
+    t.parse().map_err(|_| {
+        if !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) {
+            format!("{s} is too large (at most {})", u64::MAX)
+        } else {
+            format!("must be a whole number, 0 or more (got {s})")
+        }
+    })
 }
 
 /// [`whole_u64`] for counts held as `usize`.
@@ -129,7 +136,7 @@ pub(crate) struct UrdfArgs {
     pub port: String,
     /// Write to this file (whole or not at all) instead of printing.
     #[arg(long, value_name = "FILE")]
-    pub out: Option<PathBuf>,
+    pub out: Option<OutFile>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -195,10 +202,13 @@ impl ControlArgs {
     pub(crate) fn scene(&self) -> Result<Scene, CliError> {
         if let Some(r) = self.r {
             if self.controller != Mode::Hybrid {
+                // The same words as `tune` and `sweep` give for a field the controller
+                // never reads.
                 return Err(CliError::BadInput(format!(
-                    "--r {r}: --r applies to the hybrid controller only (--controller {} runs at r = {})",
+                    "--r {r}: --r applies to the hybrid controller only; --controller {} never reads r ({})",
                     self.controller.name(),
-                    self.controller.ratio(r)
+                    crate::control::unread_field(self.controller, "controller.ratio_r")
+                        .unwrap_or("it has no r")
                 )));
             }
             if !(r.is_finite() && (0.0..=1.0).contains(&r)) {
@@ -223,12 +233,12 @@ pub(crate) struct ViewArgs {
     pub paused: bool,
     /// Record the trial shown as MCAP (as `run --mcap`); written when the viewer closes.
     #[arg(long, value_name = "FILE")]
-    pub mcap: Option<PathBuf>,
+    pub mcap: Option<OutFile>,
     /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
     /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
     /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
     #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
-    pub rosbag: Option<PathBuf>,
+    pub rosbag: Option<OutDir>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
     /// direction as parameters a client can set. Needs the `foxglove-live` build.
@@ -249,7 +259,7 @@ pub(crate) struct WindowArgs {
     /// Render --frames frames, save the last as this PNG and close the viewer (needs an X
     /// server; use xvfb-run on a machine without a screen).
     #[arg(long, value_name = "FILE.png")]
-    pub screenshot: Option<PathBuf>,
+    pub screenshot: Option<OutFile>,
     /// Frames to render before the screenshot.
     #[arg(long, default_value_t = 90, value_parser = whole_u32)]
     pub frames: u32,
@@ -339,16 +349,16 @@ pub(crate) struct RunArgs {
     pub json: bool,
     /// Also write DIR/timeseries.csv and DIR/result.json.
     #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    pub out: Option<OutDir>,
     /// Record the trial as MCAP (Foxglove, Lichtblick, Rerun): joint states, the controller,
     /// the links' frames, the 3D scene, contacts, events; stamped with simulation time.
     #[arg(long, value_name = "FILE")]
-    pub mcap: Option<PathBuf>,
+    pub mcap: Option<OutFile>,
     /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
     /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
     /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
     #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
-    pub rosbag: Option<PathBuf>,
+    pub rosbag: Option<OutDir>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, and r, wave_speed and
     /// direction as parameters a client can set. The trial then runs at real time. Needs the
@@ -375,7 +385,7 @@ pub(crate) struct ExperimentArgs {
     pub seed: u64,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/experiment")]
-    pub out: PathBuf,
+    pub out: OutDir,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
@@ -385,11 +395,11 @@ pub(crate) struct ExperimentArgs {
     /// Also record every trial as MCAP, one file each in DIR:
     /// DIR/CONTROLLER-DIRECTION-seedN.mcap.
     #[arg(long, value_name = "DIR")]
-    pub mcap_dir: Option<PathBuf>,
+    pub mcap_dir: Option<OutDir>,
     /// Also record every trial as a ROS 2 bag (as `run --rosbag`), one directory each in
     /// DIR: DIR/CONTROLLER-DIRECTION-seedN/.
     #[arg(long, value_name = "DIR", conflicts_with = "mcap_dir")]
-    pub rosbag_dir: Option<PathBuf>,
+    pub rosbag_dir: Option<OutDir>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -414,7 +424,7 @@ pub(crate) enum SweepCommand {
         dirs: Vec<PathBuf>,
         /// Where to write the merged sweep.csv and heat maps.
         #[arg(long, value_name = "DIR")]
-        out: PathBuf,
+        out: OutDir,
     },
 }
 
@@ -428,6 +438,11 @@ pub(crate) struct SweepRunArgs {
     /// Scene file the grid varies (default: the paper's scene).
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
+    /// Hold a field at one value at every grid point without making it an axis, e.g.
+    /// `--hold rack.gap_m=0.15` (repeatable; as experiment's `--set`; in every
+    /// points/point-NNNN.ron).
+    #[arg(long = "hold", value_name = "FIELD=VALUE")]
+    pub hold: Vec<String>,
     /// Controller run at every grid point.
     #[arg(long, value_enum, default_value = "hybrid")]
     pub controller: Mode,
@@ -440,7 +455,7 @@ pub(crate) struct SweepRunArgs {
     pub seed: u64,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "out/sweep")]
-    pub out: PathBuf,
+    pub out: OutDir,
     /// Run only slice I of N of the grid (0 <= I < N), e.g. a job array's task index.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -489,7 +504,7 @@ pub(crate) struct TuneArgs {
     /// Output directory: history.csv (each evaluation as it finishes), best.ron, tune.json,
     /// figures.
     #[arg(long, value_name = "DIR", default_value = "out/tune")]
-    pub out: PathBuf,
+    pub out: OutDir,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
@@ -509,7 +524,7 @@ pub(crate) struct CompareArgs {
     pub b: PathBuf,
     /// Write compare.csv (a row per joint) and the figure compare.png|svg into this folder.
     #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    pub out: Option<OutDir>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -112,6 +112,10 @@ pub(crate) enum CliError {
     /// The command was stopped by Ctrl-C or SIGTERM after writing what it had.
     #[error("{0}: interrupted (Ctrl-C); what it had is written")]
     Interrupted(String),
+    /// The command was stopped by Ctrl-C or SIGTERM before it had anything to write (the
+    /// message says what was not written).
+    #[error("{0}")]
+    StoppedUnwritten(String),
     /// Whoever read stdout stopped reading (`pipesnake bench | head -1`): the command stops
     /// printing and ends quietly with status 0, as `grep` or `rg` do; files it wrote are whole.
     #[error("stdout was closed by its reader")]
@@ -156,8 +160,11 @@ impl CliError {
                 ..
             }) => 130,
             CliError::ServoRecord(_) => 1,
-            CliError::Experiment(E::Interrupted { .. } | E::SearchInterrupted { .. })
-            | CliError::Interrupted(_) => 130,
+            CliError::Experiment(
+                E::Interrupted { .. } | E::SearchInterrupted { .. } | E::OverInterrupted { .. },
+            )
+            | CliError::Interrupted(_)
+            | CliError::StoppedUnwritten(_) => 130,
             CliError::Record(
                 crate::state::record::RecordError::Create { .. }
                 | crate::state::record::RecordError::IsDir { .. }

@@ -103,11 +103,44 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
-    let matches = command().get_matches_from(args);
-    match <Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
+    let parsed = command()
+        .try_get_matches_from(args)
+        .and_then(|m| <Cli as clap::FromArgMatches>::from_arg_matches(&m));
+    match parsed {
         Ok(cli) => cli,
-        Err(e) => e.exit(),
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // One line, as every other error of the command line (exit 2).
+            eprintln!("{}", one_line(&e.render().to_string()));
+            std::process::exit(i32::from(super::EXIT_BAD_INPUT))
+        }
     }
+}
+
+/// clap's error in one line: its message, the possible values or tip folded in, without
+/// the usage and the "For more information" line.
+pub(crate) fn one_line(rendered: &str) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut in_usage = false;
+    for line in rendered.lines().map(str::trim) {
+        if line.starts_with("Usage:") {
+            in_usage = true;
+            continue;
+        }
+        if line.is_empty() {
+            in_usage = false;
+            continue;
+        }
+        if in_usage || line.starts_with("For more information") {
+            continue;
+        }
+        let line = line.strip_prefix("tip: ").unwrap_or(line);
+        match line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            Some(inner) => parts.push(format!("({inner})")),
+            None => parts.push(line.to_string()),
+        }
+    }
+    parts.join(" ")
 }
 
 /// The full command-line reference as Markdown (`docs/cli.md`): every command's `--help`,

@@ -122,7 +122,7 @@ pub(crate) fn run(cli: Cli) -> Result<(), CliError> {
         Command::Soak(SoakCommand::Bus(a)) => soak_bus(a, &stop),
         Command::Bench(a) => bench(a),
         Command::ServoBench(a) => servo_bench(a),
-        Command::ServoFit(a) => servo_fit(a),
+        Command::ServoFit(a) => servo_fit(a, &stop),
         Command::ServoRecord(a) => servo_record(a, &stop),
         Command::View(a) => view(a, &stop),
         Command::Experiment(a) => experiment(a, &stop),

@@ -33,19 +33,19 @@ pub(crate) struct BusArgs {
     pub seconds: Option<f64>,
     /// Log every cycle to this CSV file (the columns of `run --out`'s timeseries.csv).
     #[arg(long, value_name = "FILE")]
-    pub log: Option<PathBuf>,
+    pub log: Option<OutFile>,
     /// Print the final report as JSON.
     #[arg(long)]
     pub json: bool,
     /// Record every cycle as MCAP (joint states, controller, estimated pose, motors, bus
     /// statistics, events), stamped with wall time; the report is attached at the end.
     #[arg(long, value_name = "FILE")]
-    pub mcap: Option<PathBuf>,
+    pub mcap: Option<OutFile>,
     /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
     /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
     /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
     #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
-    pub rosbag: Option<PathBuf>,
+    pub rosbag: Option<OutDir>,
     /// Serve it live to Foxglove over its WebSocket protocol at ADDR (default
     /// 127.0.0.1:8765; port 0: any free port): the channels of --mcap, read-only (robot:
     /// --foxglove-control lets clients set r, wave_speed and direction). Needs the
@@ -115,7 +115,7 @@ pub(crate) struct MirrorArgs {
     /// Play a recording back instead of reading a bus: its sensor_msgs/JointState messages
     /// (a `--mcap` file of ours, a ROS 2 bag's .mcap or its directory) as the servos'
     /// readings, at the recording's pace × --speed. No port is opened.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["ids", "baud", "rate"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["port", "ids", "baud", "rate", "timeout_ms"])]
     pub from: Option<PathBuf>,
     /// With --from: × the recording's pace (1: real time; 10: ten times faster).
     #[arg(long, default_value_t = 1.0, requires = "from")]
@@ -133,7 +133,7 @@ pub(crate) struct VirtualBusArgs {
     pub scene: Option<PathBuf>,
     /// Also make a symlink to the pty here.
     #[arg(long, value_name = "PATH")]
-    pub link: Option<PathBuf>,
+    pub link: Option<LinkPath>,
     /// The bus's baud rate the replies are paced at (a pty itself has no baud limit).
     #[arg(long, default_value_t = 1_000_000, value_parser = whole_u32)]
     pub baud: u32,
@@ -167,12 +167,12 @@ pub(crate) struct VirtualBusArgs {
     /// Record the simulated robot as MCAP (joint states and goals as the client wrote them,
     /// the physics' frames, contacts, motors, events), stamped with wall time.
     #[arg(long, value_name = "FILE")]
-    pub mcap: Option<PathBuf>,
+    pub mcap: Option<OutFile>,
     /// Record it as a ROS 2 bag instead: the directory DIR (metadata.yaml and one MCAP
     /// file) that `ros2 bag info` and `ros2 bag play` take, every channel a ROS 2 message
     /// (our own as pipesnake_msgs, assets/ros/pipesnake_msgs).
     #[arg(long, value_name = "DIR", conflicts_with = "mcap")]
-    pub rosbag: Option<PathBuf>,
+    pub rosbag: Option<OutDir>,
     #[command(flatten)]
     /// Viewer or headless.
     pub display: DisplayArgs,

@@ -55,7 +55,7 @@ pub(crate) struct ServoRecordArgs {
     pub timeout_ms: u64,
     /// Write the processed log here (BAM's JSON; written only when the recording completed).
     #[arg(long, value_name = "LOG.json")]
-    pub out: PathBuf,
+    pub out: OutFile,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
@@ -117,7 +117,7 @@ pub(crate) struct ServoBenchArgs {
     pub scene: Option<PathBuf>,
     /// Write DIR/servo.csv (at the physics rate) and DIR/servo.png.
     #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    pub out: Option<OutDir>,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
@@ -141,8 +141,11 @@ pub(crate) struct ServoFitArgs {
     pub actuator: Option<String>,
     /// Write the fitted parameters here, as BAM's params JSON.
     #[arg(long, value_name = "FILE.json")]
-    pub out: PathBuf,
-    /// Evaluations of the loss (each replays every log): the swarm's budget.
+    pub out: OutFile,
+    /// The search's length: three quarters of it in rounds of the swarm (--particles
+    /// evaluations of the loss each, every one replaying every log; the first round on top),
+    /// a quarter in iterations of the Nelder–Mead polish (one or more evaluations each, fewer
+    /// where it converges). The evaluations made are printed.
     #[arg(long, default_value_t = 2000, value_parser = whole_u64)]
     pub trials: u64,
     /// Particles in the swarm.

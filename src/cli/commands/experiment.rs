@@ -12,11 +12,22 @@ pub(in crate::cli) fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), C
         trials: a.trials,
         seed: a.seed,
         jobs: jobs(a.jobs)?,
-        out: a.out.clone(),
+        out: a.out.to_path_buf(),
         modes: Mode::ALL.to_vec(),
-        mcap: a.mcap_dir.clone().or_else(|| a.rosbag_dir.clone()),
+        mcap: a
+            .mcap_dir
+            .as_deref()
+            .or(a.rosbag_dir.as_deref())
+            .map(Path::to_path_buf),
         rosbag: a.rosbag_dir.is_some(),
     };
+    if let Some(dir) = &spec.mcap {
+        crate::experiment::check_recordings(
+            dir,
+            &crate::experiment::trial_specs(&spec),
+            spec.rosbag,
+        )?;
+    }
     catch_ctrl_c(stop);
     eprintln!(
         "experiment: {} trials on {} threads -> {}",
@@ -72,12 +83,27 @@ pub(in crate::cli) fn sweep(a: SweepArgs, stop: &Stop) -> Result<(), CliError> {
         return Ok(());
     }
     let r = a.run;
-    let base = load_scene(r.scene.as_deref(), &[])?;
+    let mut base = load_scene(r.scene.as_deref(), &[])?;
+    if let Some(h) = r.hold.iter().find(|h| !h.contains('=')) {
+        return Err(CliError::BadInput(format!(
+            "--hold {h}: expected FIELD=VALUE"
+        )));
+    }
+    base.apply_sets(&r.hold, "--hold")?;
     let axes = r
         .set
         .iter()
         .map(|s| sweep::parse_axis(s))
         .collect::<Result<Vec<_>, _>>()?;
+    if let Some((h, a)) = r.hold.iter().find_map(|h| {
+        let field = h.split_once('=').map_or(h.as_str(), |(f, _)| f.trim());
+        axes.iter().find(|a| a.field == field).map(|a| (h, a))
+    }) {
+        return Err(CliError::BadInput(format!(
+            "--hold {h}: {} is also swept (--set {}=…); a field is held or swept, not both",
+            a.field, a.field
+        )));
+    }
     if r.trials == 0 {
         return Err(CliError::BadInput("--trials must be at least 1".into()));
     }

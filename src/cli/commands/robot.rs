@@ -136,7 +136,7 @@ pub(in crate::cli) fn robot(a: RobotArgs, stop: &Stop) -> Result<(), CliError> {
         direction: a.control.direction,
         ids,
         seconds: a.bus.seconds,
-        log: a.bus.log.clone(),
+        log: a.bus.log.clone().map(|p| p.0),
         keyboard,
         // With the viewer, its own gamepad backend reads the pads.
         gamepad: !show,
@@ -258,7 +258,7 @@ pub(in crate::cli) fn mirror(a: MirrorArgs, stop: &Stop) -> Result<(), CliError>
         rate_hz: a.rate,
         start: a.direction,
         seconds: a.bus.seconds,
-        log: a.bus.log.clone(),
+        log: a.bus.log.clone().map(|p| p.0),
         recorder: recorder.clone(),
     };
     let flag = stop.clone();
@@ -329,7 +329,9 @@ fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> 
         error::out_file("--log", f)?;
     }
     let scene = load_scene(a.scene.as_deref(), &[])?;
-    let states = crate::state::compare::read_joint_states(from).map_err(CliError::Compare)?;
+    // Its errors name the flag (`--from FILE: …`), not `compare`.
+    let states = crate::state::compare::read_joint_states(from)
+        .map_err(|e| CliError::BadInput(format!("--from {e}")))?;
     let order = crate::robot::joint_order(&states, &scene)
         .map_err(|e| CliError::BadInput(format!("--from {}: {e}", from.display())))?;
     let show = wants_viewer(&a.display, "mirror")?;
@@ -348,7 +350,7 @@ fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> 
         start: a.direction,
         speed: a.speed,
         seconds: a.bus.seconds,
-        log: a.bus.log.clone(),
+        log: a.bus.log.clone().map(|p| p.0),
         recorder: recorder.clone(),
     };
     let flag = stop.clone();

@@ -38,15 +38,18 @@ pub(in crate::cli) fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError>
         outln!("{}", serde_json::to_string(&result)?);
     } else {
         outln!(
-            "{} {} seed {}: {} after {:.1} s, travel {:.3} / {:.3} m, {:.4} m/s (no-slip {:.4}), load {:.3} ± {:.3} N·m, {:.1}× real time",
+            "{} {} seed {}: {} after {:.1} s, travel {} / {:.3} m, {} (no-slip {:.4} m/s), load {:.3} ± {:.3} N·m, {:.1}× real time",
             result.controller,
             result.direction,
             result.seed,
             result.end_detail,
             result.sim_seconds,
-            result.travel_m,
+            crate::experiment::stats::fixed(result.travel_m, 3),
             result.course_travel_m,
-            result.mean_velocity_mps,
+            result.mean_velocity_mps.map_or(
+                "no speed (the wave ran under one of its periods)".into(),
+                |v| format!("{} m/s", crate::experiment::stats::fixed(v, 4))
+            ),
             result.noslip_velocity_mps,
             result.mean_load_nm,
             result.load_std_nm,

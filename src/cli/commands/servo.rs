@@ -103,7 +103,7 @@ fn servo_replay(a: &ServoBenchArgs, logs_path: &Path) -> Result<(), CliError> {
     Ok(())
 }
 
-pub(in crate::cli) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
+pub(in crate::cli) fn servo_fit(a: ServoFitArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::sim::replay::BamLog;
     let bad = |e: crate::sim::replay::LogError| CliError::BadInput(e.to_string());
     if crate::sim::fit::parameters(crate::scene::Family::Xl330M288, &a.model).is_none() {
@@ -112,11 +112,22 @@ pub(in crate::cli) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
             a.model
         )));
     }
-    error::out_file("--out", &a.out)?;
-    if a.trials == 0 || a.particles < 2 {
-        return Err(CliError::BadInput(
-            "--trials must be at least 1 and --particles at least 2".into(),
-        ));
+    if a.particles < 2 {
+        return Err(CliError::BadInput("--particles must be at least 2".into()));
+    }
+    // A quarter of --trials to the Nelder–Mead polish (iterations), the rest to the swarm in
+    // whole rounds of --particles (its first round on top).
+    let polish = a.trials / 4;
+    let iterations = (a.trials - polish) / a.particles as u64;
+    if iterations == 0 {
+        return Err(CliError::BadInput(format!(
+            "--trials {}: three quarters of it pay the swarm's rounds of --particles = {} evaluations, so it must be at least {}; give more --trials or fewer --particles",
+            a.trials,
+            a.particles,
+            (1u64..)
+                .find(|t| (t - t / 4) >= a.particles as u64)
+                .unwrap_or(u64::MAX)
+        )));
     }
     let logs = BamLog::read_all(&a.logs).map_err(bad)?;
     if let Some(want) = &a.actuator
@@ -132,13 +143,11 @@ pub(in crate::cli) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
         Some(p) => BamLog::read_all(p).map_err(bad)?,
         None => Vec::new(),
     };
-    // Three quarters of the budget to the swarm, the rest to the Nelder–Mead polish.
-    let polish = a.trials / 4;
-    let iterations = ((a.trials - polish) / a.particles as u64).max(1);
     let bar = crate::experiment::progress_bar(
         (iterations + 1) as usize * a.particles + polish as usize,
         !a.json,
     );
+    catch_ctrl_c(stop);
     let started = Instant::now();
     let fitted = crate::sim::fit::fit(
         &Scene::paper(),
@@ -151,9 +160,17 @@ pub(in crate::cli) fn servo_fit(a: ServoFitArgs) -> Result<(), CliError> {
             seed: a.seed,
         },
         &|| bar.inc(1),
+        stop,
     )
     .map_err(bad)?;
     bar.finish_and_clear();
+    let Some(fitted) = fitted else {
+        return Err(CliError::StoppedUnwritten(format!(
+            "servo-fit: interrupted (Ctrl-C) after {} s; nothing written ({} is written only when the fit finishes)",
+            started.elapsed().as_secs(),
+            a.out.display()
+        )));
+    };
     let actuator = logs[0].motor.clone();
     let json = crate::sim::fit::params_json(&fitted.bounds, &fitted.values, &a.model, &actuator);
     write_atomic(&a.out, &(json + "\n"))?;
@@ -383,7 +400,7 @@ pub(in crate::cli) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(
     if let Some(link) = &a.link {
         make_link(&path, link)?;
     }
-    outln!(
+    let banner = format!(
         "virtual bench: one {:?} servo (ID {id}) on a pendulum of {} kg at {} m (arm {} kg), {} V, on {path}{}",
         spec.scene.servo.family,
         spec.mass_kg,
@@ -394,7 +411,13 @@ pub(in crate::cli) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(
             .as_ref()
             .map_or(String::new(), |l| format!(" (link {})", l.display()))
     );
-    let _ = std::io::stdout().flush();
+    // With --json stdout is the one JSON object: the port goes to stderr.
+    if a.json {
+        eprintln!("{banner}");
+    } else {
+        outln!("{banner}");
+        let _ = std::io::stdout().flush();
+    }
     let res = crate::sim::bench_bus::serve(
         &mut bus,
         &spec,
@@ -403,7 +426,7 @@ pub(in crate::cli) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(
         stop,
     );
     if let Some(link) = &a.link {
-        let _ = std::fs::remove_file(link);
+        link.remove(&path);
     }
     let summary = res?;
     if a.json {

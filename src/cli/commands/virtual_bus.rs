@@ -69,14 +69,21 @@ pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), 
             if let Some(link) = &a.link {
                 make_link(&path, link)?;
             }
-            outln!(
+            let banner = format!(
                 "virtual bus: {joints} XH430-W350 servos (IDs 1-{joints}, model 1000) on {path}{}",
                 a.link
                     .as_ref()
                     .map_or(String::new(), |l| format!(" (link {})", l.display()))
             );
-            let _ = std::io::stdout().flush();
+            // With --json stdout is the one JSON object: the port goes to stderr.
+            if a.json {
+                eprintln!("{banner}");
+            } else {
+                outln!("{banner}");
+                let _ = std::io::stdout().flush();
+            }
             let mut last = Instant::now();
+            let serving = Instant::now();
             let res = crate::sim::bus::run_realtime(
                 &mut app,
                 a.seconds.unwrap_or(f64::INFINITY),
@@ -89,7 +96,7 @@ pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), 
                 },
             );
             if let Some(link) = &a.link {
-                let _ = std::fs::remove_file(link);
+                link.remove(&path);
             }
             if show {
                 let mut s = crate::sim::bus::snapshot(&app, &source);
@@ -101,7 +108,7 @@ pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), 
                 .world_mut()
                 .remove_resource::<crate::sim::Recording>()
                 .map(|r| r.recorder);
-            let summary = crate::sim::bus::Summary::of(&app);
+            let summary = crate::sim::bus::Summary::of(&app, serving.elapsed().as_secs_f64());
             if let Some(r) = recording {
                 let s = r
                     .finish(summary.json().ok().map(|j| j.to_string()).as_deref())
@@ -118,10 +125,10 @@ pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), 
     )
 }
 
-/// `--link PATH`: a symlink to the pty at `path` (replacing what was there).
-pub(in crate::cli) fn make_link(path: &str, link: &Path) -> Result<(), CliError> {
-    let _ = std::fs::remove_file(link);
-    std::os::unix::fs::symlink(path, link).map_err(|e| CliError::Input {
+/// `--link PATH`: a symlink to the pty at `path` (only a stale link of a virtual bus is
+/// replaced: [`LinkPath`]).
+pub(in crate::cli) fn make_link(path: &str, link: &LinkPath) -> Result<(), CliError> {
+    link.make(path).map_err(|e| CliError::Input {
         what: format!("--link {}", link.display()),
         source: e,
     })
