@@ -243,6 +243,21 @@ fn sweep_shards_merge_to_the_whole() {
         );
     }
     assert_eq!(a.lines().count(), 3);
+    // Every trial's row, the same but for wall time (column 14 of 17).
+    let trials = |d: &Path| -> Vec<String> {
+        std::fs::read_to_string(d.join("trials.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(13);
+                f.join(",")
+            })
+            .collect()
+    };
+    assert_eq!(trials(&whole), trials(&merged));
+    assert_eq!(trials(&whole).len(), 1 + 2 * 2);
+    assert!(trials(&whole)[0].starts_with("point,controller,"));
     for f in [
         "sweep.png",
         "sweep.svg",

@@ -2,12 +2,17 @@
 
 use super::figures::save;
 use super::heatmap::{Cell, GridAxis, HeatMap, Scale};
-use super::{ExperimentError, out_err, prepare_out_dir, progress_bar, run_parallel, write_atomic};
+use super::{
+    ExperimentError, RESULTS_HEADER, out_err, prepare_out_dir, progress_bar, result_row,
+    run_parallel, write_atomic,
+};
 use crate::control::Mode;
 use crate::gait::Direction;
 use crate::scene::Scene;
 use crate::sim::trial::{TrialResult, TrialSpec};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;
 
 /// Trials per direction at every grid point when none is given (the CLI's and Python's).
@@ -58,6 +63,11 @@ pub fn parse_axis(arg: &str) -> Result<Axis, ExperimentError> {
         }
         if count == 0 {
             return Err(bad("the range is empty (COUNT = 0)"));
+        }
+        if count == 1 && start != stop {
+            return Err(bad(
+                "COUNT = 1 would run START alone: give COUNT >= 2 for the range, or the one value",
+            ));
         }
         (0..count)
             .map(|i| {
@@ -234,7 +244,7 @@ fn aggregate(point: usize, values: Vec<String>, rs: &[&TrialResult]) -> PointRes
     let succ: Vec<f64> = rs
         .iter()
         .filter(|r| r.reached_end)
-        .map(|r| r.mean_velocity_mps)
+        .map(|r| r.mean_velocity_mps.unwrap_or(0.0))
         .collect();
     let n = rs.len().max(1) as f64;
     PointResult {
@@ -306,16 +316,36 @@ pub fn run(
             }
         }
     }
-    let bar = progress_bar(trials.len(), progress);
-    let finished = run_parallel(&trials, jobs, stop, &|_, _| bar.inc(1))?;
-    bar.finish_and_clear();
-    if finished.len() < trials.len() {
-        return Err(ExperimentError::Interrupted {
-            done: finished.len(),
-            total: trials.len(),
-            csv: "(nothing written)".into(),
-        });
+    // Every trial's row is appended to trials.csv as it finishes (one write of one whole
+    // line), so Ctrl-C keeps them; the finished file is rewritten in canonical order.
+    let trials_path = out.join(TRIALS_CSV);
+    let file = crate::state::create_output(&trials_path).map_err(|e| out_err(&trials_path, e))?;
+    let csv = Mutex::new(file);
+    let write_error = Mutex::new(None);
+    {
+        let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
+        writeln!(f, "point,{RESULTS_HEADER}").map_err(|e| out_err(&trials_path, e))?;
     }
+    let trial_row =
+        |i: usize, r: &TrialResult| format!("{},{}\n", points[owner[i]].0, result_row(r));
+    let bar = progress_bar(trials.len(), progress);
+    let finished = run_parallel(&trials, jobs, stop, &|i, r| {
+        let mut f = csv.lock().unwrap_or_else(|p| p.into_inner());
+        if let Err(e) = f
+            .write_all(trial_row(i, r).as_bytes())
+            .and_then(|_| f.flush())
+        {
+            *write_error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+        }
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    drop(csv);
+    if let Some(e) = write_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(out_err(&trials_path, e));
+    }
+    // The grid points whose trials all finished (all of them unless interrupted).
+    let per_point = 2 * spec.trials;
     let mut results = Vec::new();
     for (k, (p, pt)) in points.iter().enumerate() {
         let rs: Vec<&TrialResult> = finished
@@ -323,6 +353,9 @@ pub fn run(
             .filter(|(i, _, _)| owner[*i] == k)
             .map(|(_, r, _)| r)
             .collect();
+        if rs.len() < per_point {
+            continue;
+        }
         let values = spec
             .axes
             .iter()
@@ -331,9 +364,31 @@ pub fn run(
             .collect();
         results.push(aggregate(*p, values, &rs));
     }
+    if finished.len() < trials.len() {
+        write_table(out, spec, &results)?;
+        return Err(ExperimentError::Interrupted {
+            done: finished.len(),
+            total: trials.len(),
+            csv: format!(
+                "{} (and the {} of {} grid points whose trials all finished in {})",
+                trials_path.display(),
+                results.len(),
+                points.len(),
+                out.join("sweep.csv").display()
+            ),
+        });
+    }
+    let mut text = format!("point,{RESULTS_HEADER}\n");
+    for (i, r, _) in &finished {
+        text += &trial_row(*i, r);
+    }
+    write_atomic(&trials_path, text.as_bytes())?;
     write_outputs(out, spec, &results)?;
     Ok(results)
 }
+
+/// Every trial of a sweep, a row each as it finishes: `point` and `results.csv`'s columns.
+pub const TRIALS_CSV: &str = "trials.csv";
 
 /// Writes each grid point's resolved scene as `points/point-NNNN.ron`, headed by the
 /// overrides that made it, before any trial runs: the scene every trial of that row ran.
@@ -357,7 +412,8 @@ fn write_point_scenes(
     Ok(())
 }
 
-fn write_outputs(
+/// `sweep.csv` (a row per grid point) and `sweep.json` (the sweep's spec).
+fn write_table(
     out: &Path,
     spec: &SweepSpec,
     results: &[PointResult],
@@ -369,7 +425,15 @@ fn write_outputs(
     write_atomic(&out.join("sweep.csv"), text.as_bytes())?;
     let meta =
         serde_json::to_string_pretty(spec).map_err(|e| out_err(&out.join("sweep.json"), e))?;
-    write_atomic(&out.join("sweep.json"), (meta + "\n").as_bytes())?;
+    write_atomic(&out.join("sweep.json"), (meta + "\n").as_bytes())
+}
+
+fn write_outputs(
+    out: &Path,
+    spec: &SweepSpec,
+    results: &[PointResult],
+) -> Result<(), ExperimentError> {
+    write_table(out, spec, results)?;
     heat_maps(out, spec, results)
 }
 
@@ -533,8 +597,22 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
             "sweep merge needs at least one shard directory".into(),
         ));
     }
+    // The merged sweep is written beside the shards, never over one of them.
+    if let Ok(o) = std::fs::canonicalize(out)
+        && let Some(d) = dirs
+            .iter()
+            .find(|d| std::fs::canonicalize(d).is_ok_and(|d| d == o))
+    {
+        return Err(ExperimentError::BadInput(format!(
+            "sweep merge --out {}: is the shard {} it reads; give a folder of its own",
+            out.display(),
+            d.display()
+        )));
+    }
     let mut spec: Option<SweepSpec> = None;
     let mut rows: Vec<PointResult> = Vec::new();
+    // Every shard's trials.csv rows (None once a shard has none: a shard of an older sweep).
+    let mut trial_rows: Option<Vec<(usize, String)>> = Some(Vec::new());
     let mut scenes: Vec<(String, Vec<u8>)> = Vec::new();
     for d in dirs {
         let meta_path = d.join("sweep.json");
@@ -555,6 +633,25 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
                 "{}: a shard of a different sweep",
                 d.display()
             )));
+        }
+        match std::fs::read_to_string(d.join(TRIALS_CSV)) {
+            Ok(t) => {
+                if let Some(all) = trial_rows.as_mut() {
+                    for line in t.lines().skip(1) {
+                        let point = line
+                            .split_once(',')
+                            .and_then(|(p, _)| p.parse().ok())
+                            .ok_or_else(|| {
+                                ExperimentError::BadInput(format!(
+                                    "{}: not a trial row: {line}",
+                                    d.join(TRIALS_CSV).display()
+                                ))
+                            })?;
+                        all.push((point, line.to_string()));
+                    }
+                }
+            }
+            Err(_) => trial_rows = None,
         }
         let csv_path = d.join("sweep.csv");
         let text = std::fs::read_to_string(&csv_path)
@@ -601,6 +698,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Vec<PointResult>, Experimen
     std::fs::create_dir_all(&points).map_err(|e| out_err(&points, e))?;
     for (file, bytes) in &scenes {
         write_atomic(&out.join(file), bytes)?;
+    }
+    if let Some(mut all) = trial_rows {
+        // By grid point, each point's trials in the order its shard wrote them.
+        all.sort_by_key(|(p, _)| *p);
+        let mut text = format!("point,{RESULTS_HEADER}\n");
+        for (_, line) in all {
+            text += &line;
+            text.push('\n');
+        }
+        write_atomic(&out.join(TRIALS_CSV), text.as_bytes())?;
     }
     write_outputs(out, &spec, &rows)?;
     Ok(rows)

@@ -19,6 +19,8 @@ fn axes_ranges_lists_and_errors() {
         "rack.gap_m",
         "rack.gap_m=",
         "rack.gap_m=0.1:0.2:0",
+        // One value of a range would run START alone.
+        "rack.gap_m=0.12:0.16:1",
         "rack.gap_m=0.1:0.2",
         "rack.gap_m=a:b:3",
         "=1",
@@ -26,6 +28,10 @@ fn axes_ranges_lists_and_errors() {
     ] {
         assert!(parse_axis(bad).is_err(), "{bad}");
     }
+    assert_eq!(
+        parse_axis("rack.gap_m=0.13:0.13:1").unwrap().values,
+        vec!["0.13"]
+    );
 }
 
 #[test]
@@ -260,11 +266,9 @@ fn every_heat_map_labels_the_grid_and_has_a_colour_bar() {
                 assert!(has(&format!("1 of {n}")), "{file}: {words:?}");
             }
             assert!(has("no value (no success)"), "{file}: {words:?}");
-            // Singular: one trial per direction.
+            // Singular: one trial per direction (in the title, which may run over lines).
             assert!(
-                words
-                    .iter()
-                    .any(|w| w.contains("1 trial up + 1 down per point")),
+                words.join(" ").contains("1 trial up + 1 down per point"),
                 "{file}: {words:?}"
             );
         }
