@@ -233,14 +233,17 @@ pub struct Search {
     pub seed: u64,
 }
 
-/// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`] does.
+/// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`] does. Once
+/// `stop` is set no more log is replayed (the search runs out on +∞ at once) and the result
+/// is `None`.
 pub fn fit(
     base: &Scene,
     logs: &[BamLog],
     model: &str,
     search: Search,
     progress: &(dyn Fn() + Sync),
-) -> Result<Fitted, LogError> {
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Option<Fitted>, LogError> {
     let first = logs.first().ok_or_else(|| LogError::Io {
         file: "--logs".into(),
         reason: "no log to fit".into(),
@@ -262,7 +265,12 @@ pub fn fit(
     let mut scene = base.clone();
     scene.servo.family = family;
     let evaluations = std::sync::atomic::AtomicU64::new(0);
-    let l = |v: &[f64]| loss(&scene, logs, &bounds, v, model, &actuator);
+    let l = |v: &[f64]| {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return f64::INFINITY;
+        }
+        loss(&scene, logs, &bounds, v, model, &actuator)
+    };
     let counted = || {
         evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress();
@@ -272,12 +280,15 @@ pub fn fit(
             file: "servo-fit".into(),
             reason,
         })?;
-    Ok(Fitted {
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        return Ok(None);
+    }
+    Ok(Some(Fitted {
         values,
         bounds,
         loss_rad,
         evaluations: evaluations.into_inner(),
-    })
+    }))
 }
 
 #[cfg(test)]

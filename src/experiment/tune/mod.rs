@@ -123,7 +123,7 @@ impl Measured {
             velocity_mps: rs
                 .iter()
                 .filter(|r| r.reached_end)
-                .map(|r| r.mean_velocity_mps)
+                .map(|r| r.mean_velocity_mps.unwrap_or(0.0))
                 .sum::<f64>()
                 / n,
         }
@@ -226,6 +226,18 @@ pub fn check(base: &Scene, spec: &TuneSpec) -> Result<(), ExperimentError> {
                 .set_field(&p.field, &format!("{v}"), "--param")
                 .map_err(|e| ExperimentError::BadInput(e.to_string()))?;
         }
+        // The swarm moves continuously: a field that takes only some values of its range
+        // (a whole number, `robot.n`) cannot be searched; a sweep takes its values.
+        let between = ((p.lo + 0.371 * (p.hi - p.lo)) * 1e6).round() / 1e6;
+        if let Err(e) = base
+            .clone()
+            .set_field(&p.field, &format!("{between}"), "--param")
+        {
+            return Err(ExperimentError::BadInput(format!(
+                "--param {}={}:{}: the search moves through every value of the range, and this field does not take them all ({e}); sweep its values instead (`pipesnake sweep --set {}=V1,V2,...`)",
+                p.field, p.lo, p.hi, p.field
+            )));
+        }
     }
     Ok(())
 }
@@ -319,6 +331,7 @@ pub fn evaluate(
             done: 0,
             total: 1,
             csv: "(nothing written)".into(),
+            held_out: false,
         }),
     }
 }
@@ -381,7 +394,7 @@ pub fn run(
     check(base, spec)?;
     prepare_out_dir(out)?;
     let history_path = out.join("history.csv");
-    let file = std::fs::File::create(&history_path).map_err(|e| out_err(&history_path, e))?;
+    let file = crate::state::create_output(&history_path).map_err(|e| out_err(&history_path, e))?;
     let history: Mutex<(std::fs::File, Vec<Evaluation>, Option<ExperimentError>)> =
         Mutex::new((file, Vec::new(), None));
     {
@@ -438,6 +451,7 @@ pub fn run(
             done: evaluations.len(),
             total: spec.budget,
             csv: history_path.display().to_string(),
+            held_out: false,
         });
     }
     searched?;
@@ -467,6 +481,7 @@ pub fn run(
             done: evaluations.len(),
             total: spec.budget,
             csv: history_path.display().to_string(),
+            held_out: true,
         });
     };
     let held_out = Measured::of(&results);
@@ -644,6 +659,11 @@ mod tests {
                 "twice",
             ),
             (spec(vec![], Mode::Hybrid), "at least one --param"),
+            // 6, 9 and 12 are whole numbers; the swarm's 10.386 would not be.
+            (
+                spec(vec![range("robot.n", 6.0, 12.0)], Mode::Hybrid),
+                "does not take them all",
+            ),
         ] {
             let e = check(&base, &s).unwrap_err().to_string();
             assert!(e.contains(why), "{why}: {e}");

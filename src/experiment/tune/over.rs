@@ -136,7 +136,7 @@ pub fn run_over(
     check_over(base, spec, axis)?;
     prepare_out_dir(out)?;
     let csv_path = out.join("over.csv");
-    let mut csv = std::fs::File::create(&csv_path).map_err(|e| out_err(&csv_path, e))?;
+    let mut csv = crate::state::create_output(&csv_path).map_err(|e| out_err(&csv_path, e))?;
     writeln!(csv, "{}", over_header(axis, spec)).map_err(|e| out_err(&csv_path, e))?;
     let mut rows = Vec::with_capacity(axis.values.len());
     for (k, value) in axis.values.iter().enumerate() {
@@ -144,6 +144,17 @@ pub fn run_over(
         let scene = scene_at(base, axis, value)?;
         let tuned = super::run(&scene, spec, &out.join(&dir), jobs, stop, &|e| {
             progress(k, e)
+        })
+        .map_err(|e| match e {
+            ExperimentError::SearchInterrupted { .. } => ExperimentError::OverInterrupted {
+                finished: k,
+                values: axis.values.len(),
+                field: axis.field.clone(),
+                value: value.clone(),
+                over_csv: csv_path.display().to_string(),
+                search: e.to_string(),
+            },
+            e => e,
         })?;
         let row = OverRow {
             value: value.clone(),
