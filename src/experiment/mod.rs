@@ -46,7 +46,7 @@ pub enum ExperimentError {
         /// The results file.
         csv: String,
     },
-    #[error("interrupted after {done} of {total} evaluations; their rows are in {csv}")]
+    #[error("interrupted {}after {done} of {total} evaluations; their rows are in {csv}", if *held_out { "during the held-out check " } else { "" })]
     /// Ctrl-C during `tune`: the evaluations so far are kept.
     SearchInterrupted {
         /// Evaluations finished.
@@ -55,6 +55,26 @@ pub enum ExperimentError {
         total: usize,
         /// The history file.
         csv: String,
+        /// Stopped while the best point was re-measured on held-out seeds (the search had
+        /// finished).
+        held_out: bool,
+    },
+    #[error("interrupted at --over value {} of {values} ({field}={value}): {finished} finished, their rows are in {over_csv}; the search under way: {search}", finished + 1)]
+    /// Ctrl-C during `tune --over`: the values finished are in `over.csv`, the search under
+    /// way keeps its history.
+    OverInterrupted {
+        /// Values whose search finished (their rows are in `over_csv`).
+        finished: usize,
+        /// Values asked for.
+        values: usize,
+        /// The field held at each value.
+        field: String,
+        /// The value whose search was stopped.
+        value: String,
+        /// `over.csv`.
+        over_csv: String,
+        /// The stopped search's own message.
+        search: String,
     },
 }
 
@@ -125,20 +145,61 @@ pub fn trial_mcap_name(s: &TrialSpec) -> String {
     )
 }
 
+/// Where a trial's recording goes in `dir`: `hybrid-up-seed3.mcap`, or the bag directory
+/// `hybrid-up-seed3/` (`rosbag`).
+pub fn trial_recording(dir: &Path, s: &TrialSpec, rosbag: bool) -> PathBuf {
+    let name = trial_mcap_name(s);
+    match name.strip_suffix(".mcap") {
+        Some(stem) if rosbag => dir.join(stem),
+        _ => dir.join(&name),
+    }
+}
+
+/// Refuses, before any trial runs, recordings that would land on ones already there (a
+/// recording is never overwritten: an earlier run's, or its `.part` left by an interrupted
+/// one).
+pub fn check_recordings(
+    dir: &Path,
+    specs: &[TrialSpec],
+    rosbag: bool,
+) -> Result<(), ExperimentError> {
+    let flag = if rosbag { "--rosbag-dir" } else { "--mcap-dir" };
+    let taken: Vec<PathBuf> = specs
+        .iter()
+        .map(|s| trial_recording(dir, s, rosbag))
+        .filter(|p| {
+            let part = crate::state::record::part_path(p);
+            std::fs::symlink_metadata(p).is_ok() || std::fs::symlink_metadata(part).is_ok()
+        })
+        .collect();
+    match taken.first() {
+        None => Ok(()),
+        Some(first) => Err(ExperimentError::BadInput(format!(
+            "{flag} {}: {} of this run's {} recordings are there already ({}{}); recordings are never overwritten: remove them or give another folder",
+            dir.display(),
+            taken.len(),
+            specs.len(),
+            first.display(),
+            if taken.len() > 1 { ", …" } else { "" }
+        ))),
+    }
+}
+
 /// The columns of `results.csv`.
 pub const RESULTS_HEADER: &str = "controller,direction,seed,reached_end,end_reason,travel_m,mean_velocity_mps,mean_load_nm,load_std_nm,overloads,noslip_velocity_mps,sim_seconds,wall_seconds,chatter_sign_changes_per_s,chatter_rms_nm,velocity_jitter_radps";
 
 /// One `results.csv` row.
 pub fn result_row(r: &TrialResult) -> String {
     format!(
-        "{},{},{},{},{},{:.4},{:.5},{:.4},{:.4},{},{:.5},{:.3},{:.3},{:.2},{:.4},{:.4}",
+        "{},{},{},{},{},{:.4},{},{:.4},{:.4},{},{:.5},{:.3},{:.3},{:.2},{:.4},{:.4}",
         r.controller,
         r.direction,
         r.seed,
         r.reached_end,
         r.end_reason,
         r.travel_m,
-        r.mean_velocity_mps,
+        r.mean_velocity_mps
+            .map_or(String::new(), |v| format!("{v:.5}")),
         r.mean_load_nm,
         r.load_std_nm,
         r.overloads,
@@ -239,7 +300,7 @@ pub fn summarize(results: &[TrialResult], modes: &[Mode]) -> Vec<GroupSummary> {
             let succ: Vec<f64> = rs
                 .iter()
                 .filter(|r| r.reached_end)
-                .map(|r| r.mean_velocity_mps)
+                .map(|r| r.mean_velocity_mps.unwrap_or(0.0))
                 .collect();
             let (tm, ts) = mean_std(&rs.iter().map(|r| r.travel_m).collect::<Vec<_>>());
             let (lm, ls) = mean_std(&rs.iter().map(|r| r.mean_load_nm).collect::<Vec<_>>());
@@ -334,11 +395,7 @@ pub fn run_parallel_recorded(
                     direction: Some(s.direction.name().into()),
                     clock: crate::state::record::RecordClock::Simulation,
                 };
-                let name = trial_mcap_name(s);
-                let path = match name.strip_suffix(".mcap") {
-                    Some(stem) if rosbag => d.join(stem),
-                    _ => d.join(&name),
-                };
+                let path = trial_recording(d, s, rosbag);
                 let to = if rosbag {
                     crate::state::record::RecordTo::Rosbag(&path)
                 } else {
@@ -382,15 +439,10 @@ pub fn run(
             "--jobs must be at least 1".into(),
         ));
     }
-    prepare_out_dir(&spec.out)?;
-    let started = std::time::Instant::now();
     let specs = trial_specs(spec);
-    let csv_path = spec.out.join("results.csv");
-    // Rows are appended as trials finish, so an interrupted run keeps them; each row is one
-    // write of one whole line. The finished file is rewritten in canonical order.
-    let mut file = std::fs::File::create(&csv_path).map_err(|e| out_err(&csv_path, e))?;
-    writeln!(file, "{RESULTS_HEADER}").map_err(|e| out_err(&csv_path, e))?;
-    let csv = Mutex::new(file);
+    if let Some(dir) = &spec.mcap {
+        check_recordings(dir, &specs, spec.rosbag)?;
+    }
     if let Some(mcap_dir) = &spec.mcap {
         std::fs::create_dir_all(mcap_dir).map_err(|e| {
             ExperimentError::BadInput(format!(
@@ -404,6 +456,14 @@ pub fn run(
             ))
         })?;
     }
+    prepare_out_dir(&spec.out)?;
+    let started = std::time::Instant::now();
+    let csv_path = spec.out.join("results.csv");
+    // Rows are appended as trials finish, so an interrupted run keeps them; each row is one
+    // write of one whole line. The finished file is rewritten in canonical order.
+    let mut file = crate::state::create_output(&csv_path).map_err(|e| out_err(&csv_path, e))?;
+    writeln!(file, "{RESULTS_HEADER}").map_err(|e| out_err(&csv_path, e))?;
+    let csv = Mutex::new(file);
     let bar = progress_bar(specs.len(), progress);
     let write_error = Mutex::new(None);
     let record_error = Mutex::new(None);
@@ -521,7 +581,7 @@ mod tests {
             end_detail: end.into(),
             travel_m: travel,
             course_travel_m: 1.0,
-            mean_velocity_mps: v,
+            mean_velocity_mps: Some(v),
             noslip_velocity_mps: 0.06,
             mean_load_nm: load,
             load_std_nm: 0.1,

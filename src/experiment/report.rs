@@ -74,20 +74,26 @@ fn claim(claim: &str, verdict: Verdict, detail: String) -> Claim {
     }
 }
 
-/// The claim "our success rate is the paper's k of n": agrees when our 95 % Wilson
-/// interval contains the paper's rate, disagrees when it does not even overlap the paper's
-/// own interval, undecided between.
-fn rate_as_paper(g: &GroupSummary, paper_k: usize, paper_n: usize) -> Verdict {
-    let ours = (g.success_ci95_low, g.success_ci95_high);
+/// The claim "our rate of k in n is the paper's": agrees only when our 95 % Wilson interval
+/// lies inside the paper's own (our data pin the rate down to what the paper's could tell,
+/// an equivalence: an interval that merely contains the paper's rate, as two trials' always
+/// do, shows nothing), disagrees when the two do not even overlap, undecided between.
+fn same_rate(k: usize, n: usize, paper_k: usize, paper_n: usize) -> Verdict {
+    let ours = stats::wilson(k, n, stats::Z95);
     let paper = stats::wilson(paper_k, paper_n, stats::Z95);
-    let p = paper_k as f64 / paper_n as f64;
-    if ours.0 <= p && p <= ours.1 {
+    const EPS: f64 = 1e-12;
+    if ours.0 >= paper.0 - EPS && ours.1 <= paper.1 + EPS {
         Verdict::Agrees
     } else if ours.1 < paper.0 || ours.0 > paper.1 {
         Verdict::Disagrees
     } else {
-        Verdict::Undecided { n: g.trials }
+        Verdict::Undecided { n }
     }
+}
+
+/// [`same_rate`] of a group's successes.
+fn rate_as_paper(g: &GroupSummary, paper_k: usize, paper_n: usize) -> Verdict {
+    same_rate(g.successes, g.trials, paper_k, paper_n)
 }
 
 /// The claim "a's mean is below b's", by the 95 % normal interval of the difference of the
@@ -129,10 +135,19 @@ pub fn comparisons(groups: &[GroupSummary]) -> Vec<Claim> {
             rate_as_paper(h, 20, 20),
             format!("here {} ({})", rate(h).describe(), reasons(h)),
         ));
+        // One overload refutes "never"; none agrees only where the trials could have shown
+        // one as often as the paper's 20 could (its 0 of 20, by the same equivalence).
         out.push(claim(
-            "Hybrid control never overloads a motor (paper: no motor reset).",
-            Verdict::of(h.overloads == 0),
-            format!("here {} trials ended in overload", h.overloads),
+            "Hybrid control never overloads a motor (paper: no motor reset in 20 trials).",
+            if h.overloads > 0 {
+                Verdict::Disagrees
+            } else {
+                same_rate(0, h.trials, 0, 20)
+            },
+            format!(
+                "here {} of {} trials ended in overload",
+                h.overloads, h.trials
+            ),
         ));
         let others: Vec<&GroupSummary> = ["position", "admittance", "impedance"]
             .iter()
@@ -565,6 +580,37 @@ mod tests {
             "{}",
             i.detail
         );
+    }
+
+    /// `experiment --trials 1`: two trials a controller confirm no claim of a rate, whatever
+    /// they show (2 of 2: [0.342, 1], which the paper's 11/20 [0.342, 0.742] and 20/20
+    /// [0.839, 1] both overlap without holding it).
+    #[test]
+    fn two_trials_decide_no_rate() {
+        let two = vec![
+            g("hybrid", 2, 2, 0.5, 0.05, 0, ""),
+            g("impedance", 2, 2, 0.8, 0.2, 0, ""),
+            g("admittance", 0, 2, 1.0, 0.3, 2, "overload"),
+            g("position", 0, 2, 1.2, 0.3, 2, "overload"),
+        ];
+        let c = comparisons(&two);
+        for start in [
+            "Hybrid control (r = 0.8) reaches",
+            "Hybrid control never",
+            "Impedance",
+        ] {
+            let x = c.iter().find(|x| x.claim.starts_with(start)).unwrap();
+            assert_eq!(x.verdict, Verdict::Undecided { n: 2 }, "{start}: {x:?}");
+        }
+        // One overload in 20 refutes "never overloads".
+        let mut one = two.clone();
+        one[0] = g("hybrid", 19, 20, 0.5, 0.05, 1, "overload");
+        let c = comparisons(&one);
+        let x = c
+            .iter()
+            .find(|x| x.claim.starts_with("Hybrid control never"))
+            .unwrap();
+        assert_eq!(x.verdict, Verdict::Disagrees);
     }
 
     #[test]

@@ -138,12 +138,22 @@ impl Verdict {
     }
 }
 
+/// `v` with `digits` decimals, without a minus sign on a value that rounds to zero
+/// (`-0.00000` is `0.00000`).
+pub fn fixed(v: f64, digits: usize) -> String {
+    let s = format!("{v:.digits$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 /// `mean ± sd` with `digits` decimals, or the mean alone where one value gives no spread.
 pub fn mean_pm(mean: f64, sd: f64, n: usize, digits: usize) -> String {
     if n < 2 {
-        format!("{mean:.digits$}")
+        fixed(mean, digits)
     } else {
-        format!("{mean:.digits$} ± {sd:.digits$}")
+        format!("{} ± {}", fixed(mean, digits), fixed(sd, digits))
     }
 }
 
@@ -153,6 +163,14 @@ mod tests {
 
     fn close(a: (f64, f64), b: (f64, f64)) -> bool {
         (a.0 - b.0).abs() < 5e-5 && (a.1 - b.1).abs() < 5e-5
+    }
+
+    #[test]
+    fn no_minus_sign_on_zero() {
+        assert_eq!(fixed(-0.000001, 5), "0.00000");
+        assert_eq!(fixed(-0.0, 3), "0.000");
+        assert_eq!(fixed(-0.0006, 3), "-0.001");
+        assert_eq!(mean_pm(-0.00001, 0.0, 3, 3), "0.000 ± 0.000");
     }
 
     #[test]
