@@ -390,6 +390,7 @@ pub(crate) fn bus(
         let _ = ready_tx.send(());
         // The drive's shuttle decides where to turn.
         app.world_mut().resource_mut::<TrialState>().course_travel_m = f64::INFINITY;
+        let serving = Instant::now();
         let res = crate::sim::bus::run_realtime(&mut app, f64::INFINITY, &done, |_| {});
         let head = app.world().resource::<Physics>().0.head()[2];
         let end = app
@@ -398,7 +399,13 @@ pub(crate) fn bus(
             .end
             .as_ref()
             .map_or("running".to_string(), |e| e.name());
-        res.map(|()| (Summary::of(&app), head, end))
+        res.map(|()| {
+            (
+                Summary::of(&app, serving.elapsed().as_secs_f64()),
+                head,
+                end,
+            )
+        })
     });
     // Err: the thread ended before it was built; its join below says why.
     let _ = ready.recv();

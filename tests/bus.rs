@@ -75,7 +75,12 @@ fn robot_mode_drives_the_simulated_robot_up_the_rack() {
     assert!(r["failed_cycles"].as_u64().unwrap() <= 20, "{r}");
     assert_eq!(r["torque_off_at_end"], true);
     assert!(r["rate_hz"].as_f64().unwrap() > 95.0, "{r}");
-    let b = last_json(&bus.wait_with_output().unwrap());
+    let bus_out = bus.wait_with_output().unwrap();
+    // With --json stdout is one JSON object (the port went to stderr), its wall time the
+    // run's (the drive took 20 s).
+    let b: serde_json::Value = serde_json::from_slice(&bus_out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&bus_out.stdout)));
+    assert!(b["wall_seconds"].as_f64().unwrap() > 10.0, "{b}");
     // As the sim alone: the hybrid controller climbs the whole rack, no overload.
     assert_eq!(b["end_reason"], "reached_end", "{b}");
     assert_eq!(b["overloads"], 0);

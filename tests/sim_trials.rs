@@ -38,8 +38,9 @@ fn hybrid_climbs_the_paper_rack_up_and_down() {
             assert_eq!(r.overloads, 0);
             assert!(r.travel_m >= r.course_travel_m);
             // At least 80 % of the no-slip speed of the woven shape, and of the paper's order.
-            assert!(r.mean_velocity_mps >= 0.8 * r.noslip_velocity_mps, "{r:?}");
-            assert!((0.035..=0.065).contains(&r.mean_velocity_mps), "{r:?}");
+            let v = r.mean_velocity_mps.expect("a climb to the end has a speed");
+            assert!(v >= 0.8 * r.noslip_velocity_mps, "{r:?}");
+            assert!((0.035..=0.065).contains(&v), "{r:?}");
             assert_valid(&r);
         }
     }

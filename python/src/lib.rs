@@ -380,7 +380,9 @@ fn results_table<'py>(
     type Pick = fn(&trial::TrialResult) -> f64;
     let floats: [(&str, Pick); 10] = [
         ("travel_m", |r| r.travel_m),
-        ("mean_velocity_mps", |r| r.mean_velocity_mps),
+        ("mean_velocity_mps", |r| {
+            r.mean_velocity_mps.unwrap_or(f64::NAN)
+        }),
         ("mean_load_nm", |r| r.mean_load_nm),
         ("load_std_nm", |r| r.load_std_nm),
         ("noslip_velocity_mps", |r| r.noslip_velocity_mps),

@@ -394,9 +394,9 @@ pub struct FaultCounts {
 }
 
 impl Summary {
-    /// The summary of the virtual bus's app now.
-    pub fn of(app: &App) -> Self {
-        let result = trial::result(app, 0.0);
+    /// The summary of the virtual bus's app now, `wall_seconds` after it started serving.
+    pub fn of(app: &App, wall_seconds: f64) -> Self {
+        let result = trial::result(app, wall_seconds);
         let servos = app.world().resource::<Servos>();
         let torque_on = servos.units.iter().filter(|u| u.torque_enabled()).count();
         let vb = app.world().get_non_send::<VirtualBus>();

@@ -142,8 +142,9 @@ pub struct TrialResult {
     pub travel_m: f64,
     /// The travel distance of the rack (the end condition), m.
     pub course_travel_m: f64,
-    /// Travel over the time since the wave started, m/s.
-    pub mean_velocity_mps: f64,
+    /// Travel over the time since the wave started, m/s; `None` where the wave ran less than
+    /// one of its periods (a speed over no meaningful time is none).
+    pub mean_velocity_mps: Option<f64>,
     /// The speed the head would have if the body slid along its own shape, m/s.
     pub noslip_velocity_mps: f64,
     /// Mean over time of the motors' mean |torque| (from present current), N·m.
@@ -380,10 +381,10 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         end_detail: end.to_string(),
         travel_m: state.travel_m,
         course_travel_m: state.course_travel_m,
-        mean_velocity_mps: if wave_t > 0.0 {
-            state.travel_m / wave_t
-        } else {
-            0.0
+        mean_velocity_mps: {
+            let omega = state.spec.scene.gait.temporal_frequency_rad_per_s * brain.drive.speed;
+            let period = std::f64::consts::TAU / omega;
+            (omega > 0.0 && wave_t >= period).then(|| state.travel_m / wave_t)
         },
         noslip_velocity_mps: brain.gait.noslip_velocity_mps() * brain.drive.speed,
         mean_load_nm: mean_load,
@@ -394,7 +395,12 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         velocity_jitter_radps: state.chatter.velocity_jitter_radps(),
         max_penetration_m: state.max_penetration_m,
         max_joint_gap_m: state.max_joint_gap_m,
-        sim_seconds: state.sim_time,
+        // The time summed step by step, given as the whole steps it is (404.4, not
+        // 404.3999999999998).
+        sim_seconds: {
+            let hz = state.spec.scene.sim.physics_hz;
+            (state.sim_time * hz).round() / hz
+        },
         wall_seconds,
         physics_steps: physics.0.steps(),
         bus: format!("{:?}", state.spec.scene.bus.model),
