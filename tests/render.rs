@@ -111,6 +111,8 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     // the live view.
     let mcap = out.with_extension("mcap");
     let _ = std::fs::remove_file(&mcap);
+    // A file already there is replaced by the finished screenshot only.
+    std::fs::write(&out, b"an older file").unwrap();
     let mut args = vec![
         "view",
         "--screenshot",
@@ -136,6 +138,9 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     );
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("mean frame time"), "{stderr}");
+    // The frame asked for with --frames is the one reported (and taken).
+    assert!(stderr.contains("of frame 40,"), "{stderr}");
+    assert!(std::fs::read(&out).unwrap().starts_with(b"\x89PNG"));
     if cfg!(feature = "foxglove-live") {
         assert!(
             stderr.contains("foxglove: serving ws://127.0.0.1:"),

@@ -141,6 +141,27 @@ impl Scale {
     }
 }
 
+/// The width a character of the 22-pixel title font is given where the backend cannot
+/// measure text, px: more than sans-serif's mean advance (about 0.55 of the size).
+const TITLE_CHAR_PX: usize = 13;
+
+/// `text` in lines that `fits` (a width the figure has), broken at spaces; a word wider
+/// than a line stands alone.
+fn wrap(text: &str, fits: &dyn Fn(&str) -> bool) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for word in text.split(' ') {
+        if let Some(l) = lines.last_mut() {
+            let longer = format!("{l} {word}");
+            if fits(&longer) {
+                *l = longer;
+                continue;
+            }
+        }
+        lines.push(word.to_string());
+    }
+    lines
+}
+
 impl Figure for HeatMap {
     fn size(&self) -> (u32, u32) {
         let nx = self.x.values.len().max(1) as u32;
@@ -152,7 +173,20 @@ impl Figure for HeatMap {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: Draw<'_, DB>) -> Res {
-        let root = t!(root.titled(&self.title, ("sans-serif", 22)));
+        // A title wider than the figure (a sweep over three or more fields) in lines.
+        let (w, _) = root.dim_in_pixel();
+        let font = TextStyle::from(("sans-serif", 22).into_font());
+        let fits = |line: &str| {
+            root.estimate_text_size(line, &font)
+                .map_or(line.chars().count() * TITLE_CHAR_PX, |(tw, _)| tw as usize)
+                <= (w as usize).saturating_sub(40)
+        };
+        let lines = wrap(&self.title, &fits);
+        let mut titled = t!(root.titled(&lines[0], ("sans-serif", 22)));
+        for line in &lines[1..] {
+            titled = t!(titled.titled(line, ("sans-serif", 22)));
+        }
+        let root = &titled;
         let (w, _) = root.dim_in_pixel();
         let (main, bar) = root.split_horizontally(w.saturating_sub(170));
         let xo = self.x.order();
@@ -268,6 +302,25 @@ impl HeatMap {
         let (top, key) = area.split_vertically(h.saturating_sub(70));
         let s = &self.scale;
         let (lo, hi) = s.shown();
+        // No cell has a value (a speed map without a success): no ramp of made-up values.
+        let none = self
+            .cells
+            .iter()
+            .flatten()
+            .all(|c| matches!(c, Cell::Missing(_)));
+        if none {
+            t!(top.draw(&Text::new(
+                format!("{}:", s.label),
+                (6, 30),
+                TextStyle::from(("sans-serif", 14).into_font())
+            )));
+            t!(top.draw(&Text::new(
+                "no cell has a value",
+                (6, 50),
+                TextStyle::from(("sans-serif", 14).into_font())
+            )));
+            return self.no_data_key(&key);
+        }
         let mut chart = t!(ChartBuilder::on(&top)
             .margin_top(20)
             .margin_bottom(14)
@@ -297,6 +350,11 @@ impl HeatMap {
             [(0.0, lo), (1.0, hi)],
             BLACK.stroke_width(1)
         ))));
+        self.no_data_key(&key)
+    }
+
+    /// The swatch of the cells without a value, and its words.
+    fn no_data_key<DB: DrawingBackend>(&self, key: Draw<'_, DB>) -> Res {
         // The swatch is drawn as the cells without a value are: grey and hatched.
         t!(key.draw(&Rectangle::new([(6, 10), (30, 34)], MISSING.filled())));
         for k in 1..4 {
@@ -318,6 +376,80 @@ impl HeatMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_long_title_is_wrapped_at_spaces() {
+        let t = "hybrid: success rate (reached the end) (pooled over controller.ratio_r, gait.temporal_frequency_rad_per_s), 2 trials up + 2 down per point";
+        let sixty = |l: &str| l.chars().count() <= 60;
+        let lines = wrap(t, &sixty);
+        assert!(lines.len() >= 3, "{lines:?}");
+        assert!(lines.iter().all(|l| sixty(l)), "{lines:?}");
+        assert_eq!(lines.join(" "), t);
+        assert_eq!(wrap("short", &sixty), vec!["short"]);
+    }
+
+    fn axis(field: &str, values: &[&str]) -> GridAxis {
+        GridAxis {
+            field: field.into(),
+            values: values.iter().map(|v| v.to_string()).collect(),
+        }
+    }
+
+    /// A sweep's title over three fields fits the figure (in lines), and a speed map with
+    /// no success shows no colour ramp of made-up speeds.
+    #[test]
+    fn titles_fit_and_an_empty_map_shows_no_scale() {
+        use crate::experiment::figures::{svg_of, svg_texts};
+        let fig = HeatMap {
+            title: "hybrid: mean velocity of the successful trials (pooled over controller.ratio_r), 2 trials up + 2 down per point".into(),
+            x: axis("rack.gap_m", &["0.13", "0.16"]),
+            y: Some(axis("gait.temporal_frequency_rad_per_s", &["0.5", "1"])),
+            cells: vec![
+                vec![Cell::Missing("no success".into()), Cell::Missing("no success".into())];
+                2
+            ],
+            scale: Scale {
+                label: "mean velocity [m/s]".into(),
+                lo: 0.0,
+                hi: 0.0,
+                percent: false,
+            },
+        };
+        let (w, _) = fig.size();
+        let texts = svg_texts(&svg_of(&fig));
+        let title: Vec<&(f64, f64, String)> = texts
+            .iter()
+            .filter(|t| fig.title.contains(t.2.as_str()) && t.2.len() > 20)
+            .collect();
+        assert!(title.len() >= 2, "the title is not in lines: {texts:?}");
+        // Each line, centred, within the figure by the bundled font's own widths.
+        use ab_glyph::{Font, ScaleFont};
+        let face =
+            ab_glyph::FontRef::try_from_slice(include_bytes!("../../assets/fonts/DejaVuSans.ttf"))
+                .unwrap();
+        let scaled = face.as_scaled(22.0);
+        for (x, _, line) in &title {
+            let width: f32 = line
+                .chars()
+                .map(|c| scaled.h_advance(face.glyph_id(c)))
+                .sum();
+            let half = f64::from(width) / 2.0;
+            assert!(
+                x - half >= 0.0 && x + half <= w as f64,
+                "{line:?} at {x}: {width} px"
+            );
+        }
+        let words: Vec<&str> = texts.iter().map(|t| t.2.as_str()).collect();
+        assert!(words.contains(&"no cell has a value"), "{words:?}");
+        // Numbers are the grid's values only: no ticks of a colour bar of made-up speeds.
+        let grid = ["0.13", "0.16", "0.5", "1"];
+        assert!(
+            !words
+                .iter()
+                .any(|w| (w.parse::<f64>().is_ok() || w.starts_with('−')) && !grid.contains(w)),
+            "a scale of made-up values: {words:?}"
+        );
+    }
 
     #[test]
     fn a_scale_of_equal_cells_shows_their_value() {

@@ -49,7 +49,12 @@ impl Figure for CompareFigure {
                     [r * scale, m * scale]
                 })
                 .collect();
-            let hi = span_of(finite(&values)).map_or(1.0, |s| s.1).max(1e-9) * 1.1;
+            // Two recordings that do not differ (a recording against itself): an axis of 0 to
+            // 1, not one of nanounits whose every tick reads 0.0.
+            let hi = match span_of(finite(&values)) {
+                Some((_, top)) if top > 1e-9 => top * 1.1,
+                _ => 1.0,
+            };
             let mut chart = t!(ChartBuilder::on(area)
                 .margin(12)
                 .x_label_area_size(40)
@@ -67,6 +72,7 @@ impl Figure for CompareFigure {
                     }
                 })
                 .y_desc(label)
+                .y_label_formatter(&|v| crate::plot::num(*v, if hi < 0.1 { 4 } else { 2 }))
                 .label_style(("sans-serif", 12))
                 .draw());
             let blue = RGBColor(44, 123, 182);

@@ -392,6 +392,61 @@ mod tests {
         assert_eq!(font.glyph_id('蛇').0, 0);
     }
 
+    /// A recording compared with itself: no axis of nanounits whose ticks all read 0.0.
+    #[test]
+    fn a_comparison_of_a_recording_with_itself_reads_zero_on_a_real_axis() {
+        use crate::state::compare::{Comparison, JointDifference};
+        let joint = |j: &str| JointDifference {
+            joint: j.into(),
+            samples: 100,
+            angle_rms_rad: 0.0,
+            angle_max_rad: 0.0,
+            torque_rms_nm: 0.0,
+            torque_max_nm: 0.0,
+        };
+        let fig = CompareFigure {
+            title: "a.mcap against a.mcap".into(),
+            comparison: Comparison {
+                joints: vec![joint("j00_pitch"), joint("j01_yaw")],
+                compared_samples: 100,
+                outside_samples: 0,
+                only_in_a: vec![],
+                only_in_b: vec![],
+                duration_s: (1.0, 1.0),
+            },
+        };
+        let ticks: Vec<f64> = svg_texts(&svg_of(&fig))
+            .iter()
+            .filter_map(|t| t.2.parse::<f64>().ok())
+            .collect();
+        let distinct: std::collections::BTreeSet<String> =
+            ticks.iter().map(|v| format!("{v}")).collect();
+        assert!(distinct.len() >= 3, "every tick reads the same: {ticks:?}");
+        assert!(ticks.iter().any(|&v| v >= 0.5), "{ticks:?}");
+    }
+
+    /// The objective's evaluations are counted in whole numbers.
+    #[test]
+    fn the_objective_is_over_whole_evaluations() {
+        for n in [3, 7, 24, 60] {
+            let fig = TuneObjectiveFigure {
+                objective: "success".into(),
+                values: (0..n).map(|i| i as f64 / n as f64).collect(),
+            };
+            let texts = svg_texts(&svg_of(&fig));
+            let x_ticks: Vec<&str> = texts
+                .iter()
+                .filter(|t| t.0 > 80.0 && t.1 > 400.0 && t.2.parse::<f64>().is_ok())
+                .map(|t| t.2.as_str())
+                .collect();
+            assert!(x_ticks.len() >= 2, "{n}: {texts:?}");
+            assert!(
+                x_ticks.iter().all(|t| !t.contains('.')),
+                "{n}: half evaluations: {x_ticks:?}"
+            );
+        }
+    }
+
     #[test]
     fn titles_say_how_a_trial_ended_in_words() {
         assert_eq!(end_words("reached_end", "reached_end"), "reached the end");

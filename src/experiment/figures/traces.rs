@@ -403,7 +403,13 @@ pub fn experiment_figures(
             .results
             .iter()
             .filter(|r| r.controller == "hybrid" && r.direction == d)
-            .map(|r| (r.seed, r.mean_velocity_mps, r.reached_end))
+            .map(|r| {
+                (
+                    r.seed,
+                    r.mean_velocity_mps.unwrap_or(f64::NAN),
+                    r.reached_end,
+                )
+            })
             .collect()
     };
     let noslip = outcome

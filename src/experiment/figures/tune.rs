@@ -30,9 +30,20 @@ impl Figure for TuneObjectiveFigure {
             .x_label_area_size(40)
             .y_label_area_size(70)
             .build_cartesian_2d(-0.5..n - 0.5, lo..hi));
+        // Ticks at whole evaluations only (at most about ten).
+        let step = (self.values.len() / 10).max(1);
         t!(chart
             .configure_mesh()
             .x_desc("evaluation")
+            .x_labels(self.values.len().div_ceil(step).max(2))
+            .x_label_formatter(&|v| {
+                let k = v.round();
+                if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) % step == 0 {
+                    format!("{k:.0}")
+                } else {
+                    String::new()
+                }
+            })
             .y_desc("objective")
             .draw());
         let pts: Vec<(f64, f64)> = self

@@ -142,6 +142,9 @@ struct FrameStats {
 struct Shots {
     taken: bool,
     saved: u32,
+    /// The frame the `--screenshot` was taken of (`--frames`) and the frames' time to it.
+    of_frame: u32,
+    time_to_shot: f64,
 }
 
 /// The live plot of the 3rd pitch joint ([`LivePlot`]), the image it is drawn into, and the

@@ -17,6 +17,15 @@ impl Plugin for ScreenshotPlugin {
     }
 }
 
+/// Where the screenshot is saved until it is whole: `.NAME.partial.png` beside it (a `.png`
+/// name, which picks the encoder).
+fn partial(path: &std::path::Path) -> std::path::PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    path.with_file_name(format!(".{name}.partial.png"))
+}
+
 /// Counts the frames and their time (for the screenshot mode and its fps).
 pub(super) fn count_frames(time: Res<Time<Real>>, mut stats: ResMut<FrameStats>) {
     stats.frames += 1;
@@ -46,17 +55,29 @@ pub(super) fn screenshot_mode(
     };
     if !shots.taken && stats.frames >= opts.frames {
         shots.taken = true;
+        shots.of_frame = stats.frames;
+        shots.time_to_shot = stats.time_sum;
         commands
             .spawn(Screenshot::primary_window())
-            .observe(save_to_disk(path.clone()));
+            .observe(save_to_disk(partial(&path)));
         return;
     }
-    if shots.taken && capturing.is_empty() && path.exists() {
-        let mean_ms = 1000.0 * stats.time_sum / stats.frames.max(1) as f64;
+    // Saved beside the path and renamed over it once whole: a file already there is
+    // replaced only by a finished screenshot (through a symbolic link, its target).
+    if shots.taken && capturing.is_empty() && partial(&path).exists() {
+        let target = crate::state::files::write_target(&path).unwrap_or_else(|_| path.clone());
+        if let Err(e) = std::fs::rename(partial(&path), &target) {
+            eprintln!("screenshot: cannot write {}: {e}", path.display());
+            let _ = std::fs::remove_file(partial(&path));
+            exit.write(AppExit::error());
+            return;
+        }
+        // The frame asked for; the capture is read back from the GPU a few frames later.
+        let mean_ms = 1000.0 * shots.time_to_shot / shots.of_frame.max(1) as f64;
         eprintln!(
-            "screenshot: {} after {} frames, mean frame time {:.1} ms ({:.1} fps)",
+            "screenshot: {} of frame {}, mean frame time {:.1} ms ({:.1} fps)",
             path.display(),
-            stats.frames,
+            shots.of_frame,
             mean_ms,
             1000.0 / mean_ms.max(1e-9)
         );
