@@ -49,7 +49,9 @@ impl Port for Box<dyn serialport::SerialPort> {
 /// What went wrong on the bus, with the servo at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
-    #[error("servo {id}: no reply within {timeout_ms} ms")]
+    #[error(
+        "servo {id}: no reply within {timeout_ms} ms (check the servos' power, the baud rate and the IDs)"
+    )]
     /// No reply in time.
     Timeout {
         /// The servo.

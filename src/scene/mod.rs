@@ -98,7 +98,26 @@ impl Scene {
         let mut scene = Self::from_bytes(&bytes, &file)?;
         if let Some(bam) = scene.servo.bam_params.clone() {
             let base = path.parent().unwrap_or(Path::new(""));
-            scene.apply_bam_params(&base.join(bam), &file)?;
+            let resolved = base.join(&bam);
+            // A relative path is the scene file's folder's: say so where it is not found
+            // (a scene copied elsewhere keeps its relative path).
+            if Path::new(&bam).is_relative() && !resolved.exists() {
+                return Err(SceneError::Invalid {
+                    file: file.clone(),
+                    path: "servo.bam_params".into(),
+                    reason: format!(
+                        "{bam}: no such file; a relative path is resolved from the scene file's folder ({}), giving {}",
+                        if base.as_os_str().is_empty() {
+                            Path::new(".")
+                        } else {
+                            base
+                        }
+                        .display(),
+                        resolved.display()
+                    ),
+                });
+            }
+            scene.apply_bam_params(&resolved, &file)?;
         }
         Ok(scene)
     }

@@ -356,3 +356,39 @@ fn overrides_that_hold_only_together_are_accepted_in_either_order() {
     assert_eq!(e.to_string(), "--set: rack.gap_m: expected FIELD=VALUE");
     assert_eq!(s, before);
 }
+
+#[test]
+fn a_fraction_for_a_whole_number_field_says_so() {
+    let e = err("(rack: (pipes: 10.5))").to_string();
+    assert!(
+        e.contains("a whole number is expected here, got 10.5"),
+        "{e}"
+    );
+    assert!(!e.contains("Expected comma"), "{e}");
+    // A plain syntax error keeps RON's words.
+    let e = err("(rack: (pipes: 10 gap_m: 0.1))").to_string();
+    assert!(!e.contains("whole number"), "{e}");
+}
+
+#[test]
+fn a_bam_file_not_found_names_the_folder_it_was_looked_for_in() {
+    let dir = std::env::temp_dir().join(format!("pipesnake-bamrel-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("copied.ron");
+    std::fs::write(
+        &scene,
+        "(servo: (bam_params: Some(\"../assets/bam/mx106-m1.json\")))",
+    )
+    .unwrap();
+    let e = Scene::load(&scene).unwrap_err().to_string();
+    assert!(
+        e.contains("resolved from the scene file's folder")
+            && e.contains(
+                &dir.join("../assets/bam/mx106-m1.json")
+                    .display()
+                    .to_string()
+            ),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -72,6 +72,15 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
                 .join(".");
             let inner = e.into_inner();
             let span = de.span_error(inner.clone());
+            if let Some(number) = fraction_at(text, span.position.line, span.position.col) {
+                return Err(parse_err(
+                    path,
+                    format!(
+                        "at {}: a whole number is expected here, got {number}",
+                        span.position
+                    ),
+                ));
+            }
             return Err(parse_err(path, format!("at {}: {}", span.position, inner)));
         }
     };
@@ -86,6 +95,26 @@ pub(super) fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
         )
     })?;
     Ok(scene)
+}
+
+/// The number ending in a fraction at `line`:`col` (1-based, where RON stopped), as
+/// `pipes: 10.5` stops at `.5` once `10` is read for a whole-number field; `None` where the
+/// text there is no such number.
+fn fraction_at(text: &str, line: usize, col: usize) -> Option<String> {
+    let l = text.lines().nth(line.checked_sub(1)?)?;
+    let chars: Vec<char> = l.chars().collect();
+    let at = col.checked_sub(1)?;
+    if chars.get(at) != Some(&'.') || !chars.get(at + 1).is_some_and(char::is_ascii_digit) {
+        return None;
+    }
+    let start = (0..at)
+        .rev()
+        .take_while(|&i| chars[i].is_ascii_digit() || chars[i] == '-')
+        .last()?;
+    let end = (at + 1..chars.len())
+        .take_while(|&i| chars[i].is_ascii_digit())
+        .last()?;
+    Some(chars[start..=end].iter().collect())
 }
 
 struct Checker<'a> {
