@@ -556,3 +556,354 @@ fn bad_bus_values_are_one_line_and_exit_2() {
         stderr(&o)
     );
 }
+
+/// `mkfifo PATH`: a FIFO stands in for a device (no root needed).
+fn mkfifo(p: &std::path::Path) {
+    let ok = Command::new("mkfifo")
+        .arg(p)
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(ok, "mkfifo {}", p.display());
+}
+
+fn is_fifo(p: &std::path::Path) -> bool {
+    use std::os::unix::fs::FileTypeExt;
+    std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_fifo())
+}
+
+/// Sends SIGTERM (a stop signal, as Ctrl-C) with kill(1).
+fn terminate(child: &std::process::Child) {
+    let ok = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(ok, "kill -TERM failed");
+}
+
+/// Waits (`secs` at most) until `file` has at least `lines` lines.
+fn wait_for_lines(file: &std::path::Path, lines: usize, secs: u64) {
+    let began = std::time::Instant::now();
+    while std::fs::read_to_string(file).map_or(0, |t| t.lines().count()) < lines {
+        assert!(
+            began.elapsed() < std::time::Duration::from_secs(secs),
+            "{} never had {lines} lines",
+            file.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+/// The output rule at the binary (the walk over every output flag is the unit test
+/// `cli::args::out`): nothing at an output path is destroyed, a FIFO stands for a device,
+/// a symbolic link is written through.
+#[test]
+fn no_output_replaces_what_is_not_a_regular_file() {
+    let d = scratch("rule");
+    let keep = d.join("keep.txt");
+    std::fs::write(&keep, "precious\n").unwrap();
+    let fifo = d.join("fifo");
+    mkfifo(&fifo);
+    let (k, f) = (keep.to_str().unwrap(), fifo.to_str().unwrap());
+    let logs = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330/logs");
+    for (args, flag) in [
+        (vec!["virtual-bus", "--link", k, "--seconds", "1"], "--link"),
+        (
+            vec!["servo-fit", "--logs", logs, "--model", "m1", "--out", f],
+            "--out",
+        ),
+        (vec!["urdf", "--out", f], "--out"),
+        (vec!["run", "--seconds", "0.1", "--mcap", f], "--mcap"),
+        (vec!["mirror", "--port", "/dev/null", "--log", f], "--log"),
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).starts_with(&format!("error: {flag} ")),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+        assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_to_string(&keep).unwrap(), "precious\n");
+    assert!(is_fifo(&fifo));
+    // Through a link: the target is written, the link stays.
+    let link = d.join("robot.urdf");
+    std::os::unix::fs::symlink(&keep, &link).unwrap();
+    let o = pipesnake(&["urdf", "--out", link.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(std::fs::read_to_string(&keep).unwrap().contains("<robot"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Outputs that would land on earlier ones, or on an input, are refused before any trial.
+#[test]
+fn bad_output_paths_are_refused_before_anything_runs() {
+    let d = scratch("before");
+    let out = d.join("out");
+    let o_ = out.to_str().unwrap();
+    // An earlier run's bag and recording.
+    let bags = d.join("bags");
+    std::fs::create_dir_all(bags.join("hybrid-up-seed0")).unwrap();
+    let mcaps = d.join("mcaps");
+    std::fs::create_dir_all(&mcaps).unwrap();
+    std::fs::write(mcaps.join("position-down-seed0.mcap"), b"earlier").unwrap();
+    let file = d.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    for (flag, dir, why) in [
+        ("--rosbag-dir", &bags, "never overwritten"),
+        ("--mcap-dir", &mcaps, "never overwritten"),
+        ("--rosbag-dir", &file, "is a file"),
+    ] {
+        let args = [
+            "experiment",
+            "--trials",
+            "1",
+            "--out",
+            o_,
+            flag,
+            dir.to_str().unwrap(),
+        ];
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(why), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("experiment:"), "{}", stderr(&o));
+        assert!(!out.join("results.csv").exists(), "{args:?} wrote results");
+    }
+    assert_eq!(
+        std::fs::read(mcaps.join("position-down-seed0.mcap")).unwrap(),
+        b"earlier"
+    );
+    // `sweep merge A B --out A` would write over a shard it reads.
+    let (a, b) = (d.join("a"), d.join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let o = pipesnake(&[
+        "sweep",
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the shard"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Flags do what they say, or are refused in one line before anything runs.
+#[test]
+fn flags_do_what_they_say_or_are_refused() {
+    let d = scratch("flags");
+    let tune_out = d.join("tune");
+    let logs = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330/logs");
+    let fit = d.join("fit.json");
+    let pipes = d.join("pipes.ron");
+    std::fs::write(&pipes, "(rack: (pipes: 10.5))").unwrap();
+    for (args, says) in [
+        (
+            vec![
+                "tune",
+                "--param",
+                "robot.n=6:12",
+                "--out",
+                tune_out.to_str().unwrap(),
+            ],
+            "does not take them all",
+        ),
+        (
+            vec![
+                "servo-fit",
+                "--logs",
+                logs,
+                "--model",
+                "m1",
+                "--trials",
+                "1",
+                "--out",
+                fit.to_str().unwrap(),
+            ],
+            "must be at least",
+        ),
+        (
+            vec!["mirror", "--from", "x.mcap", "--port", "/dev/ttyUSB0"],
+            "cannot be used with",
+        ),
+        (
+            vec!["mirror", "--from", "no-such.mcap", "--headless"],
+            "error: --from no-such.mcap",
+        ),
+        (
+            vec![
+                "tune",
+                "--param",
+                "controller.ratio_r=0:1",
+                "--over",
+                "rack.gap_m=0.12:0.16:1",
+            ],
+            "COUNT = 1",
+        ),
+        (
+            vec!["run", "--seed", "99999999999999999999999"],
+            "is too large",
+        ),
+        (vec!["run", "--controller", "foo"], "possible values"),
+        (
+            vec!["run", "--r", "0.5", "--controller", "position"],
+            "never reads r",
+        ),
+        (
+            vec![
+                "sweep",
+                "--hold",
+                "rack.gap_m=0.15",
+                "--set",
+                "rack.gap_m=0.13,0.16",
+            ],
+            "held or swept",
+        ),
+        (
+            vec!["scene", "check", pipes.to_str().unwrap()],
+            "a whole number is expected here, got 10.5",
+        ),
+    ] {
+        let o = pipesnake(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+        assert_eq!(stderr(&o).lines().count(), 1, "{args:?}: {}", stderr(&o));
+    }
+    assert!(!tune_out.exists() && !fit.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A trial that fell out 0.1 s into its wave has no speed (JSON null, text says so).
+#[test]
+fn a_speed_over_no_meaningful_time_is_none() {
+    let o = pipesnake(&["run", "--set", "rack.gap_m=5", "--seconds", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["end_reason"], "fell_out", "{r}");
+    assert!(r["mean_velocity_mps"].is_null(), "{r}");
+    let o = pipesnake(&["run", "--set", "rack.gap_m=5", "--seconds", "2"]);
+    assert!(stdout(&o).contains("no speed"), "{}", stdout(&o));
+    assert!(!stdout(&o).contains("-0.0"), "{}", stdout(&o));
+}
+
+/// Ctrl-C (SIGTERM here) during a sweep keeps every finished trial's row and the grid points
+/// whose trials all finished, and says where (exit 130).
+#[test]
+fn a_stopped_sweep_keeps_its_rows() {
+    let d = scratch("sweepstop");
+    let out = d.join("sw");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "sweep",
+            "--set",
+            "rack.gap_m=0.13,0.14,0.15,0.16",
+            "--set",
+            "controller.ratio_r=0.5,1",
+            "--trials",
+            "2",
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The header and one finished trial.
+    wait_for_lines(&out.join("trials.csv"), 2, 300);
+    terminate(&child);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("trials.csv") && e.contains("sweep.csv"), "{e}");
+    let rows = std::fs::read_to_string(out.join("trials.csv")).unwrap();
+    assert!(rows.lines().count() >= 2, "{rows}");
+    assert!(
+        rows.starts_with("point,controller,direction,seed,"),
+        "{rows}"
+    );
+    let table = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert!(
+        table.starts_with("point,rack.gap_m,controller.ratio_r,"),
+        "{table}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Ctrl-C during `servo-fit` says so and writes nothing (exit 130).
+#[test]
+fn a_stopped_fit_says_it_wrote_nothing() {
+    let d = scratch("fitstop");
+    let fit = d.join("fit.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "servo-fit",
+            "--logs",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330/logs"),
+            "--model",
+            "m1",
+            "--trials",
+            "100000",
+            "--out",
+            fit.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    terminate(&child);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing written"), "{}", stderr(&o));
+    assert!(!fit.exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Ctrl-C during `tune --over` names the values finished (their rows in over.csv) and the
+/// search it stopped (exit 130).
+#[test]
+fn a_stopped_tune_over_names_what_finished() {
+    let d = scratch("overstop");
+    let out = d.join("tn");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "tune",
+            "--param",
+            "controller.ratio_r=0:1",
+            "--budget",
+            "2",
+            "--trials",
+            "1",
+            "--check-trials",
+            "1",
+            "--over",
+            "rack.gap_m=0.13,0.15,0.17,0.19",
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_lines(&out.join("over.csv"), 2, 300);
+    terminate(&child);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("--over value") && e.contains("over.csv"), "{e}");
+    let rows = std::fs::read_to_string(out.join("over.csv")).unwrap();
+    assert!(rows.lines().count() >= 2, "{rows}");
+    let _ = std::fs::remove_dir_all(&d);
+}
