@@ -245,10 +245,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
 fn an_unwritable_recording_fails_before_the_run() {
     let dir = scratch("bad");
     for (path, says) in [
-        (
-            dir.join("no/such/dir/t.mcap"),
-            "cannot create the recording",
-        ),
+        (dir.join("no/such/dir/t.mcap"), "no directory"),
         (dir.clone(), "is a directory"),
     ] {
         let o = pipesnake(&[
@@ -269,8 +266,10 @@ fn an_unwritable_recording_fails_before_the_run() {
     }
 }
 
+/// A device (Linux's /dev/full, a disk that is always full) is refused by the output rule
+/// before the run, not written in place.
 #[test]
-fn a_full_disk_at_the_start_fails_before_the_run() {
+fn a_device_as_the_recording_is_refused_before_the_run() {
     assert!(
         Path::new("/dev/full").exists(),
         "this test needs Linux's /dev/full"
@@ -288,7 +287,7 @@ fn a_full_disk_at_the_start_fails_before_the_run() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(
-        e.contains("--mcap /dev/full: cannot create the recording: No space left on device"),
+        e.contains("--mcap /dev/full: is a character device, not a regular file"),
         "{e}"
     );
     assert!(!dir.join("result.json").exists());
