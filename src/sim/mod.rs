@@ -123,6 +123,9 @@ pub struct Chatter {
     prev_velocity: Vec<f64>,
     velocity_step_sq_sum: f64,
     velocity_steps: u64,
+    angle_error_sq_sum: f64,
+    joints_angle_error_sq_sum: f64,
+    joints_angle_errors: u64,
 }
 
 impl Chatter {
@@ -134,9 +137,18 @@ impl Chatter {
         }
     }
 
-    /// One control cycle: the watched joint's goal and nominal torque, N·m, and every
-    /// joint's present velocity, rad/s.
-    pub fn record(&mut self, goal_torque: f64, nominal_torque: f64, velocities: &[f64]) {
+    /// One control cycle: every joint's trace (the watched joint's goal and nominal torque,
+    /// N·m; each joint's angle error P − P_d^r, rad) and present velocity, rad/s.
+    pub fn record(&mut self, trace: &[crate::control::JointTrace], velocities: &[f64]) {
+        for t in trace {
+            self.joints_angle_error_sq_sum += (t.actual_angle - t.goal_angle).powi(2);
+            self.joints_angle_errors += 1;
+        }
+        let Some(t) = trace.get(self.joint) else {
+            return;
+        };
+        self.angle_error_sq_sum += (t.actual_angle - t.goal_angle).powi(2);
+        let (goal_torque, nominal_torque) = (t.goal_torque, t.nominal_torque);
         let sign = crate::servo::actuator::sign(goal_torque);
         if sign != 0.0 {
             if self.last_sign != 0.0 && sign != self.last_sign {
@@ -170,6 +182,23 @@ impl Chatter {
             return 0.0;
         }
         (self.adjust_sq_sum / self.cycles as f64).sqrt()
+    }
+
+    /// The rms of the watched joint's angle error P − P_d^r, rad (Figures 7–10's error).
+    pub fn angle_error_rms_rad(&self) -> f64 {
+        if self.cycles == 0 {
+            return 0.0;
+        }
+        (self.angle_error_sq_sum / self.cycles as f64).sqrt()
+    }
+
+    /// The rms of every joint's angle error P − P_d^r, rad: what a recording of the robot
+    /// (present and goal positions) shows.
+    pub fn joints_angle_error_rms_rad(&self) -> f64 {
+        if self.joints_angle_errors == 0 {
+            return 0.0;
+        }
+        (self.joints_angle_error_sq_sum / self.joints_angle_errors as f64).sqrt()
     }
 
     /// The rms change of present velocity between control cycles, rad/s.
@@ -457,11 +486,7 @@ pub fn monitor(
                     .iter()
                     .map(|p| crate::servo::units::units_to_radps(p.velocity))
                     .collect();
-                if let Some(t) = trace.get(state.chatter.joint) {
-                    state
-                        .chatter
-                        .record(t.goal_torque, t.nominal_torque, &velocities);
-                }
+                state.chatter.record(trace, &velocities);
             }
         }
         if state.record {

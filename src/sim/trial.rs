@@ -120,7 +120,7 @@ pub fn end_words(end_reason: &str, end_detail: &str) -> String {
 }
 
 /// The outcome of one trial (`pipesnake run --json`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrialResult {
     /// The controller.
     pub controller: String,
@@ -160,6 +160,12 @@ pub struct TrialResult {
     pub chatter_rms_nm: f64,
     /// The rms change of present velocity between control cycles, all joints, rad/s.
     pub velocity_jitter_radps: f64,
+    /// The rms of the 3rd pitch joint's angle error P − P_d^r over the control cycles after
+    /// the settle, rad (the error of Figures 7–10).
+    pub angle_error_rms_rad: f64,
+    /// The rms of every joint's angle error P − P_d^r, rad: what a recording of the robot's
+    /// present and goal positions shows.
+    pub joints_angle_error_rms_rad: f64,
     /// Deepest link-in-pipe penetration seen, m (negative: never touched that deep).
     pub max_penetration_m: f64,
     /// Largest joint anchor gap seen, m.
@@ -393,6 +399,8 @@ pub fn result_of(world: &World, wall_seconds: f64) -> TrialResult {
         chatter_sign_changes_per_s: state.chatter.sign_changes_per_s(period),
         chatter_rms_nm: state.chatter.adjust_rms_nm(),
         velocity_jitter_radps: state.chatter.velocity_jitter_radps(),
+        angle_error_rms_rad: state.chatter.angle_error_rms_rad(),
+        joints_angle_error_rms_rad: state.chatter.joints_angle_error_rms_rad(),
         max_penetration_m: state.max_penetration_m,
         max_joint_gap_m: state.max_joint_gap_m,
         // The time summed step by step, given as the whole steps it is (404.4, not
