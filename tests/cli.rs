@@ -50,6 +50,10 @@ fn help_lists_every_command() {
 fn scene_check_accepts_every_shipped_scene() {
     for e in std::fs::read_dir(SCENES).unwrap() {
         let p = e.unwrap().path();
+        // scenes/ensembles/ holds ensemble specs, not scenes.
+        if p.is_dir() {
+            continue;
+        }
         let o = pipesnake(&["scene", "check", p.to_str().unwrap()]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert_eq!(stdout(&o).trim(), format!("ok: {}", p.display()));

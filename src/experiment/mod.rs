@@ -2,6 +2,7 @@
 //! parallel, written as `results.csv`, `summary.json`, Figures 5–11 and a report; and
 //! sweeps over scene fields beyond the paper.
 
+pub mod ensemble;
 pub mod figures;
 pub mod heatmap;
 pub mod report;
@@ -589,6 +590,8 @@ mod tests {
             chatter_sign_changes_per_s: 0.0,
             chatter_rms_nm: 0.0,
             velocity_jitter_radps: 0.0,
+            angle_error_rms_rad: 0.0,
+            joints_angle_error_rms_rad: 0.0,
             max_penetration_m: 0.0,
             max_joint_gap_m: 0.0,
             sim_seconds: 10.0,
