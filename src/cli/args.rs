@@ -42,6 +42,10 @@ pub(crate) enum Command {
     /// Search scene fields (r, the gains, the wave) for the values that climb best; the best
     /// re-measured on seeds the search never used.
     Tune(TuneArgs),
+    /// The paper's experiment over parameter sets drawn from the unsourced fields'
+    /// distributions: global sensitivity (Morris, Sobol') and each claim's probability
+    /// (shardable), or merge shards.
+    Ensemble(EnsembleArgs),
     /// Measure simulation speed headless, one thread.
     Bench(BenchArgs),
     /// One servo of the simulator's joint code on BAM's pendulum testbench, or real bench
@@ -509,6 +513,79 @@ pub(crate) struct TuneArgs {
     #[arg(long, value_parser = whole_usize)]
     pub jobs: Option<usize>,
     /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+/// `pipesnake ensemble` (or `ensemble merge`).
+pub(crate) struct EnsembleArgs {
+    #[command(subcommand)]
+    /// `ensemble merge DIR… --out DIR`.
+    pub merge: Option<EnsembleCommand>,
+    #[command(flatten)]
+    /// The ensemble itself.
+    pub run: EnsembleRunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+/// `pipesnake ensemble`'s subcommand.
+pub(crate) enum EnsembleCommand {
+    /// Join the outputs of an ensemble's shards and analyse the whole.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged samples, indices, claims and figures.
+        #[arg(long, value_name = "DIR")]
+        out: OutDir,
+    },
+}
+
+/// The designs of `ensemble --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum EnsembleMethod {
+    /// Morris' elementary effects: screens every factor (--samples trajectories of k + 1 sets).
+    Morris,
+    /// Saltelli's design for Sobol' indices (--samples base rows, N (k + 2) sets): for the
+    /// few factors that matter (--only).
+    Sobol,
+}
+
+#[derive(clap::Args, Debug)]
+/// The spec, design and output of an ensemble.
+pub(crate) struct EnsembleRunArgs {
+    /// The ensemble spec (RON): the base scene, the controllers, trials per set, and each
+    /// varied field with its distribution and source (scenes/ensembles/paper.ron).
+    #[arg(value_name = "SPEC")]
+    pub spec: Option<PathBuf>,
+    /// The design.
+    #[arg(long, value_enum, default_value = "morris")]
+    pub method: EnsembleMethod,
+    /// Morris: trajectories; Sobol': base rows.
+    #[arg(long, default_value_t = 10, value_parser = whole_usize)]
+    pub samples: usize,
+    /// Morris' grid levels (even).
+    #[arg(long, default_value_t = 4, value_parser = whole_usize)]
+    pub levels: usize,
+    /// Vary only these fields (comma-separated, of the spec's); the others stay at the base
+    /// scene's value.
+    #[arg(long, value_name = "FIELD,...", value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Trials per controller and direction in each set (default: the spec's).
+    #[arg(long, value_parser = whole_usize)]
+    pub trials: Option<usize>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "out/ensemble")]
+    pub out: OutDir,
+    /// Run only the sets s with s mod N = I (a job array's task).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = whole_usize)]
+    pub jobs: Option<usize>,
+    /// Print one JSON object (the claims and the indices).
     #[arg(long)]
     pub json: bool,
 }

@@ -37,6 +37,14 @@ const EXAMPLES: &[(&str, &str)] = &[
         "pipesnake tune --param controller.ratio_r=0:1 --budget 24 --trials 3 --out out/tune\n  pipesnake tune --param controller.ratio_r=0:1 --param gait.temporal_frequency_rad_per_s=0.5:1.5 --objective speed --set rack.gap_m=0.16",
     ),
     (
+        "ensemble",
+        "pipesnake ensemble scenes/ensembles/paper.ron --method morris --samples 10 --out out/ensemble\n  pipesnake ensemble scenes/ensembles/paper.ron --method sobol --samples 64 --only sim.friction,servo.overload_time_s --out out/sobol\n  pipesnake ensemble scenes/ensembles/paper.ron --shard 0/4 --out out/shard-0",
+    ),
+    (
+        "ensemble merge",
+        "pipesnake ensemble merge out/shard-0 out/shard-1 out/shard-2 out/shard-3 --out out/ensemble",
+    ),
+    (
         "compare",
         "pipesnake compare out/sim.mcap out/robot.mcap --out out/compare\n  pipesnake compare out/trial.mcap ~/bags/robot_run --json",
     ),

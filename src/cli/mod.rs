@@ -128,6 +128,7 @@ pub(crate) fn run(cli: Cli) -> Result<(), CliError> {
         Command::Experiment(a) => experiment(a, &stop),
         Command::Sweep(a) => sweep(a, &stop),
         Command::Tune(a) => tune(a, &stop),
+        Command::Ensemble(a) => ensemble(a, &stop),
         Command::Compare(a) => compare(a),
         Command::Robot(a) => robot(a, &stop),
         Command::Mirror(a) => mirror(a, &stop),

@@ -4,6 +4,7 @@
 
 mod bench;
 mod compare;
+mod ensemble;
 mod experiment;
 mod robot;
 mod run;
@@ -15,6 +16,7 @@ mod virtual_bus;
 
 pub(in crate::cli) use bench::*;
 pub(in crate::cli) use compare::*;
+pub(in crate::cli) use ensemble::*;
 pub(in crate::cli) use experiment::*;
 pub(in crate::cli) use robot::*;
 pub(in crate::cli) use run::*;

@@ -140,7 +140,7 @@ pub(in crate::cli) fn view_options(
         source,
         scene,
         paused,
-        screenshot: window.screenshot.clone(),
+        screenshot: window.screenshot.clone().map(|p| p.0),
         frames: window.frames,
         size,
         close_when,
