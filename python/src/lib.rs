@@ -480,6 +480,130 @@ fn sweep<'py>(
     Ok(d)
 }
 
+/// ensemble(spec, method="morris", samples=10, levels=4, only=None, trials=None, jobs=None):
+/// `pipesnake ensemble SPEC` — the paper's experiment over the parameter sets of an ensemble
+/// spec file (RON, scenes/ensembles/paper.ron) — in parallel without the GIL. Returns a dict:
+/// `samples` (`samples.csv` as a dict of numpy arrays: `set`, each varied field's values as
+/// strings, each outcome as floats), `indices` (a list of dicts: `outcome`, `factor` and
+/// Sobol' `s1`, `s1_ci`, `st`, `st_ci` or Morris' `mu`, `mu_star`, `mu_star_ci`, `sigma`) and
+/// `claims` (claim → dict of `holds`, `sets`, `ci95`).
+#[pyfunction]
+#[pyo3(signature = (spec, method="morris", samples=10, levels=4, only=None, trials=None, jobs=None))]
+#[allow(clippy::too_many_arguments)]
+fn ensemble<'py>(
+    py: Python<'py>,
+    spec: std::path::PathBuf,
+    method: &str,
+    samples: usize,
+    levels: usize,
+    only: Option<Vec<String>>,
+    trials: Option<usize>,
+    jobs: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use exp::ensemble as ens;
+    let bad = |e: exp::ExperimentError| match e {
+        exp::ExperimentError::BadInput(m) => PyValueError::new_err(m),
+        other => PyRuntimeError::new_err(other.to_string()),
+    };
+    let (mut s, base) = ens::EnsembleSpec::load(&spec).map_err(bad)?;
+    if let Some(t) = trials {
+        s.trials = t;
+    }
+    let varied = match &only {
+        None => (0..s.factors.len()).collect(),
+        Some(fields) => fields
+            .iter()
+            .map(|f| {
+                s.factors.iter().position(|g| &g.field == f).ok_or_else(|| {
+                    PyValueError::new_err(format!("only: {f} is not a factor of the spec"))
+                })
+            })
+            .collect::<PyResult<Vec<usize>>>()?,
+    };
+    let method = match method {
+        "morris" => ens::Method::Morris { n: samples, levels },
+        "sobol" => ens::Method::Sobol { n: samples },
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "method {other:?}: \"morris\" or \"sobol\""
+            )));
+        }
+    };
+    let run = ens::EnsembleRun {
+        spec: s,
+        base,
+        method,
+        varied,
+        shard: (0, 1),
+    };
+    run.check(&spec.display().to_string()).map_err(bad)?;
+    let jobs = jobs_of(jobs)?;
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let out = std::env::temp_dir().join(format!(
+        "pipesnake-py-ensemble-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+    ));
+    let stop = AtomicBool::new(false);
+    let done = py.detach(|| ens::run(&run, &out, jobs, &stop, &|_, _| {}));
+    let _ = std::fs::remove_dir_all(&out);
+    let (rows, analysis) = done.map_err(bad)?;
+    let analysis =
+        analysis.ok_or_else(|| PyRuntimeError::new_err("no analysis of a whole design"))?;
+    let table = PyDict::new(py);
+    table.set_item(
+        "set",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.set as u64).collect()),
+    )?;
+    for (k, f) in run.factor_names().iter().enumerate() {
+        table.set_item(
+            f,
+            str_array(py, rows.iter().map(|r| r.values[k].clone()).collect())?,
+        )?;
+    }
+    for (k, o) in ens::outcomes::names(&run.spec.controllers)
+        .iter()
+        .enumerate()
+    {
+        table.set_item(
+            o,
+            PyArray1::from_vec(py, rows.iter().map(|r| r.outcomes[k]).collect()),
+        )?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("samples", table)?;
+    let indices = PyList::empty(py);
+    for r in &analysis.indices {
+        let e = PyDict::new(py);
+        e.set_item("outcome", &r.outcome)?;
+        e.set_item("factor", &r.factor)?;
+        if let Some(s) = r.sobol {
+            e.set_item("s1", s.s1)?;
+            e.set_item("s1_ci", s.s1_ci)?;
+            e.set_item("st", s.st)?;
+            e.set_item("st_ci", s.st_ci)?;
+        }
+        if let Some(m) = r.morris {
+            e.set_item("mu", m.mu)?;
+            e.set_item("mu_star", m.mu_star)?;
+            e.set_item("mu_star_ci", m.mu_star_ci)?;
+            e.set_item("sigma", m.sigma)?;
+        }
+        indices.append(e)?;
+    }
+    d.set_item("indices", indices)?;
+    let claims = PyDict::new(py);
+    for c in &analysis.claims {
+        let e = PyDict::new(py);
+        e.set_item("holds", c.holds)?;
+        e.set_item("sets", c.sets)?;
+        e.set_item("ci95", c.ci95)?;
+        claims.set_item(&c.claim, e)?;
+    }
+    d.set_item("claims", claims)?;
+    Ok(d)
+}
+
 /// Sim(scene=None, seed=0, direction="up", mode="current-based"): the simulated robot whose
 /// servos a Python controller commands, one control period per `step` — what a real motor
 /// takes and reports, in SI: `step(goal_position, goal_torque=None)` with the 2n goal angles
@@ -732,6 +856,7 @@ fn pipesnake(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(experiment, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(ensemble, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<PyScene>()?;
     m.add_class::<Sim>()?;

@@ -206,3 +206,36 @@ def test_evaluate_measures_what_the_trials_of_run_measure():
         pipesnake.evaluate({"controller.ratio_r": 2}, seeds=1)
     with pytest.raises(TypeError, match="seeds"):
         pipesnake.evaluate(params, seeds="many")
+
+
+def test_ensemble_returns_the_table_and_the_command_lines_indices(tmp_path):
+    spec = tmp_path / "spec.ron"
+    spec.write_text(
+        """(
+    controllers: [hybrid],
+    trials: 1,
+    factors: [
+        (field: "sim.friction", dist: Uniform(0.3, 0.9), kind: Robot, source: "a table"),
+        (field: "gait.shape", dist: Choice(["Woven", "Paper"]), kind: Ours, source: "ours"),
+    ],
+)"""
+    )
+    e = pipesnake.ensemble(str(spec), samples=2, jobs=2)
+    s = e["samples"]
+    # 2 trajectories of 2 factors: 6 sets.
+    assert s["set"].tolist() == list(range(6))
+    assert set(s["gait.shape"]) <= {"Woven", "Paper"}
+    assert s["hybrid_travel"].dtype == np.float64 and len(s["hybrid_travel"]) == 6
+    # The same numbers as the command line's indices.csv.
+    out = tmp_path / "cli"
+    cli("ensemble", str(spec), "--samples", "2", "--out", str(out))
+    rows = (out / "indices.csv").read_text().splitlines()[1:]
+    cli_mu_star = {(r.split(",")[0], r.split(",")[1]): r.split(",")[10] for r in rows}
+    for r in e["indices"]:
+        want = cli_mu_star[(r["outcome"], r["factor"])]
+        if want:
+            assert abs(r["mu_star"] - float(want)) < 1e-5, r
+    with pytest.raises(ValueError, match="not a factor"):
+        pipesnake.ensemble(str(spec), only=["sim.nope"])
+    with pytest.raises(ValueError, match="at least 2 trajectories"):
+        pipesnake.ensemble(str(spec), samples=1)
