@@ -17,6 +17,8 @@ command -v xvfb-run >/dev/null 2>&1 || need_apt+=(xvfb xauth)
 [ -e /usr/share/vulkan/icd.d/lvp_icd.x86_64.json ] || [ -e /usr/share/vulkan/icd.d/lvp_icd.aarch64.json ] || need_apt+=(mesa-vulkan-drivers)
 ldconfig -p 2>/dev/null | grep -q libvulkan.so.1 || need_apt+=(libvulkan1)
 pkg-config --exists libudev 2>/dev/null || need_apt+=(libudev-dev pkg-config)
+# A real Slurm on this one machine for the ensemble's job-array test (tests/experiment.rs).
+command -v slurmctld >/dev/null 2>&1 && command -v munged >/dev/null 2>&1 || need_apt+=(slurm-wlm munge)
 if [ ${#need_apt[@]} -gt 0 ]; then
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
         echo "installing ${need_apt[*]} (and the X libraries winit loads)"
@@ -33,23 +35,24 @@ fi
 # servo bench's check against BAM's own simulator, Foxglove's mcap-ros2-support (PyPI 0.6.0)
 # that decodes the recordings' ROS 2 channels, rosbags (PyPI 0.11.9: a rosbag2 reader) that
 # reads the `--rosbag` directories, and Rerun's SDK and command line (PyPI rerun-sdk 0.47.0)
-# that converts the recordings. BAM declares Python 3.12 but runs on 3.11:
+# that converts the recordings, and SALib (PyPI SALib 1.6.0) that computes the ensemble's
+# Sobol' and Morris indices from its own files. BAM declares Python 3.12 but runs on 3.11:
 # numpy and colorama first, then BAM without its dependency resolution. A failed install
 # fails the run (the tests would fail without the peers anyway).
 peers=.venv-peers
 # The same venv takes maturin and pytest for the Python bindings (python/).
-if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, pytest" >/dev/null 2>&1 \
+if ! "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, SALib.analyze.sobol, pytest" >/dev/null 2>&1 \
     || [ ! -x "$peers/bin/maturin" ] || [ ! -x "$peers/bin/rerun" ]; then
     python3 -m venv "$peers"
     "$peers/bin/pip" install --quiet --disable-pip-version-check "numpy<2.4" colorama \
         dynamixel-sdk==4.1.0 mcap-ros2-support==0.6.0 rosbags==0.11.9 rerun-sdk==0.47.0 \
-        "maturin>=1.5,<2" pytest
+        SALib==1.6.0 "maturin>=1.5,<2" pytest
     "$peers/bin/pip" install --quiet --disable-pip-version-check --no-deps \
         --ignore-requires-python better-actuator-models==1.0.2
-    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, pytest"
+    "$peers/bin/python" -c "import bam.simulate, dynamixel_sdk, mcap_ros2.reader, rosbags.rosbag2, rerun.chunk, SALib.analyze.sobol, pytest"
     "$peers/bin/maturin" --version
     RERUN_ANALYTICS=0 "$peers/bin/rerun" --version
-    echo "installed the DynamixelSDK, BAM, mcap-ros2-support, rosbags, rerun-sdk, maturin and pytest into $peers"
+    echo "installed the DynamixelSDK, BAM, mcap-ros2-support, rosbags, rerun-sdk, SALib, maturin and pytest into $peers"
 fi
 export PIPESNAKE_PYTHON="$PWD/$peers/bin/python"
 # Rerun's command line asks nothing and sends nothing from the tests.

@@ -1,4 +1,6 @@
-//! `pipesnake experiment` and `pipesnake sweep` as a user runs them.
+//! `pipesnake experiment`, `pipesnake sweep` and `pipesnake ensemble` as a user runs them.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -365,4 +367,169 @@ fn sweep_rejects_bad_grids_before_running() {
     }
     let o = pipesnake(&["sweep", "--set", "rack.gap_m=0.15", "--shard", "2/2"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// A small ensemble spec in `dir`: three factors (one a choice of ours), `controllers`, on
+/// the paper's scene with trials of 8 s (the spec's base scene, beside it).
+fn ensemble_spec(dir: &Path, controllers: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("short.ron"), "(sim: (time_limit_s: 8.0))").unwrap();
+    let p = dir.join("spec.ron");
+    std::fs::write(
+        &p,
+        format!(
+            r#"(
+    scene: Some("short.ron"),
+    controllers: [{controllers}],
+    trials: 1,
+    factors: [
+        (field: "sim.friction", dist: Uniform(0.3, 0.9), kind: Robot, source: "rubber on PVC"),
+        (field: "servo.overload_time_s", dist: Uniform(0.5, 3.0), kind: Robot, source: "not published"),
+        (field: "gait.shape", dist: Choice(["Woven", "Paper"]), kind: Ours, source: "ours"),
+    ],
+)"#
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// The files a merged ensemble shares with the one-machine run, byte for byte.
+const ENSEMBLE_FILES: [&str; 4] = ["samples.csv", "design.csv", "indices.csv", "claims.csv"];
+
+/// The ensemble's shards, run as a job array on a real Slurm on this machine (Debian's
+/// slurm-wlm and munge: scripts/slurm/one_node.sh starts and stops the daemons), merge to
+/// what the one-machine run writes, but for wall time.
+#[test]
+fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
+    let d = scratch("ensemble-slurm");
+    let spec = ensemble_spec(&d, "hybrid, impedance");
+    let whole = d.join("whole");
+    let o = pipesnake(&[
+        "ensemble",
+        spec.to_str().unwrap(),
+        "--samples",
+        "3",
+        "--out",
+        whole.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = std::fs::read_to_string(whole.join("samples.csv")).unwrap();
+    // 3 trajectories of 3 factors: 3 · 4 sets.
+    assert_eq!(rows.lines().count(), 1 + 12, "{rows}");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let array = d.join("array");
+    let slurm = Command::new(root.join("scripts/slurm/one_node.sh"))
+        .arg(d.join("slurm"))
+        .args(["sbatch", "--wait", "--array=0-1", "--chdir"])
+        .arg(&d)
+        .arg(root.join("scripts/slurm/ensemble-array.sbatch"))
+        .arg(&spec)
+        .arg(&array)
+        .args(["--samples", "3"])
+        .env("PIPESNAKE", env!("CARGO_BIN_EXE_pipesnake"))
+        .output()
+        .expect("scripts/slurm/one_node.sh");
+    assert!(
+        slurm.status.success(),
+        "Slurm: {}\n{}",
+        String::from_utf8_lossy(&slurm.stdout),
+        String::from_utf8_lossy(&slurm.stderr)
+    );
+    let merged = d.join("merged");
+    let o = pipesnake(&[
+        "ensemble",
+        "merge",
+        array.join("shard-0").to_str().unwrap(),
+        array.join("shard-1").to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ENSEMBLE_FILES {
+        assert_eq!(
+            std::fs::read_to_string(whole.join(f)).unwrap(),
+            std::fs::read_to_string(merged.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // The shards split the sets between them.
+    let n = |s: &str| {
+        std::fs::read_to_string(array.join(s).join("samples.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1
+    };
+    assert_eq!((n("shard-0"), n("shard-1")), (6, 6));
+    // A shard merged twice, or a shard as the output, is refused.
+    let s0 = array.join("shard-0");
+    let o = pipesnake(&[
+        "ensemble",
+        "merge",
+        s0.to_str().unwrap(),
+        s0.to_str().unwrap(),
+        "--out",
+        d.join("twice").to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// SALib (PyPI SALib 1.6, the independent peer) computes the same Sobol' and Morris indices
+/// from the same files.
+#[test]
+fn salib_computes_the_same_indices_from_the_same_samples() {
+    let py = common::peer("SALib");
+    let d = scratch("ensemble-salib");
+    let spec = ensemble_spec(&d, "hybrid");
+    for (method, samples) in [("sobol", "8"), ("morris", "4")] {
+        let out = d.join(method);
+        let o = pipesnake(&[
+            "ensemble",
+            spec.to_str().unwrap(),
+            "--method",
+            method,
+            "--samples",
+            samples,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let Some(py) = py.as_deref() else {
+            continue;
+        };
+        let theirs = common::script(py, "salib_indices.py", &[&out]);
+        let ours = std::fs::read_to_string(out.join("indices.csv")).unwrap();
+        let rows = common::csv_rows(&ours);
+        let mut compared = 0;
+        for r in &rows {
+            let t = &theirs[&r["outcome"]][&r["factor"]];
+            let pairs: &[(&str, &str)] = if method == "sobol" {
+                &[("s1", "s1"), ("st", "st")]
+            } else {
+                &[("mu", "mu"), ("mu_star", "mu_star"), ("sigma", "sigma")]
+            };
+            for (ours_col, their_key) in pairs {
+                let (Ok(a), Some(b)) = (r[*ours_col].parse::<f64>(), t[*their_key].as_f64()) else {
+                    // An outcome that never changes: no index (ours empty, SALib's 0 or NaN).
+                    continue;
+                };
+                assert!(
+                    (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                    "{method} {} {}: {ours_col} ours {a} SALib {b}",
+                    r["outcome"],
+                    r["factor"]
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared >= 20, "{method}: only {compared} values compared");
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }
