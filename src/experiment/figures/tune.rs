@@ -38,7 +38,7 @@ impl Figure for TuneObjectiveFigure {
             .x_labels(self.values.len().div_ceil(step).max(2))
             .x_label_formatter(&|v| {
                 let k = v.round();
-                if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) % step == 0 {
+                if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize).is_multiple_of(step) {
                     format!("{k:.0}")
                 } else {
                     String::new()
