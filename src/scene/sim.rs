@@ -34,6 +34,11 @@ pub struct Sim {
     /// torque (4.19 N·m) winds the gear by less than one encoder count (0.088°, so
     /// k_g ≥ 2 730 N·m/rad), damped critically against the armature (2·√(k_g·I_a)).
     pub gear_stiffness_nm_per_rad: f64,
+    /// The gear's backlash in `joints: Rotor`, rad: the play between rotor and output
+    /// within which the gear passes no torque (a dead band of this width centred on the
+    /// rotor, as Isaac Lab's BAM drive model has one). Not from a source (ROBOTIS publishes
+    /// none for the XH430); 0, none, by default.
+    pub gear_backlash_rad: f64,
     /// Friction coefficient between the rubber rings and the pipes.
     pub friction: f64,
     /// Natural frequency of the pipe contacts' softness, Hz (rapier's default is 60 Hz;
@@ -63,6 +68,7 @@ impl Default for Sim {
             pgs_iterations: 4,
             joints: JointKind::Rotor,
             gear_stiffness_nm_per_rad: 3000.0,
+            gear_backlash_rad: 0.0,
             friction: 0.5,
             contact_hz: 240.0,
             skin_stiffness_npm: 0.0,

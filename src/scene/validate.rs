@@ -316,6 +316,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
         "sim.gear_stiffness_nm_per_rad",
         sm.gear_stiffness_nm_per_rad,
     )?;
+    c.within("sim.gear_backlash_rad", sm.gear_backlash_rad, 0.0, 0.1)?;
     if sm.joints == super::JointKind::Rotor
         && s.servo.model == super::ServoModel::Geared
         && s.servo.armature_kgm2 <= 0.0

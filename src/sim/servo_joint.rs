@@ -97,6 +97,9 @@ enum Main {
 struct Rotor {
     /// Gear stiffness, N·m/rad (`sim.gear_stiffness_nm_per_rad`).
     stiffness: f64,
+    /// The gear's backlash, rad (`sim.gear_backlash_rad`): the width of the dead band
+    /// centred on the rotor within which the output moves freely.
+    backlash: f64,
     /// θ, rad (output side, relative to the parent).
     angle: f64,
     /// ω, rad/s.
@@ -183,12 +186,23 @@ impl Rotor {
             (self.angle, self.rate, self.motor_nm) = (q, dq, 0.0);
             0.0
         };
-        let row = GearRow {
+        let mut row = GearRow {
             stiffness: self.stiffness,
             damping: 2.0 * (self.stiffness * ia).sqrt(),
             target_rad,
             rate: self.rate,
         };
+        // Backlash: inside the play (|q − θ| ≤ b/2) the gear passes no torque; beyond it
+        // the row pulls the output to the play's nearer edge, θ ± b/2.
+        if self.backlash > 0.0 {
+            let half = 0.5 * self.backlash;
+            let e = crate::gait::woven::wrap(q - target_rad);
+            if e.abs() <= half {
+                (row.stiffness, row.damping) = (0.0, 0.0);
+            } else {
+                row.target_rad = crate::gait::woven::wrap(target_rad + half.copysign(e));
+            }
+        }
         (row, friction)
     }
 }
@@ -335,6 +349,7 @@ impl ServoJoint {
         revolute: GenericJoint,
         axis: Vector,
         gear_stiffness: f64,
+        gear_backlash: f64,
     ) -> Self {
         let mut main = revolute;
         idle_motor(&mut main);
@@ -345,6 +360,7 @@ impl ServoJoint {
         let main = sets.impulse.insert(parent, child, main, true);
         let mut j = Self::with(Main::Rotor(main), parent, child, axis);
         j.rotor.stiffness = gear_stiffness;
+        j.rotor.backlash = gear_backlash;
         j
     }
 
@@ -377,8 +393,11 @@ impl ServoJoint {
     ) -> Self {
         let geared = scene.servo.model == crate::scene::ServoModel::Geared;
         if geared && scene.sim.joints == crate::scene::JointKind::Rotor {
-            let k = scene.sim.gear_stiffness_nm_per_rad;
-            return Self::insert_rotor(sets, parent, child, revolute, axis, k);
+            let (k, b) = (
+                scene.sim.gear_stiffness_nm_per_rad,
+                scene.sim.gear_backlash_rad,
+            );
+            return Self::insert_rotor(sets, parent, child, revolute, axis, k, b);
         }
         if scene.sim.joints == crate::scene::JointKind::Multibody
             && let Some(j) = Self::insert_multibody(sets, parent, child, revolute, axis)

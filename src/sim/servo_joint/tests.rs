@@ -45,6 +45,46 @@ fn the_rotor_starts_on_the_shaft_and_feels_the_gear() {
     assert_eq!(row.stiffness, 3000.0);
 }
 
+/// Backlash: inside the play the gear row passes nothing; beyond it the row aims at the
+/// play's nearer edge; with none (the default) the row is the one without the model.
+#[test]
+fn backlash_is_a_dead_band_centred_on_the_rotor() {
+    let lash = |b: f64| Rotor {
+        backlash: b,
+        ..rotor()
+    };
+    // The rotor placed at 0.3 (its first step), the output at 0.3 + 0.004: inside a
+    // 0.01 rad play (±0.005).
+    let mut r = lash(0.01);
+    r.advance(&drive(0.007, 0.0), (0.3, 0.0), 0.0, H);
+    let (row, _) = r.advance(&drive(0.007, 0.0), (0.304, 0.0), 0.0, H);
+    assert_eq!((row.stiffness, row.damping), (0.0, 0.0), "{row:?}");
+    // Beyond it, 0.008 above the rotor: the row pulls to θ + 0.005.
+    let (row, _) = r.advance(&drive(0.007, 0.0), (r.angle + 0.008, 0.0), 0.0, H);
+    assert_eq!(row.stiffness, 3000.0);
+    assert!(
+        (row.target_rad - (r.angle + 0.005)).abs() < 1e-12,
+        "{row:?} {}",
+        r.angle
+    );
+    // And below it: θ − 0.005.
+    let (row, _) = r.advance(&drive(0.007, 0.0), (r.angle - 0.02, 0.0), 0.0, H);
+    assert!(
+        (row.target_rad - (r.angle - 0.005)).abs() < 1e-12,
+        "{row:?}"
+    );
+    // No backlash: every field as without the model.
+    let (mut a, mut b) = (lash(0.0), rotor());
+    for q in [(0.3, 2.0), (0.31, 1.0), (0.2, -1.0)] {
+        let (ra, fa) = a.advance(&drive(0.007, 0.002), q, 0.4, H);
+        let (rb, fb) = b.advance(&drive(0.007, 0.002), q, 0.4, H);
+        assert_eq!(
+            (ra.stiffness, ra.damping, ra.target_rad, ra.rate, fa),
+            (rb.stiffness, rb.damping, rb.target_rad, rb.rate, fb)
+        );
+    }
+}
+
 #[test]
 fn gear_friction_sticks_within_its_budget_and_slips_beyond() {
     // At rest under a 0.004 N·m spring (K = 0.04 N·m/rad, 0.1 rad of error): a budget
