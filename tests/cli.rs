@@ -597,6 +597,20 @@ fn wait_for_lines(file: &std::path::Path, lines: usize, secs: u64) {
     }
 }
 
+/// Runs `pipesnake ARGS`, waits until `file` has `lines` lines, stops it with SIGTERM (a
+/// stop signal, as Ctrl-C) and returns what it printed.
+fn stopped_once(args: &[&str], file: &std::path::Path, lines: usize) -> Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_lines(file, lines, 300);
+    terminate(&child);
+    child.wait_with_output().unwrap()
+}
+
 /// The output rule at the binary (the walk over every output flag is the unit test
 /// `cli::args::out`): nothing at an output path is destroyed, a FIFO stands for a device,
 /// a symbolic link is written through.
@@ -804,8 +818,8 @@ fn a_speed_over_no_meaningful_time_is_none() {
 fn a_stopped_sweep_keeps_its_rows() {
     let d = scratch("sweepstop");
     let out = d.join("sw");
-    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args([
+    let o = stopped_once(
+        &[
             "sweep",
             "--set",
             "rack.gap_m=0.13,0.14,0.15,0.16",
@@ -817,15 +831,11 @@ fn a_stopped_sweep_keeps_its_rows() {
             "1",
             "--out",
             out.to_str().unwrap(),
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The header and one finished trial.
-    wait_for_lines(&out.join("trials.csv"), 2, 300);
-    terminate(&child);
-    let o = child.wait_with_output().unwrap();
+        ],
+        // The header and one finished trial.
+        &out.join("trials.csv"),
+        2,
+    );
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(e.contains("trials.csv") && e.contains("sweep.csv"), "{e}");
@@ -879,8 +889,8 @@ fn a_stopped_fit_says_it_wrote_nothing() {
 fn a_stopped_tune_over_names_what_finished() {
     let d = scratch("overstop");
     let out = d.join("tn");
-    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args([
+    let o = stopped_once(
+        &[
             "tune",
             "--param",
             "controller.ratio_r=0:1",
@@ -896,14 +906,10 @@ fn a_stopped_tune_over_names_what_finished() {
             "1",
             "--out",
             out.to_str().unwrap(),
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_for_lines(&out.join("over.csv"), 2, 300);
-    terminate(&child);
-    let o = child.wait_with_output().unwrap();
+        ],
+        &out.join("over.csv"),
+        2,
+    );
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(e.contains("--over value") && e.contains("over.csv"), "{e}");

@@ -533,3 +533,50 @@ fn salib_computes_the_same_indices_from_the_same_samples() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Ctrl-C (SIGTERM here) keeps every finished parameter set and exits 130 naming the file.
+#[test]
+fn a_stopped_ensemble_keeps_its_finished_sets() {
+    let d = scratch("ensemble-stop");
+    let spec = ensemble_spec(&d, "hybrid");
+    let out = d.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
+        .args([
+            "ensemble",
+            spec.to_str().unwrap(),
+            "--samples",
+            "20",
+            "--jobs",
+            "1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let began = std::time::Instant::now();
+    while std::fs::read_to_string(out.join("samples.csv")).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(began.elapsed().as_secs() < 300, "no set finished");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    common::signal(&child, "TERM");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("samples.csv") && e.contains("parameter sets whole"),
+        "{e}"
+    );
+    let rows = std::fs::read_to_string(out.join("samples.csv")).unwrap();
+    assert!(
+        rows.lines().count() >= 2 && rows.lines().count() < 81,
+        "{rows}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
