@@ -799,6 +799,29 @@ fn flags_do_what_they_say_or_are_refused() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `sweep --hold FIELD=VALUE` holds the field at every grid point without making it an axis.
+#[test]
+fn a_sweep_holds_a_field_without_making_it_an_axis() {
+    let d = scratch("hold");
+    let o = pipesnake(&[
+        "sweep",
+        "--hold",
+        "rack.gap_m=0.15",
+        "--set",
+        "controller.ratio_r=0.5",
+        "--trials",
+        "1",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scene = std::fs::read_to_string(d.join("points/point-0000.ron")).unwrap();
+    assert!(scene.contains("gap_m: 0.15,"), "{scene}");
+    let table = std::fs::read_to_string(d.join("sweep.csv")).unwrap();
+    assert!(table.starts_with("point,controller.ratio_r,"), "{table}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// A trial that fell out 0.1 s into its wave has no speed (JSON null, text says so).
 #[test]
 fn a_speed_over_no_meaningful_time_is_none() {
@@ -807,6 +830,10 @@ fn a_speed_over_no_meaningful_time_is_none() {
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["end_reason"], "fell_out", "{r}");
     assert!(r["mean_velocity_mps"].is_null(), "{r}");
+    // The simulated time is the whole physics steps it is (1000 Hz: three decimals at most,
+    // not 404.3999999999998).
+    let t = r["sim_seconds"].to_string();
+    assert!(t.split('.').nth(1).is_none_or(|d| d.len() <= 3), "{t}");
     let o = pipesnake(&["run", "--set", "rack.gap_m=5", "--seconds", "2"]);
     assert!(stdout(&o).contains("no speed"), "{}", stdout(&o));
     assert!(!stdout(&o).contains("-0.0"), "{}", stdout(&o));

@@ -127,6 +127,12 @@ fn errors_name_the_servo() {
     let e = b.ping(9).unwrap_err();
     assert!(matches!(e, BusError::Timeout { id: 9, .. }));
     assert!(e.to_string().starts_with("servo 9:"));
+    // And says what to check.
+    assert!(
+        e.to_string()
+            .ends_with("(check the servos' power, the baud rate and the IDs)"),
+        "{e}"
+    );
     let e = b.write(1, 132, &[0, 0, 0, 0]).unwrap_err();
     assert!(matches!(e, BusError::Status { id: 1, code: 7 }), "{e}");
     assert!(e.to_string().contains("access error"));

@@ -56,7 +56,7 @@ const PER_CONTROLLER: [&str; 7] = [
 ];
 
 /// The outcomes' names for `controllers`, in the columns' order: per controller (see
-/// [`PER_CONTROLLER`]), then the hybrid's chatter, then the claims (with all four
+/// `PER_CONTROLLER`), then the hybrid's chatter, then the claims (with all four
 /// controllers) and `claims_all`.
 pub fn names(controllers: &[Mode]) -> Vec<String> {
     let mut v = Vec::new();
