@@ -656,6 +656,11 @@ pub fn read_rows(dir: &Path, run: &EnsembleRun) -> Result<Vec<SetRow>, Experimen
             "{s_path}: its columns are not this ensemble's"
         )));
     }
+    if samples.lines().count() != design_text.lines().count() {
+        return Err(ExperimentError::BadInput(format!(
+            "{s_path}: not as many rows as its design.csv"
+        )));
+    }
     for (ln, (s, d)) in samples
         .lines()
         .skip(1)
