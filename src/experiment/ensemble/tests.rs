@@ -1,4 +1,6 @@
-use super::*;
+use super::{EnsembleRun, EnsembleSpec, FactorKind, Method, samples_header};
+use crate::scene::Scene;
+use std::path::Path;
 
 fn spec(text: &str) -> EnsembleSpec {
     ron::from_str(text).unwrap()
@@ -54,47 +56,41 @@ fn a_run_that_cannot_mean_anything_is_refused() {
     let one = |f: &str, d: &str| {
         format!("(factors: [(field: \"{f}\", dist: {d}, kind: Robot, source: \"\")])")
     };
-    bad(&one("sim.nope", "Uniform(0.1, 0.2)"), m, "nope");
-    bad(
-        &one("sim.friction", "Uniform(0.5, 0.5)"),
-        m,
-        "empty or inverted",
-    );
-    bad(
-        &one("sim.friction", "Uniform(0.9, 0.5)"),
-        m,
-        "empty or inverted",
-    );
-    bad(
-        &one("sim.gear_stiffness_nm_per_rad", "LogUniform(0.0, 10.0)"),
-        m,
-        "above 0",
-    );
-    bad(
-        &one("sim.friction", "Uniform(0.1, 50.0)"),
-        m,
-        "sim.friction",
-    );
-    bad(
-        "(controllers: [position], factors: [(field: \"controller.ratio_r\", dist: Uniform(0.0, 1.0), kind: Ours, source: \"\")])",
-        m,
-        "none of the controllers reads",
-    );
-    bad(
-        &one("sim.friction", "Uniform(0.3, 0.9)"),
-        Method::Morris { n: 1, levels: 4 },
-        "at least 2 trajectories",
-    );
-    bad(
-        &one("sim.friction", "Uniform(0.3, 0.9)"),
-        Method::Morris { n: 4, levels: 3 },
-        "even number",
-    );
-    bad(
-        &one("sim.friction", "Uniform(0.3, 0.9)"),
-        Method::Sobol { n: 4 },
-        "at least 8 base rows",
-    );
+    let friction = one("sim.friction", "Uniform(0.3, 0.9)");
+    let unread = "(controllers: [position], factors: [(field: \"controller.ratio_r\", dist: Uniform(0.0, 1.0), kind: Ours, source: \"\")])";
+    for (text, method, says) in [
+        (one("sim.nope", "Uniform(0.1, 0.2)"), m, "nope"),
+        (
+            one("sim.friction", "Uniform(0.5, 0.5)"),
+            m,
+            "empty or inverted",
+        ),
+        (
+            one("sim.friction", "Uniform(0.9, 0.5)"),
+            m,
+            "empty or inverted",
+        ),
+        (
+            one("sim.gear_stiffness_nm_per_rad", "LogUniform(0.0, 10.0)"),
+            m,
+            "above 0",
+        ),
+        (one("sim.friction", "Uniform(0.1, 50.0)"), m, "sim.friction"),
+        (unread.to_string(), m, "none of the controllers reads"),
+        (
+            friction.clone(),
+            Method::Morris { n: 1, levels: 4 },
+            "at least 2 trajectories",
+        ),
+        (
+            friction.clone(),
+            Method::Morris { n: 4, levels: 3 },
+            "even number",
+        ),
+        (friction, Method::Sobol { n: 4 }, "at least 8 base rows"),
+    ] {
+        bad(&text, method, says);
+    }
     let twice = r#"(factors: [
         (field: "sim.friction", dist: Uniform(0.3, 0.9), kind: Robot, source: ""),
         (field: "sim.friction", dist: Uniform(0.3, 0.9), kind: Robot, source: ""),
