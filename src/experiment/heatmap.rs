@@ -50,6 +50,17 @@ pub enum Cell {
     Missing(String),
 }
 
+impl Cell {
+    /// `k` of `n` as a rate, written `50 %` over `k of n`; `Missing(why)` where `n` is 0.
+    pub fn rate(k: usize, n: usize, why: &str) -> Cell {
+        if n == 0 {
+            return Cell::Missing(why.into());
+        }
+        let f = k as f64 / n as f64;
+        Cell::Value(f, format!("{:.0} %\n{k} of {n}", 100.0 * f))
+    }
+}
+
 /// The colour bar's scale.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scale {

@@ -508,14 +508,7 @@ fn heat_maps(out: &Path, spec: &SweepSpec, results: &[PointResult]) -> Result<()
             .iter()
             .map(|row| {
                 row.iter()
-                    .map(|&(n, ok, _)| {
-                        if n == 0 {
-                            Cell::Missing("not run".into())
-                        } else {
-                            let f = ok as f64 / n as f64;
-                            Cell::Value(f, format!("{:.0} %\n{ok} of {n}", 100.0 * f))
-                        }
-                    })
+                    .map(|&(n, ok, _)| Cell::rate(ok, n, "not run"))
                     .collect()
             })
             .collect();

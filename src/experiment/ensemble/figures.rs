@@ -274,14 +274,7 @@ fn claim_maps(
             .iter()
             .map(|row| {
                 row.iter()
-                    .map(|&(n, k)| {
-                        if n == 0 {
-                            Cell::Missing("no set".into())
-                        } else {
-                            let f = k as f64 / n as f64;
-                            Cell::Value(f, format!("{:.0} %\n{k} of {n}", 100.0 * f))
-                        }
-                    })
+                    .map(|&(n, k)| Cell::rate(k, n, "no set"))
                     .collect()
             })
             .collect();
