@@ -290,16 +290,6 @@ impl WindowArgs {
                     p.display()
                 )));
             }
-            if let Some(dir) = p
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty() && !d.is_dir())
-            {
-                return Err(CliError::BadInput(format!(
-                    "--screenshot {}: no directory {}",
-                    p.display(),
-                    dir.display()
-                )));
-            }
         }
         Ok(size)
     }

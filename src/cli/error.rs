@@ -200,24 +200,6 @@ pub(super) fn out_dir(flag: &str, dir: &std::path::Path) -> Result<(), CliError>
     Ok(())
 }
 
-/// `--out FILE` (or `--log FILE`): refused before anything runs when it is a directory or
-/// its folder does not exist (exit 2).
-pub(super) fn out_file(flag: &str, file: &std::path::Path) -> Result<(), CliError> {
-    let bad = |why: String| CliError::BadInput(format!("{flag} {}: {why}", file.display()));
-    if file.is_dir() {
-        return Err(bad("is a directory; give a file's path".into()));
-    }
-    if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if dir.exists() && !dir.is_dir() {
-            return Err(bad(format!("{} is a file, not a directory", dir.display())));
-        }
-        if !dir.is_dir() {
-            return Err(bad(format!("no directory {}", dir.display())));
-        }
-    }
-    Ok(())
-}
-
 /// An I/O error in words, without Rust's `(os error N)`.
 pub(super) fn io_words(e: &std::io::Error) -> String {
     let s = e.to_string();

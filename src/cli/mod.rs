@@ -107,9 +107,6 @@ pub(crate) fn run(cli: Cli) -> Result<(), CliError> {
         }
         Command::Run(a) => run_trial(a, &stop),
         Command::Urdf(a) => {
-            if let Some(f) = &a.out {
-                error::out_file("--out", f)?;
-            }
             let scene = a.scene.load()?;
             let urdf = scene.urdf(&a.port);
             match &a.out {

@@ -11,9 +11,6 @@ pub(in crate::cli) type SerialBus = (
 
 pub(in crate::cli) fn open_bus(a: &BusArgs) -> Result<SerialBus, CliError> {
     let ids = crate::robot::parse_ids(&a.ids)?;
-    if let Some(f) = &a.log {
-        error::out_file("--log", f)?;
-    }
     positive_seconds(a.seconds)?;
     Ok((open_port(a.port()?, a.baud, a.timeout_ms)?, ids))
 }
@@ -325,9 +322,6 @@ fn mirror_from(a: MirrorArgs, from: &Path, stop: &Stop) -> Result<(), CliError> 
         )));
     }
     positive_seconds(a.bus.seconds)?;
-    if let Some(f) = &a.bus.log {
-        error::out_file("--log", f)?;
-    }
     let scene = load_scene(a.scene.as_deref(), &[])?;
     // Its errors name the flag (`--from FILE: …`), not `compare`.
     let states = crate::state::compare::read_joint_states(from)

@@ -443,7 +443,6 @@ pub(in crate::cli) fn virtual_bench(a: &VirtualBusArgs, stop: &Stop) -> Result<(
 /// `servo-record`: BAM's trajectory on one servo, written as BAM's processed log.
 pub(in crate::cli) fn servo_record(a: ServoRecordArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::robot::bench_record::{RecordSpec, record};
-    error::out_file("--out", &a.out)?;
     let ms = |flag: &str, v: f64| {
         if v.is_finite() && (1.0..=1000.0).contains(&v) {
             Ok(v / 1e3)
