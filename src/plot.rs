@@ -17,13 +17,21 @@ pub fn register_font() {
     });
 }
 
-/// `v` with `digits` decimals as the drawings write it: a true minus sign (−), and no sign
-/// on a value that rounds to zero.
-pub fn num(v: f64, digits: usize) -> String {
+/// `v` with `digits` decimals as text and tables write it: no sign on a value that rounds to
+/// zero (`-0.00000` is `0.00000`).
+pub(crate) fn fixed(v: f64, digits: usize) -> String {
     let s = format!("{v:.digits$}");
     match s.strip_prefix('-') {
-        Some(rest) if rest.chars().any(|c| c != '0' && c != '.') => format!("−{rest}"),
-        Some(rest) => rest.to_string(),
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
+/// [`fixed`] as the drawings write it: with a true minus sign (−).
+pub fn num(v: f64, digits: usize) -> String {
+    let s = fixed(v, digits);
+    match s.strip_prefix('-') {
+        Some(rest) => format!("−{rest}"),
         None => s,
     }
 }

@@ -138,22 +138,16 @@ impl Verdict {
     }
 }
 
-/// `v` with `digits` decimals, without a minus sign on a value that rounds to zero
-/// (`-0.00000` is `0.00000`).
-pub fn fixed(v: f64, digits: usize) -> String {
-    let s = format!("{v:.digits$}");
-    match s.strip_prefix('-') {
-        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
-        _ => s,
-    }
-}
-
 /// `mean ± sd` with `digits` decimals, or the mean alone where one value gives no spread.
 pub fn mean_pm(mean: f64, sd: f64, n: usize, digits: usize) -> String {
     if n < 2 {
-        fixed(mean, digits)
+        crate::plot::fixed(mean, digits)
     } else {
-        format!("{} ± {}", fixed(mean, digits), fixed(sd, digits))
+        format!(
+            "{} ± {}",
+            crate::plot::fixed(mean, digits),
+            crate::plot::fixed(sd, digits)
+        )
     }
 }
 
@@ -167,6 +161,7 @@ mod tests {
 
     #[test]
     fn no_minus_sign_on_zero() {
+        use crate::plot::fixed;
         assert_eq!(fixed(-0.000001, 5), "0.00000");
         assert_eq!(fixed(-0.0, 3), "0.000");
         assert_eq!(fixed(-0.0006, 3), "-0.001");

@@ -44,11 +44,11 @@ pub(in crate::cli) fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError>
             result.seed,
             result.end_detail,
             result.sim_seconds,
-            crate::experiment::stats::fixed(result.travel_m, 3),
+            crate::plot::fixed(result.travel_m, 3),
             result.course_travel_m,
             result.mean_velocity_mps.map_or(
                 "no speed (the wave ran under one of its periods)".into(),
-                |v| format!("{} m/s", crate::experiment::stats::fixed(v, 4))
+                |v| format!("{} m/s", crate::plot::fixed(v, 4))
             ),
             result.noslip_velocity_mps,
             result.mean_load_nm,
