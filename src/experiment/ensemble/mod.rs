@@ -711,6 +711,20 @@ pub fn run(
     Ok((rows, Some(a)))
 }
 
+/// The field `key` of a shard's `ensemble.json`, read as `T`; the error names the file and key.
+fn meta_field<T: serde::de::DeserializeOwned>(
+    meta: &serde_json::Value,
+    key: &str,
+    file: &Path,
+) -> Result<T, ExperimentError> {
+    let v = meta
+        .get(key)
+        .cloned()
+        .ok_or_else(|| ExperimentError::BadInput(format!("{}: no `{key}`", file.display())))?;
+    serde_json::from_value(v)
+        .map_err(|e| ExperimentError::BadInput(format!("{}: {key}: {e}", file.display())))
+}
+
 /// `ensemble merge`: joins the shards in `dirs` (each `ensemble.json` of the same run) into
 /// `out`, as the one-machine run writes it but for wall time.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(EnsembleRun, Analysis), ExperimentError> {
@@ -731,25 +745,25 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(EnsembleRun, Analysis), Ex
             .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", p.display())))?;
         let meta: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| ExperimentError::BadInput(format!("{}: {e}", p.display())))?;
-        let parse = |key: &str| -> Result<serde_json::Value, ExperimentError> {
-            meta.get(key)
-                .cloned()
-                .ok_or_else(|| ExperimentError::BadInput(format!("{}: no `{key}`", p.display())))
-        };
-        let spec: EnsembleSpec = serde_json::from_value(parse("spec")?)
-            .map_err(|e| ExperimentError::BadInput(format!("{}: spec: {e}", p.display())))?;
-        let method: Method = serde_json::from_value(parse("method")?)
-            .map_err(|e| ExperimentError::BadInput(format!("{}: method: {e}", p.display())))?;
-        let varied: Vec<String> = serde_json::from_value(parse("varied")?)
-            .map_err(|e| ExperimentError::BadInput(format!("{}: varied: {e}", p.display())))?;
-        let base: Scene = serde_json::from_value(parse("base_scene")?)
-            .map_err(|e| ExperimentError::BadInput(format!("{}: base_scene: {e}", p.display())))?;
-        let shard: (usize, usize) = serde_json::from_value(parse("shard")?)
-            .map_err(|e| ExperimentError::BadInput(format!("{}: shard: {e}", p.display())))?;
-        let idx: Vec<usize> = varied
+        let spec: EnsembleSpec = meta_field(&meta, "spec", &p)?;
+        let method: Method = meta_field(&meta, "method", &p)?;
+        let varied: Vec<String> = meta_field(&meta, "varied", &p)?;
+        let base: Scene = meta_field(&meta, "base_scene", &p)?;
+        let shard: (usize, usize) = meta_field(&meta, "shard", &p)?;
+        let idx = varied
             .iter()
-            .filter_map(|v| spec.factors.iter().position(|f| &f.field == v))
-            .collect();
+            .map(|v| {
+                spec.factors
+                    .iter()
+                    .position(|f| &f.field == v)
+                    .ok_or_else(|| {
+                        ExperimentError::BadInput(format!(
+                            "{}: varied: {v} is not a factor of its spec",
+                            p.display()
+                        ))
+                    })
+            })
+            .collect::<Result<Vec<usize>, _>>()?;
         let this = EnsembleRun {
             spec,
             base,
