@@ -36,14 +36,7 @@ fn report(a: &Analysis, json: bool) -> Result<(), CliError> {
         if rows.is_empty() {
             continue;
         }
-        let key = |r: &ensemble::IndexRow| {
-            r.sobol
-                .map(|s| s.st)
-                .or(r.morris.map(|m| m.mu_star))
-                .filter(|v| v.is_finite())
-                .unwrap_or(0.0)
-        };
-        rows.sort_by(|a, b| key(b).total_cmp(&key(a)));
+        rows.sort_by(|a, b| b.strength().total_cmp(&a.strength()));
         let top: Vec<String> = rows
             .iter()
             .take(3)

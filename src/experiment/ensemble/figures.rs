@@ -3,7 +3,7 @@
 //! over the two factors that drive it most (a heat map of the sets binned in thirds of each
 //! factor's range).
 
-use super::{Analysis, EnsembleRun, outcomes};
+use super::{Analysis, EnsembleRun, SetRow, outcomes};
 use crate::experiment::ExperimentError;
 use crate::experiment::figures::{Draw, Figure, Res, num, save, t};
 use crate::experiment::heatmap::{Cell, GridAxis, HeatMap, Scale};
@@ -126,7 +126,12 @@ fn short(v: &str) -> String {
 }
 
 /// Writes the figures of `a` (see the module's doc) into `out`.
-pub(super) fn write(out: &Path, run: &EnsembleRun, a: &Analysis) -> Result<(), ExperimentError> {
+pub(super) fn write(
+    out: &Path,
+    run: &EnsembleRun,
+    a: &Analysis,
+    rows: &[SetRow],
+) -> Result<(), ExperimentError> {
     let factors = run.factor_names();
     let names = outcomes::names(&run.spec.controllers);
     let blue = RGBColor(44, 123, 182);
@@ -199,7 +204,7 @@ pub(super) fn write(out: &Path, run: &EnsembleRun, a: &Analysis) -> Result<(), E
             },
         )?;
     }
-    claim_maps(out, run, a, &factors, &names)
+    claim_maps(out, run, a, rows, &factors, &names)
 }
 
 /// Each claim's rate over the two factors whose total index (or μ*) on it is largest.
@@ -207,25 +212,11 @@ fn claim_maps(
     out: &Path,
     run: &EnsembleRun,
     a: &Analysis,
+    rows: &[SetRow],
     factors: &[String],
     names: &[String],
 ) -> Result<(), ExperimentError> {
     if factors.len() < 2 {
-        return Ok(());
-    }
-    let rows = run.rows();
-    let samples = std::fs::read_to_string(out.join("samples.csv")).unwrap_or_default();
-    let outcome_rows: Vec<Vec<f64>> = samples
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .skip(1 + factors.len())
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    if outcome_rows.len() != rows.len() {
         return Ok(());
     }
     const BINS: usize = 3;
@@ -237,23 +228,17 @@ fn claim_maps(
             a.indices
                 .iter()
                 .find(|r| r.outcome == c.claim && &r.factor == f)
-                .map_or(0.0, |r| {
-                    r.sobol
-                        .map(|s| s.st)
-                        .or(r.morris.map(|m| m.mu_star))
-                        .filter(|v| v.is_finite())
-                        .unwrap_or(0.0)
-                })
+                .map_or(0.0, super::IndexRow::strength)
         };
         let mut order: Vec<usize> = (0..factors.len()).collect();
         order.sort_by(|&i, &j| weight(&factors[j]).total_cmp(&weight(&factors[i])));
         let (fx, fy) = (order[0], order[1]);
         let bin = |u: f64| ((u * BINS as f64) as usize).min(BINS - 1);
         let mut cells = vec![vec![(0usize, 0usize); BINS]; BINS];
-        for (r, y) in rows.iter().zip(&outcome_rows) {
-            let cell = &mut cells[bin(r[fy])][bin(r[fx])];
+        for r in rows {
+            let cell = &mut cells[bin(r.unit[fy])][bin(r.unit[fx])];
             cell.0 += 1;
-            cell.1 += usize::from(y[o] > 0.5);
+            cell.1 += usize::from(r.outcomes[o] > 0.5);
         }
         let axis = |f: usize| {
             let d = &run.spec.factors[run.varied[f]].dist;

@@ -447,6 +447,18 @@ pub struct IndexRow {
     pub morris: Option<indices::Morris>,
 }
 
+impl IndexRow {
+    /// How strongly the factor drives the outcome: ST (Sobol') or μ* (Morris); 0 where the
+    /// index is undefined (an outcome that never changes).
+    pub fn strength(&self) -> f64 {
+        self.sobol
+            .map(|s| s.st)
+            .or(self.morris.map(|m| m.mu_star))
+            .filter(|v| v.is_finite())
+            .unwrap_or(0.0)
+    }
+}
+
 /// The probability that a claim holds over the ensemble.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ClaimRate {
@@ -548,7 +560,12 @@ pub fn analyse(run: &EnsembleRun, rows: &[SetRow]) -> Result<Analysis, Experimen
 }
 
 /// Writes `indices.csv`, `indices.json`, `claims.csv` and the figures of an analysis.
-pub fn write_analysis(out: &Path, run: &EnsembleRun, a: &Analysis) -> Result<(), ExperimentError> {
+pub fn write_analysis(
+    out: &Path,
+    run: &EnsembleRun,
+    a: &Analysis,
+    rows: &[SetRow],
+) -> Result<(), ExperimentError> {
     let mut csv = String::from(
         "outcome,factor,method,s1,s1_lo,s1_hi,st,st_lo,st_hi,mu,mu_star,mu_star_lo,mu_star_hi,sigma\n",
     );
@@ -604,7 +621,7 @@ pub fn write_analysis(out: &Path, run: &EnsembleRun, a: &Analysis) -> Result<(),
         );
     }
     write_atomic(&out.join("claims.csv"), claims.as_bytes())?;
-    figures::write(out, run, a)
+    figures::write(out, run, a, rows)
 }
 
 mod figures;
@@ -707,7 +724,7 @@ pub fn run(
         return Ok((rows, None));
     }
     let a = analyse(run, &rows)?;
-    write_analysis(out, run, &a)?;
+    write_analysis(out, run, &a, &rows)?;
     Ok((rows, Some(a)))
 }
 
@@ -803,7 +820,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(EnsembleRun, Analysis), Ex
     prepare_out_dir(out)?;
     write_rows(out, &run, &all)?;
     write_meta(out, &run, wall, trials)?;
-    write_analysis(out, &run, &a)?;
+    write_analysis(out, &run, &a, &all)?;
     Ok((run, a))
 }
 
