@@ -27,7 +27,7 @@ pub(crate) fn fixed(v: f64, digits: usize) -> String {
     }
 }
 
-/// [`fixed`] as the drawings write it: with a true minus sign (−).
+/// `fixed` (the sign-safe format tables use) as the drawings write it: with a true minus sign (−).
 pub fn num(v: f64, digits: usize) -> String {
     let s = fixed(v, digits);
     match s.strip_prefix('-') {
