@@ -84,4 +84,4 @@ RUSTDOCFLAGS="-D warnings" step cargo doc --locked --no-deps --features render,g
 # The longest build of the run (bevy's renderer; its render-only crates at opt-level 0, see
 # Cargo.toml): cargo's --timings report
 # (target/cargo-timings/) says which crates to cut next.
-step cargo test --locked --timings --features render,foxglove-live --test render --test foxglove_live
+step cargo test --locked --timings --features render,foxglove-live --test desktop

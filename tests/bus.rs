@@ -1,21 +1,16 @@
 //! The Dynamixel bus end to end: `pipesnake virtual-bus` and `pipesnake robot` joined by a
 //! pseudo-terminal, and the official ROBOTIS DynamixelSDK against the virtual bus.
 
-mod common;
-
 use foxglove::Decode;
-use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
 
-use common::{last_json, serial, signal};
+use crate::common::{Scratch, last_json, scratch, scratch_path, serial, signal};
 
-fn link(name: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("pipesnake-bus-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_file(&p);
-    p
+fn link(name: &str) -> Scratch {
+    scratch_path(name)
 }
 
 /// Starts a virtual bus and waits for its pty link.
@@ -41,7 +36,7 @@ fn virtual_bus_with(link: &std::path::Path, seconds: &str, more: &[&str]) -> Chi
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_link(link);
+    crate::common::wait_for_link(link);
     child
 }
 
@@ -444,7 +439,8 @@ fn terminal_keys_steer_the_robot_drive() {
     let _one = serial();
     let l = link("keys");
     let mut bus = virtual_bus(&l, "30");
-    let log = std::env::temp_dir().join(format!("pipesnake-keys-{}.csv", std::process::id()));
+    let dir = scratch("keys");
+    let log = dir.join("keys.csv");
     let cmd = format!(
         "{BIN} robot --port {} --seconds 6 --headless --timeout-ms 100 --log {}",
         l.display(),
@@ -705,9 +701,7 @@ fn a_fast_read_drive_gets_one_combined_reply_per_cycle() {
 fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     let _one = serial();
     let l = link("mcap");
-    let dir = std::env::temp_dir().join(format!("pipesnake-bus-{}-mcap-out", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("mcap-out");
     let (rf, vf, log) = (dir.join("r.mcap"), dir.join("v.mcap"), dir.join("r.csv"));
     let bus = virtual_bus_with(&l, "9", &["--mcap", vf.to_str().unwrap()]);
     let robot = Command::new(BIN)
@@ -735,7 +729,7 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
 
     // The robot's recording: every cycle of its log, wall-clock stamps at ~100 Hz, the same
     // angles as its CSV log, the bus counters, the start and the end with torque off.
-    let r = common::read(&rf);
+    let r = crate::common::read(&rf);
     for topic in [
         "/joint_states",
         "/controller",
@@ -765,9 +759,11 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     let span = (js.last().unwrap().0 - first) as f64 / 1e9;
     let rate = (js.len() - 1) as f64 / span;
     assert!((90.0..=101.0).contains(&rate), "{rate} Hz");
-    let actual = common::csv_column(&csv, "j06_pitch_actual_angle_rad");
+    let actual = crate::common::csv_column(&csv, "j06_pitch_actual_angle_rad");
     for (k, (_, data)) in js.iter().enumerate() {
-        let p = common::joint_state(data)["position"][6].as_f64().unwrap();
+        let p = crate::common::joint_state(data)["position"][6]
+            .as_f64()
+            .unwrap();
         assert!(
             (p - actual[k]).abs() <= 0.6e-5,
             "row {k}: {p} vs {}",
@@ -794,7 +790,7 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
 
     // The virtual bus's recording of the same drive: the physics' frames and contacts, the
     // goals the robot wrote.
-    let v = common::read(&vf);
+    let v = crate::common::read(&vf);
     assert!(
         v.topics["/joint_states"].len() > 300,
         "{}",
@@ -811,14 +807,12 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
 /// read whole by `rosbags` (scripts/rosbag_read.py), every channel a ROS 2 message.
 #[test]
 fn robot_mirror_and_virtual_bus_write_ros2_bags() {
-    let Some(py) = common::peer("rosbags.rosbag2") else {
+    let Some(py) = crate::common::peer("rosbags.rosbag2") else {
         return;
     };
     let _one = serial();
     let l = link("bag");
-    let dir = std::env::temp_dir().join(format!("pipesnake-bus-{}-bag-out", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("bag-out");
     let (rb, mb, vb) = (dir.join("robot"), dir.join("mirror"), dir.join("bus"));
     let bus = virtual_bus_with(&l, "7", &["--rosbag", vb.to_str().unwrap()]);
     for (command, seconds, bag) in [("robot", "2", &rb), ("mirror", "1", &mb)] {
@@ -840,7 +834,7 @@ fn robot_mirror_and_virtual_bus_write_ros2_bags() {
     }
     let b = bus.wait_with_output().unwrap();
     assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
-    let read = |bag: &std::path::Path| common::rosbag_read(&py, bag);
+    let read = |bag: &std::path::Path| crate::common::rosbag_read(&py, bag);
     for (name, bag, contacts, bus_counters) in [
         ("robot", &rb, false, true),
         ("mirror", &mb, false, true),
@@ -868,7 +862,7 @@ fn robot_mirror_and_virtual_bus_write_ros2_bags() {
         let n = read(bag)["topics"]["/joint_states"]["read"]
             .as_u64()
             .unwrap() as usize;
-        common::peers_decode(&bag.join(format!("{name}_0.mcap")), n);
+        crate::common::peers_decode(&bag.join(format!("{name}_0.mcap")), n);
     }
     // The robot's bag ends as its drive does: torque off, said on /events.
     let r = read(&rb);

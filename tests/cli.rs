@@ -1,29 +1,8 @@
 //! The `pipesnake` binary as a user runs it.
 
-use std::path::PathBuf;
+use crate::common::{pipesnake, scratch, stderr, stdout};
+
 use std::process::{Command, Output};
-
-fn pipesnake(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args(args)
-        .output()
-        .expect("run pipesnake")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
 

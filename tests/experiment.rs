@@ -1,22 +1,9 @@
 //! `pipesnake experiment`, `pipesnake sweep` and `pipesnake ensemble` as a user runs them.
 
-mod common;
+use crate::common::{pipesnake, scratch_path};
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn pipesnake(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pipesnake"))
-        .args(args)
-        .output()
-        .expect("run pipesnake")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-exp-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use std::process::{Command, Stdio};
 
 fn png_size(p: &Path) -> (u32, u32) {
     let b = std::fs::read(p).unwrap();
@@ -27,7 +14,7 @@ fn png_size(p: &Path) -> (u32, u32) {
 
 #[test]
 fn experiment_writes_results_summary_figures_and_report() {
-    let out = scratch("full");
+    let out = scratch_path("full");
     let o = pipesnake(&[
         "experiment",
         "--trials",
@@ -133,7 +120,7 @@ fn experiment_rejects_bad_input_before_running() {
         let mut args = vec!["experiment".to_string()];
         args.extend(extra.clone());
         if !extra.contains(&"--out".to_string()) {
-            args.extend(["--out".into(), scratch("bad").to_str().unwrap().into()]);
+            args.extend(["--out".into(), scratch_path("bad").to_str().unwrap().into()]);
         }
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
         let started = std::time::Instant::now();
@@ -153,7 +140,7 @@ fn experiment_rejects_bad_input_before_running() {
 
 #[test]
 fn interrupted_experiment_keeps_finished_rows() {
-    let out = scratch("interrupt");
+    let out = scratch_path("interrupt");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
         .args([
             "experiment",
@@ -195,7 +182,7 @@ fn interrupted_experiment_keeps_finished_rows() {
 
 #[test]
 fn sweep_shards_merge_to_the_whole() {
-    let whole = scratch("sweep-whole");
+    let whole = scratch_path("sweep-whole");
     let base = [
         "sweep",
         "--set",
@@ -215,11 +202,11 @@ fn sweep_shards_merge_to_the_whole() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     run(&[], &whole);
-    let s0 = scratch("sweep-s0");
-    let s1 = scratch("sweep-s1");
+    let s0 = scratch_path("sweep-s0");
+    let s1 = scratch_path("sweep-s1");
     run(&["--shard", "0/2"], &s0);
     run(&["--shard", "1/2"], &s1);
-    let merged = scratch("sweep-merged");
+    let merged = scratch_path("sweep-merged");
     let o = pipesnake(&[
         "sweep",
         "merge",
@@ -275,7 +262,7 @@ fn sweep_shards_merge_to_the_whole() {
         s0.to_str().unwrap(),
         s0.to_str().unwrap(),
         "--out",
-        scratch("dup").to_str().unwrap(),
+        scratch_path("dup").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
@@ -284,7 +271,7 @@ fn sweep_shards_merge_to_the_whole() {
 /// simulated time (after the 1 s settle), and each row's scene file holds its label.
 #[test]
 fn every_sweep_row_is_labelled_with_what_its_trials_ran() {
-    let out = scratch("sweep-labels");
+    let out = scratch_path("sweep-labels");
     let o = pipesnake(&[
         "sweep",
         "--set",
@@ -336,7 +323,7 @@ fn sweep_refuses_a_field_twice_and_a_field_the_controller_never_reads() {
             "--controller position never reads",
         ),
     ] {
-        let out = scratch("sweep-refused");
+        let out = scratch_path("sweep-refused");
         let mut a = vec!["sweep", "--trials", "1", "--out", out.to_str().unwrap()];
         a.extend(args);
         let o = pipesnake(&a);
@@ -355,7 +342,7 @@ fn sweep_rejects_bad_grids_before_running() {
         "robot.radius_m=0.03,0.08",
         "rack.gap_m",
     ] {
-        let out = scratch("sweep-bad");
+        let out = scratch_path("sweep-bad");
         let o = pipesnake(&["sweep", "--set", set, "--out", out.to_str().unwrap()]);
         assert_eq!(
             o.status.code(),
@@ -402,7 +389,7 @@ const ENSEMBLE_FILES: [&str; 4] = ["samples.csv", "design.csv", "indices.csv", "
 /// what the one-machine run writes, but for wall time.
 #[test]
 fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
-    let d = scratch("ensemble-slurm");
+    let d = scratch_path("ensemble-slurm");
     let spec = ensemble_spec(&d, "hybrid, impedance");
     let whole = d.join("whole");
     let o = pipesnake(&[
@@ -485,8 +472,8 @@ fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
 /// from the same files.
 #[test]
 fn salib_computes_the_same_indices_from_the_same_samples() {
-    let py = common::peer("SALib");
-    let d = scratch("ensemble-salib");
+    let py = crate::common::peer("SALib");
+    let d = scratch_path("ensemble-salib");
     let spec = ensemble_spec(&d, "hybrid");
     for (method, samples) in [("sobol", "8"), ("morris", "4")] {
         let out = d.join(method);
@@ -504,9 +491,9 @@ fn salib_computes_the_same_indices_from_the_same_samples() {
         let Some(py) = py.as_deref() else {
             continue;
         };
-        let theirs = common::script(py, "salib_indices.py", &[&out]);
+        let theirs = crate::common::script(py, "salib_indices.py", &[&out]);
         let ours = std::fs::read_to_string(out.join("indices.csv")).unwrap();
-        let rows = common::csv_rows(&ours);
+        let rows = crate::common::csv_rows(&ours);
         let mut compared = 0;
         for r in &rows {
             let t = &theirs[&r["outcome"]][&r["factor"]];
@@ -537,7 +524,7 @@ fn salib_computes_the_same_indices_from_the_same_samples() {
 /// Ctrl-C (SIGTERM here) keeps every finished parameter set and exits 130 naming the file.
 #[test]
 fn a_stopped_ensemble_keeps_its_finished_sets() {
-    let d = scratch("ensemble-stop");
+    let d = scratch_path("ensemble-stop");
     let spec = ensemble_spec(&d, "hybrid");
     let out = d.join("out");
     let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
@@ -560,7 +547,7 @@ fn a_stopped_ensemble_keeps_its_finished_sets() {
         assert!(began.elapsed().as_secs() < 300, "no set finished");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    common::signal(&child, "TERM");
+    crate::common::signal(&child, "TERM");
     let o = child.wait_with_output().unwrap();
     assert_eq!(
         o.status.code(),

@@ -6,7 +6,7 @@
 //! their `parameterValues`, `status`. Nothing here uses the SDK that serves it.
 #![cfg(feature = "foxglove-live")]
 
-mod common;
+use crate::common::serial;
 
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader};
@@ -17,13 +17,6 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::{Message, WebSocket};
 
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
-
-/// One real-time run at a time (two on a 2-core machine would slow each other's clocks).
-static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one() -> std::sync::MutexGuard<'static, ()> {
-    ONE.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 /// A command serving on a free port; the address it prints on stderr.
 fn serve(args: &[&str]) -> (Child, String) {
@@ -206,8 +199,8 @@ fn finish(mut child: Child) -> std::process::ExitStatus {
 
 #[test]
 fn a_client_subscribes_and_receives_joint_states_and_the_scene() {
-    let _one = one();
-    let out = common::scratch("live", "states");
+    let _one = serial();
+    let out = crate::common::scratch("live-states");
     let mcap = out.join("t.mcap");
     let (child, addr) = serve(&[
         "run",
@@ -258,7 +251,7 @@ fn a_client_subscribes_and_receives_joint_states_and_the_scene() {
         // Simulation time, one control period apart (the backlog drops none at this rate).
         assert_eq!(w[1].log_time - w[0].log_time, 10_000_000);
     }
-    let js: Value = common::joint_state(&states[0].payload);
+    let js: Value = crate::common::joint_state(&states[0].payload);
     assert_eq!(js["name"].as_array().unwrap().len(), 24, "{js}");
     assert_eq!(js["name"][0], "j00_pitch");
     for f in ["position", "velocity", "effort"] {
@@ -273,14 +266,14 @@ fn a_client_subscribes_and_receives_joint_states_and_the_scene() {
     let status = finish(child);
     assert!(status.success(), "{status:?}");
     // The file of the same run is whole, with the scene once: a client's scene went to it.
-    let rec = common::read(&mcap);
+    let rec = crate::common::read(&mcap);
     assert_eq!(rec.topics["/scene"].len(), 1);
     assert!(rec.topics["/joint_states"].len() > 300);
 }
 
 #[test]
 fn a_client_sets_r_and_the_controller_takes_it() {
-    let _one = one();
+    let _one = serial();
     let (child, addr) = serve(&["run", "--seed", "1", "--seconds", "4", "--r", "0.5"]);
     let mut c = FoxgloveClient::connect(&addr);
     let mut data = Vec::new();
@@ -347,7 +340,7 @@ fn a_client_sets_r_and_the_controller_takes_it() {
             && d.subscription == 1
         {
             let (name, schema) = &c.schemas["/controller"];
-            let m = common::ros2(name, schema, &d.payload);
+            let m = crate::common::ros2(name, schema, &d.payload);
             r.push(m["r"].as_f64().unwrap());
         }
     }
@@ -384,8 +377,8 @@ fn a_remote_address_needs_allow_remote() {
     ] {
         let mut a = args.clone();
         a.extend(["--foxglove", "0.0.0.0:0"]);
-        let o = common::pipesnake(&a);
-        let e = common::stderr(&o);
+        let o = crate::common::pipesnake(&a);
+        let e = crate::common::stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
         assert!(e.contains("add --allow-remote"), "{args:?}: {e}");
         assert!(
@@ -394,7 +387,7 @@ fn a_remote_address_needs_allow_remote() {
         );
         assert_eq!(e.lines().count(), 1, "{e}");
     }
-    let o = common::pipesnake(&[
+    let o = crate::common::pipesnake(&[
         "run",
         "--seconds",
         "0.1",
@@ -403,11 +396,11 @@ fn a_remote_address_needs_allow_remote() {
         "--allow-remote",
     ]);
     assert!(o.status.success(), "{o:?}");
-    let e = common::stderr(&o);
+    let e = crate::common::stderr(&o);
     let warnings: Vec<&str> = e.lines().filter(|l| l.starts_with("warning:")).collect();
     assert_eq!(warnings.len(), 1, "{e}");
     assert!(warnings[0].contains("see and steer"), "{e}");
-    let o = common::pipesnake(&[
+    let o = crate::common::pipesnake(&[
         "robot",
         "--headless",
         "--port",
@@ -416,7 +409,7 @@ fn a_remote_address_needs_allow_remote() {
         "0.0.0.0:0",
         "--allow-remote",
     ]);
-    let e = common::stderr(&o);
+    let e = crate::common::stderr(&o);
     let warning = e.lines().find(|l| l.starts_with("warning:")).unwrap_or("");
     assert!(
         warning.contains("can see it") && !warning.contains("steer"),
@@ -426,9 +419,9 @@ fn a_remote_address_needs_allow_remote() {
 
 #[test]
 fn a_bad_or_taken_address_is_one_line_before_anything_runs() {
-    let o = common::pipesnake(&["run", "--seconds", "1", "--foxglove", "localhost"]);
+    let o = crate::common::pipesnake(&["run", "--seconds", "1", "--foxglove", "localhost"]);
     assert_eq!(o.status.code(), Some(2));
-    let e = common::stderr(&o);
+    let e = crate::common::stderr(&o);
     assert!(
         e.starts_with("error: --foxglove localhost: not an address"),
         "{e}"
@@ -438,9 +431,9 @@ fn a_bad_or_taken_address_is_one_line_before_anything_runs() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port();
     let addr = format!("127.0.0.1:{port}");
-    let o = common::pipesnake(&["run", "--seconds", "1", "--foxglove", &addr]);
+    let o = crate::common::pipesnake(&["run", "--seconds", "1", "--foxglove", &addr]);
     assert_eq!(o.status.code(), Some(2), "{o:?}");
-    let e = common::stderr(&o);
+    let e = crate::common::stderr(&o);
     assert!(
         e.starts_with(&format!("error: --foxglove {addr}: cannot serve there")),
         "{e}"
@@ -478,9 +471,9 @@ fn parameters(c: &mut FoxgloveClient) -> Value {
 
 #[test]
 fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
-    let _one = one();
-    let link = std::env::temp_dir().join(format!("pipesnake-live-{}-bus", std::process::id()));
-    let _ = std::fs::remove_file(&link);
+    let _one = serial();
+    let dir = crate::common::scratch("live");
+    let link = dir.join("bus");
     let l = link.to_str().unwrap();
     let mut bus = Command::new(BIN)
         .args([
@@ -497,7 +490,7 @@ fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    common::wait_for_link(&link);
+    crate::common::wait_for_link(&link);
     // A powered robot's live view reads by default: a set is refused with a status naming
     // the flag that allows it, the refusal is an /events warning, nothing changes.
     let (robot, addr) = serve(&[

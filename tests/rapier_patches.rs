@@ -10,8 +10,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-mod common;
-
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// The published crate's files that pipesnake does not vendor: its tests and the packaging
@@ -56,7 +54,11 @@ fn sha256(root: &Path, paths: &[String]) -> BTreeMap<String, String> {
         .current_dir(root)
         .output()
         .expect("sha256sum runs");
-    assert!(out.status.success(), "sha256sum: {}", common::stderr(&out));
+    assert!(
+        out.status.success(),
+        "sha256sum: {}",
+        crate::common::stderr(&out)
+    );
     String::from_utf8(out.stdout)
         .unwrap()
         .lines()
@@ -92,7 +94,7 @@ fn the_vendored_rapier_is_the_published_crate_plus_the_series() {
             );
         }
     }
-    let work = common::scratch("rapier", "published");
+    let work = crate::common::scratch("rapier-published");
     copy_tree(&Path::new(ROOT).join("vendor/rapier3d"), &work);
     for patch in series.iter().rev() {
         // Outside any repository (the ceiling stops git's search above the scratch folder),
@@ -108,7 +110,7 @@ fn the_vendored_rapier_is_the_published_crate_plus_the_series() {
             out.status.success(),
             "{} does not come off the vendored source: {}",
             patch.display(),
-            common::stderr(&out)
+            crate::common::stderr(&out)
         );
     }
     let published: BTreeMap<String, String> =

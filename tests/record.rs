@@ -2,17 +2,11 @@
 //! tools use): channels, schemas, message counts and rates, metadata and attachments, and a
 //! joint's logged angles against the same run's `timeseries.csv`.
 
-mod common;
-
-use common::{csv_column, joint_state, json, pipesnake, read, stderr};
+use crate::common::{csv_column, joint_state, json, pipesnake, read, scratch, stderr};
 use foxglove::Decode;
 use foxglove::messages::{FrameTransforms, SceneUpdate};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("rec", name)
-}
 
 /// One naming: the URDF's links are the recording's frames, its joints the recording's
 /// joint states and the prefixes of the time series' columns (a URDF viewer fed the
@@ -144,7 +138,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
             actual[k]
         );
     }
-    // Our own channels decode by the schema the file carries (common::ros2: driven by the
+    // Our own channels decode by the schema the file carries (crate::common::ros2: driven by the
     // ros2msg text alone), to the values of timeseries.csv.
     for (k, (_, data)) in r.topics["/controller"].iter().enumerate() {
         let m = r.ros2("/controller", data);
@@ -246,7 +240,7 @@ fn an_unwritable_recording_fails_before_the_run() {
     let dir = scratch("bad");
     for (path, says) in [
         (dir.join("no/such/dir/t.mcap"), "no directory"),
-        (dir.clone(), "is a directory"),
+        (dir.to_path_buf(), "is a directory"),
     ] {
         let o = pipesnake(&[
             "run",
@@ -433,7 +427,7 @@ fn an_experiment_records_one_file_per_trial() {
     }
     // Foxglove's and Rerun's readers decode a trial's file whole.
     let one = dir.join("mcap/hybrid-up-seed4.mcap");
-    common::peers_decode(&one, read(&one).topics["/joint_states"].len());
+    crate::common::peers_decode(&one, read(&one).topics["/joint_states"].len());
 }
 
 /// The ROS 2 channels decode in an independent reader, Foxglove's `mcap-ros2-support`
@@ -443,7 +437,7 @@ fn an_experiment_records_one_file_per_trial() {
 /// `pipesnake urdf` prints, and `/controller` as `pipesnake_msgs/msg/Controller`.
 #[test]
 fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
-    let Some(py) = common::peer("mcap_ros2.reader") else {
+    let Some(py) = crate::common::peer("mcap_ros2.reader") else {
         return;
     };
     let dir = scratch("ros2");
@@ -460,7 +454,7 @@ fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
         file.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let v = common::script(&py, "ros2_read.py", &[&file]);
+    let v = crate::common::script(&py, "ros2_read.py", &[&file]);
     let u = pipesnake(&["urdf"]);
     assert!(u.status.success(), "{}", stderr(&u));
     let urdf = String::from_utf8_lossy(&u.stdout).into_owned();

@@ -4,17 +4,10 @@
 //! `.ci/run` installs Xvfb and Mesa and runs it.
 #![cfg(feature = "render")]
 
-mod common;
+use crate::common::{scratch, serial};
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// One render at a time: software rendering takes every core, and the live tests run a
-/// real-time bus beside it.
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    static M: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    M.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// `bin args` on this display, or under Xvfb where there is none.
 fn on_x(bin: &str, args: &[&str]) -> Command {
@@ -82,7 +75,7 @@ fn headless_bus(link: &std::path::Path) -> std::process::Child {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    common::wait_for_link(link);
+    crate::common::wait_for_link(link);
     bus
 }
 
@@ -104,8 +97,8 @@ fn decode(path: &std::path::Path) -> (u32, u32, Vec<[u8; 3]>) {
 #[test]
 fn screenshot_of_the_paper_scene_mid_climb() {
     let _one = serial();
-    let out = std::env::temp_dir().join(format!("pipesnake-render-{}.png", std::process::id()));
-    let _ = std::fs::remove_file(&out);
+    let dir = scratch("render");
+    let out = dir.join("shot.png");
     let bin = env!("CARGO_BIN_EXE_pipesnake");
     // The trial shown is recorded too (`view --mcap`), and served live where the build has
     // the live view.
@@ -148,15 +141,15 @@ fn screenshot_of_the_paper_scene_mid_climb() {
         );
     }
     // The recording is finished when the viewer closes: the frames shown, the result.
-    let rec = common::read(&mcap);
+    let rec = crate::common::read(&mcap);
     assert_eq!(rec.meta["command"], "view");
     let states = rec.topics["/joint_states"].len();
     assert!(states >= 10, "{states} joint states");
     assert_eq!(rec.topics["/scene"].len(), 1);
-    let result = common::json(&rec.attachments["result.json"]);
+    let result = crate::common::json(&rec.attachments["result.json"]);
     assert_eq!(result["controller"], "hybrid", "{result}");
     // The independent readers decode it whole.
-    common::peers_decode(&mcap, states);
+    crate::common::peers_decode(&mcap, states);
     assert!(
         stderr.contains(&format!("recorded {}", mcap.display())),
         "{stderr}"
@@ -241,13 +234,8 @@ fn without_a_display_it_says_so() {
 /// `pipesnake COMMAND --port <a headless virtual bus> ARGS --screenshot … --size 640x360`
 /// under X: it must succeed; returns its stdout, stderr and the picture's pixels.
 fn shown_on_a_bus(name: &str, command: &str, args: &[&str]) -> (String, String, Vec<[u8; 3]>) {
-    let dir = std::env::temp_dir();
-    let link = dir.join(format!("pipesnake-render-{name}-{}", std::process::id()));
-    let out = dir.join(format!(
-        "pipesnake-render-{name}-{}.png",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_file(&out);
+    let dir = scratch(name);
+    let (link, out) = (dir.join("bus"), dir.join("shot.png"));
     let mut bus = headless_bus(&link);
     let mut all = vec![
         command,
@@ -312,9 +300,7 @@ fn a_mirror_shows_the_robot_it_reads_without_touching_torque() {
 #[test]
 fn a_recording_played_back_is_shown() {
     let _one = serial();
-    let dir = std::env::temp_dir().join(format!("pipesnake-render-replay-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("render-replay");
     let (file, out, bag) = (dir.join("t.mcap"), dir.join("replay.png"), dir.join("bag"));
     // 20 s of a climb: longer than the viewer takes for its frames, even on lavapipe.
     let o = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
@@ -349,8 +335,8 @@ fn a_recording_played_back_is_shown() {
     );
     assert!(stdout.contains("ended: interrupted"), "{stdout}");
     // What the viewer showed is recorded as a ROS 2 bag, which rosbags reads whole.
-    if let Some(py) = common::peer("rosbags.rosbag2") {
-        let v = common::rosbag_read(&py, &bag);
+    if let Some(py) = crate::common::peer("rosbags.rosbag2") {
+        let v = crate::common::rosbag_read(&py, &bag);
         let t = &v["topics"];
         assert!(t["/joint_states"]["read"].as_u64().unwrap() > 10, "{t}");
         assert_eq!(
@@ -369,10 +355,8 @@ fn a_recording_played_back_is_shown() {
 fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
     let _one = serial();
     let bin = env!("CARGO_BIN_EXE_pipesnake");
-    let dir = std::env::temp_dir();
-    let link = dir.join(format!("pipesnake-render-vbus-{}", std::process::id()));
-    let out = dir.join(format!("pipesnake-render-vbus-{}.png", std::process::id()));
-    let _ = std::fs::remove_file(&out);
+    let dir = scratch("render-vbus");
+    let (link, out) = (dir.join("bus"), dir.join("shot.png"));
     let viewer = on_x(
         bin,
         &[
@@ -391,7 +375,7 @@ fn a_virtual_bus_is_shown_live_while_a_client_drives_it() {
     .stderr(Stdio::piped())
     .spawn()
     .unwrap();
-    common::wait_for_link(&link);
+    crate::common::wait_for_link(&link);
     let mut robot = Command::new(bin)
         .args([
             "robot",

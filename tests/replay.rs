@@ -3,14 +3,7 @@
 //! back, to the servo's encoder resolution; replayed with `--mcap` it is recorded again;
 //! a recording of another robot, a missing file and a bad `--speed` are one line and exit 2.
 
-mod common;
-
-use common::{csv_column, last_json, pipesnake, record_trial, stderr};
-use std::path::PathBuf;
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("replay", name)
-}
+use crate::common::{csv_column, last_json, pipesnake, record_trial, scratch, stderr};
 
 /// One encoder pulse, rad (4096 a revolution): what the replay's units round to.
 const PULSE: f64 = std::f64::consts::TAU / 4096.0;
@@ -56,10 +49,10 @@ fn a_trials_recording_replays_its_own_angles() {
             }
         }
         // The replay's own recording: one joint state per replayed one, the mirror's events.
-        let rec = common::read(&again);
+        let rec = crate::common::read(&again);
         assert_eq!(rec.topics["/joint_states"].len(), rows, "{name}");
         assert_eq!(rec.meta["command"], "mirror");
-        let first = common::joint_state(&rec.topics["/joint_states"][0].1);
+        let first = crate::common::joint_state(&rec.topics["/joint_states"][0].1);
         let want = csv_column(&csv, "j04_pitch_actual_angle_rad")[0];
         let got = first["position"][4].as_f64().unwrap();
         assert!(

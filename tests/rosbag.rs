@@ -5,14 +5,7 @@
 //! (`scripts/rerun_read.py`) with joint states, transforms and the robot description
 //! decoded and the frames the URDF's links; bad `--rosbag` paths refused before the run.
 
-mod common;
-
-use common::{csv_column, peer, pipesnake, record_trial, script, stderr};
-use std::path::PathBuf;
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("bag", name)
-}
+use crate::common::{csv_column, peer, pipesnake, record_trial, scratch, script, stderr};
 
 /// The URDF of `pipesnake urdf`: its link and joint names.
 fn urdf_names() -> (Vec<String>, Vec<String>) {
@@ -61,7 +54,7 @@ fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
     assert_eq!(files, ["metadata.yaml", "trial_0.mcap"]);
     assert!(!dir.join("trial.part").exists());
 
-    let v = common::rosbag_read(&py, &bag);
+    let v = crate::common::rosbag_read(&py, &bag);
     let topics = v["topics"].as_object().unwrap();
     let types: Vec<(&str, &str)> = topics
         .iter()
@@ -223,10 +216,10 @@ fn an_experiment_writes_one_bag_per_trial() {
     bags.sort();
     assert_eq!(bags.len(), 8, "{bags:?}");
     assert_eq!(bags[0], "admittance-down-seed4");
-    let v = common::rosbag_read(&py, &dir.join("bags/hybrid-up-seed4"));
+    let v = crate::common::rosbag_read(&py, &dir.join("bags/hybrid-up-seed4"));
     // One joint state per control cycle of the trial's simulated time (results.csv's).
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    let row = common::csv_rows(&results)
+    let row = crate::common::csv_rows(&results)
         .into_iter()
         .find(|r| r["controller"] == "hybrid" && r["direction"] == "up")
         .unwrap();

@@ -1,15 +1,9 @@
 //! `pipesnake servo-bench` and the actuator's parameters, as a user runs them; and the
 //! check against BAM's own simulator (`scripts/bam_check.py`).
 
-mod common;
-
-use common::{pipesnake, stderr};
-use std::path::{Path, PathBuf};
+use crate::common::{pipesnake, scratch, stderr};
+use std::path::Path;
 use std::process::Command;
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("sb", name)
-}
 
 const BAM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam");
 

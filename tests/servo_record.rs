@@ -3,20 +3,14 @@
 //! every way out — the end, Ctrl-C, SIGTERM, the arm leaving its range — and a clear error
 //! when the port vanishes.
 
-mod common;
-
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
 
 const BIN: &str = env!("CARGO_BIN_EXE_pipesnake");
 const M1: &str = "assets/bam/xl330/m1.json";
 
-use common::{serial, signal};
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("rec", name)
-}
+use crate::common::{scratch, serial, signal};
 
 /// The virtual bench (BAM's published XL330 m1 at 7.4 V, its 0.49 kg at 0.1 m) on `link`.
 fn bench(link: &Path) -> Child {
@@ -40,14 +34,14 @@ fn bench(link: &Path) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_link(link);
+    crate::common::wait_for_link(link);
     child
 }
 
 /// Stops the bench with SIGINT and returns its final JSON.
 fn bench_end(child: Child) -> serde_json::Value {
     signal(&child, "INT");
-    common::last_json(&child.wait_with_output().unwrap())
+    crate::common::last_json(&child.wait_with_output().unwrap())
 }
 
 fn record(link: &Path, out: &Path, trajectory: &str, more: &[&str]) -> Command {

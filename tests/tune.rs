@@ -2,15 +2,8 @@
 //! anything runs; a short search writes its history, best scene, summary and figures, the
 //! same for the same seed; Ctrl-C keeps the history measured so far.
 
-mod common;
-
-use common::{pipesnake, stderr};
-use std::path::PathBuf;
+use crate::common::{pipesnake, scratch, stderr};
 use std::process::{Command, Stdio};
-
-fn scratch(name: &str) -> PathBuf {
-    common::scratch("tune", name)
-}
 
 #[test]
 fn bad_ranges_exit_2_with_one_line() {
@@ -95,7 +88,7 @@ fn a_search_over_a_field_runs_at_each_value_and_each_row_says_what_ran() {
     assert_eq!(v["over"], "rack.gap_m");
     assert_eq!(v["values"].as_array().unwrap().len(), 2, "{v}");
     let table = std::fs::read_to_string(out.join("over.csv")).unwrap();
-    let rows = common::csv_rows(&table);
+    let rows = crate::common::csv_rows(&table);
     assert_eq!(rows.len(), 2, "{table}");
     for f in ["over.json", "over.png", "over.svg"] {
         assert!(out.join(f).is_file(), "{f}");

@@ -119,8 +119,7 @@ fn the_urdf_follows_the_scene_and_writes_its_file() {
     ]);
     assert_eq!((robot.links.len(), robot.joints.len()), (13, 12));
     assert!(robot.joints.iter().all(|j| j.limit.upper == 1.2));
-    let dir = std::env::temp_dir().join(format!("pipesnake-urdf-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = crate::common::scratch("urdf");
     let file = dir.join("robot.urdf");
     let o = Command::new(BIN)
         .args(["urdf", "--out", file.to_str().unwrap()])

@@ -3,7 +3,8 @@
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One recording, read back (each test file uses part of it).
 pub struct Recording {
@@ -321,6 +322,11 @@ pub fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A finished command's standard output, as text.
+pub fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 /// Waits (30 s at most) for a virtual bus's pty link to appear.
 pub fn wait_for_link(link: &Path) {
     let began = std::time::Instant::now();
@@ -334,16 +340,64 @@ pub fn wait_for_link(link: &Path) {
     }
 }
 
-/// A fresh scratch folder `pipesnake-PREFIX-PID-NAME` in the temp dir.
-pub fn scratch(prefix: &str, name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("pipesnake-{prefix}-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+/// A scratch path in the temp dir, `pipesnake-test-PID-N-NAME` (N counts every scratch of
+/// the run, so two modules' names never meet), removed with what is in it when the test ends
+/// — kept when the test fails, so what it wrote can be looked at.
+#[derive(Debug)]
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    fn reserve(name: &str) -> Scratch {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let d =
+            std::env::temp_dir().join(format!("pipesnake-test-{}-{n}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        Scratch(d)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0).or_else(|_| std::fs::remove_file(&self.0));
+        }
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+/// A fresh, empty scratch folder (see [`Scratch`]).
+pub fn scratch(name: &str) -> Scratch {
+    let d = Scratch::reserve(name);
+    std::fs::create_dir_all(&d.0).unwrap();
     d
 }
 
-/// The real-time tests of one test file run one at a time, so they do not starve each other:
-/// each holds this for its length.
+/// A scratch path not yet made (a command's `--out` to create; see [`Scratch`]).
+pub fn scratch_path(name: &str) -> Scratch {
+    Scratch::reserve(name)
+}
+
+/// The real-time tests (a bus on a pseudo-terminal, a live server, a software render) run one
+/// at a time, so they do not starve each other's clocks: each holds this for its length.
 pub fn serial() -> std::sync::MutexGuard<'static, ()> {
     static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
     SERIAL.lock().unwrap_or_else(|p| p.into_inner())
