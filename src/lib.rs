@@ -30,6 +30,7 @@ pub mod experiment;
 #[cfg(feature = "foxglove-live")]
 pub mod foxglove_live;
 pub mod gait;
+pub mod optim;
 pub(crate) mod plot;
 pub mod robot;
 pub mod scene;

@@ -5,11 +5,8 @@
 //! result is written as BAM's own params JSON, so BAM's `load_model` reads it.
 
 use super::replay::{self, BamLog, LogError};
+use crate::optim::{Interval, Search, minimise};
 use crate::scene::{Family, Scene};
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
-use argmin::solver::particleswarm::ParticleSwarm;
-use rand::SeedableRng;
 use rayon::prelude::*;
 
 /// One fitted parameter: BAM's name and bounds.
@@ -21,6 +18,16 @@ pub struct Bound {
     pub min: f64,
     /// Upper bound.
     pub max: f64,
+}
+
+impl Bound {
+    /// The range searched.
+    pub fn interval(&self) -> Interval {
+        Interval {
+            min: self.min,
+            max: self.max,
+        }
+    }
 }
 
 const fn b(name: &'static str, min: f64, max: f64) -> Bound {
@@ -127,113 +134,7 @@ pub struct Fitted {
     pub evaluations: u64,
 }
 
-/// A loss over bounded parameters, for argmin.
-struct Problem<'a> {
-    loss: &'a (dyn Fn(&[f64]) -> f64 + Sync),
-    progress: &'a (dyn Fn() + Sync),
-}
-
-impl CostFunction for Problem<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
-        (self.progress)();
-        Ok((self.loss)(p))
-    }
-}
-
-/// Minimises `loss` over the box `bounds` as `search` says: a particle swarm of `particles`
-/// for `iterations` (global), seeded by `seed` (the same seed, the same result), then `polish` iterations of
-/// Nelder–Mead from the swarm's best (local; each point clamped to the box), which walks
-/// out of the swarm's early stall along the nearly degenerate directions (k_t against R) —
-/// on the virtual bench's round trip the swarm alone stopped at 4× the known parameters'
-/// error (docs/servo-replay.md). `progress` is called once per evaluation.
-pub fn minimise(
-    loss: &(dyn Fn(&[f64]) -> f64 + Sync),
-    bounds: &[Bound],
-    search: Search,
-    progress: &(dyn Fn() + Sync),
-) -> Result<(Vec<f64>, f64), String> {
-    let Search {
-        particles,
-        iterations,
-        polish,
-        seed,
-    } = search;
-    let lo: Vec<f64> = bounds.iter().map(|b| b.min).collect();
-    let hi: Vec<f64> = bounds.iter().map(|b| b.max).collect();
-    let solver = ParticleSwarm::new((lo.clone(), hi.clone()), particles.max(2))
-        .with_rng_generator(rand::rngs::StdRng::seed_from_u64(seed));
-    let res = Executor::new(Problem { loss, progress }, solver)
-        .configure(|s| s.max_iters(iterations))
-        .run()
-        .map_err(|e| e.to_string())?;
-    let state = res.state();
-    let best = state
-        .get_best_param()
-        .cloned()
-        .ok_or_else(|| "the swarm found no point".to_string())?;
-    let (mut x, mut cost) = (best.position, state.get_best_cost());
-    if polish == 0 {
-        return Ok((x, cost));
-    }
-    let clamp = |p: &[f64]| -> Vec<f64> {
-        p.iter()
-            .zip(lo.iter().zip(&hi))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect()
-    };
-    let boxed = |p: &[f64]| loss(&clamp(p));
-    // The first simplex: the swarm's best and a step of 5 % of each range from it, inwards.
-    let mut simplex = vec![x.clone()];
-    for i in 0..x.len() {
-        let step = 0.05 * (hi[i] - lo[i]);
-        let mut v = x.clone();
-        v[i] = if v[i] + step <= hi[i] {
-            v[i] + step
-        } else {
-            v[i] - step
-        };
-        simplex.push(v);
-    }
-    let nm = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-9)
-        .map_err(|e| e.to_string())?;
-    let res = Executor::new(
-        Problem {
-            loss: &boxed,
-            progress,
-        },
-        nm,
-    )
-    .configure(|s| s.max_iters(polish))
-    .run()
-    .map_err(|e| e.to_string())?;
-    let state = res.state();
-    if let Some(p) = state.get_best_param()
-        && state.get_best_cost() < cost
-    {
-        x = clamp(p);
-        cost = state.get_best_cost();
-    }
-    Ok((x, cost))
-}
-
-/// How long [`minimise`] searches: the swarm's particles and iterations, the polish's
-/// iterations, the seed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Search {
-    /// Particles in the swarm.
-    pub particles: usize,
-    /// The swarm's iterations.
-    pub iterations: u64,
-    /// Nelder–Mead iterations after it.
-    pub polish: u64,
-    /// The swarm's seed.
-    pub seed: u64,
-}
-
-/// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`] does. Once
+/// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`](crate::optim::minimise) does. Once
 /// `stop` is set no more log is replayed (the search runs out on +∞ at once) and the result
 /// is `None`.
 pub fn fit(
@@ -275,10 +176,11 @@ pub fn fit(
         evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress();
     };
+    let intervals: Vec<Interval> = bounds.iter().map(|b| b.interval()).collect();
     let (values, loss_rad) =
-        minimise(&l, &bounds, search, &counted).map_err(|reason| LogError::Io {
+        minimise(&l, &intervals, search, &counted).map_err(|e| LogError::Io {
             file: "servo-fit".into(),
-            reason,
+            reason: e.to_string(),
         })?;
     if stop.load(std::sync::atomic::Ordering::Relaxed) {
         return Ok(None);
@@ -294,65 +196,6 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The swarm finds a known optimum: a shifted, scaled bowl in 4 dimensions whose
-    /// minimum (0 at (0.3, −1.2, 2.5, 0.01)) lies inside the box; the same seed gives the same
-    /// point.
-    #[test]
-    fn the_swarm_finds_a_known_optimum() {
-        let at = [0.3, -1.2, 2.5, 0.01];
-        let bowl = |x: &[f64]| {
-            x.iter()
-                .zip(at)
-                .enumerate()
-                .map(|(i, (x, a))| (i as f64 + 1.0) * (x - a).powi(2))
-                .sum::<f64>()
-        };
-        let bounds = [
-            b("a", -1.0, 1.0),
-            b("b", -2.0, 0.0),
-            b("c", 0.0, 5.0),
-            b("d", 0.0, 0.1),
-        ];
-        let search = Search {
-            particles: 30,
-            iterations: 200,
-            polish: 0,
-            seed: 7,
-        };
-        let (x, cost) = minimise(&bowl, &bounds, search, &|| {}).unwrap();
-        for (x, a) in x.iter().zip(at) {
-            assert!((x - a).abs() < 1e-3, "{x} vs {a}");
-        }
-        assert!(cost < 1e-6, "{cost}");
-        let (y, _) = minimise(&bowl, &bounds, search, &|| {}).unwrap();
-        assert_eq!(x, y, "deterministic for a seed");
-    }
-
-    #[test]
-    fn the_polish_walks_a_narrow_valley_to_its_floor() {
-        // Rosenbrock's valley, minimum 0 at (1, 1) (by hand: both terms vanish there), in
-        // a box: a short swarm lands on the valley, Nelder–Mead follows it to the floor.
-        let valley = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
-        let bounds = [b("x", -2.0, 2.0), b("y", -1.0, 3.0)];
-        let (x, cost) = minimise(
-            &valley,
-            &bounds,
-            Search {
-                particles: 8,
-                iterations: 5,
-                polish: 400,
-                seed: 3,
-            },
-            &|| {},
-        )
-        .unwrap();
-        assert!(cost < 1e-8, "{cost} at {x:?}");
-        assert!(
-            (x[0] - 1.0).abs() < 1e-3 && (x[1] - 1.0).abs() < 1e-3,
-            "{x:?}"
-        );
-    }
 
     #[test]
     fn the_parameter_sets_are_bams() {

@@ -153,7 +153,7 @@ pub(in crate::cli) fn servo_fit(a: ServoFitArgs, stop: &Stop) -> Result<(), CliE
         &Scene::paper(),
         &logs,
         &a.model,
-        crate::sim::fit::Search {
+        crate::optim::Search {
             particles: a.particles,
             iterations,
             polish,

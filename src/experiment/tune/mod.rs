@@ -11,8 +11,8 @@ use super::stats::{Z95, wilson};
 use super::{ExperimentError, out_err, prepare_out_dir, run_parallel, write_atomic};
 use crate::control::Mode;
 use crate::gait::Direction;
+use crate::optim::{self, Interval, Search};
 use crate::scene::Scene;
-use crate::sim::fit::{Bound, Search, minimise};
 use crate::sim::trial::{TrialResult, TrialSpec};
 use std::io::Write;
 use std::path::Path;
@@ -242,41 +242,24 @@ pub fn check(base: &Scene, spec: &TuneSpec) -> Result<(), ExperimentError> {
     Ok(())
 }
 
-/// How the budget is spent: a swarm of up to 8 particles, as many iterations as the budget
-/// allows after the first round (argmin's swarm evaluates every particle once to start, then
-/// once an iteration).
-pub fn search_for(budget: usize, seed: u64) -> Search {
-    let particles = budget.clamp(2, 8);
-    Search {
-        particles,
-        iterations: (budget / particles).saturating_sub(1) as u64,
-        polish: 0,
-        seed,
-    }
-}
-
-/// Maximises `objective` over the box `params` with at most `budget` evaluations (the swarm
-/// of [`search_for`]); `evaluate` is called once per point and returns the objective. Returns
-/// the best point and its objective. The search itself, apart from the trials: the unit test
-/// holds it to a known optimum.
+/// Maximises `objective` over the box `params` with at most `budget` evaluations
+/// ([`Search::for_budget`]); `evaluate` is called once per point and returns the objective.
+/// Returns the best point and its objective.
 pub fn maximise(
     params: &[ParamRange],
     budget: usize,
     seed: u64,
     evaluate: &(dyn Fn(&[f64]) -> f64 + Sync),
 ) -> Result<(Vec<f64>, f64), ExperimentError> {
-    let bounds: Vec<Bound> = params
+    let bounds: Vec<Interval> = params
         .iter()
-        .map(|p| Bound {
-            name: "",
+        .map(|p| Interval {
             min: p.lo,
             max: p.hi,
         })
         .collect();
-    let loss = |x: &[f64]| -evaluate(x);
-    let (x, cost) = minimise(&loss, &bounds, search_for(budget, seed), &|| {})
-        .map_err(|e| ExperimentError::BadInput(format!("tune: the search failed: {e}")))?;
-    Ok((x, -cost))
+    optim::maximise(evaluate, &bounds, Search::for_budget(budget, seed), &|| {})
+        .map_err(|e| ExperimentError::BadInput(format!("tune: {e}")))
 }
 
 fn trials_at(scene: &Scene, controller: Mode, k: usize, seed: u64) -> Vec<TrialSpec> {
