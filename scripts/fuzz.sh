@@ -3,7 +3,7 @@
 # the coverage flags cargo-fuzz passes (sanitizer coverage, `--cfg fuzzing`; no AddressSanitizer:
 # the fuzzed code has no `unsafe`), on the stable toolchain. One build serves every target.
 #
-#   scripts/fuzz.sh build                      build all targets (fuzz/target/HOST/release/)
+#   scripts/fuzz.sh build                      build all targets (target/debug/)
 #   scripts/fuzz.sh run TARGET [LIBFUZZER...]   fuzz one target from its seeds in fuzz/seeds/
 #                                               (new inputs kept in fuzz/corpus/TARGET), e.g.
 #                                               -runs=10000000 or -max_total_time=60
@@ -17,17 +17,17 @@ set -euo pipefail
 cd "$(dirname "$0")/../fuzz"
 
 TARGETS=(packet_parser virtual_chain scene_ron set_override)
-FLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4"
-FLAGS+=" -Cllvm-args=-sanitizer-coverage-inline-8bit-counters"
-FLAGS+=" -Cllvm-args=-sanitizer-coverage-pc-table"
-FLAGS+=" -Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing"
 
-# An explicit --target keeps the flags off build scripts and proc macros (as cargo-fuzz does).
-HOST=$(rustc -vV | sed -n 's/^host: //p')
-BIN=target/$HOST/release
+# The coverage flags go on the workspace's own crates only (this crate and pipesnake with its
+# `fuzz` feature), through a rustc wrapper: the dependencies are the dev profile's that
+# `cargo test` built, shared, uninstrumented (libFuzzer's guidance covers pipesnake's code:
+# the packet parser, the virtual chain, the scene loader; not serde's or ron's internals).
+# The dev profile keeps debug assertions and overflow checks on: a failed invariant is a finding.
+BIN=${CARGO_TARGET_DIR:-$PWD/../target}/debug
 
 build() {
-    RUSTFLAGS="$FLAGS" cargo build --locked --release --bins --target "$HOST"
+    RUSTC_WORKSPACE_WRAPPER="$PWD/../scripts/fuzz_rustc.sh" \
+        cargo build --locked -p pipesnake-fuzz --bins
 }
 
 known() {
