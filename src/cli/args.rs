@@ -11,9 +11,9 @@ mod bus;
 mod out;
 mod servo;
 
-pub(crate) use bus::*;
+pub(crate) use bus::{BusArgs, MirrorArgs, RobotArgs, VirtualBusArgs};
 pub(crate) use out::{LinkPath, OutDir, OutFile};
-pub(crate) use servo::*;
+pub(crate) use servo::{BenchArgs, BenchMode, ServoBenchArgs, ServoFitArgs, ServoRecordArgs};
 
 #[derive(Parser, Debug)]
 #[command(

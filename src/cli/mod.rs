@@ -1,18 +1,13 @@
 //! The `pipesnake` command line: parsing and dispatch. Each command's work lives in the
 //! library; this module only turns arguments into calls and results into output.
 
-use crate::control::Mode;
 use crate::gait;
-use crate::scene::{Scene, Shape};
-use crate::serial::SerialPlugin;
-use crate::sim::trial::{self, TrialSpec};
+use crate::scene::Scene;
 use crate::state::Sample;
-use crate::view::{Source as ViewSource, display_available};
 use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 /// Exit status for bad input (a scene, a flag, a path).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
@@ -38,8 +33,13 @@ mod args;
 mod commands;
 mod error;
 mod help;
-pub(crate) use args::*;
-use commands::*;
+pub(crate) use args::{
+    Cli, Command, EnsembleArgs, EnsembleCommand, EnsembleMethod, SceneCommand, SoakCommand,
+};
+use commands::{
+    bench, compare, ensemble, experiment, mirror, parse_size, robot, run_trial, servo_bench,
+    servo_fit, servo_record, soak_bus, soak_sim, sweep, tune, view, virtual_bus,
+};
 pub(crate) use error::CliError;
 pub(crate) use help::{parse, parse_from};
 

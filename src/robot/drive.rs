@@ -1,7 +1,27 @@
 //! The drive: the control loop on the real servos (`drive`, `drive_on`), the operator's
 //! actions (`Teleop`, `apply_action`), and the loop itself (`drive_loop`).
 
-use super::*;
+use crate::clock::{RobotClock, WallClock, wait_for};
+use crate::control::{Applied, ControlLoop, Mode};
+use crate::dynamixel::client::{Bus, BusError, Port};
+use crate::gait::{Direction, Gait};
+use crate::robot::args::watchdog_units;
+use crate::robot::chain::{ServoChain, min_cycle_bytes};
+use crate::robot::log::CycleLog;
+use crate::robot::publish::Publisher;
+use crate::robot::report::{DriveEnd, Report};
+use crate::robot::{
+    Readings, RobotError, bus_record, chain, first_readings, mark_ended, record, report,
+    start_snapshot,
+};
+use crate::scene::Scene;
+use crate::servo::Present;
+use crate::state::record::SharedRecorder;
+use crate::state::{LiveTx, Sample};
+use crate::teleop::Action;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// What to drive.
 #[derive(Debug, Clone)]

@@ -1,7 +1,21 @@
 //! The mirror: the robot's servos only read, the pose estimated, published (`mirror`,
 //! `mirror_on`, `mirror_loop`).
 
-use super::*;
+use crate::clock::{RobotClock, WallClock, wait_for};
+use crate::dynamixel::client::{Bus, Port};
+use crate::gait::Direction;
+use crate::robot::chain::ServoChain;
+use crate::robot::log::CycleLog;
+use crate::robot::publish::ReadOnlyOut;
+use crate::robot::report::{DriveEnd, Report};
+use crate::robot::{Readings, RobotError, bus_record, chain, first_readings, mark_ended, record};
+use crate::scene::Scene;
+use crate::servo::Present;
+use crate::state::record::SharedRecorder;
+use crate::state::{LiveTx, Sample};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// What to mirror.
 #[derive(Debug, Clone)]

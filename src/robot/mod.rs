@@ -29,21 +29,16 @@ pub use report::{DriveEnd, HardwareError, MissedReadings, Report};
 
 pub use drive::{DriveSpec, drive, drive_on};
 pub use mirror::{MirrorSpec, mirror, mirror_on};
-use publish::{Publisher, ReadOnlyOut};
 pub use replay::{ReplaySpec, joint_order, present_of, replay};
 
-use crate::clock::{RobotClock, WallClock, wait_for};
-use crate::control::{Applied, ControlLoop, JointTrace, Mode};
+use crate::clock::{RobotClock, wait_for};
 use crate::dynamixel::client::{Bus, BusError, Port};
 use crate::gait::{Direction, Gait};
 use crate::scene::Scene;
-use crate::servo::{Present, units};
+use crate::servo::Present;
 use crate::state::record::{BusRecord, Recorder, SharedRecorder};
-use crate::state::{LiveTx, PoseSource, Sample, Snapshot, rack_pipes};
-use crate::teleop::Action;
-use log::CycleLog;
+use crate::state::{LiveTx, PoseSource, Snapshot, rack_pipes};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// Consecutive cycles without a reading from one servo that stop a drive (a servo that

@@ -1,7 +1,14 @@
 //! What a drive or a mirror publishes to the viewer and the recording: a snapshot every
 //! `PUBLISH_PERIOD` (`Publisher`), the drive's fields in it.
 
-use super::*;
+use crate::control::{ControlLoop, JointTrace};
+use crate::gait::Direction;
+use crate::robot::pose;
+use crate::scene::Scene;
+use crate::servo::{Present, units};
+use crate::state::record::{BusRecord, SharedRecorder};
+use crate::state::{LiveTx, PoseSource, Snapshot};
+use std::time::Duration;
 
 /// The viewer's snapshot is refreshed at most this often.
 pub(super) const PUBLISH_PERIOD: Duration = Duration::from_millis(33);

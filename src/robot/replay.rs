@@ -3,9 +3,21 @@
 //! Present Position, Velocity and Current), go into the same pose estimate, viewer, CSV log
 //! and recording as a mirror's readings, at the recording's own pace × `speed`.
 
-use super::*;
+use crate::clock::RobotClock;
+use crate::gait::Direction;
+use crate::robot::log::CycleLog;
+use crate::robot::publish::ReadOnlyOut;
+use crate::robot::report::{DriveEnd, Report};
+use crate::robot::{RobotError, mark_ended, record};
+use crate::scene::Scene;
 use crate::scene::urdf::joint_name;
+use crate::servo::{Present, units};
 use crate::state::compare::JointStates;
+use crate::state::record::SharedRecorder;
+use crate::state::{LiveTx, Sample};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// What to play back.
 #[derive(Debug, Clone)]

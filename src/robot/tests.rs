@@ -1,8 +1,11 @@
 use super::*;
 use crate::clock::ManualClock;
+use crate::control::Mode;
 use crate::dynamixel::client::Loopback;
 use crate::dynamixel::device::VirtualChain;
 use crate::servo::Xh430;
+use crate::teleop::Action;
+use std::sync::atomic::AtomicBool;
 
 fn bus(n: usize) -> Bus<Loopback> {
     let scene = Scene::paper();

@@ -20,7 +20,6 @@ pub mod urdf;
 mod validate;
 
 pub use crate::servo::actuator::GearFriction;
-use crate::servo::actuator::{Actuator, Electrics};
 pub use crate::servo::family::Family;
 pub use bus::{Bus, BusModel, ReadKind, WriteKind};
 use serde::{Deserialize, Serialize};

@@ -1,7 +1,7 @@
 //! The scene's `gait` and `controller` sections: the woven gait and the hybrid
 //! controller's impedance and admittance (§3, Table 3).
 
-use super::*;
+use serde::{Deserialize, Serialize};
 
 /// Which nominal body shape the gait follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,6 +1,6 @@
 //! The scene's `robot` and `rack` sections: the snake and the pipe rack (§2, Table 2).
 
-use super::*;
+use serde::{Deserialize, Serialize};
 
 /// The snake robot (§2.1, Table 2): 2n + 1 links, 2n joints δs apart, pitch and yaw alternating.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,6 +1,8 @@
 //! The scene's `servo` section: the Dynamixel servo's gains, limits and actuator.
 
-use super::*;
+use crate::servo::actuator::{Actuator, Electrics, GearFriction};
+use crate::servo::family::Family;
+use serde::{Deserialize, Serialize};
 
 /// The Dynamixel XH430-W350R servo model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,7 +1,7 @@
 //! The scene's `sim` and `randomize` sections: the simulator's settings and the per-trial
 //! randomization.
 
-use super::*;
+use serde::{Deserialize, Serialize};
 
 /// How the simulator builds the servo joints (docs/physics.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

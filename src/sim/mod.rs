@@ -31,12 +31,15 @@ pub(crate) mod speed;
 pub mod trial;
 pub(crate) mod world;
 
-use crate::control::{ControlLoop, JointTrace};
+use crate::control::ControlLoop;
 use crate::servo::{Present, Xh430};
 pub use crate::state::Sample;
 use bevy::prelude::*;
 use publish::control_sample;
-pub use publish::*;
+pub use publish::{
+    Finished, RecordOutcome, Recording, finish_recording_on_exit, live_settings, record,
+    record_end, snapshot, snapshot_of,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

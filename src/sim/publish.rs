@@ -2,7 +2,11 @@
 //! control sample, the trial's start and end, the operator's live settings) and the
 //! viewer's snapshot of it.
 
-use super::*;
+use crate::control::JointTrace;
+use crate::sim::trial::EndReason;
+use crate::sim::world::SimWorld;
+use crate::sim::{Brain, Physics, Servos, TrialState, trial};
+use bevy::prelude::*;
 
 /// An MCAP recording of the trial ([`crate::state::record`]), when one is made.
 #[derive(Resource)]

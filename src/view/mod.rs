@@ -68,4 +68,4 @@ pub mod live_plot;
 #[cfg(feature = "render")]
 mod render;
 #[cfg(feature = "render")]
-pub use render::*;
+pub use render::{ViewOptions, app, run, run_app};

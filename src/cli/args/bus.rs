@@ -1,7 +1,10 @@
 //! The arguments of the commands on a Dynamixel bus: `robot`, `mirror`, `virtual-bus`.
 
-use super::*;
-use std::path::Path;
+use crate::cli::CliError;
+use crate::cli::args::out::{LinkPath, OutDir, OutFile};
+use crate::cli::args::{ControlArgs, DisplayArgs, whole_u32, whole_u64};
+use crate::gait::Direction;
+use std::path::{Path, PathBuf};
 
 impl BusArgs {
     /// `--port`, which every command on a bus needs.

@@ -1,7 +1,10 @@
 //! The arguments of the servo's bench commands and of `bench`: `servo-record`,
 //! `servo-bench`, `servo-fit`.
 
-use super::*;
+use crate::cli::args::out::{OutDir, OutFile};
+use crate::cli::args::{whole_u32, whole_u64, whole_usize};
+use crate::control::Mode;
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 /// `pipesnake servo-record`.

@@ -1,6 +1,10 @@
 //! `bench`: the simulator's speed.
 
-use crate::cli::*;
+use crate::cli::args::BenchArgs;
+use crate::cli::error::CliError;
+use crate::cli::{load_scene, positive_seconds};
+use crate::scene::Shape;
+use std::io::Write;
 
 pub(in crate::cli) fn bench(a: BenchArgs) -> Result<(), CliError> {
     positive_seconds(Some(a.seconds))?;

@@ -1,7 +1,10 @@
 //! `pipesnake compare A B`: two recordings' joint states lined up (`state::compare`), a table
 //! per joint, and with `--out` its CSV and figure.
 
-use super::super::*;
+use crate::cli::args::CompareArgs;
+use crate::cli::error::CliError;
+use crate::cli::{error, write_atomic};
+use std::io::Write;
 
 pub(in crate::cli) fn compare(a: CompareArgs) -> Result<(), CliError> {
     use crate::state::compare;

@@ -1,6 +1,11 @@
 //! `experiment` and `sweep` (with its shards).
 
-use crate::cli::*;
+use crate::cli::args::{ExperimentArgs, SweepArgs, SweepCommand};
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c, jobs, load_scene};
+use crate::control::Mode;
+use std::io::Write;
+use std::path::Path;
 
 pub(in crate::cli) fn experiment(a: ExperimentArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = load_scene(a.scene.as_deref(), &a.set)?;

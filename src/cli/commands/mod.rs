@@ -14,14 +14,16 @@ mod tune;
 mod view;
 mod virtual_bus;
 
-pub(in crate::cli) use bench::*;
-pub(in crate::cli) use compare::*;
-pub(in crate::cli) use ensemble::*;
-pub(in crate::cli) use experiment::*;
-pub(in crate::cli) use robot::*;
-pub(in crate::cli) use run::*;
-pub(in crate::cli) use servo::*;
-pub(in crate::cli) use soak::*;
-pub(in crate::cli) use tune::*;
-pub(in crate::cli) use view::*;
-pub(in crate::cli) use virtual_bus::*;
+pub(in crate::cli) use bench::bench;
+pub(in crate::cli) use compare::compare;
+pub(in crate::cli) use ensemble::ensemble;
+pub(in crate::cli) use experiment::{experiment, parse_shard, sweep};
+pub(in crate::cli) use robot::{bus_info, mirror, open_port, robot};
+pub(in crate::cli) use run::{
+    Live, LiveControl, open_outputs, print_recorded, run_trial, trial_info,
+};
+pub(in crate::cli) use servo::{servo_bench, servo_fit, servo_record, virtual_bench};
+pub(in crate::cli) use soak::{soak_bus, soak_sim};
+pub(in crate::cli) use tune::tune;
+pub(in crate::cli) use view::{parse_size, view, wants_viewer, with_viewer};
+pub(in crate::cli) use virtual_bus::{make_link, virtual_bus};

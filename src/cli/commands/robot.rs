@@ -1,7 +1,17 @@
 //! `robot` and `mirror`: the bus, the report, the shared recorder.
 
-use crate::cli::*;
+use crate::cli::args::{BusArgs, MirrorArgs, RobotArgs};
+use crate::cli::commands::Live;
+use crate::cli::commands::{LiveControl, open_outputs, print_recorded, wants_viewer, with_viewer};
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c};
+use crate::cli::{load_scene, positive_seconds};
+use crate::scene::Scene;
 use crate::state::record::RecordTo;
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
 
 /// A serial-port bus and the IDs on it.
 pub(in crate::cli) type SerialBus = (

@@ -1,7 +1,13 @@
 //! `run`: one trial, its outputs (CSV, JSON, MCAP) and the live view on it.
 
-use crate::cli::*;
+use crate::cli::args::RunArgs;
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c, error, positive_seconds, timeseries_csv, write_atomic};
+use crate::scene::Scene;
+use crate::sim::trial;
+use crate::sim::trial::TrialSpec;
 use crate::state::record::RecordTo;
+use std::io::Write;
 
 pub(in crate::cli) fn run_trial(a: RunArgs, stop: &Stop) -> Result<(), CliError> {
     let scene = a.control.scene()?;

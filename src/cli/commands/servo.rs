@@ -1,7 +1,17 @@
 //! The servo bench's commands: `servo-bench` (BAM's pendulum, `--replay` of real logs) and
 //! `servo-fit`.
 
-use crate::cli::*;
+use crate::cli::args::{BenchMode, ServoBenchArgs, ServoFitArgs, ServoRecordArgs, VirtualBusArgs};
+use crate::cli::commands::{make_link, open_port};
+use crate::cli::error::CliError;
+use crate::cli::{
+    SIGNALLED, Stop, apply_sets, catch_ctrl_c, error, positive_seconds, value_words, write_atomic,
+};
+use crate::scene::Scene;
+use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
 
 /// `servo-bench --replay LOGS`: each log on the simulated servo, the error per log and over
 /// all; `--out DIR` writes each log's CSV and figure.

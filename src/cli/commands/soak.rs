@@ -1,6 +1,9 @@
 //! `soak sim` and `soak bus`.
 
-use crate::cli::*;
+use crate::cli::args::{SoakBusArgs, SoakSimArgs};
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c, positive_seconds};
+use std::io::Write;
 
 /// Checks an optional `--seconds`.
 pub(in crate::cli) fn soak_sim(a: SoakSimArgs, stop: &Stop) -> Result<(), CliError> {

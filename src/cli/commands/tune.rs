@@ -1,7 +1,10 @@
 //! `pipesnake tune`: the search of `experiment::tune` (or, with `--over`, one search per value
 //! of a held field) with a progress line per evaluation.
 
-use super::super::*;
+use crate::cli::args::TuneArgs;
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c, jobs, load_scene};
+use std::io::Write;
 
 pub(in crate::cli) fn tune(a: TuneArgs, stop: &Stop) -> Result<(), CliError> {
     use crate::experiment::tune::{self, TuneSpec};

@@ -1,7 +1,19 @@
 //! `view`, and the viewer as the other commands open it (`--view`, `--screenshot`).
 
-use crate::cli::*;
+use crate::cli::args::{DisplayArgs, ViewArgs, WindowArgs};
+use crate::cli::commands::Live;
+#[cfg(feature = "render")]
+use crate::cli::commands::print_recorded;
+use crate::cli::commands::trial_info;
+use crate::cli::commands::{LiveControl, open_outputs};
+use crate::cli::error::CliError;
+use crate::cli::{Stop, catch_ctrl_c};
+use crate::scene::Scene;
+use crate::serial::SerialPlugin;
+use crate::sim::trial::TrialSpec;
 use crate::state::record::RecordTo;
+use crate::view::{Source as ViewSource, display_available};
+use std::sync::atomic::Ordering;
 
 /// Parses `WxH`.
 pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), CliError> {

@@ -1,7 +1,17 @@
 //! `virtual-bus`.
 
-use crate::cli::*;
+use crate::cli::args::{LinkPath, VirtualBusArgs};
+use crate::cli::commands::{
+    bus_info, open_outputs, print_recorded, virtual_bench, wants_viewer, with_viewer,
+};
+use crate::cli::error::CliError;
+use crate::cli::{SIGNALLED, Stop, catch_ctrl_c, load_scene, positive_seconds};
+use crate::control::Mode;
+use crate::sim::trial::TrialSpec;
 use crate::state::record::RecordTo;
+use std::io::Write;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
 
 pub(in crate::cli) fn virtual_bus(a: VirtualBusArgs, stop: &Stop) -> Result<(), CliError> {
     if a.bench {

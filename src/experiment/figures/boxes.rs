@@ -1,6 +1,11 @@
 //! The box plots of the experiment's outcomes per controller (`BoxFigure`).
 
-use super::*;
+use crate::experiment::figures::{
+    Draw, Figure, Res, beyond, controller_color, count, finite, robust_range,
+};
+use crate::plot::{num, t};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One controller's trials in Figures 5 and 6.
 pub struct BoxGroup {

@@ -1,8 +1,10 @@
 //! `pipesnake compare`'s figure: per joint, the RMS and the largest difference of the angle
 //! and of the torque between two recordings.
 
-use super::*;
+use crate::experiment::figures::{Draw, Figure, Res, finite, span_of};
+use crate::plot::t;
 use crate::state::compare::Comparison;
+use plotters::prelude::*;
 
 /// Two recordings' per-joint differences as bars (RMS) with the largest as a mark.
 pub struct CompareFigure {

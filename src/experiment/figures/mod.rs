@@ -1,9 +1,7 @@
 //! Figures 5–11 and the servo bench's, drawn with plotters as PNG and SVG (the sweep's heat
 //! maps: [`super::heatmap`]).
 
-use super::{ExperimentError, ExperimentOutcome, out_err, write_atomic};
-use crate::scene::Scene;
-use crate::state::Sample;
+use super::{ExperimentError, out_err, write_atomic};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};

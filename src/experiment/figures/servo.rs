@@ -2,7 +2,9 @@
 //! (`ReplayFigure`).
 
 use super::traces::{enable_strip, panel};
-use super::*;
+use crate::experiment::figures::{Draw, Figure, Res, Stroke};
+use crate::plot::t;
+use plotters::prelude::*;
 
 /// `pipesnake servo-bench`: the pendulum's goal and angle, and the motor and friction
 /// torques, over the trajectory.

@@ -1,7 +1,19 @@
 //! The traces of Figures 7–11: the joints' angles and torques (`JointFigure`), the speed
 //! (`VelocityFigure`), and the experiment's set of figures (`experiment_figures`).
 
-use super::*;
+use crate::experiment::figures::boxes::{BoxFigure, BoxGroup};
+use crate::experiment::figures::{
+    Draw, Figure, LEGEND_W, Line, Mark, Res, Stroke, count, legend, pad_range, robust_range, save,
+    span_of,
+};
+use crate::experiment::{ExperimentError, ExperimentOutcome};
+use crate::plot::{num, t};
+use crate::scene::Scene;
+use crate::sim::trial::end_words;
+use crate::state::Sample;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::path::Path;
 
 /// One panel of time series with its legend beside it (Figures 7–10, the servo bench).
 pub(super) fn panel<DB: DrawingBackend>(

@@ -1,8 +1,10 @@
 //! `pipesnake tune`'s figures: the objective over the evaluations, and the success rate (with
 //! its 95 % Wilson interval) and the mean load against each searched field.
 
-use super::*;
+use crate::experiment::figures::{Draw, Figure, Res, finite, pad_range, span_of};
 use crate::experiment::tune::Measured;
+use crate::plot::{num, t};
+use plotters::prelude::*;
 
 /// The objective of each evaluation, in the order the search made them.
 pub struct TuneObjectiveFigure {

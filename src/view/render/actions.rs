@@ -1,6 +1,14 @@
 //! The operator's actions: the simulator's, the live source's, the viewer's own (`ActionsPlugin`).
 
-use super::*;
+use crate::control::Applied;
+use crate::sim::{Brain, Physics, Servos, TrialState, trial};
+use crate::teleop;
+use crate::teleop::Action;
+use crate::view::render::{
+    Frame, HelpText, Live, Note, OrbitCamera, OverlaysOn, Pressed, Shots, SlowMotion, ViewSet,
+};
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 
 /// The operator's actions: the simulator's, the live source's, the viewer's own.
 pub(super) struct ActionsPlugin;

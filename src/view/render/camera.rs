@@ -1,6 +1,8 @@
 //! The orbit camera (`CameraPlugin`).
 
-use super::*;
+use crate::view::render::{Frame, OrbitCamera, Support, ViewSet, to_bevy};
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
+use bevy::prelude::*;
 
 /// The orbit camera (mouse), following the body or in the fixed side view.
 pub(super) struct CameraPlugin;

@@ -1,6 +1,8 @@
 //! The source (in-app simulator or live) into the frame's snapshot (`FramePlugin`).
 
-use super::*;
+use crate::sim::{Brain, Physics, Servos, TrialState};
+use crate::view::render::{Frame, Live, ViewSet};
+use bevy::prelude::*;
 
 /// The source (in-app simulator or live) into [`Frame`] each frame.
 pub(super) struct FramePlugin;

@@ -1,6 +1,16 @@
 //! HUD text, help, torque bars and the live plot (`HudPlugin`).
 
-use super::*;
+use crate::sim::Physics;
+use crate::state::{PoseSource, Snapshot};
+use crate::teleop;
+use crate::view::live_plot::{LivePlot, PlotSample};
+use crate::view::render::{
+    BAR_FULL, Frame, HelpText, HudText, Note, PLOT_WINDOW_S, Plot, PlotImage, TorqueBar,
+    ViewConfig, ViewSet, plot_size, text_font,
+};
+use bevy::asset::RenderAssetUsages;
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 
 /// HUD text, help, torque bars and the live plot.
 pub(super) struct HudPlugin;

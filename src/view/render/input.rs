@@ -1,6 +1,9 @@
 //! Keys and gamepads into the frame's actions (`InputPlugin`).
 
-use super::*;
+use crate::teleop;
+use crate::teleop::{Button, Key};
+use crate::view::render::{Pressed, ViewSet};
+use bevy::prelude::*;
 
 /// Keys and gamepads into [`Pressed`].
 pub(super) struct InputPlugin;

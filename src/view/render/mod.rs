@@ -9,20 +9,14 @@ mod overlays;
 mod scene;
 mod screenshot;
 
-use crate::control::Applied;
 use crate::scene::Scene;
-use crate::sim::trial;
-use crate::sim::{Brain, Physics, Servos, SimPlugin, TrialState};
-use crate::state::{LiveRx, PoseSource, Snapshot};
-use crate::teleop::{self, Action, Button, Key};
-use bevy::asset::RenderAssetUsages;
-use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
+use crate::sim::SimPlugin;
+use crate::state::{LiveRx, Snapshot};
+use crate::teleop::Action;
 use bevy::prelude::*;
-use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
-use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 use std::path::PathBuf;
 
-use super::live_plot::{LivePlot, PlotLabels, PlotSample};
+use super::live_plot::{LivePlot, PlotLabels};
 use super::{Source, ViewError, display_available};
 
 use actions::ActionsPlugin;

@@ -1,6 +1,7 @@
 //! Contacts and forces, the torque heat map, the nominal backbone (`OverlayPlugin`).
 
-use super::*;
+use crate::view::render::{Frame, LinkMaterials, OverlaysOn, ViewConfig, ViewSet, to_bevy};
+use bevy::prelude::*;
 
 /// Contacts and forces, the torque heat map, the nominal backbone (O).
 pub(super) struct OverlayPlugin;

@@ -1,6 +1,10 @@
 //! The rack, the floor, the lights and the links, which follow the frame (`ScenePlugin`).
 
-use super::*;
+use crate::view::render::{
+    Frame, LinkMaterials, LinkVisual, OrbitCamera, Support, ViewConfig, ViewSet,
+    sim_to_bevy_rotation, to_bevy,
+};
+use bevy::prelude::*;
 
 /// The rack, the floor, the lights and the links; the links follow the frame.
 pub(super) struct ScenePlugin;

@@ -1,6 +1,8 @@
 //! `--screenshot`: render, save, exit; and closing when the source asks (`ScreenshotPlugin`).
 
-use super::*;
+use crate::view::render::{FrameStats, Plot, Shots, ViewConfig, ViewSet};
+use bevy::prelude::*;
+use bevy::render::view::screenshot::{Capturing, Screenshot, save_to_disk};
 
 /// `--screenshot`: render, save, exit; and closing when the source asks.
 pub(super) struct ScreenshotPlugin;
