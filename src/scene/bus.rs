@@ -11,8 +11,8 @@ pub enum BusModel {
     /// as `pipesnake robot`'s loop does.
     #[default]
     Timed,
-    /// The loop senses the exact state and its goals act at once, every control period (the
-    /// simulator before the bus was modelled: no bus at all).
+    /// No bus: the loop senses the exact state and its goals act at once, every control
+    /// period.
     Ideal,
 }
 

@@ -15,9 +15,8 @@ pub struct Servo {
     /// lag by up to 1 rad and the robot falls out of the rack, `scenes/table3-gains.ron`).
     /// The default, 24.86 N·m/rad, is register 1032 on the torque basis every register
     /// conversion uses (`servo::units::TorqueBasis`: full PWM at stall, k_t·V/R =
-    /// 4.19 N·m), 115 % of the factory 900; it was first set as "register 900" on a
-    /// τ_max = 4.8 N·m basis, and kept so that no trajectory moves. K_d^m = 0.3 is kept,
-    /// read as N·m·s/rad (register 1557).
+    /// 4.19 N·m), 115 % of the factory 900 (the value 900 gives on a τ_max = 4.8 N·m
+    /// basis). K_d^m = 0.3 is kept, read as N·m·s/rad (register 1557).
     pub kp_nm_per_rad: f64,
     /// Position D gain in current-based position mode (5), N·m·s/rad (Table 3's K_d^m).
     pub kd_nms_per_rad: f64,
@@ -55,12 +54,9 @@ pub struct Servo {
     /// (BAM's k_e = k_t) and `pwm_limit` (the actuator's firmware duty limit); fields set
     /// after it (`--set`) override them again.
     pub bam_params: Option<String>,
-    /// Which servo the snake's joints get: `Geared` (the motor and gear above: armature,
-    /// friction, electrics) or `Ideal` (the massless, frictionless torque source of earlier
-    /// versions: the PD law clamped to τ_max, or to |Goal Current| in mode 5). The default is
-    /// `Ideal` for now: the geared joint is validated on BAM's pendulum
-    /// (`pipesnake servo-bench`), but in the snake it does not yet give physics we trust
-    /// (docs/physics.md, "The geared servo: where it stands").
+    /// Which servo the snake's joints get: `Geared` (the default: the motor and gear above,
+    /// with armature, friction and electrics) or `Ideal` (a massless, frictionless torque
+    /// source: the PD law clamped to τ_max, or to |Goal Current| in mode 5).
     pub model: ServoModel,
     /// Which servo family (`servo::family::Family`): its register units, P-gain divisor
     /// and position-mode current limit. The paper's `Xh430W350` by default.
