@@ -243,7 +243,7 @@ pub fn build(spec: &TrialSpec) -> Parts {
             )
         })
         .collect();
-    // Drawn after everything else, so that a zero spread leaves the draws above as they are.
+    // Drawn after everything else, so that the draws above do not depend on these.
     let actuator_spreads: Vec<(f64, f64)> = (0..joints)
         .map(|_| {
             (
