@@ -8,10 +8,15 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// The Markdown pages: the README, ARCHITECTURE, CHANGELOG and everything under docs/.
 fn pages() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = ["README.md", "ARCHITECTURE.md", "CHANGELOG.md"]
-        .iter()
-        .map(|p| Path::new(ROOT).join(p))
-        .collect();
+    let mut v: Vec<PathBuf> = [
+        "README.md",
+        "ARCHITECTURE.md",
+        "CHANGELOG.md",
+        "CONTRIBUTING.md",
+    ]
+    .iter()
+    .map(|p| Path::new(ROOT).join(p))
+    .collect();
     fn walk(d: &Path, v: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(d).unwrap() {
             let p = e.unwrap().path();
