@@ -1,5 +1,5 @@
 //! The real robot over a Dynamixel bus: [`drive`] runs the control loop of every world
-//! ([`ControlLoop`]: the same gait and controller as the sim, seeing the same servo units),
+//! ([`ControlLoop`](crate::control::ControlLoop): the same gait and controller as the sim, seeing the same servo units),
 //! [`mirror`] only reads, [`replay`] plays a recording back as if it were the bus. Torque is switched off on every servo at the end of a drive,
 //! whatever ends it: done, Ctrl-C, a lost servo, a timeout streak, an overload, an error or a
 //! panic ([`chain::ServoChain`]'s `Drop`).

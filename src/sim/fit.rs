@@ -134,7 +134,7 @@ pub struct Fitted {
     pub evaluations: u64,
 }
 
-/// Fits `model`'s parameters on `logs` (all of one family), as [`minimise`](crate::optim::minimise) does. Once
+/// Fits `model`'s parameters on `logs` (all of one family), as [`crate::optim::minimise`] does. Once
 /// `stop` is set no more log is replayed (the search runs out on +∞ at once) and the result
 /// is `None`.
 pub fn fit(
