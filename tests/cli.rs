@@ -8,6 +8,7 @@ const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
 
 #[test]
 fn help_lists_every_command() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&["--help"]);
     assert!(o.status.success());
     for c in [
@@ -27,6 +28,7 @@ fn help_lists_every_command() {
 
 #[test]
 fn scene_check_accepts_every_shipped_scene() {
+    let _shared = crate::common::shared();
     for e in std::fs::read_dir(SCENES).unwrap() {
         let p = e.unwrap().path();
         // scenes/ensembles/ holds ensemble specs, not scenes.
@@ -41,6 +43,7 @@ fn scene_check_accepts_every_shipped_scene() {
 
 #[test]
 fn scene_check_rejects_malformed_scenes_with_one_line_and_exit_2() {
+    let _shared = crate::common::shared();
     let dir = scratch("bad");
     let cases = [
         ("empty", "", "empty"),
@@ -80,6 +83,7 @@ fn scene_check_rejects_malformed_scenes_with_one_line_and_exit_2() {
 
 #[test]
 fn scene_show_prints_derived_quantities() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&["scene", "show"]);
     assert!(o.status.success());
     let s = stdout(&o);
@@ -101,6 +105,7 @@ fn scene_show_prints_derived_quantities() {
 
 #[test]
 fn a_closed_stdout_ends_quietly_not_in_a_panic() {
+    let _shared = crate::common::shared();
     // `pipesnake scene show | head -0`: the reader is gone before the first write, so the
     // write gets EPIPE (Rust ignores SIGPIPE; a bare `println!` would panic here).
     for args in [
@@ -127,6 +132,7 @@ fn a_closed_stdout_ends_quietly_not_in_a_panic() {
 
 #[test]
 fn run_json_and_out_dir() {
+    let _shared = crate::common::shared();
     let dir = scratch("run");
     let out = dir.join("trial");
     let o = pipesnake(&[
@@ -176,6 +182,7 @@ fn run_json_and_out_dir() {
 
 #[test]
 fn run_rejects_bad_flags_before_running() {
+    let _shared = crate::common::shared();
     for args in [
         vec!["run", "--controller", "magic"],
         vec!["run", "--r", "1.5"],
@@ -199,6 +206,7 @@ fn run_rejects_bad_flags_before_running() {
 
 #[test]
 fn the_lean_build_says_how_to_get_the_viewer() {
+    let _shared = crate::common::shared();
     // `cargo test` builds without the `render` feature: `view` says how to get it (and
     // cites no flag `view` does not have); `pipesnake` alone, which is `view` where it is
     // built, prints the usage (exit 2).
@@ -251,6 +259,7 @@ fn the_lean_build_says_how_to_get_the_viewer() {
 
 #[test]
 fn the_lean_build_says_how_to_get_the_live_view() {
+    let _shared = crate::common::shared();
     // `--foxglove` is the `foxglove-live` build's; elsewhere one line, exit 3, before a trial
     // runs or a port is opened (and no --mcap file is left behind).
     if cfg!(feature = "foxglove-live") {
@@ -293,6 +302,7 @@ fn the_lean_build_says_how_to_get_the_live_view() {
 /// words that say what a valid one looks like.
 #[test]
 fn bad_values_get_messages_that_say_what_is_wanted() {
+    let _shared = crate::common::shared();
     for (args, says) in [
         (
             vec!["run", "--seed", "-1"],
@@ -334,6 +344,7 @@ fn bad_values_get_messages_that_say_what_is_wanted() {
 /// and any case of it is taken.
 #[test]
 fn variants_are_spelled_one_way_and_read_in_any_case() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&[
         "run",
         "--seconds",
@@ -366,6 +377,7 @@ fn variants_are_spelled_one_way_and_read_in_any_case() {
 /// live view).
 #[test]
 fn a_robot_on_a_remote_address_is_refused_before_the_bus() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&[
         "robot",
         "--headless",
@@ -386,6 +398,7 @@ fn a_robot_on_a_remote_address_is_refused_before_the_bus() {
 /// a folder where it wants a file) says so before anything runs.
 #[test]
 fn a_file_as_out_is_bad_input_on_every_command() {
+    let _shared = crate::common::shared();
     let d = scratch("outfile");
     let file = d.join("a-file");
     std::fs::write(&file, b"x").unwrap();
@@ -423,6 +436,7 @@ fn a_file_as_out_is_bad_input_on_every_command() {
 /// take; defaults from the scene are shown.
 #[test]
 fn every_help_teaches_by_example() {
+    let _shared = crate::common::shared();
     for cmd in [
         vec!["view"],
         vec!["run"],
@@ -464,6 +478,7 @@ fn every_help_teaches_by_example() {
 
 #[test]
 fn bench_reports_speed() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&["bench", "--seconds", "1", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
@@ -486,6 +501,7 @@ fn bench_reports_speed() {
 
 #[test]
 fn bad_bus_values_are_one_line_and_exit_2() {
+    let _shared = crate::common::shared();
     for (set, says) in [
         (
             "bus.baud=250000",
@@ -595,6 +611,7 @@ fn stopped_once(args: &[&str], file: &std::path::Path, lines: usize) -> Output {
 /// a symbolic link is written through.
 #[test]
 fn no_output_replaces_what_is_not_a_regular_file() {
+    let _shared = crate::common::shared();
     let d = scratch("rule");
     let keep = d.join("keep.txt");
     std::fs::write(&keep, "precious\n").unwrap();
@@ -641,6 +658,7 @@ fn no_output_replaces_what_is_not_a_regular_file() {
 /// Outputs that would land on earlier ones, or on an input, are refused before any trial.
 #[test]
 fn bad_output_paths_are_refused_before_anything_runs() {
+    let _shared = crate::common::shared();
     let d = scratch("before");
     let out = d.join("out");
     let o_ = out.to_str().unwrap();
@@ -696,6 +714,7 @@ fn bad_output_paths_are_refused_before_anything_runs() {
 /// Flags do what they say, or are refused in one line before anything runs.
 #[test]
 fn flags_do_what_they_say_or_are_refused() {
+    let _shared = crate::common::shared();
     let d = scratch("flags");
     let tune_out = d.join("tune");
     let logs = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330/logs");
@@ -781,6 +800,7 @@ fn flags_do_what_they_say_or_are_refused() {
 /// `sweep --hold FIELD=VALUE` holds the field at every grid point without making it an axis.
 #[test]
 fn a_sweep_holds_a_field_without_making_it_an_axis() {
+    let _shared = crate::common::shared();
     let d = scratch("hold");
     let o = pipesnake(&[
         "sweep",
@@ -804,6 +824,7 @@ fn a_sweep_holds_a_field_without_making_it_an_axis() {
 /// A trial that fell out 0.1 s into its wave has no speed (JSON null, text says so).
 #[test]
 fn a_speed_over_no_meaningful_time_is_none() {
+    let _shared = crate::common::shared();
     let o = pipesnake(&["run", "--set", "rack.gap_m=5", "--seconds", "2", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -822,6 +843,7 @@ fn a_speed_over_no_meaningful_time_is_none() {
 /// whose trials all finished, and says where (exit 130).
 #[test]
 fn a_stopped_sweep_keeps_its_rows() {
+    let _shared = crate::common::shared();
     let d = scratch("sweepstop");
     let out = d.join("sw");
     let o = stopped_once(
@@ -862,6 +884,7 @@ fn a_stopped_sweep_keeps_its_rows() {
 /// Ctrl-C during `servo-fit` says so and writes nothing (exit 130).
 #[test]
 fn a_stopped_fit_says_it_wrote_nothing() {
+    let _shared = crate::common::shared();
     let d = scratch("fitstop");
     let fit = d.join("fit.json");
     let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
@@ -893,6 +916,7 @@ fn a_stopped_fit_says_it_wrote_nothing() {
 /// search it stopped (exit 130).
 #[test]
 fn a_stopped_tune_over_names_what_finished() {
+    let _shared = crate::common::shared();
     let d = scratch("overstop");
     let out = d.join("tn");
     let o = stopped_once(

@@ -14,6 +14,7 @@ fn png_size(p: &Path) -> (u32, u32) {
 
 #[test]
 fn experiment_writes_results_summary_figures_and_report() {
+    let _shared = crate::common::shared();
     let out = scratch_path("full");
     let o = pipesnake(&[
         "experiment",
@@ -110,6 +111,7 @@ fn experiment_writes_results_summary_figures_and_report() {
 
 #[test]
 fn experiment_rejects_bad_input_before_running() {
+    let _shared = crate::common::shared();
     let cases: Vec<Vec<String>> = vec![
         vec!["--trials".into(), "0".into()],
         vec!["--jobs".into(), "0".into()],
@@ -140,6 +142,7 @@ fn experiment_rejects_bad_input_before_running() {
 
 #[test]
 fn interrupted_experiment_keeps_finished_rows() {
+    let _shared = crate::common::shared();
     let out = scratch_path("interrupt");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
         .args([
@@ -182,6 +185,7 @@ fn interrupted_experiment_keeps_finished_rows() {
 
 #[test]
 fn sweep_shards_merge_to_the_whole() {
+    let _shared = crate::common::shared();
     let whole = scratch_path("sweep-whole");
     let base = [
         "sweep",
@@ -271,6 +275,7 @@ fn sweep_shards_merge_to_the_whole() {
 /// simulated time (after the 1 s settle), and each row's scene file holds its label.
 #[test]
 fn every_sweep_row_is_labelled_with_what_its_trials_ran() {
+    let _shared = crate::common::shared();
     let out = scratch_path("sweep-labels");
     let o = pipesnake(&[
         "sweep",
@@ -308,6 +313,7 @@ fn every_sweep_row_is_labelled_with_what_its_trials_ran() {
 
 #[test]
 fn sweep_refuses_a_field_twice_and_a_field_the_controller_never_reads() {
+    let _shared = crate::common::shared();
     for (args, what) in [
         (
             vec!["--set", "rack.gap_m=0.13,0.15", "--set", "rack.gap_m=0.14"],
@@ -336,6 +342,7 @@ fn sweep_refuses_a_field_twice_and_a_field_the_controller_never_reads() {
 
 #[test]
 fn sweep_rejects_bad_grids_before_running() {
+    let _shared = crate::common::shared();
     for set in [
         "rack.gapp=0.1:0.2:3",
         "rack.gap_m=0.1:0.2:0",
@@ -389,6 +396,7 @@ const ENSEMBLE_FILES: [&str; 4] = ["samples.csv", "design.csv", "indices.csv", "
 /// what the one-machine run writes, but for wall time.
 #[test]
 fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
+    let _shared = crate::common::shared();
     let d = scratch_path("ensemble-slurm");
     let spec = ensemble_spec(&d, "hybrid, impedance");
     let whole = d.join("whole");
@@ -472,6 +480,7 @@ fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
 /// from the same files.
 #[test]
 fn salib_computes_the_same_indices_from_the_same_samples() {
+    let _shared = crate::common::shared();
     let py = crate::common::peer("SALib");
     let d = scratch_path("ensemble-salib");
     let spec = ensemble_spec(&d, "hybrid");
@@ -524,6 +533,7 @@ fn salib_computes_the_same_indices_from_the_same_samples() {
 /// Ctrl-C (SIGTERM here) keeps every finished parameter set and exits 130 naming the file.
 #[test]
 fn a_stopped_ensemble_keeps_its_finished_sets() {
+    let _shared = crate::common::shared();
     let d = scratch_path("ensemble-stop");
     let spec = ensemble_spec(&d, "hybrid");
     let out = d.join("out");

@@ -13,6 +13,7 @@ use std::process::Command;
 /// recording finds its frames).
 #[test]
 fn the_urdf_the_recording_and_the_csv_name_links_and_joints_alike() {
+    let _shared = crate::common::shared();
     let dir = scratch("names");
     let file = dir.join("n.mcap");
     let o = pipesnake(&[
@@ -58,6 +59,7 @@ fn the_urdf_the_recording_and_the_csv_name_links_and_joints_alike() {
 
 #[test]
 fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
+    let _shared = crate::common::shared();
     let dir = scratch("run");
     let file = dir.join("t.mcap");
     let o = pipesnake(&[
@@ -237,6 +239,7 @@ fn a_run_records_every_channel_at_its_rate_and_matches_its_timeseries() {
 
 #[test]
 fn an_unwritable_recording_fails_before_the_run() {
+    let _shared = crate::common::shared();
     let dir = scratch("bad");
     for (path, says) in [
         (dir.join("no/such/dir/t.mcap"), "no directory"),
@@ -264,6 +267,7 @@ fn an_unwritable_recording_fails_before_the_run() {
 /// before the run, not written in place.
 #[test]
 fn a_device_as_the_recording_is_refused_before_the_run() {
+    let _shared = crate::common::shared();
     assert!(
         Path::new("/dev/full").exists(),
         "this test needs Linux's /dev/full"
@@ -289,6 +293,7 @@ fn a_device_as_the_recording_is_refused_before_the_run() {
 
 #[test]
 fn a_disk_that_fills_mid_run_ends_the_recording_but_keeps_the_trials_results() {
+    let _shared = crate::common::shared();
     let dir = scratch("full");
     let file = dir.join("f.mcap");
     // The recorder's fault injection: writes past 300 kB fail as on a full disk (ENOSPC).
@@ -327,6 +332,7 @@ fn a_disk_that_fills_mid_run_ends_the_recording_but_keeps_the_trials_results() {
 
 #[test]
 fn ctrl_c_finishes_a_valid_recording() {
+    let _shared = crate::common::shared();
     let dir = scratch("int");
     let file = dir.join("i.mcap");
     let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
@@ -374,6 +380,7 @@ fn ctrl_c_finishes_a_valid_recording() {
 
 #[test]
 fn an_experiment_records_one_file_per_trial() {
+    let _shared = crate::common::shared();
     let dir = scratch("exp");
     let o = pipesnake(&[
         "experiment",
@@ -437,6 +444,7 @@ fn an_experiment_records_one_file_per_trial() {
 /// `pipesnake urdf` prints, and `/controller` as `pipesnake_msgs/msg/Controller`.
 #[test]
 fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
+    let _shared = crate::common::shared();
     let Some(py) = crate::common::peer("mcap_ros2.reader") else {
         return;
     };
@@ -509,6 +517,7 @@ fn the_ros2_channels_decode_in_foxglove_s_mcap_ros2_reader() {
 /// the MCAP's CDR); a rosbag2 directory reads as its file; bad input is exit 2 naming it.
 #[test]
 fn compare_lines_up_two_recordings_and_agrees_with_their_timeseries() {
+    let _shared = crate::common::shared();
     let dir = scratch("compare");
     let mut files = Vec::new();
     for seed in ["1", "2"] {

@@ -10,6 +10,7 @@ const PULSE: f64 = std::f64::consts::TAU / 4096.0;
 
 #[test]
 fn a_trials_recording_replays_its_own_angles() {
+    let _shared = crate::common::shared();
     let dir = scratch("trial");
     let (file, bag) = (dir.join("t.mcap"), dir.join("bag"));
     let csv = record_trial(&dir, "2", "2", &[("--mcap", &file), ("--rosbag", &bag)]);
@@ -64,6 +65,7 @@ fn a_trials_recording_replays_its_own_angles() {
 
 #[test]
 fn a_recording_of_another_robot_or_no_recording_is_refused() {
+    let _shared = crate::common::shared();
     let dir = scratch("bad");
     let small = dir.join("small.mcap");
     let o = pipesnake(&[

@@ -28,6 +28,7 @@ fn strings(v: &serde_json::Value) -> Vec<String> {
 
 #[test]
 fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
+    let _shared = crate::common::shared();
     let Some(py) = peer("rosbags.rosbag2") else {
         return;
     };
@@ -142,6 +143,7 @@ fn a_runs_bag_reads_in_rosbags_as_its_timeseries() {
 
 #[test]
 fn rerun_decodes_joint_states_transforms_and_the_robot_of_both_recordings() {
+    let _shared = crate::common::shared();
     let Some(py) = peer("rerun.chunk") else {
         return;
     };
@@ -191,6 +193,7 @@ fn rerun_decodes_joint_states_transforms_and_the_robot_of_both_recordings() {
 
 #[test]
 fn an_experiment_writes_one_bag_per_trial() {
+    let _shared = crate::common::shared();
     let Some(py) = peer("rosbags.rosbag2") else {
         return;
     };
@@ -230,6 +233,7 @@ fn an_experiment_writes_one_bag_per_trial() {
 
 #[test]
 fn a_bag_that_exists_or_cannot_be_made_is_refused_before_the_run() {
+    let _shared = crate::common::shared();
     let dir = scratch("bad");
     let exists = dir.join("there");
     std::fs::create_dir_all(&exists).unwrap();

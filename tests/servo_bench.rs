@@ -9,6 +9,7 @@ const BAM: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam");
 
 #[test]
 fn servo_bench_runs_every_trajectory_in_both_modes_and_writes_its_files() {
+    let _shared = crate::common::shared();
     for trajectory in ["lift-and-drop", "sin-time-square", "up-and-down"] {
         for mode in ["position", "current-based"] {
             let dir = scratch(&format!("{trajectory}-{mode}"));
@@ -68,6 +69,7 @@ fn servo_bench_runs_every_trajectory_in_both_modes_and_writes_its_files() {
 
 #[test]
 fn torque_off_drops_the_arm_through_the_gear() {
+    let _shared = crate::common::shared();
     // Lift-and-drop: once torque is off at 2 s the arm falls from −π/2 and swings about the
     // bottom, damped only by the gear: it must end well away from −π/2.
     let dir = scratch("drop");
@@ -105,6 +107,7 @@ fn fails_with_exit_2_naming(args: &[&str], needle: &str) {
 
 #[test]
 fn bad_actuator_parameters_are_one_line_naming_the_field_exit_2() {
+    let _shared = crate::common::shared();
     fails_with_exit_2_naming(
         &["run", "--set", "servo.armature_kgm2=-0.01"],
         "servo.armature_kgm2",
@@ -132,6 +135,7 @@ fn bam_file(dir: &Path, name: &str, text: &str) -> String {
 
 #[test]
 fn bad_bam_files_are_one_line_naming_the_field_exit_2() {
+    let _shared = crate::common::shared();
     let dir = scratch("bam");
     let good = std::fs::read_to_string(format!("{BAM}/mx106-m1.json")).unwrap();
     let unknown = bam_file(
@@ -179,6 +183,7 @@ fn bad_bam_files_are_one_line_naming_the_field_exit_2() {
 
 #[test]
 fn a_scene_takes_its_actuator_from_a_bam_file() {
+    let _shared = crate::common::shared();
     // scenes/mx106.ron names ../assets/bam/mx106-m1.json relative to itself.
     let o = pipesnake(&[
         "scene",
@@ -203,6 +208,7 @@ fn bam_python() -> Option<String> {
 
 #[test]
 fn the_torque_off_drop_follows_bams_own_rollout() {
+    let _shared = crate::common::shared();
     // BAM is a peer the test needs: missing, the test fails, unless PIPESNAKE_SKIP_PEERS=1
     // asks to skip it, which it says.
     let Some(py) = bam_python() else {
@@ -244,6 +250,7 @@ const XL330: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bam/xl330");
 /// mrad).
 #[test]
 fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
+    let _shared = crate::common::shared();
     let Some(py) = bam_python() else {
         assert!(
             std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),
@@ -305,6 +312,7 @@ fn the_real_xl330_logs_replay_as_bams_own_simulator_does() {
 /// A bad log is one line naming the file and the field, exit 2.
 #[test]
 fn a_bad_log_is_one_line_naming_the_file_and_field() {
+    let _shared = crate::common::shared();
     let dir = scratch("badlog");
     let good =
         std::fs::read_to_string(format!("{XL330}/logs/xl330_kp100_up_and_down.json")).unwrap();
@@ -348,6 +356,7 @@ fn a_bad_log_is_one_line_naming_the_file_and_field() {
 /// out log is reported.
 #[test]
 fn a_fit_writes_a_file_bam_reads_and_both_replay_it_alike() {
+    let _shared = crate::common::shared();
     let Some(py) = bam_python() else {
         assert!(
             std::env::var("PIPESNAKE_SKIP_PEERS").is_ok_and(|v| v == "1"),

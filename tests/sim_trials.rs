@@ -30,6 +30,7 @@ fn assert_valid(r: &TrialResult) {
 
 #[test]
 fn hybrid_climbs_the_paper_rack_up_and_down() {
+    let _shared = crate::common::shared();
     let scene = Scene::paper();
     for seed in 1..=4 {
         for direction in [Direction::Up, Direction::Down] {
@@ -48,6 +49,7 @@ fn hybrid_climbs_the_paper_rack_up_and_down() {
 
 #[test]
 fn position_control_overloads_before_the_top() {
+    let _shared = crate::common::shared();
     // The paper: pure position control jams after the first cycle and the motors reset.
     // Here too: with the default randomization the stiff, full-torque servos overload.
     let scene = Scene::paper();
@@ -63,6 +65,7 @@ fn position_control_overloads_before_the_top() {
 
 #[test]
 fn physics_stays_valid_in_every_mode() {
+    let _shared = crate::common::shared();
     let mut scene = Scene::paper();
     scene.sim.time_limit_s = 12.0;
     for mode in Mode::ALL {
@@ -75,6 +78,7 @@ fn physics_stays_valid_in_every_mode() {
 
 #[test]
 fn same_seed_same_result() {
+    let _shared = crate::common::shared();
     let mut scene = Scene::paper();
     scene.sim.time_limit_s = 6.0;
     let a = run(&scene, Mode::Hybrid, Direction::Up, 42);
@@ -90,6 +94,7 @@ fn same_seed_same_result() {
 
 #[test]
 fn the_paper_literal_shape_jams() {
+    let _shared = crate::common::shared();
     // Eq. 1-2 as written: A_θ = 0.0955 rad leaves the body nearly straight; it cannot weave.
     let mut scene = Scene::paper();
     scene.gait.shape = Shape::Paper;
@@ -104,6 +109,7 @@ fn the_paper_literal_shape_jams() {
 
 #[test]
 fn table3_gains_cannot_hold_the_body() {
+    let _shared = crate::common::shared();
     // Table 3's K_p^m = 1.8 read as N·m/rad: the body sags out of the weave and falls.
     let scene = Scene::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -116,6 +122,7 @@ fn table3_gains_cannot_hold_the_body() {
 
 #[test]
 fn time_series_is_recorded_at_the_control_rate() {
+    let _shared = crate::common::shared();
     let mut scene = Scene::paper();
     scene.sim.time_limit_s = 2.0;
     let mut spec = TrialSpec::new(scene, Mode::Hybrid, Direction::Up, 3);
@@ -137,6 +144,7 @@ fn time_series_is_recorded_at_the_control_rate() {
 
 #[test]
 fn start_pose_is_clear_of_the_pipes() {
+    let _shared = crate::common::shared();
     // Placed by hand: no link inside a pipe at t = 0, in the paper rack and a tight one.
     for gap in [0.1325, 0.12] {
         let mut scene = Scene::paper();
@@ -160,6 +168,7 @@ fn start_pose_is_clear_of_the_pipes() {
 
 #[test]
 fn frame_pacing_does_not_change_the_physics() {
+    let _shared = crate::common::shared();
     // The viewer steps the fixed-step sim a varying number of times per frame; the physics
     // must come out the same as headless.
     let mut scene = Scene::paper();
@@ -189,6 +198,7 @@ fn frame_pacing_does_not_change_the_physics() {
 /// quantized present positions and the gait's no-slip prior must land on the true links.
 #[test]
 fn pose_from_joint_angles_matches_the_simulated_body() {
+    let _shared = crate::common::shared();
     use pipesnake::robot::pose::PoseEstimator;
     use pipesnake::servo::units::pulses_to_rad;
     use pipesnake::sim::{Brain, Physics, Servos, TrialState};
@@ -248,6 +258,7 @@ fn pose_from_joint_angles_matches_the_simulated_body() {
 
 #[test]
 fn the_geared_servo_keeps_the_physics_valid_and_deterministic() {
+    let _shared = crate::common::shared();
     // The geared servo on rotor joints (the default), on multibody joints and on impulse
     // joints (its rows), every controller, 6 s of wave: the physics stays valid (no link in a
     // pipe, no joint torn, all finite), and the same seed gives the same trial to the bit.

@@ -7,6 +7,7 @@ use std::process::{Command, Stdio};
 
 #[test]
 fn bad_ranges_exit_2_with_one_line() {
+    let _shared = crate::common::shared();
     let dir = scratch("bad");
     for (param, extra, says) in [
         ("controller.ratio_r=1:0.2", &[][..], "LO must be below HI"),
@@ -81,6 +82,7 @@ fn json_of(o: &std::process::Output) -> serde_json::Value {
 
 #[test]
 fn a_search_over_a_field_runs_at_each_value_and_each_row_says_what_ran() {
+    let _shared = crate::common::shared();
     let out = scratch("over");
     let o = search_with(&out, &["--over", "rack.gap_m=0.13,0.16"]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -124,6 +126,7 @@ fn a_search_over_a_field_runs_at_each_value_and_each_row_says_what_ran() {
 
 #[test]
 fn a_search_writes_its_history_and_best_and_is_the_same_for_a_seed() {
+    let _shared = crate::common::shared();
     let (a, b) = (scratch("a"), scratch("b"));
     let o = search(&a);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -163,6 +166,7 @@ fn a_search_writes_its_history_and_best_and_is_the_same_for_a_seed() {
 
 #[test]
 fn ctrl_c_keeps_the_history_measured_so_far() {
+    let _shared = crate::common::shared();
     let out = scratch("int");
     let child = Command::new(env!("CARGO_BIN_EXE_pipesnake"))
         .args([

@@ -18,6 +18,7 @@ fn urdf(args: &[&str]) -> (String, urdf_rs::Robot) {
 
 #[test]
 fn the_urdf_is_the_papers_robot() {
+    let _shared = crate::common::shared();
     let (text, robot) = urdf(&[]);
     assert_eq!(robot.name, "pipesnake");
     assert_eq!(robot.links.len(), 25);
@@ -75,6 +76,7 @@ fn the_urdf_is_the_papers_robot() {
 
 #[test]
 fn each_link_has_the_inertia_parry_gives_its_capsule() {
+    let _shared = crate::common::shared();
     let (_, robot) = urdf(&[]);
     let (m, h, r) = (0.12f64, 0.06f64, 0.051f64);
     // parry, at unit density, scaled to the link's mass (f32).
@@ -109,6 +111,7 @@ fn each_link_has_the_inertia_parry_gives_its_capsule() {
 
 #[test]
 fn the_urdf_follows_the_scene_and_writes_its_file() {
+    let _shared = crate::common::shared();
     let (_, robot) = urdf(&[
         "--set",
         "robot.n=6",

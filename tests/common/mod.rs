@@ -396,11 +396,21 @@ pub fn scratch_path(name: &str) -> Scratch {
     Scratch::reserve(name)
 }
 
-/// The real-time tests (a bus on a pseudo-terminal, a live server, a software render) run one
-/// at a time, so they do not starve each other's clocks: each holds this for its length.
-pub fn serial() -> std::sync::MutexGuard<'static, ()> {
-    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+/// One gate for the whole test binary: the real-time tests hold it alone ([`serial`]), every
+/// other test of a module that runs the simulator or the binary shares it ([`shared`]).
+static GATE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// The real-time tests (a bus on a pseudo-terminal, a live server, a software render) run
+/// alone, so that no other test (a trial, an experiment on every core) slows their clocks:
+/// each holds this for its length.
+pub fn serial() -> std::sync::RwLockWriteGuard<'static, ()> {
+    GATE.write().unwrap_or_else(|p| p.into_inner())
+}
+
+/// What a test that is not real-time holds for its length, so that it waits while a
+/// real-time test runs ([`serial`]) and runs beside any other.
+pub fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    GATE.read().unwrap_or_else(|p| p.into_inner())
 }
 
 /// Sends `signal` (e.g. "TERM") to `child` with kill(1).
