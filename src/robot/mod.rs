@@ -29,7 +29,7 @@ pub use report::{DriveEnd, HardwareError, MissedReadings, Report};
 
 pub use drive::{DriveSpec, drive, drive_on};
 pub use mirror::{MirrorSpec, mirror, mirror_on};
-pub use replay::{ReplaySpec, joint_order, present_of, replay};
+pub use replay::{JointOrderError, ReplaySpec, joint_order, present_of, replay};
 
 use crate::clock::{RobotClock, wait_for};
 use crate::dynamixel::client::{Bus, BusError, Port};

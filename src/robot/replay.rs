@@ -37,11 +37,54 @@ pub struct ReplaySpec {
     pub recorder: Option<SharedRecorder>,
 }
 
+/// Why a recording's joint states cannot be played back as the scene's robot.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JointOrderError {
+    /// The recording has no joint state at all.
+    #[error("no joint states")]
+    Empty,
+    /// Joints of the scene's robot that the first joint state does not name.
+    #[error(
+        "the recording has no joint {} (the scene's robot has {joints} joints, {first}…; the recording's: {})",
+        .missing.join(", "),
+        names_or_none(.recorded)
+    )]
+    Missing {
+        /// The scene's joint names the recording lacks.
+        missing: Vec<String>,
+        /// The scene's robot's joints.
+        joints: usize,
+        /// The scene's first joint's name.
+        first: String,
+        /// The names the recording has.
+        recorded: Vec<String>,
+    },
+    /// A joint state with too few positions.
+    #[error("the joint state at t = {t_s:.3} s has {positions} positions, none for {joint}")]
+    NoPosition {
+        /// Its time since the first, s.
+        t_s: f64,
+        /// The positions it has.
+        positions: usize,
+        /// The joint it has none for.
+        joint: String,
+    },
+}
+
+/// `names` joined by commas, or "none".
+fn names_or_none(names: &[String]) -> String {
+    if names.is_empty() {
+        "none".to_string()
+    } else {
+        names.join(", ")
+    }
+}
+
 /// For each of the scene's joints (in body order, named as the URDF's), its index in the
 /// recording's joint states; an error names the joints the recording lacks.
-pub fn joint_order(states: &JointStates, scene: &Scene) -> Result<Vec<usize>, String> {
+pub fn joint_order(states: &JointStates, scene: &Scene) -> Result<Vec<usize>, JointOrderError> {
     let Some((_, first)) = states.first() else {
-        return Err("no joint states".into());
+        return Err(JointOrderError::Empty);
     };
     let joints = scene.robot.joints();
     let mut order = Vec::with_capacity(joints);
@@ -54,25 +97,21 @@ pub fn joint_order(states: &JointStates, scene: &Scene) -> Result<Vec<usize>, St
         }
     }
     if !missing.is_empty() {
-        return Err(format!(
-            "the recording has no joint {} (the scene's robot has {joints} joints, {}…; the recording's: {})",
-            missing.join(", "),
-            joint_name(0),
-            if first.name.is_empty() {
-                "none".to_string()
-            } else {
-                first.name.join(", ")
-            }
-        ));
+        return Err(JointOrderError::Missing {
+            missing,
+            joints,
+            first: joint_name(0),
+            recorded: first.name.clone(),
+        });
     }
     // Every message must carry a position for each of them.
     for (t, m) in states {
         if let Some(&k) = order.iter().find(|&&k| k >= m.position.len()) {
-            return Err(format!(
-                "the joint state at t = {t:.3} s has {} positions, none for {}",
-                m.position.len(),
-                first.name.get(k).map_or("?", String::as_str)
-            ));
+            return Err(JointOrderError::NoPosition {
+                t_s: *t,
+                positions: m.position.len(),
+                joint: first.name.get(k).map_or("?", String::as_str).to_string(),
+            });
         }
     }
     Ok(order)
@@ -252,12 +291,16 @@ mod tests {
         scene.robot.n = 1; // two joints: j00_pitch, j01_yaw
         let order = joint_order(&states(&["j01_yaw", "x", "j00_pitch"], 3), &scene).unwrap();
         assert_eq!(order, [2, 0]);
-        let e = joint_order(&states(&["j00_pitch"], 1), &scene).unwrap_err();
+        let e = joint_order(&states(&["j00_pitch"], 1), &scene)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("no joint j01_yaw") && e.contains("recording's: j00_pitch"),
             "{e}"
         );
-        let e = joint_order(&states(&["j00_pitch", "j01_yaw"], 1), &scene).unwrap_err();
+        let e = joint_order(&states(&["j00_pitch", "j01_yaw"], 1), &scene)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("has 1 positions, none for j01_yaw"), "{e}");
     }
 }

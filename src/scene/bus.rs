@@ -47,15 +47,17 @@ pub const BAUD_RATES: [u32; 8] = [
     9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
 ];
 
-/// Whether `baud` is one of [`BAUD_RATES`]; else why not, in words.
-pub fn check_baud(baud: u32) -> Result<(), String> {
+/// A baud rate the XH430 does not offer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{0} is not a baud rate the XH430 offers ({rates})", rates = BAUD_RATES.map(|b| b.to_string()).join(", "))]
+pub struct BaudError(pub u32);
+
+/// Whether `baud` is one of [`BAUD_RATES`].
+pub fn check_baud(baud: u32) -> Result<(), BaudError> {
     if BAUD_RATES.contains(&baud) {
         return Ok(());
     }
-    Err(format!(
-        "{baud} is not a baud rate the XH430 offers ({})",
-        BAUD_RATES.map(|b| b.to_string()).join(", ")
-    ))
+    Err(BaudError(baud))
 }
 
 /// The bus (defaults: how `pipesnake robot` sets up a real robot — 1 Mbit/s, Return Delay

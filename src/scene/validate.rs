@@ -328,7 +328,7 @@ pub(super) fn check(s: &Scene, file: &str) -> Result<(), SceneError> {
     }
     c.within("sim.friction", sm.friction, 0.0, 10.0)?;
     let bus = &s.bus;
-    super::bus::check_baud(bus.baud).map_err(|why| c.fail("bus.baud", why))?;
+    super::bus::check_baud(bus.baud).map_err(|why| c.fail("bus.baud", why.to_string()))?;
     if bus.return_delay_time > 254 {
         return Err(c.fail(
             "bus.return_delay_time",

@@ -125,9 +125,18 @@ impl<'a> CdrReader<'a> {
     }
 }
 
+/// Why a CDR payload is no `sensor_msgs/msg/JointState`: the field it ends in or miscounts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct CdrError(pub String);
+
 /// Decodes a `sensor_msgs/msg/JointState` CDR payload (ROS 2 Humble … Kilted: header with
 /// stamp and frame id, then names, positions, velocities, efforts).
-pub fn decode_joint_state(data: &[u8]) -> Result<JointStateMsg, String> {
+pub fn decode_joint_state(data: &[u8]) -> Result<JointStateMsg, CdrError> {
+    decode(data).map_err(CdrError)
+}
+
+fn decode(data: &[u8]) -> Result<JointStateMsg, String> {
     let mut c = CdrReader::new(data)?;
     let sec = c.u32("header.stamp.sec")? as i32;
     let nanosec = c.u32("header.stamp.nanosec")?;
@@ -410,11 +419,16 @@ mod tests {
         }
         // Cut short, or a count longer than the message: an error naming the field.
         let b = hand_bytes(true);
-        let e = decode_joint_state(&b[..30]).unwrap_err();
+        let e = decode_joint_state(&b[..30]).unwrap_err().to_string();
         assert!(e.contains("name") || e.contains("position"), "{e}");
         let mut huge = b.clone();
         huge[20..24].copy_from_slice(&u32::MAX.to_le_bytes());
-        assert!(decode_joint_state(&huge).unwrap_err().contains("count"));
+        assert!(
+            decode_joint_state(&huge)
+                .unwrap_err()
+                .to_string()
+                .contains("count")
+        );
         assert!(decode_joint_state(&[0x00, 0x07, 0, 0]).is_err());
     }
 
