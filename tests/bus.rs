@@ -800,7 +800,6 @@ fn robot_and_virtual_bus_record_the_same_drive_as_mcap() {
     let vc = v.last_ros2("/controller");
     assert_eq!(vc["controller"], "none");
     assert!(vc["goal_angle"][0].as_f64().is_some());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `--rosbag` on the bus: the robot's, the mirror's and the virtual bus's bags of one session
@@ -871,7 +870,6 @@ fn robot_mirror_and_virtual_bus_write_ros2_bags() {
         end.as_str().unwrap().contains("torque off on every servo"),
         "{end}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The `pipesnake` binary as a user runs it.
 
-use crate::common::{pipesnake, scratch, stderr, stdout};
+use crate::common::{pipesnake, scratch, signal, stderr, stdout};
 
 use std::process::{Command, Output};
 
@@ -570,15 +570,6 @@ fn is_fifo(p: &std::path::Path) -> bool {
     std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_fifo())
 }
 
-/// Sends SIGTERM (a stop signal, as Ctrl-C) with kill(1).
-fn terminate(child: &std::process::Child) {
-    let ok = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(ok, "kill -TERM failed");
-}
-
 /// Waits (`secs` at most) until `file` has at least `lines` lines.
 fn wait_for_lines(file: &std::path::Path, lines: usize, secs: u64) {
     let began = std::time::Instant::now();
@@ -602,7 +593,7 @@ fn stopped_once(args: &[&str], file: &std::path::Path, lines: usize) -> Output {
         .spawn()
         .unwrap();
     wait_for_lines(file, lines, 300);
-    terminate(&child);
+    signal(&child, "TERM");
     child.wait_with_output().unwrap()
 }
 
@@ -652,7 +643,6 @@ fn no_output_replaces_what_is_not_a_regular_file() {
             .is_symlink()
     );
     assert!(std::fs::read_to_string(&keep).unwrap().contains("<robot"));
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Outputs that would land on earlier ones, or on an input, are refused before any trial.
@@ -708,7 +698,6 @@ fn bad_output_paths_are_refused_before_anything_runs() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("is the shard"), "{}", stderr(&o));
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Flags do what they say, or are refused in one line before anything runs.
@@ -794,7 +783,6 @@ fn flags_do_what_they_say_or_are_refused() {
         assert_eq!(stderr(&o).lines().count(), 1, "{args:?}: {}", stderr(&o));
     }
     assert!(!tune_out.exists() && !fit.exists());
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// `sweep --hold FIELD=VALUE` holds the field at every grid point without making it an axis.
@@ -818,7 +806,6 @@ fn a_sweep_holds_a_field_without_making_it_an_axis() {
     assert!(scene.contains("gap_m: 0.15,"), "{scene}");
     let table = std::fs::read_to_string(d.join("sweep.csv")).unwrap();
     assert!(table.starts_with("point,controller.ratio_r,"), "{table}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// A trial that fell out 0.1 s into its wave has no speed (JSON null, text says so).
@@ -878,7 +865,6 @@ fn a_stopped_sweep_keeps_its_rows() {
         table.starts_with("point,rack.gap_m,controller.ratio_r,"),
         "{table}"
     );
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Ctrl-C during `servo-fit` says so and writes nothing (exit 130).
@@ -904,12 +890,11 @@ fn a_stopped_fit_says_it_wrote_nothing() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    terminate(&child);
+    signal(&child, "TERM");
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     assert!(stderr(&o).contains("nothing written"), "{}", stderr(&o));
     assert!(!fit.exists());
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Ctrl-C during `tune --over` names the values finished (their rows in over.csv) and the
@@ -945,5 +930,4 @@ fn a_stopped_tune_over_names_what_finished() {
     assert!(e.contains("--over value") && e.contains("over.csv"), "{e}");
     let rows = std::fs::read_to_string(out.join("over.csv")).unwrap();
     assert!(rows.lines().count() >= 2, "{rows}");
-    let _ = std::fs::remove_dir_all(&d);
 }

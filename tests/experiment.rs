@@ -473,7 +473,6 @@ fn ensemble_shards_from_a_slurm_array_merge_to_the_one_machine_run() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// SALib (PyPI SALib 1.6, the independent peer) computes the same Sobol' and Morris indices
@@ -527,7 +526,6 @@ fn salib_computes_the_same_indices_from_the_same_samples() {
         }
         assert!(compared >= 20, "{method}: only {compared} values compared");
     }
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Ctrl-C (SIGTERM here) keeps every finished parameter set and exits 130 naming the file.
@@ -575,5 +573,4 @@ fn a_stopped_ensemble_keeps_its_finished_sets() {
         rows.lines().count() >= 2 && rows.lines().count() < 81,
         "{rows}"
     );
-    let _ = std::fs::remove_dir_all(&d);
 }

@@ -626,5 +626,4 @@ fn a_robots_live_view_reads_unless_asked_and_ramps_what_a_client_sets() {
         .args(["-INT", &bus.id().to_string()])
         .status();
     let _ = bus.wait();
-    let _ = std::fs::remove_file(&link);
 }

@@ -147,5 +147,4 @@ fn the_vendored_rapier_is_the_published_crate_plus_the_series() {
         "vendor/rapier3d less the series is not the published crate:\n{}",
         wrong.join("\n")
     );
-    let _ = std::fs::remove_dir_all(&work);
 }

@@ -103,7 +103,6 @@ fn screenshot_of_the_paper_scene_mid_climb() {
     // The trial shown is recorded too (`view --mcap`), and served live where the build has
     // the live view.
     let mcap = out.with_extension("mcap");
-    let _ = std::fs::remove_file(&mcap);
     // A file already there is replaced by the finished screenshot only.
     std::fs::write(&out, b"an older file").unwrap();
     let mut args = vec![
@@ -348,7 +347,6 @@ fn a_recording_played_back_is_shown() {
     let (w, h, px) = decode(&out);
     assert_eq!((w, h), (640, 360));
     assert!(orange_pixels(&px) > 50, "no robot in view");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -138,5 +138,4 @@ fn the_urdf_follows_the_scene_and_writes_its_file() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{o:?}");
     assert!(!bad.exists());
-    let _ = std::fs::remove_dir_all(&dir);
 }
